@@ -1,0 +1,1 @@
+"""PID, AFC and AFCAIL controllers (batched, model-only)."""
