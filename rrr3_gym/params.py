@@ -100,7 +100,9 @@ class RRR3Params:
             )
         dists = np.linalg.norm(self.base - np.roll(self.base, 1, axis=0), axis=1)
         if np.any(dists < 1e-9):
-            raise InvalidParameterError(f"base: motor centres must be distinct, got {self.base.tolist()}")
+            raise InvalidParameterError(
+                f"base: motor centres must be distinct, got {self.base.tolist()}"
+            )
 
     def replace(self, **changes) -> RRR3Params:
         """A copy with some fields changed (``dataclasses.replace``)."""
@@ -121,7 +123,9 @@ class RRR3Params:
         )
 
     def __hash__(self) -> int:
-        return hash(tuple(np.asarray(getattr(self, f.name)).tobytes() for f in dataclasses.fields(self)))
+        return hash(
+            tuple(np.asarray(getattr(self, f.name)).tobytes() for f in dataclasses.fields(self))
+        )
 
     def __repr__(self) -> str:
         parts = []
@@ -143,13 +147,17 @@ class RRR3Params:
                 self.inertias,  # 19:26
                 self.gravity,  # 26:28
                 self.branch,  # 28:31
+                np.cos(self.platform_angles),  # 31:34, precomputed for the kernels
+                np.sin(self.platform_angles),  # 34:37
             ]
         )
 
     def to_dict(self) -> dict:
         """JSON-friendly dict (lists for arrays); ``RRR3Params(**d)`` rebuilds it."""
         return {
-            f.name: (getattr(self, f.name).tolist() if "shape" in f.metadata else getattr(self, f.name))
+            f.name: (
+                getattr(self, f.name).tolist() if "shape" in f.metadata else getattr(self, f.name)
+            )
             for f in dataclasses.fields(self)
         }
 
@@ -158,7 +166,9 @@ def _as_float_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(f"{name} must be a float array of shape {shape}, got {value!r}") from exc
+        raise InvalidParameterError(
+            f"{name} must be a float array of shape {shape}, got {value!r}"
+        ) from exc
     if arr.shape != shape:
         raise InvalidParameterError(f"{name} must have shape {shape}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -1,0 +1,55 @@
+"""Input validation shared by the public functions: one helper names the argument and the
+expected shape, so every entry point reports bad input the same way."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rrr3_gym.errors import InvalidInputError, InvalidParameterError
+from rrr3_gym.params import RRR3Params
+
+
+def check_params(p) -> RRR3Params:
+    if not isinstance(p, RRR3Params):
+        raise InvalidParameterError(f"p must be an RRR3Params, got {type(p).__name__}")
+    return p
+
+
+def as_batch(name: str, value, tail: tuple[int, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
+    """``value`` as a C-contiguous float64 array of shape (N, *tail) plus the original
+    leading batch shape. Raises InvalidInputError naming ``name`` for wrong shapes, non-numeric
+    or non-finite values."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(
+            f"{name} must be a float array of shape (..., {_fmt(tail)}), got {value!r}"
+        ) from exc
+    if arr.shape[arr.ndim - len(tail) :] != tail or arr.ndim < len(tail):
+        raise InvalidInputError(
+            f"{name} must have shape (..., {_fmt(tail)}), got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name} must be finite, got non-finite values in {arr.tolist()}")
+    batch = arr.shape[: arr.ndim - len(tail)]
+    return np.ascontiguousarray(arr.reshape((-1, *tail))), batch
+
+
+def broadcast_batches(named: dict[str, tuple[np.ndarray, tuple[int, ...]]], tails):
+    """Broadcast several (N_k, *tail) arrays to one common leading batch shape."""
+    shapes = [b for _, b in named.values()]
+    try:
+        batch = np.broadcast_shapes(*shapes)
+    except ValueError as exc:
+        desc = ", ".join(f"{k}: {b}" for k, (_, b) in named.items())
+        raise InvalidInputError(f"batch shapes do not broadcast ({desc})") from exc
+    n = int(np.prod(batch)) if batch else 1
+    out = []
+    for (_name, (arr, b)), tail in zip(named.items(), tails):
+        full = np.broadcast_to(arr.reshape((*b, *tail)), (*batch, *tail))
+        out.append(np.ascontiguousarray(full.reshape((n, *tail))))
+    return out, batch
+
+
+def _fmt(tail):
+    return ", ".join(str(t) for t in tail)
