@@ -1,0 +1,582 @@
+"""The 3-RRR as a MuJoCo model: an independent engine to cross-check our dynamics.
+
+The model and the state mapping import nothing of :mod:`rrr3_gym.kinematics` or
+:mod:`rrr3_gym.dynamics`; the geometry (SPEC §1, IK included) is recomputed from
+:class:`~rrr3_gym.params.RRR3Params` alone, so an agreement with
+:func:`rrr3_gym.dynamics.forward_dynamics` (paper Eqs. 5-8, NOC) is a real check. Only
+:func:`our_trajectory`, the comparison's other side, imports :mod:`rrr3_gym.simulator`.
+
+Model
+-----
+The plane of the robot is the world x-y plane and every hinge turns about z, so no
+out-of-plane motion exists. The kinematic tree is
+
+    world -> motor hinge at O_1 -> proximal 1 -> elbow hinge at B_1 -> distal 1
+          -> platform hinge at C_1 -> platform                        (leg 1 + platform)
+    world -> motor hinge at O_i -> proximal i -> elbow hinge at B_i -> distal i   (i = 2, 3)
+
+and the loops are closed by two ``connect`` equality constraints that pin the tip of
+distal 2 (3) to the platform point C_2 (C_3). ``qpos`` holds *relative* angles:
+motor_i = theta_i, elbow_i = beta_i - theta_i, platform = phi - beta_1, with beta_i the
+absolute angle of distal link i. Body frames have their x axis along the link, so each
+centre of mass is at (l/2, 0, 0); the platform's frame is at C_1 with its x axis at the
+absolute angle phi, so the platform centre is at l3 (cos a_1, sin a_1, 0) in that frame.
+Inertias: the paper's value about z; I/2 about the in-plane axes (a thin plate, which also
+satisfies MuJoCo's triangle inequality; with z hinges only it has no effect).
+
+Soft closure
+------------
+MuJoCo never makes a constraint rigid. Per constraint row it imposes, in the one-row
+picture of its Computation chapter ("Constraint model"; the solver's regularizer
+R = (1 - d)/d diag(A) generalises it)
+
+    J qacc = d a_ref + (1 - d) J a_0,        a_ref = -Jdot qvel - b (J qvel) - k r,
+
+with a_0 the unconstrained acceleration, impedance d = solimp[0..1] <= 0.9999 (a hard
+limit of MuJoCo, ``mujoco.mjMAXIMP``), b = 2 / (d_max tc), k = d / (d_max^2 tc^2 zeta^2)
+from solref = (tc, zeta). (Measured in MuJoCo 4.0.1: at a state with r = 0 and J qvel = 0,
+``efc_aref`` equals minus the velocity-only relative acceleration of the paired sites,
+i.e. the curvature term Jdot qvel *is* in a_ref.) Consequences, measured in
+``scripts/mujoco_compare.py``:
+
+* the (1 - d) term leaves a relative error of order 1e-5..1e-4 in ``qacc``. It lies in the
+  constraint-normal direction (it only makes J qacc miss -Jdot qvel), so along a
+  trajectory the Baumgarte terms b, k absorb it as a closure gap of ~1e-8 m and the motion
+  on the constraint manifold is unaffected;
+* hence :func:`joint_accelerations` offers ``closure="soft"`` (MuJoCo's own ``qacc``) and
+  ``closure="rigid"`` (the rigid-loop limit from MuJoCo's own mass matrix, bias forces,
+  constraint Jacobian and velocity-product accelerations, solved as a KKT system in numpy).
+
+The z rows of each ``connect`` are identically zero (all hinges are about z): they carry
+no force and cost nothing.
+
+Units: m, rad, kg, kg m^2, s, N m.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from rrr3_gym.errors import InvalidInputError, UnreachablePoseError
+from rrr3_gym.params import RRR3Params
+
+__all__ = [
+    "DEFAULT_SOLREF",
+    "DEFAULT_SOLIMP",
+    "build_mjcf",
+    "make_model",
+    "set_state",
+    "read_pose",
+    "read_state",
+    "joint_accelerations",
+    "closure_residual",
+    "mechanical_energy",
+    "platform_velocity",
+    "inverse_kinematics",
+    "paper_region_states",
+    "mujoco_accelerations",
+    "relative_errors",
+    "probe_torque",
+    "PAPER_START_POSE",
+    "mujoco_trajectory",
+    "our_trajectory",
+    "max_pose_difference",
+]
+
+DEFAULT_SOLREF = (2e-3, 1.0)
+"""(time constant [s], damping ratio) of the loop closures: critically damped, tc = 2 ms =
+2 timestep, the stiffest MuJoCo allows with ``refsafe`` at dt = 1 ms. Stiffer closures
+(tc <= 1 ms) are under-resolved by a 1 ms step and agree worse (RK4) or blow up
+(implicit/Euler); tc from 1.5 ms to 20 ms all keep RK4 trajectories within 2e-8 m."""
+DEFAULT_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+"""Constant impedance d = 0.9999, MuJoCo's maximum (mjMAXIMP)."""
+
+_INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
+_SOLVERS = ("Newton", "CG", "PGS")
+_MOTORS = ("motor1", "motor2", "motor3")
+_ELBOWS = ("elbow1", "elbow2", "elbow3")
+_PLATFORM_JOINT = "platform_hinge"
+
+
+def _fmt(values: Sequence[float]) -> str:
+    return " ".join(repr(float(v)) for v in values)
+
+
+def build_mjcf(
+    p: RRR3Params,
+    *,
+    timestep: float = 1e-3,
+    solref: Sequence[float] = DEFAULT_SOLREF,
+    solimp: Sequence[float] = DEFAULT_SOLIMP,
+    integrator: str = "RK4",
+    solver: str = "Newton",
+    tolerance: float = 1e-12,
+    iterations: int = 100,
+    refsafe: bool = True,
+) -> str:
+    """MJCF text of the 3-RRR ``p`` (see the module docstring for the tree and the closure).
+
+    Parameters
+    ----------
+    timestep : float
+        ``mj_step`` step [s].
+    solref : (2,) floats
+        (time constant [s], damping ratio) of both ``connect`` closures.
+    solimp : (3,) or (5,) floats
+        Impedance (d_min, d_max, width [m], midpoint, power); d <= 0.9999 in MuJoCo.
+    integrator : {"Euler", "RK4", "implicit", "implicitfast"}
+    solver : {"Newton", "CG", "PGS"}
+    tolerance, iterations :
+        Constraint solver stopping rule.
+    refsafe : bool
+        MuJoCo's clamp of the time constant to >= 2 timestep (its default, kept on: a
+        closure stiffer than the step can resolve is unstable).
+
+    Motors: ``motor`` actuators on the three base hinges, gear 1, no control limits, so
+    ``data.ctrl`` is the joint torque tau [N m]. No damping, armature, limits or contacts.
+    """
+    if not isinstance(p, RRR3Params):
+        raise InvalidInputError(f"p must be an RRR3Params, got {type(p).__name__}")
+    if not (isinstance(timestep, (int, float)) and math.isfinite(timestep) and timestep > 0):
+        raise InvalidInputError(f"timestep must be a positive number of seconds, got {timestep!r}")
+    if integrator not in _INTEGRATORS:
+        raise InvalidInputError(f"integrator must be one of {_INTEGRATORS}, got {integrator!r}")
+    if solver not in _SOLVERS:
+        raise InvalidInputError(f"solver must be one of {_SOLVERS}, got {solver!r}")
+    solref = np.asarray(solref, dtype=float)
+    if solref.shape != (2,) or not np.all(np.isfinite(solref)):
+        raise InvalidInputError(f"solref must be 2 finite numbers (tc [s], zeta), got {solref}")
+    solimp = np.asarray(solimp, dtype=float)
+    if solimp.shape not in ((3,), (5,)) or not np.all(np.isfinite(solimp)):
+        raise InvalidInputError(f"solimp must be 3 or 5 finite numbers, got {solimp}")
+    if not (isinstance(iterations, int) and iterations > 0):
+        raise InvalidInputError(f"iterations must be a positive int, got {iterations!r}")
+    if not (isinstance(tolerance, (int, float)) and tolerance >= 0):
+        raise InvalidInputError(f"tolerance must be a number >= 0, got {tolerance!r}")
+
+    l1, l2, l3 = p.l1, p.l2, p.l3
+    m, inertia, a = p.masses, p.inertias, p.platform_angles
+    to_centre = l3 * np.array([math.cos(a[0]), math.sin(a[0])])  # C_1 -> P, platform frame
+
+    def inertial(pos_x: float, k: int) -> str:
+        i_z = inertia[k]
+        return (
+            f'<inertial pos="{pos_x!r} 0 0" mass="{float(m[k])!r}" '
+            f'diaginertia="{_fmt([i_z / 2, i_z / 2, i_z])}"/>'
+        )
+
+    def leg(i: int, inner: str) -> str:
+        ox, oy = p.base[i]
+        return f"""
+    <body name="proximal{i + 1}" pos="{_fmt([ox, oy, 0.0])}">
+      <joint name="motor{i + 1}" type="hinge" axis="0 0 1"/>
+      {inertial(l1 / 2, i)}
+      <geom type="capsule" fromto="0 0 0 {l1!r} 0 0" size="0.015" rgba="0.2 0.4 0.8 1"/>
+      <body name="distal{i + 1}" pos="{l1!r} 0 0">
+        <joint name="elbow{i + 1}" type="hinge" axis="0 0 1"/>
+        {inertial(l2 / 2, 3 + i)}
+        <geom type="capsule" fromto="0 0 0 {l2!r} 0 0" size="0.01" rgba="0.8 0.5 0.2 1"/>
+        <site name="tip{i + 1}" pos="{l2!r} 0 0" size="0.01"/>{inner}
+      </body>
+    </body>"""
+
+    plat_sites = []
+    for j in range(3):
+        c_local = to_centre - l3 * np.array([math.cos(a[j]), math.sin(a[j])])
+        pos = _fmt([c_local[0], c_local[1], 0.0])
+        plat_sites.append(f'<site name="platform_c{j + 1}" pos="{pos}" size="0.012"/>')
+    platform = f"""
+        <body name="platform" pos="{l2!r} 0 0">
+          <joint name="{_PLATFORM_JOINT}" type="hinge" axis="0 0 1"/>
+          <inertial pos="{_fmt([to_centre[0], to_centre[1], 0.0])}" mass="{float(m[6])!r}"
+                    diaginertia="{_fmt([inertia[6] / 2, inertia[6] / 2, inertia[6]])}"/>
+          <site name="platform_centre" pos="{_fmt([to_centre[0], to_centre[1], 0.0])}" size="0.02"/>
+          {" ".join(plat_sites)}
+        </body>"""
+    eq_attrs = f'solref="{_fmt(solref)}" solimp="{_fmt(solimp)}"'
+    gx, gy = p.gravity
+    return f"""<mujoco model="rrr3">
+  <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
+  <option timestep="{float(timestep)!r}" gravity="{_fmt([gx, gy, 0.0])}" integrator="{integrator}"
+          solver="{solver}" tolerance="{float(tolerance)!r}" iterations="{iterations}"
+          jacobian="dense" cone="pyramidal">
+    <flag contact="disable" refsafe="{"enable" if refsafe else "disable"}" energy="enable"
+          warmstart="enable"/>
+  </option>
+  <default>
+    <joint damping="0" armature="0" limited="false" frictionloss="0"/>
+    <geom contype="0" conaffinity="0" mass="0"/>
+  </default>
+  <worldbody>{leg(0, platform)}{leg(1, "")}{leg(2, "")}
+  </worldbody>
+  <equality>
+    <connect name="close2" site1="platform_c2" site2="tip2" {eq_attrs}/>
+    <connect name="close3" site1="platform_c3" site2="tip3" {eq_attrs}/>
+  </equality>
+  <actuator>
+    <motor name="tau1" joint="motor1" gear="1" ctrllimited="false"/>
+    <motor name="tau2" joint="motor2" gear="1" ctrllimited="false"/>
+    <motor name="tau3" joint="motor3" gear="1" ctrllimited="false"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def make_model(p: RRR3Params, **options) -> mujoco.MjModel:
+    """Compiled :func:`build_mjcf` model; ``options`` are :func:`build_mjcf`'s keywords."""
+    return mujoco.MjModel.from_xml_string(build_mjcf(p, **options))
+
+
+# --- state mapping ----------------------------------------------------------------------
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+def _perp(v: np.ndarray) -> np.ndarray:
+    """E v: v turned by +90 degrees."""
+    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+def _vector(name: str, value, size: int = 3) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{name} must be {size} finite floats, got {value!r}")
+    return arr
+
+
+def _leg_points(p: RRR3Params, theta: np.ndarray, pose: np.ndarray):
+    """(O, B, C), each (3, 2): motors, elbows and platform joints (SPEC §1)."""
+    centre, phi = pose[:2], pose[2]
+    heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    elbows = p.base + p.l1 * heading
+    offsets = phi + p.platform_angles
+    joints = centre - p.l3 * np.stack([np.cos(offsets), np.sin(offsets)], axis=-1)
+    return p.base, elbows, joints
+
+
+def _joint_addresses(model: mujoco.MjModel) -> tuple:
+    """qpos addresses (motors, elbows, platform), then dof addresses (same order)."""
+    qmot = np.array([model.joint(n).qposadr[0] for n in _MOTORS])
+    qelb = np.array([model.joint(n).qposadr[0] for n in _ELBOWS])
+    qplat = int(model.joint(_PLATFORM_JOINT).qposadr[0])
+    vmot = np.array([model.joint(n).dofadr[0] for n in _MOTORS])
+    velb = np.array([model.joint(n).dofadr[0] for n in _ELBOWS])
+    vplat = int(model.joint(_PLATFORM_JOINT).dofadr[0])
+    return qmot, qelb, qplat, vmot, velb, vplat
+
+
+def platform_velocity(p: RRR3Params, theta, theta_dot, pose) -> np.ndarray:
+    """(xdot, ydot, phidot) from theta_dot by the velocity closure of each leg.
+
+    Differentiating |C_i - B_i|^2 = l2^2 gives, with u_i = C_i - B_i and E the +90 degree
+    rotation, u_i . (Pdot + phidot E (C_i - P)) = l1 theta_dot_i u_i . E (B_i - O_i) / l1,
+    three linear equations in the platform twist.
+    """
+    theta, theta_dot, pose = (
+        _vector("theta", theta),
+        _vector("theta_dot", theta_dot),
+        _vector("pose", pose),
+    )
+    base, elbows, joints = _leg_points(p, theta, pose)
+    u = joints - elbows
+    lhs = np.column_stack([u, np.einsum("ij,ij->i", u, _perp(joints - pose[:2]))])
+    rhs = theta_dot * np.einsum("ij,ij->i", u, _perp(elbows - base))
+    return np.linalg.solve(lhs, rhs)
+
+
+def set_state(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    p: RRR3Params,
+    theta,
+    theta_dot,
+    pose,
+    pose_dot=None,
+    *,
+    tol: float = 1e-9,
+) -> None:
+    """Write our state into ``data.qpos``/``data.qvel`` (and run ``mj_forward``).
+
+    theta, theta_dot : (3,) active joint angles [rad] and rates [rad/s].
+    pose : (3,) platform (x [m], y [m], phi [rad]) of the same assembly as ``theta``.
+    pose_dot : (3,) platform twist, or None to solve it from theta_dot
+        (:func:`platform_velocity`); when given it must satisfy the velocity closure.
+
+    The passive relative angles follow from the geometry: beta_i = atan2 of C_i - B_i,
+    elbow_i = beta_i - theta_i, platform = phi - beta_1, and their rates from
+    Cdot_i = Bdot_i + beta_dot_i E (C_i - B_i).
+    Raises UnreachablePoseError if |C_i - B_i| differs from l2 by more than ``tol`` [m].
+    """
+    theta, theta_dot, pose = (
+        _vector("theta", theta),
+        _vector("theta_dot", theta_dot),
+        _vector("pose", pose),
+    )
+    base, elbows, joints = _leg_points(p, theta, pose)
+    u = joints - elbows
+    lengths = np.linalg.norm(u, axis=1)
+    if np.any(np.abs(lengths - p.l2) > tol):
+        raise UnreachablePoseError(
+            f"theta {theta.tolist()} and pose {pose.tolist()} do not close the loops: "
+            f"|C_i - B_i| = {lengths.tolist()} m, expected l2 = {p.l2} m"
+        )
+    if pose_dot is None:
+        pose_dot = platform_velocity(p, theta, theta_dot, pose)
+    else:
+        pose_dot = _vector("pose_dot", pose_dot)
+    beta = np.arctan2(u[:, 1], u[:, 0])
+    elbow_vel = theta_dot[:, None] * _perp(elbows - base)
+    joint_vel = pose_dot[:2] + pose_dot[2] * _perp(joints - pose[:2])
+    rel_vel = joint_vel - elbow_vel
+    closure_rate = np.einsum("ij,ij->i", u, rel_vel) / p.l2
+    if np.any(np.abs(closure_rate) > 1e-9 * (1.0 + np.abs(rel_vel).max())):
+        raise InvalidInputError(
+            f"pose_dot {pose_dot.tolist()} is inconsistent with theta_dot {theta_dot.tolist()}: "
+            f"distal links would stretch at {closure_rate.tolist()} m/s"
+        )
+    beta_dot = np.einsum("ij,ij->i", _perp(u), rel_vel) / p.l2**2
+
+    qmot, qelb, qplat, vmot, velb, vplat = _joint_addresses(model)
+    data.qpos[qmot] = theta
+    data.qpos[qelb] = _wrap(beta - theta)
+    data.qpos[qplat] = _wrap(pose[2] - beta[0])
+    data.qvel[vmot] = theta_dot
+    data.qvel[velb] = beta_dot - theta_dot
+    data.qvel[vplat] = pose_dot[2] - beta_dot[0]
+    data.qacc_warmstart[:] = 0.0
+    mujoco.mj_forward(model, data)
+
+
+def read_pose(data: mujoco.MjData) -> np.ndarray:
+    """Platform (x [m], y [m], phi [rad]) from MuJoCo's kinematics (phi in (-pi, pi])."""
+    centre = data.site("platform_centre").xpos
+    rot = data.body("platform").xmat
+    return np.array([centre[0], centre[1], math.atan2(rot[3], rot[0])])
+
+
+def read_state(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[np.ndarray, ...]:
+    """(theta [rad], theta_dot [rad/s], pose) of the MuJoCo state."""
+    qmot, _, _, vmot, _, _ = _joint_addresses(model)
+    return data.qpos[qmot].copy(), data.qvel[vmot].copy(), read_pose(data)
+
+
+def closure_residual(data: mujoco.MjData) -> np.ndarray:
+    """(2, 3) gap [m] between platform joints C_2, C_3 and the distal tips (needs kinematics)."""
+    return np.array([data.site(f"platform_c{j}").xpos - data.site(f"tip{j}").xpos for j in (2, 3)])
+
+
+def mechanical_energy(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """Kinetic + gravitational potential energy [J] at the current state (mj_forward'ed)."""
+    mujoco.mj_energyPos(model, data)
+    mujoco.mj_energyVel(model, data)
+    return float(data.energy[0] + data.energy[1])
+
+
+_CLOSURES = ("soft", "rigid")
+
+
+def joint_accelerations(
+    model: mujoco.MjModel, data: mujoco.MjData, *, closure: str = "soft"
+) -> np.ndarray:
+    """theta_ddot (3,) [rad/s^2] of the motor hinges at the current state and ``data.ctrl``.
+
+    ``closure="soft"``: MuJoCo's ``qacc`` from ``mj_forward`` (soft closure, no Jdot qvel
+    term; see the module docstring). ``closure="rigid"``: the rigid-loop limit
+
+        [ M  J^T ] [ qacc ]   [ qfrc_actuator - qfrc_bias ]
+        [ J   0  ] [ -f   ] = [ -Jdot qvel                ]
+
+    with M (``mj_mulM``), qfrc_bias, the in-plane rows of ``efc_J`` and Jdot qvel (the
+    relative acceleration of the paired sites at qacc = 0, ``mj_rnePostConstraint``) all
+    taken from MuJoCo.
+    """
+    if closure not in _CLOSURES:
+        raise InvalidInputError(f"closure must be one of {_CLOSURES}, got {closure!r}")
+    mujoco.mj_forward(model, data)
+    _, _, _, vmot, _, _ = _joint_addresses(model)
+    if closure == "soft":
+        return data.qacc[vmot].copy()
+
+    nv = model.nv
+    mass = np.zeros((nv, nv))
+    for k, unit in enumerate(np.eye(nv)):  # mj_mulM: one signature across MuJoCo 3.x and 4.x
+        column = np.zeros(nv)
+        mujoco.mj_mulM(model, data, column, unit)
+        mass[:, k] = column
+    if data.nefc != 6:
+        raise AssertionError(f"expected the 6 rows of two connect constraints, found {data.nefc}")
+    in_plane = [0, 1, 3, 4]  # the z rows are identically zero: all hinges turn about z
+    jac = data.efc_J.reshape(data.nefc, nv)[in_plane]
+
+    saved_qacc = data.qacc.copy()
+    data.qacc[:] = 0.0
+    mujoco.mj_rnePostConstraint(model, data)  # body accelerations from velocities alone
+    velocity_acc = []
+    for j in (2, 3):
+        acc = []
+        for site in (f"platform_c{j}", f"tip{j}"):
+            res = np.zeros(6)
+            mujoco.mj_objectAcceleration(
+                model, data, mujoco.mjtObj.mjOBJ_SITE, model.site(site).id, res, 0
+            )
+            acc.append(res[3:])
+        velocity_acc.append(acc[0] - acc[1])  # same order as efc rows: site1 - site2
+    data.qacc[:] = saved_qacc
+    mujoco.mj_rnePostConstraint(model, data)
+    jdot_qvel = np.concatenate(velocity_acc)[in_plane]
+
+    kkt = np.block([[mass, jac.T], [jac, np.zeros((4, 4))]])
+    rhs = np.concatenate([data.qfrc_actuator - data.qfrc_bias, -jdot_qvel])
+    return np.linalg.solve(kkt, rhs)[vmot]
+
+
+# --- running MuJoCo, and comparing with rrr3_gym ------------------------------------------
+
+
+def inverse_kinematics(p: RRR3Params, pose) -> np.ndarray:
+    """theta (3,) [rad] for ``pose`` on the params' branches (SPEC §1; our own copy so the
+    cross-check does not lean on :mod:`rrr3_gym.kinematics`)."""
+    pose = _vector("pose", pose)
+    _, _, joints = _leg_points(p, np.zeros(3), pose)
+    reach = joints - p.base
+    r = np.linalg.norm(reach, axis=1)
+    cos_psi = (p.l1**2 - p.l2**2 + r**2) / (2 * p.l1 * r)
+    if np.any(np.abs(cos_psi) > 1.0):
+        raise UnreachablePoseError(
+            f"pose {pose.tolist()}: a leg cannot reach its platform joint "
+            f"(cos psi = {cos_psi.tolist()}, expected within [-1, 1])"
+        )
+    return np.arctan2(reach[:, 1], reach[:, 0]) + p.branch * np.arccos(cos_psi)
+
+
+def paper_region_states(p: RRR3Params, n: int, seed: int) -> dict[str, np.ndarray]:
+    """``n`` seeded random states near the paper's path: P in [0.45, 0.75] x [0.15, 0.45] m,
+    phi = -pi/2 +- 0.2 rad, theta by IK, theta_dot in +-2 rad/s, tau in +-20 N m.
+    Returns arrays ``theta, theta_dot, pose, tau``, each (n, 3)."""
+    rng = np.random.default_rng(seed)
+    x, y = rng.uniform(0.45, 0.75, n), rng.uniform(0.15, 0.45, n)
+    pose = np.column_stack([x, y, -np.pi / 2 + rng.uniform(-0.2, 0.2, n)])
+    return {
+        "theta": np.stack([inverse_kinematics(p, x) for x in pose]),
+        "theta_dot": rng.uniform(-2.0, 2.0, (n, 3)),
+        "pose": pose,
+        "tau": rng.uniform(-20.0, 20.0, (n, 3)),
+    }
+
+
+def mujoco_accelerations(
+    p: RRR3Params,
+    states: dict[str, np.ndarray],
+    *,
+    closure: str = "soft",
+    model_params: RRR3Params | None = None,
+    **options,
+) -> np.ndarray:
+    """(n, 3) MuJoCo theta_ddot [rad/s^2] at ``states`` (:func:`paper_region_states`).
+    The states are built from ``p``; the MuJoCo model from ``model_params`` (default ``p``),
+    e.g. a deliberately wrong robot to show that the comparison can fail."""
+    model = make_model(p if model_params is None else model_params, **options)
+    data = mujoco.MjData(model)
+    out = []
+    for k in range(len(states["pose"])):
+        set_state(model, data, p, states["theta"][k], states["theta_dot"][k], states["pose"][k])
+        data.ctrl[:] = states["tau"][k]
+        out.append(joint_accelerations(model, data, closure=closure))
+    return np.array(out)
+
+
+def relative_errors(estimate: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Per-row ||estimate - reference|| / ||reference||."""
+    return np.linalg.norm(estimate - reference, axis=-1) / np.linalg.norm(reference, axis=-1)
+
+
+def probe_torque(t: float) -> np.ndarray:
+    """The open-loop torque of the trajectory comparison [N m]: 2 sin(3t + 2 pi i/3) + c_i,
+    c = (0.3, -0.3, 0.1). Phase-shifted so the three equal torques do not all drive the
+    light rotation mode (0.35 kg m^2), which would reach a leg singularity within 1 s; from
+    rest at the paper's start pose the platform travels ~0.16 m in x, 0.22 m in y and
+    0.08 rad in 1 s."""
+    return 2.0 * np.sin(3.0 * t + 2.0 * np.pi * np.arange(3) / 3.0) + np.array([0.3, -0.3, 0.1])
+
+
+PAPER_START_POSE = (0.5, 0.3, -np.pi / 2)
+"""The trajectory's start pose (x(0), y(0), phi_d) [m, m, rad] (paper Eqs. 14-15)."""
+
+
+def mujoco_trajectory(
+    p: RRR3Params,
+    torque,
+    *,
+    duration: float = 1.0,
+    control_dt: float = 1e-3,
+    pose0=PAPER_START_POSE,
+    theta_dot0=(0.0, 0.0, 0.0),
+    model_params: RRR3Params | None = None,
+    **options,
+) -> dict[str, np.ndarray]:
+    """MuJoCo run from ``pose0`` with joint rates ``theta_dot0`` [rad/s] under ``torque(t)``
+    [N m], held over each ``control_dt`` (zero-order hold, as
+    :meth:`rrr3_gym.simulator.Simulator.step`), with
+    ``mj_step`` at the model's timestep (which must divide ``control_dt``).
+    Returns ``pose`` (k+1, 3), ``theta`` (k+1, 3), ``closure_gap`` (k+1,) [m], ``energy``
+    (k+1,) [J] at t = 0, control_dt, ..."""
+    model = make_model(p if model_params is None else model_params, **options)
+    data = mujoco.MjData(model)
+    substeps = round(control_dt / model.opt.timestep)
+    if substeps < 1 or abs(substeps * model.opt.timestep - control_dt) > 1e-12:
+        raise InvalidInputError(
+            f"timestep {model.opt.timestep} s must divide control_dt {control_dt} s"
+        )
+    pose0 = _vector("pose0", pose0)
+    set_state(model, data, p, inverse_kinematics(p, pose0), theta_dot0, pose0)
+    n = round(duration / control_dt)
+    rec = {k: [] for k in ("pose", "theta", "closure_gap", "energy")}
+
+    def record():
+        rec["pose"].append(read_pose(data))
+        rec["theta"].append(read_state(model, data)[0])
+        rec["closure_gap"].append(np.abs(closure_residual(data)).max())
+        rec["energy"].append(mechanical_energy(model, data))
+
+    record()
+    for k in range(n):
+        data.ctrl[:] = torque(k * control_dt)
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+        record()
+    return {k: np.array(v) for k, v in rec.items()}
+
+
+def our_trajectory(
+    p: RRR3Params,
+    torque,
+    *,
+    duration: float = 1.0,
+    dt: float = 1e-3,
+    pose0=PAPER_START_POSE,
+    theta_dot0=(0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """(k+1, 3) platform poses of :class:`rrr3_gym.simulator.Simulator` for the same run."""
+    from rrr3_gym.simulator import Simulator
+
+    sim = Simulator(p, dt=dt)
+    sim.reset(pose=np.asarray(pose0, dtype=float), theta_dot=np.asarray(theta_dot0, dtype=float))
+    poses = [sim.pose]
+    for k in range(round(duration / dt)):
+        sim.step(torque(k * dt))
+        poses.append(sim.pose)
+    return np.array(poses)
+
+
+def max_pose_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """(max position difference [m], max orientation difference [rad]) of two pose runs."""
+    return (
+        float(np.linalg.norm(a[:, :2] - b[:, :2], axis=1).max()),
+        float(np.abs(_wrap(a[:, 2] - b[:, 2])).max()),
+    )
