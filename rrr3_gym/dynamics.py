@@ -60,7 +60,7 @@ def noc_matrices(p: RRR3Params, theta, theta_dot, pose) -> tuple[np.ndarray, np.
     J = np.empty((n, 3, 3))
     health = np.empty((n, 2))
     K.noc_batch(p.packed(), th, thd, ps, T, Td, J, health)
-    if np.any(health[:, 0] == 0.0):
+    if np.any(health[:, 0] < K.PARALLEL_SINGULAR_TOL):
         raise _singular_error(th, ps, health, int(np.argmin(health[:, 0])))
     return T.reshape((*batch, 21, 3)), Td.reshape((*batch, 21, 3))
 
@@ -79,7 +79,7 @@ def joint_space_dynamics(p: RRR3Params, theta, theta_dot, pose):
     J = np.empty((n, 3, 3))
     health = np.empty((n, 2))
     K.dynamics_batch(p.packed(), th, thd, ps, M, C, G, J, health)
-    if np.any(health[:, 0] == 0.0):
+    if np.any(health[:, 0] < K.PARALLEL_SINGULAR_TOL):
         raise _singular_error(th, ps, health, int(np.argmin(health[:, 0])))
     return M.reshape((*batch, 3, 3)), C.reshape((*batch, 3, 3)), G.reshape((*batch, 3))
 

@@ -119,7 +119,7 @@ def singularity_measures(p: RRR3Params, theta, pose) -> tuple[np.ndarray, np.nda
 def platform_jacobian(p: RRR3Params, theta, pose) -> np.ndarray:
     """J (..., 3, 3) with (xdot, ydot, phidot) = J theta_dot, J = A^-1 B from the
     differentiated loop closures u_i . (dC_i - dB_i) = 0. Raises SingularityError at a
-    parallel singularity."""
+    parallel singularity (Hadamard ratio of A below ``_kernels.PARALLEL_SINGULAR_TOL``)."""
     p = check_params(p)
     (th, ps), batch = broadcast_batches(
         {"theta": as_batch("theta", theta, (3,)), "pose": as_batch("pose", pose, (3,))},
@@ -131,8 +131,8 @@ def platform_jacobian(p: RRR3Params, theta, pose) -> np.ndarray:
     J = np.empty((n, 3, 3))
     health = np.empty((n, 2))
     K.noc_batch(p.packed(), th, np.zeros_like(th), ps, T, Td, J, health)
-    if np.any(health[:, 0] == 0.0):
-        k = int(np.flatnonzero(health[:, 0] == 0.0)[0])
+    if np.any(health[:, 0] < K.PARALLEL_SINGULAR_TOL):
+        k = int(np.argmin(health[:, 0]))
         raise SingularityError(
             f"parallel singularity at theta={th[k].tolist()}, pose={ps[k].tolist()}"
         )

@@ -1,0 +1,37 @@
+"""Shared fixtures: the paper's robot and seeded random states near the paper's path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rrr3_gym import RRR3Params
+from rrr3_gym.kinematics import inverse_kinematics
+
+PATH_POSE = np.array([0.5, 0.3, -np.pi / 2])  # start of the paper's trajectory (t = 0)
+
+
+@pytest.fixture(scope="session")
+def paper_params() -> RRR3Params:
+    return RRR3Params()
+
+
+def random_poses(rng: np.random.Generator, n: int) -> np.ndarray:
+    """Poses in the workspace around the paper's path: x in [0.48, 0.72], y in [0.18, 0.42],
+    phi = -pi/2 +- 0.2: all reachable, both singularity measures >= 0.3 (sampled 20000)."""
+    return np.column_stack(
+        [
+            rng.uniform(0.48, 0.72, n),
+            rng.uniform(0.18, 0.42, n),
+            -np.pi / 2 + rng.uniform(-0.2, 0.2, n),
+        ]
+    )
+
+
+def random_states(p: RRR3Params, seed: int, n: int, rate: float = 2.0):
+    rng = np.random.default_rng(seed)
+    poses = random_poses(rng, n)
+    theta = inverse_kinematics(p, poses)
+    theta_dot = rng.uniform(-rate, rate, (n, 3))
+    tau = rng.uniform(-20.0, 20.0, (n, 3))
+    return theta, theta_dot, poses, tau
