@@ -38,7 +38,7 @@ STATUS_DIVERGED = 4  # non-finite or runaway state
 PARALLEL_SINGULAR_TOL = 1e-3  # Hadamard ratio |det A| / prod |rows of A|
 SERIAL_SINGULAR_TOL = 1e-3  # |sin| of the angle between proximal and distal link
 MAX_JOINT_RATE = 1.0e3  # rad/s: beyond this the state is called divergent
-FK_STEP_TOL = 1e-9  # (m, rad): Newton step below which FK has converged (error ~ step^2)
+FK_STEP_TOL = 1e-8  # (m, rad): Newton step below which FK has converged (error ~ step^2)
 FK_MAXIT = 30
 FK_MAX_JUMP = 1e-2  # (m, rad): max distance from the predicted pose to the converged one
 FK_NEAR_SINGULAR = 0.05  # a failed FK solve closer than this to a singularity is called singular
@@ -397,9 +397,9 @@ def accel_one(pk, th, thd, pose, tau, thdd, J):
 # T_dot theta_dot are needed), and every temporary in one caller-provided workspace ``ws``
 # (numba heap-allocates each small array, which dominated the cost). tests/test_kernels.py
 # holds it equal to the readable form above (noc_matrices / dynamics_one).
-WS_SIZE = 128
+WS_SIZE = 132
 # Offsets into ``ws`` (indexing one array beats slicing views, which numba refcounts).
-_S, _R, _U, _BD, _AI, _TM, _F, _MM, _HV = 0, 6, 12, 18, 21, 30, 93, 114, 123
+_S, _R, _U, _BD, _AI, _TM, _F, _MM, _HV, _PB = 0, 6, 12, 18, 21, 30, 93, 114, 123, 126
 
 
 @njit(**_JIT)
@@ -490,6 +490,8 @@ def _accel_core(pk, th, thd, pose, tau, thdd, J, ws):
     axp = ws[_AI + 0] * b0 + ws[_AI + 1] * b1 + ws[_AI + 2] * b2
     ayp = ws[_AI + 3] * b0 + ws[_AI + 4] * b1 + ws[_AI + 5] * b2
     aphi = ws[_AI + 6] * b0 + ws[_AI + 7] * b1 + ws[_AI + 8] * b2
+    # Kept for the RK4 pose predictor: the curvature of the pose along theta_dot.
+    ws[_PB], ws[_PB + 1], ws[_PB + 2] = axp, ayp, aphi
     for q in range(63):
         ws[_TM + q] = 0.0
     # Platform (body 7 -> index 6): twist rows (omega, vx, vy) = rows (2, 0, 1) of J.
@@ -578,10 +580,11 @@ def _accel_core(pk, th, thd, pose, tau, thdd, J, ws):
 
 
 @njit(**_JIT)
-def _stage(pk, th0, thd0, pose0, J0, k_th, k_thd, h, tau, out_th, out_thd, ws):
+def _stage(pk, th0, thd0, pose0, J0, bias0, k_th, k_thd, h, tau, out_th, out_thd, ws):
     """One RK4 stage at (th0 + h k_th, thd0 + h k_thd): the pose is tracked by Newton from
-    the first-order prediction pose0 + J0 (th - th0), then Eq. 5 gives the derivatives
-    out_th = thd, out_thd = thdd. ``ws`` is the workspace (WS_SIZE + 24)."""
+    the second-order prediction pose0 + J0 (th - th0) + h^2 bias0 / 2 (bias0 = Jdot thd0,
+    the pose's curvature along the motion; error O(h^3), so one Newton step converges),
+    then Eq. 5 gives the derivatives out_th = thd, out_thd = thdd."""
     th = ws[WS_SIZE : WS_SIZE + 3]
     thd = ws[WS_SIZE + 3 : WS_SIZE + 6]
     guess = ws[WS_SIZE + 6 : WS_SIZE + 9]
@@ -596,6 +599,7 @@ def _stage(pk, th0, thd0, pose0, J0, k_th, k_thd, h, tau, out_th, out_thd, ws):
             + J0[k, 0] * (th[0] - th0[0])
             + J0[k, 1] * (th[1] - th0[1])
             + J0[k, 2] * (th[2] - th0[2])
+            + 0.5 * h * h * bias0[k]
         )
     l1 = pk[6]
     for a in range(3):
@@ -613,7 +617,7 @@ def _stage(pk, th0, thd0, pose0, J0, k_th, k_thd, h, tau, out_th, out_thd, ws):
     return _accel_core(pk, th, thd, pose, tau, out_thd, J, ws)
 
 
-RK_WS_SIZE = WS_SIZE + 24 + 9 + 30
+RK_WS_SIZE = WS_SIZE + 24 + 9 + 33
 
 
 @njit(**_JIT)
@@ -624,26 +628,29 @@ def rk4_one(pk, th, thd, pose, tau, dt, ws):
     ``ws`` is a float64 workspace of RK_WS_SIZE."""
     o = WS_SIZE + 24
     J0 = ws[o : o + 9].reshape((3, 3))
-    k = ws[o + 9 : o + 39]  # k1a k1b k2a k2b k3a k3b k4a k4b, new th
+    k = ws[o + 9 : o + 42]  # k1a k1b k2a k2b k3a k3b k4a k4b, new th, guess, bias0
     k1a, k1b = k[0:3], k[3:6]
     k2a, k2b = k[6:9], k[9:12]
     k3a, k3b = k[12:15], k[15:18]
     k4a, k4b = k[18:21], k[21:24]
     newth = k[24:27]
     guess = k[27:30]
+    bias0 = k[30:33]
     # Stage 1 at the current state: the pose is already exact, only J0 and k1 are needed.
     for a in range(3):
         k1a[a] = thd[a]
     st = accel_fast(pk, th, thd, pose, tau, k1b, J0, ws)
     if st != STATUS_OK:
         return st
-    st = _stage(pk, th, thd, pose, J0, k1a, k1b, 0.5 * dt, tau, k2a, k2b, ws)
+    for a in range(3):
+        bias0[a] = ws[_PB + a]
+    st = _stage(pk, th, thd, pose, J0, bias0, k1a, k1b, 0.5 * dt, tau, k2a, k2b, ws)
     if st != STATUS_OK:
         return st
-    st = _stage(pk, th, thd, pose, J0, k2a, k2b, 0.5 * dt, tau, k3a, k3b, ws)
+    st = _stage(pk, th, thd, pose, J0, bias0, k2a, k2b, 0.5 * dt, tau, k3a, k3b, ws)
     if st != STATUS_OK:
         return st
-    st = _stage(pk, th, thd, pose, J0, k3a, k3b, dt, tau, k4a, k4b, ws)
+    st = _stage(pk, th, thd, pose, J0, bias0, k3a, k3b, dt, tau, k4a, k4b, ws)
     if st != STATUS_OK:
         return st
     c = dt / 6.0
@@ -659,6 +666,7 @@ def rk4_one(pk, th, thd, pose, tau, dt, ws):
             + J0[q, 0] * (newth[0] - th[0])
             + J0[q, 1] * (newth[1] - th[1])
             + J0[q, 2] * (newth[2] - th[2])
+            + 0.5 * dt * dt * bias0[q]
         )
     newpose = ws[WS_SIZE + 9 : WS_SIZE + 12]
     st = fk_newton(pk, newth, guess, newpose, FK_MAX_JUMP)
