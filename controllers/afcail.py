@@ -36,9 +36,16 @@ and "iterations" suggest):
   learning (re)starts at this interval. ``goal_measure="joint"`` uses max_i |e_i| [rad]
   against ``joint_goal`` instead, for callers without a pose measurement.
 - **Projection**: after each update IN is clipped to ``inertia_bounds`` (default 0.05 to
-  1.0 kg m^2). Below ~0.05 the loop becomes too slow to cancel the start-up torques (peak
-  torque above 300 Nm at 0.04), above ~0.7 on all joints it diverges
-  (rho(I - IN M^-1) >= 1); the stopping criterion normally halts learning well inside.
+  1.0 kg m^2, 1.0 being the paper's largest initial value). Measured with a constant IN on
+  the paper's scenario, started at rest: the start-up torque peak grows as IN shrinks
+  (307 Nm at 0.05, 346 Nm at 0.01, 2800 Nm and 12 mm RMS error at 0.002), and a uniform IN
+  of 0.7 diverges (0.6 does not: the loop needs IN < 2 lambda_min(M) ~ 0.7). With the
+  paper's gains the integral term carries IN past the goal, so joints 2 and 3 end on the
+  lower bound in the paper's scenario (``scripts/reproduce.py``).
+
+Measured sensitivity (paper's scenario, 5 s): intervals of 0.02-0.2 s meet the goal (stop
+at 0.24-4.4 s), 0.5 s and longer learn too slowly to stop within 5 s; an RMS goal statistic
+stops on quiet intervals of the path and ends with 1.3 mm RMS error, hence the peak.
 
 IN over time is :attr:`AFCAIL.inertia`, whether it is learning :attr:`AFCAIL.learning`.
 """
@@ -100,7 +107,9 @@ class AFCAILConfig:
     keep_learned_inertia: bool = False
     """Learning memory that survives episodes: if True, :meth:`AFCAIL.reset` keeps the
     learned IN (iterative learning over repeated trials); if False it restores the initial
-    IN, so every episode starts alike."""
+    IN, so every episode starts alike. With a start at rest, the start-up transient leaves
+    the goal in the first interval of every episode, so a kept IN creeps down by one update
+    per episode (0.078 -> 0.073 kg m^2 on joint 1 over three more paper episodes)."""
 
     def __post_init__(self) -> None:
         inertia = check_joint_triple("initial_inertia", self.initial_inertia, "kg m^2")

@@ -767,10 +767,9 @@ def write_report(claims: list[dict], table: list[dict], figures: list[Path], out
         "|---|---|---|---|---|---|",
     ]
     for c in claims:
-        lines.append(
-            f"| {c['id']} | {c['figure']} | {c['claim']} | {c['criterion']} | {c['measured']} | "
-            f"**{c['verdict']}** |"
-        )
+        cells = [c["id"], c["figure"], c["claim"], c["criterion"], c["measured"]]
+        cells = [cell.replace("|", "\\|") for cell in cells]  # |torque| inside a table cell
+        lines.append("| " + " | ".join(cells) + f" | **{c['verdict']}** |")
     lines += [
         "",
         "## Errors and torques per controller",
