@@ -42,7 +42,7 @@ class Args:
     out: Path = Path("results")
     """folder for the PNG figures, claims.md and claims.json (created if missing)"""
     figures: bool = True
-    """write the figures (--no-figures: only claims.md / claims.json)"""
+    """write the PNG figures too (--no-figures: only claims.md and claims.json)"""
 
 
 DURATION = 5.0
