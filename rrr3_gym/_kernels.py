@@ -155,7 +155,7 @@ def fk_newton(pk, th, guess, pose, max_jump):
     assembly-mode jump. Scalar code: this runs five times per RK4 step."""
     l1 = pk[6]
     return _fk_core(
-        pk, th, guess, pose, max_jump,
+        pk, guess[0], guess[1], guess[2], pose, 0, max_jump,
         pk[0] + l1 * math.cos(th[0]), pk[1] + l1 * math.sin(th[0]),
         pk[2] + l1 * math.cos(th[1]), pk[3] + l1 * math.sin(th[1]),
         pk[4] + l1 * math.cos(th[2]), pk[5] + l1 * math.sin(th[2]),
@@ -163,11 +163,13 @@ def fk_newton(pk, th, guess, pose, max_jump):
 
 
 @njit(**_JIT)
-def _fk_core(pk, th, guess, pose, max_jump, bx0, by0, bx1, by1, bx2, by2):
-    """:func:`fk_newton` given the elbow positions B_i (shared with the dynamics)."""
+def _fk_core(pk, gx, gy, gphi, out, o_out, max_jump, bx0, by0, bx1, by1, bx2, by2):
+    """:func:`fk_newton` from the guess (gx, gy, gphi), given the elbow positions B_i
+    (shared with the dynamics); the pose is written to out[o_out:o_out + 3]. Scalars and
+    offsets only: no array views in the hot path."""
     l2, l3 = pk[7], pk[8]
     l2sq = l2 * l2
-    x, y, phi = guess[0], guess[1], guess[2]
+    x, y, phi = gx, gy, gphi
     ca0, ca1, ca2 = pk[31], pk[32], pk[33]
     sa0, sa1, sa2 = pk[34], pk[35], pk[36]
     for _ in range(FK_MAXIT):
@@ -203,10 +205,19 @@ def _fk_core(pk, th, guess, pose, max_jump, bx0, by0, bx1, by1, bx2, by2):
         # Newton converges quadratically: after a step below FK_STEP_TOL the error left is
         # ~FK_STEP_TOL^2, i.e. at machine precision, so no extra residual evaluation.
         if max(abs(dx), abs(dy), abs(dp)) < FK_STEP_TOL:
-            pose[0], pose[1], pose[2] = x, y, phi
-            jump = max(abs(x - guess[0]), abs(y - guess[1]), abs(phi - guess[2]))
-            return _fk_failure(pk, th, guess) if jump > max_jump else STATUS_OK
-    pose[0], pose[1], pose[2] = x, y, phi
+            out[o_out], out[o_out + 1], out[o_out + 2] = x, y, phi
+            jump = max(abs(x - gx), abs(y - gy), abs(phi - gphi))
+            if jump <= max_jump:
+                return STATUS_OK
+            break
+    out[o_out], out[o_out + 1], out[o_out + 2] = x, y, phi
+    # Rare path: rebuild theta from the elbows to classify the failure.
+    th = np.empty(3)
+    th[0] = math.atan2(by0 - pk[1], bx0 - pk[0])
+    th[1] = math.atan2(by1 - pk[3], bx1 - pk[2])
+    th[2] = math.atan2(by2 - pk[5], bx2 - pk[4])
+    guess = np.empty(3)
+    guess[0], guess[1], guess[2] = gx, gy, gphi
     return _fk_failure(pk, th, guess)
 
 
@@ -397,9 +408,10 @@ def accel_one(pk, th, thd, pose, tau, thdd, J):
 # T_dot theta_dot are needed), and every temporary in one caller-provided workspace ``ws``
 # (numba heap-allocates each small array, which dominated the cost). tests/test_kernels.py
 # holds it equal to the readable form above (noc_matrices / dynamics_one).
-WS_SIZE = 132
+WS_SIZE = 138
 # Offsets into ``ws`` (indexing one array beats slicing views, which numba refcounts).
-_S, _R, _U, _BD, _AI, _TM, _F, _MM, _HV, _PB = 0, 6, 12, 18, 21, 30, 93, 114, 123, 126
+_S, _R, _U, _BD, _AI, _TM, _F, _MM, _HV, _PB, _POSE = 0, 6, 12, 18, 21, 30, 93, 114, 123, 126, 129
+_STH, _STHD = 132, 135  # a stage's theta and theta_dot
 
 
 @njit(**_JIT)
@@ -412,23 +424,30 @@ def accel_fast(pk, th, thd, pose, tau, thdd, J, ws):
     for i in range(3):
         ws[_S + 2 * i] = l1 * math.cos(th[i])
         ws[_S + 2 * i + 1] = l1 * math.sin(th[i])
-    return _accel_core(pk, th, thd, pose, tau, thdd, J, ws)
+    for i in range(3):
+        ws[_STHD + i] = thd[i]
+        ws[_POSE + i] = pose[i]
+    return _accel_core(pk, ws, _STHD, _POSE, tau, thdd.reshape((1, 3)), 0, J)
 
 
 @njit(**_JIT)
-def _accel_core(pk, th, thd, pose, tau, thdd, J, ws):
+def _accel_core(pk, ws, o_thd, o_pose, tau, out, r_out, J):
     """:func:`accel_fast` with s_i = B_i - O_i already in ws[_S:_S + 6] (trig is most of
-    the cost, so a stage computes it once for FK and dynamics)."""
+    the cost, so a stage computes it once for FK and dynamics), the rates and pose read
+    from ws[o_thd:o_thd + 3], ws[o_pose:o_pose + 3], theta_ddot written to out[r_out].
+    Indices instead of array views: numba reference-counts every view."""
     l1, l2, l3 = pk[6], pk[7], pk[8]
     gx, gy = pk[26], pk[27]
     inv_l2sq = 1.0 / (l2 * l2)
-    cp, sp = l3 * math.cos(pose[2]), l3 * math.sin(pose[2])
+    cp, sp = l3 * math.cos(ws[o_pose + 2]), l3 * math.sin(ws[o_pose + 2])
     for i in range(3):
         # r_i = -l3 R(phi) (cos a_i, sin a_i)
         ws[_R + 2 * i] = -(cp * pk[31 + i] - sp * pk[34 + i])
         ws[_R + 2 * i + 1] = -(sp * pk[31 + i] + cp * pk[34 + i])
-        ws[_U + 2 * i] = pose[0] + ws[_R + 2 * i] - pk[2 * i] - ws[_S + 2 * i]
-        ws[_U + 2 * i + 1] = pose[1] + ws[_R + 2 * i + 1] - pk[2 * i + 1] - ws[_S + 2 * i + 1]
+        ws[_U + 2 * i] = ws[o_pose + 0] + ws[_R + 2 * i] - pk[2 * i] - ws[_S + 2 * i]
+        ws[_U + 2 * i + 1] = (
+            ws[o_pose + 1] + ws[_R + 2 * i + 1] - pk[2 * i + 1] - ws[_S + 2 * i + 1]
+        )
         ws[_BD + i] = ws[_S + 2 * i] * ws[_U + 2 * i + 1] - ws[_S + 2 * i + 1] * ws[_U + 2 * i]
     # A rows [u_i, cross(r_i, u_i)]; its inverse by the adjugate.
     a00, a01, a02 = ws[_U + 0], ws[_U + 1], ws[_R + 0] * ws[_U + 1] - ws[_R + 1] * ws[_U + 0]
@@ -462,23 +481,23 @@ def _accel_core(pk, th, thd, pose, tau, thdd, J, ws):
     for k in range(3):
         for j in range(3):
             J[k, j] = ws[_AI + 3 * k + j] * ws[_BD + j]
-    xd = J[0, 0] * thd[0] + J[0, 1] * thd[1] + J[0, 2] * thd[2]
-    yd = J[1, 0] * thd[0] + J[1, 1] * thd[1] + J[1, 2] * thd[2]
-    phid = J[2, 0] * thd[0] + J[2, 1] * thd[1] + J[2, 2] * thd[2]
+    xd = J[0, 0] * ws[o_thd + 0] + J[0, 1] * ws[o_thd + 1] + J[0, 2] * ws[o_thd + 2]
+    yd = J[1, 0] * ws[o_thd + 0] + J[1, 1] * ws[o_thd + 1] + J[1, 2] * ws[o_thd + 2]
+    phid = J[2, 0] * ws[o_thd + 0] + J[2, 1] * ws[o_thd + 1] + J[2, 2] * ws[o_thd + 2]
     # Platform bias acceleration: A a_p = b, b_i = -|w_i|^2 + phid^2 u.r - thd_i^2 u.s.
     b0 = 0.0
     b1 = 0.0
     b2 = 0.0
     for i in range(3):
-        wx = xd - phid * ws[_R + 2 * i + 1] + thd[i] * ws[_S + 2 * i + 1]
-        wy = yd + phid * ws[_R + 2 * i] - thd[i] * ws[_S + 2 * i]
+        wx = xd - phid * ws[_R + 2 * i + 1] + ws[o_thd + i] * ws[_S + 2 * i + 1]
+        wy = yd + phid * ws[_R + 2 * i] - ws[o_thd + i] * ws[_S + 2 * i]
         bi = (
             -(wx * wx + wy * wy)
             + phid
             * phid
             * (ws[_U + 2 * i] * ws[_R + 2 * i] + ws[_U + 2 * i + 1] * ws[_R + 2 * i + 1])
-            - thd[i]
-            * thd[i]
+            - ws[o_thd + i]
+            * ws[o_thd + i]
             * (ws[_U + 2 * i] * ws[_S + 2 * i] + ws[_U + 2 * i + 1] * ws[_S + 2 * i + 1])
         )
         if i == 0:
@@ -513,8 +532,8 @@ def _accel_core(pk, th, thd, pose, tau, thdd, J, ws):
         ws[_TM + 9 * i + 3 + i] = -0.5 * sy
         ws[_TM + 9 * i + 6 + i] = 0.5 * sx
         ws[_F + 3 * i] = 0.0
-        ws[_F + 3 * i + 1] = mp * (-0.5 * thd[i] * thd[i] * sx - gx)
-        ws[_F + 3 * i + 2] = mp * (-0.5 * thd[i] * thd[i] * sy - gy)
+        ws[_F + 3 * i + 1] = mp * (-0.5 * ws[o_thd + i] * ws[o_thd + i] * sx - gx)
+        ws[_F + 3 * i + 2] = mp * (-0.5 * ws[o_thd + i] * ws[o_thd + i] * sy - gy)
         # Distal link i (body 4+i -> index 3+i): columns of Cdot_i and Bdot_i.
         base = 9 * (3 + i)
         for j in range(3):
@@ -528,8 +547,8 @@ def _accel_core(pk, th, thd, pose, tau, thdd, J, ws):
         # Bias: C''_i = a_p + aphi E r_i - phid^2 r_i, B''_i = -thd_i^2 s_i.
         ccx = axp - aphi * ry - phid * phid * rx
         ccy = ayp + aphi * rx - phid * phid * ry
-        bbx = -thd[i] * thd[i] * sx
-        bby = -thd[i] * thd[i] * sy
+        bbx = -ws[o_thd + i] * ws[o_thd + i] * sx
+        bby = -ws[o_thd + i] * ws[o_thd + i] * sy
         md, Id = pk[15 + i], pk[22 + i]
         ws[_F + 3 * (3 + i)] = Id * (ux * (ccy - bby) - uy * (ccx - bbx)) * inv_l2sq
         ws[_F + 3 * (3 + i) + 1] = md * (0.5 * (bbx + ccx) - gx)
@@ -570,138 +589,114 @@ def _accel_core(pk, th, thd, pose, tau, thdd, J, ws):
     if not (detm > 0.0):
         return STATUS_SINGULAR
     im = 1.0 / detm
-    thdd[0] = (d00 * q0 + d01 * q1 + d02 * q2) * im
-    thdd[1] = (d01 * q0 + d11 * q1 + d12 * q2) * im
-    thdd[2] = (d02 * q0 + d12 * q1 + d22 * q2) * im
+    out[r_out, 0] = (d00 * q0 + d01 * q1 + d02 * q2) * im
+    out[r_out, 1] = (d01 * q0 + d11 * q1 + d12 * q2) * im
+    out[r_out, 2] = (d02 * q0 + d12 * q1 + d22 * q2) * im
     for a in range(3):
-        if not math.isfinite(thdd[a]):
+        if not math.isfinite(out[r_out, a]):
             return STATUS_DIVERGED
     return STATUS_OK
 
 
 @njit(**_JIT)
-def _stage(pk, th0, thd0, pose0, J0, bias0, k_th, k_thd, h, tau, out_th, out_thd, ws):
-    """One RK4 stage at (th0 + h k_th, thd0 + h k_thd): the pose is tracked by Newton from
-    the second-order prediction pose0 + J0 (th - th0) + h^2 bias0 / 2 (bias0 = Jdot thd0,
-    the pose's curvature along the motion; error O(h^3), so one Newton step converges),
-    then Eq. 5 gives the derivatives out_th = thd, out_thd = thdd."""
-    th = ws[WS_SIZE : WS_SIZE + 3]
-    thd = ws[WS_SIZE + 3 : WS_SIZE + 6]
-    guess = ws[WS_SIZE + 6 : WS_SIZE + 9]
-    pose = ws[WS_SIZE + 9 : WS_SIZE + 12]
-    J = ws[WS_SIZE + 12 : WS_SIZE + 21].reshape((3, 3))
-    for a in range(3):
-        th[a] = th0[a] + h * k_th[a]
-        thd[a] = thd0[a] + h * k_thd[a]
-    for k in range(3):
-        guess[k] = (
-            pose0[k]
-            + J0[k, 0] * (th[0] - th0[0])
-            + J0[k, 1] * (th[1] - th0[1])
-            + J0[k, 2] * (th[2] - th0[2])
-            + 0.5 * h * h * bias0[k]
-        )
+def _stage(pk, th0, thd0, pose0, J0, kb, r_k, h, tau, r_out, ws, J):
+    """One RK4 stage at (th0 + h kb[r_k], thd0 + h kb[r_k + 1]): the pose is tracked by
+    Newton from the second-order prediction pose0 + J0 (th - th0) + h^2 bias0 / 2 (bias0 =
+    Jdot thd0 in kb[10], the pose's curvature along the motion; error O(h^3), so one Newton
+    step converges), then Eq. 5 gives the derivatives kb[r_out] = thd, kb[r_out + 1] = thdd.
+    Rows and offsets instead of array views (numba reference-counts every view)."""
     l1 = pk[6]
     for a in range(3):
-        ws[_S + 2 * a] = l1 * math.cos(th[a])
-        ws[_S + 2 * a + 1] = l1 * math.sin(th[a])
-    st = _fk_core(
-        pk, th, guess, pose, FK_MAX_JUMP,
+        th = th0[a] + h * kb[r_k, a]
+        ws[_STH + a] = th
+        ws[_STHD + a] = thd0[a] + h * kb[r_k + 1, a]
+        kb[r_out, a] = ws[_STHD + a]
+        ws[_S + 2 * a] = l1 * math.cos(th)
+        ws[_S + 2 * a + 1] = l1 * math.sin(th)
+    d0, d1, d2 = ws[_STH] - th0[0], ws[_STH + 1] - th0[1], ws[_STH + 2] - th0[2]
+    c = 0.5 * h * h
+    code = _fk_core(
+        pk,
+        pose0[0] + J0[0, 0] * d0 + J0[0, 1] * d1 + J0[0, 2] * d2 + c * kb[10, 0],
+        pose0[1] + J0[1, 0] * d0 + J0[1, 1] * d1 + J0[1, 2] * d2 + c * kb[10, 1],
+        pose0[2] + J0[2, 0] * d0 + J0[2, 1] * d1 + J0[2, 2] * d2 + c * kb[10, 2],
+        ws, _POSE, FK_MAX_JUMP,
         pk[0] + ws[_S], pk[1] + ws[_S + 1], pk[2] + ws[_S + 2],
         pk[3] + ws[_S + 3], pk[4] + ws[_S + 4], pk[5] + ws[_S + 5],
     )  # fmt: skip
-    if st != STATUS_OK:
-        return st
-    for a in range(3):
-        out_th[a] = thd[a]
-    return _accel_core(pk, th, thd, pose, tau, out_thd, J, ws)
-
-
-RK_WS_SIZE = WS_SIZE + 24 + 9 + 33
+    if code != STATUS_OK:
+        return code
+    return _accel_core(pk, ws, _STHD, _POSE, tau, kb, r_out + 1, J)
 
 
 @njit(**_JIT)
-def rk4_one(pk, th, thd, pose, tau, dt, ws):
+def rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J):
     """One classical RK4 step of (th, thd) under a constant joint torque ``tau`` [Nm] over
     ``dt`` [s]; the pose is re-solved by FK at every stage, so the loop closures never
     drift. Updates th, thd, pose in place only on success; returns a status code.
-    ``ws`` is a float64 workspace of RK_WS_SIZE."""
-    o = WS_SIZE + 24
-    J0 = ws[o : o + 9].reshape((3, 3))
-    k = ws[o + 9 : o + 42]  # k1a k1b k2a k2b k3a k3b k4a k4b, new th, guess, bias0
-    k1a, k1b = k[0:3], k[3:6]
-    k2a, k2b = k[6:9], k[9:12]
-    k3a, k3b = k[12:15], k[15:18]
-    k4a, k4b = k[18:21], k[21:24]
-    newth = k[24:27]
-    guess = k[27:30]
-    bias0 = k[30:33]
+    Buffers: ``ws`` (RK_WS_SIZE,), ``kb`` (RK_KB_ROWS, 3), ``J0``, ``J`` (3, 3)."""
+    # kb rows: 0-7 k1a k1b k2a k2b k3a k3b k4a k4b; 8 new th; 9 new thd; 10 bias0.
     # Stage 1 at the current state: the pose is already exact, only J0 and k1 are needed.
+    l1 = pk[6]
     for a in range(3):
-        k1a[a] = thd[a]
-    st = accel_fast(pk, th, thd, pose, tau, k1b, J0, ws)
-    if st != STATUS_OK:
-        return st
+        kb[0, a] = thd[a]
+        ws[_STHD + a] = thd[a]
+        ws[_POSE + a] = pose[a]
+        ws[_S + 2 * a] = l1 * math.cos(th[a])
+        ws[_S + 2 * a + 1] = l1 * math.sin(th[a])
+    code = _accel_core(pk, ws, _STHD, _POSE, tau, kb, 1, J0)
+    if code != STATUS_OK:
+        return code
     for a in range(3):
-        bias0[a] = ws[_PB + a]
-    st = _stage(pk, th, thd, pose, J0, bias0, k1a, k1b, 0.5 * dt, tau, k2a, k2b, ws)
-    if st != STATUS_OK:
-        return st
-    st = _stage(pk, th, thd, pose, J0, bias0, k2a, k2b, 0.5 * dt, tau, k3a, k3b, ws)
-    if st != STATUS_OK:
-        return st
-    st = _stage(pk, th, thd, pose, J0, bias0, k3a, k3b, dt, tau, k4a, k4b, ws)
-    if st != STATUS_OK:
-        return st
+        kb[10, a] = ws[_PB + a]
+    for r_k, h, r_out in ((0, 0.5 * dt, 2), (2, 0.5 * dt, 4), (4, dt, 6)):
+        code = _stage(pk, th, thd, pose, J0, kb, r_k, h, tau, r_out, ws, J)
+        if code != STATUS_OK:
+            return code
     c = dt / 6.0
     for a in range(3):
-        newth[a] = th[a] + c * (k1a[a] + 2.0 * k2a[a] + 2.0 * k3a[a] + k4a[a])
-        nthd = thd[a] + c * (k1b[a] + 2.0 * k2b[a] + 2.0 * k3b[a] + k4b[a])
-        if not (math.isfinite(nthd) and abs(nthd) < MAX_JOINT_RATE):
+        kb[8, a] = th[a] + c * (kb[0, a] + 2.0 * kb[2, a] + 2.0 * kb[4, a] + kb[6, a])
+        kb[9, a] = thd[a] + c * (kb[1, a] + 2.0 * kb[3, a] + 2.0 * kb[5, a] + kb[7, a])
+        if not (math.isfinite(kb[9, a]) and abs(kb[9, a]) < MAX_JOINT_RATE):
             return STATUS_DIVERGED
-        k4b[a] = nthd  # k4b is no longer needed: reuse it for the new rates
-    for q in range(3):
-        guess[q] = (
-            pose[q]
-            + J0[q, 0] * (newth[0] - th[0])
-            + J0[q, 1] * (newth[1] - th[1])
-            + J0[q, 2] * (newth[2] - th[2])
-            + 0.5 * dt * dt * bias0[q]
-        )
-    newpose = ws[WS_SIZE + 9 : WS_SIZE + 12]
-    st = fk_newton(pk, newth, guess, newpose, FK_MAX_JUMP)
-    if st != STATUS_OK:
-        return st
+    d0, d1, d2 = kb[8, 0] - th[0], kb[8, 1] - th[1], kb[8, 2] - th[2]
+    h2 = 0.5 * dt * dt
+    code = _fk_core(
+        pk,
+        pose[0] + J0[0, 0] * d0 + J0[0, 1] * d1 + J0[0, 2] * d2 + h2 * kb[10, 0],
+        pose[1] + J0[1, 0] * d0 + J0[1, 1] * d1 + J0[1, 2] * d2 + h2 * kb[10, 1],
+        pose[2] + J0[2, 0] * d0 + J0[2, 1] * d1 + J0[2, 2] * d2 + h2 * kb[10, 2],
+        ws, _POSE, FK_MAX_JUMP,
+        pk[0] + l1 * math.cos(kb[8, 0]), pk[1] + l1 * math.sin(kb[8, 0]),
+        pk[2] + l1 * math.cos(kb[8, 1]), pk[3] + l1 * math.sin(kb[8, 1]),
+        pk[4] + l1 * math.cos(kb[8, 2]), pk[5] + l1 * math.sin(kb[8, 2]),
+    )  # fmt: skip
+    if code != STATUS_OK:
+        return code
     for a in range(3):
-        th[a] = newth[a]
-        thd[a] = k4b[a]
-        pose[a] = newpose[a]
+        th[a] = kb[8, a]
+        thd[a] = kb[9, a]
+        pose[a] = ws[_POSE + a]
+    return STATUS_OK
+
+
+RK_WS_SIZE = WS_SIZE
+RK_KB_ROWS = 11
+
+
+@njit(**_JIT)
+def rk4_robot(pk, th, thd, pose, tau, dt, n_steps, t, ws, kb, J0, J):
+    """``n_steps`` RK4 steps of one robot (rows of the batch arrays); returns the status
+    and advances t[0] by dt per completed step."""
+    for _ in range(n_steps):
+        code = rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J)
+        if code != STATUS_OK:
+            return code
+        t[0] += dt
     return STATUS_OK
 
 
 # ---------------------------------------------------------------- batched loops
-@njit(cache=True, nogil=True, parallel=True)
-def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t):
-    """:func:`rk4_batch` with robots split over threads (each robot's result is the same as
-    in the serial loop: robots are independent). Returns the number of new failures."""
-    n = th.shape[0]
-    shared = pk.ndim == 1
-    failed = np.zeros(n, dtype=np.int64)
-    for i in prange(n):
-        if status[i] != STATUS_OK:
-            continue
-        ws = np.empty(RK_WS_SIZE)
-        pki = pk if shared else pk[i]
-        for _ in range(n_steps):
-            st = rk4_one(pki, th[i], thd[i], pose[i], tau[i], dt, ws)
-            if st != STATUS_OK:
-                status[i] = st
-                failed[i] = 1
-                break
-            t[i] += dt
-    return failed.sum()
-
-
 @njit(**_JIT)
 def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     """``n_steps`` RK4 steps of dt for N robots (arrays (N, 3)) under a torque held over
@@ -711,19 +706,60 @@ def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     n = th.shape[0]
     shared = pk.ndim == 1
     ws = np.empty(RK_WS_SIZE)
+    kb = np.empty((RK_KB_ROWS, 3))
+    J0 = np.empty((3, 3))
+    J = np.empty((3, 3))
     failed = 0
     for i in range(n):
         if status[i] != STATUS_OK:
             continue
         pki = pk if shared else pk[i]
-        for _ in range(n_steps):
-            st = rk4_one(pki, th[i], thd[i], pose[i], tau[i], dt, ws)
-            if st != STATUS_OK:
-                status[i] = st
-                failed += 1
-                break
-            t[i] += dt
+        code = rk4_robot(
+            pki, th[i], thd[i], pose[i], tau[i], dt, n_steps, t[i : i + 1], ws, kb, J0, J
+        )
+        if code != STATUS_OK:
+            status[i] = code
+            failed += 1
     return failed
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks):
+    """:func:`rk4_batch` with the robots split in contiguous chunks over the numba threads
+    (each robot's result is bitwise the same as in the serial loop: robots are independent).
+    ``n_chunks``: how many chunks (a few per thread). Returns the number of new failures."""
+    n = th.shape[0]
+    n_chunks = max(1, min(n, n_chunks))
+    failed = np.zeros(n_chunks, dtype=np.int64)
+    for c in prange(n_chunks):
+        lo = c * n // n_chunks
+        hi = (c + 1) * n // n_chunks
+        failed[c] = (
+            rk4_batch(
+                pk,
+                th[lo:hi],
+                thd[lo:hi],
+                pose[lo:hi],
+                tau[lo:hi],
+                dt,
+                n_steps,
+                status[lo:hi],
+                t[lo:hi],
+            )
+            if pk.ndim == 1
+            else rk4_batch(
+                pk[lo:hi],
+                th[lo:hi],
+                thd[lo:hi],
+                pose[lo:hi],
+                tau[lo:hi],
+                dt,
+                n_steps,
+                status[lo:hi],
+                t[lo:hi],
+            )
+        )
+    return failed.sum()
 
 
 @njit(**_JIT)

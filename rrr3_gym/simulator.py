@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
 from rrr3_gym import _kernels as K
@@ -97,7 +98,11 @@ class Simulator:
         if parallel not in (None, True, False):
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
         use_parallel = self.num_robots >= 64 if parallel is None else parallel
-        self._rk4 = K.rk4_batch_parallel if use_parallel else K.rk4_batch
+        if use_parallel:
+            chunks = 4 * numba.get_num_threads()
+            self._rk4 = lambda *a: K.rk4_batch_parallel(*a, chunks)
+        else:
+            self._rk4 = K.rk4_batch
         n = self.num_robots
         self._theta = np.zeros((n, 3))
         self._theta_dot = np.zeros((n, 3))
