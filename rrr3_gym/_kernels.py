@@ -383,26 +383,6 @@ def dynamics_one(pk, th, thd, pose, M, C, G, J):
     return par, ser
 
 
-@njit(**_JIT)
-def accel_one(pk, th, thd, pose, tau, thdd, J):
-    """Forward dynamics: solve M thdd = tau - C thd - G (Eq. 5). Returns a status code."""
-    M = np.empty((3, 3))
-    C = np.empty((3, 3))
-    G = np.empty(3)
-    par, ser = dynamics_one(pk, th, thd, pose, M, C, G, J)
-    if par < PARALLEL_SINGULAR_TOL or ser < SERIAL_SINGULAR_TOL:
-        return STATUS_SINGULAR
-    rhs = np.empty(3)
-    for a in range(3):
-        rhs[a] = tau[a] - G[a] - (C[a, 0] * thd[0] + C[a, 1] * thd[1] + C[a, 2] * thd[2])
-    if solve3(M, rhs, thdd) == 0.0:
-        return STATUS_SINGULAR
-    for a in range(3):
-        if not math.isfinite(thdd[a]):
-            return STATUS_DIVERGED
-    return STATUS_OK
-
-
 # ------------------------------------------------------------ fast form (hot path)
 # The same Eqs. 5-8 arranged for speed: no T_dot matrix (only the bias accelerations
 # T_dot theta_dot are needed), and every temporary in one caller-provided workspace ``ws``
@@ -795,9 +775,3 @@ def noc_batch(pk, th, thd, pose, T, Td, J, health_out):
 def ik_batch(pk, pose, th, status):
     for i in range(pose.shape[0]):
         status[i] = ik_one(pk, pose[i], th[i])
-
-
-@njit(**_JIT)
-def fk_batch(pk, th, guess, pose, max_jump, status):
-    for i in range(th.shape[0]):
-        status[i] = fk_newton(pk, th[i], guess[i], pose[i], max_jump)
