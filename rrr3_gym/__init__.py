@@ -28,3 +28,21 @@ __all__ = [
     "DivergenceError",
 ]
 __version__ = "0.1.0"
+
+
+def _register_envs() -> None:
+    """``RRR3Track-v0`` (single env) with its native batched form for ``gym.make_vec``."""
+    from gymnasium.envs.registration import register, registry
+
+    if "RRR3Track-v0" in registry:  # importlib.reload must not warn about re-registration
+        return
+    register(
+        id="RRR3Track-v0",
+        entry_point="rrr3_gym.envs.rrr3_track:RRR3TrackEnv",
+        vector_entry_point="rrr3_gym.envs.vector:RRR3TrackVectorEnv",
+        # one 5 s period of the paper's path at frame_skip = 10, dt = 1 ms
+        max_episode_steps=500,
+    )
+
+
+_register_envs()

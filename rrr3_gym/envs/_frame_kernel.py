@@ -1,0 +1,398 @@
+"""The environment's hot loop in one compiled call: ``frame_skip`` x (measurement, base
+controller, RK4 step) for every robot of a batch, then the observation, errors and reward.
+
+One sample per physics step ``dt``, exactly as :mod:`rrr3_gym.closed_loop` (so a zero
+residual reproduces the base controller of the reference loop):
+
+1. the state at ``t_k = k dt`` and the disturbance ``d(t_k)``;
+2. the measured joint acceleration under the torque applied in the previous step,
+   ``theta_ddot_k = forward_dynamics(tau_{k-1} + d(t_k))`` (the accelerometer reading before
+   the new command acts: AFC's one-sample delay);
+3. ``tau_k = base(t_k, ...) + residual`` (or the agent's torque without a base controller);
+4. RK4 over ``[t_k, t_k + dt]`` with ``tau_k + d(t_k)`` held (zero-order hold).
+
+The measurement of step 2 at the end of a frame is the observation's measured acceleration
+and is reused by the first sample of the next frame.
+
+Arrays (rows = robots):
+
+- ``phys`` (N, PHYS_SIZE): theta, theta_dot, pose, last applied control torque, measured
+  acceleration, platform Jacobian J (offsets ``P_*``);
+- ``ctrl`` (N, STATE_SIZE): controller state (:mod:`rrr3_gym.envs._control_kernels`);
+- ``istate`` (N, 4) int64: status (``STATUS_*``), physics step k since reset, start step of
+  the reference chunk, start step of the disturbance chunk;
+- ``ref`` (R, L, 12): per physics step pose_d, theta_d, theta_dot_d, pose_rate_d; R = 1 for
+  one shared periodic table (indexed k mod L), R = N for per-robot chunks starting at
+  ``istate[:, 2]``;
+- ``dist`` (N, Ld, 3): disturbance torques [Nm] per physics step from ``istate[:, 3]``;
+- ``obs`` (N, obs_dim) and ``out`` (N, OUT_SIZE) (offsets ``O_*``) are written.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from rrr3_gym._kernels import (
+    RK_KB_ROWS,
+    RK_WS_SIZE,
+    STATUS_OK,
+    WS_SIZE,
+    accel_fast,
+    rk4_one,
+)
+from rrr3_gym.envs._control_kernels import (
+    KIND_AFC,
+    KIND_AFCAIL,
+    KIND_NONE,
+    S_IN,
+    S_INTEGRAL,
+    S_LEARNING,
+    control_one,
+    wrap,
+)
+
+# --- observation scales (documented in the env's docstring; tests hold them equal) --------
+JOINT_ERROR_SCALE = 0.01  # [rad]
+JOINT_RATE_ERROR_SCALE = 0.1  # [rad/s]
+POSITION_ERROR_SCALE = 0.01  # [m]
+ORIENTATION_ERROR_SCALE = 0.01  # [rad]
+POSE_RATE_ERROR_SCALE = 0.1  # [m/s] for xdot, ydot; [rad/s] for phidot
+JOINT_RATE_SCALE = 1.0  # [rad/s]
+ACCELERATION_SCALE = 10.0  # [rad/s^2]
+TORQUE_SCALE = 50.0  # [Nm]
+INTEGRAL_SCALE = 0.01  # [rad s]
+INERTIA_SCALE = 1.0  # [kg m^2]
+
+# Observation slices: (name, start, size, scale, unit)
+OBS_FIELDS = (
+    ("joint_error", 0, 3, JOINT_ERROR_SCALE, "rad"),
+    ("joint_rate_error", 3, 3, JOINT_RATE_ERROR_SCALE, "rad/s"),
+    ("position_error_xy", 6, 2, POSITION_ERROR_SCALE, "m"),
+    ("orientation_error", 8, 1, ORIENTATION_ERROR_SCALE, "rad"),
+    ("pose_rate_error", 9, 3, POSE_RATE_ERROR_SCALE, "m/s, m/s, rad/s"),
+    ("phase", 12, 2, 1.0, "-"),
+    ("reference_joint_rate", 14, 3, JOINT_RATE_SCALE, "rad/s"),
+    ("measured_acceleration", 17, 3, ACCELERATION_SCALE, "rad/s^2"),
+    ("applied_torque", 20, 3, TORQUE_SCALE, "Nm"),
+    ("pid_integral", 23, 3, INTEGRAL_SCALE, "rad s"),
+    ("IN", 26, 3, INERTIA_SCALE, "kg m^2"),
+    ("learning", 29, 1, 1.0, "-"),
+)
+OBS_BASE_SIZE = 23  # every mode
+OBS_PID_SIZE = 26  # + PID integral
+OBS_AFC_SIZE = 30  # + IN, learning
+
+
+def obs_size(kind: int) -> int:
+    if kind == KIND_NONE:
+        return OBS_BASE_SIZE
+    if kind in (KIND_AFC, KIND_AFCAIL):
+        return OBS_AFC_SIZE
+    return OBS_PID_SIZE
+
+
+# --- phys layout ---------------------------------------------------------------------------
+P_TH, P_THD, P_POSE, P_TAU, P_THDD, P_J = 0, 3, 6, 9, 12, 15
+PHYS_SIZE = 24
+
+# --- istate layout -------------------------------------------------------------------------
+I_STATUS, I_STEP, I_REF_START, I_DIST_START = 0, 1, 2, 3
+ISTATE_SIZE = 4
+
+# --- env configuration vector --------------------------------------------------------------
+E_KIND = 0  # controller kind
+E_FS = 1  # frame_skip
+E_DT = 2  # physics step [s]
+E_GAIN = 3  # Nm per action unit (residual_scale or action_scale)
+E_W_POS, E_W_ORI, E_W_EFF = 4, 5, 6  # reward weights
+E_S_POS, E_S_ORI, E_S_TAU = 7, 8, 9  # reward scales [m], [rad], [Nm]
+E_PHASE_PERIOD = 10  # [s]
+E_REF_PERIODIC = 11  # 1: ref is one table indexed k mod L
+ECFG_SIZE = 12
+
+# --- out layout ----------------------------------------------------------------------------
+O_POSITION_ERROR = 0  # [m]
+O_ORIENTATION_ERROR = 1  # [rad]
+O_JOINT_ERROR = 2  # (3) [rad]
+O_TORQUE = 5  # (3) control torque of the last physics step [Nm]
+O_BASE_TORQUE = 8  # (3) base controller torque of the last physics step [Nm]
+O_DISTURBANCE = 11  # (3) disturbance at the end of the step [Nm]
+O_REWARD = 14
+O_R_POS, O_R_ORI, O_R_EFF = 15, 16, 17  # reward terms (their sum is the reward)
+O_EFFORT = 18  # mean over the frame of mean_i (tau_i / torque_scale)^2
+O_POSE = 19  # (3) platform pose at the end of the step
+O_POSE_D = 22  # (3) desired pose at the end of the step
+OUT_SIZE = 25
+
+# flags
+F_FAILED, F_REF_REFILL, F_DIST_REFILL, F_BAD_ACTION = 0, 1, 2, 3
+FLAGS_SIZE = 4
+
+_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+
+
+@njit(**_JIT)
+def _ref_index(ecfg, istate_i, ref_len, k):
+    if ecfg[E_REF_PERIODIC] != 0.0:
+        return k % ref_len
+    return k - istate_i[I_REF_START]
+
+
+@njit(**_JIT)
+def _measure(pk, phys_i, d, ws, tau_tot, thdd):
+    """Step 2 of the loop: the acceleration under the previous control torque plus the
+    disturbance ``d``, written to ``thdd``; J to phys_i[P_J:]. Returns a status code."""
+    for j in range(3):
+        tau_tot[j] = phys_i[P_TAU + j] + d[j]
+    J = phys_i[P_J : P_J + 9].reshape((3, 3))
+    return accel_fast(
+        pk, phys_i[P_TH : P_TH + 3], phys_i[P_THD : P_THD + 3], phys_i[P_POSE : P_POSE + 3],
+        tau_tot, thdd, J, ws,
+    )  # fmt: skip
+
+
+@njit(**_JIT)
+def observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, ws, tmp):
+    """Measurement at the current state (step 2), then the observation and the error
+    entries of ``out``. Returns the measurement's status code (on failure the measured
+    acceleration is reported as 0)."""
+    kind = int(ecfg[E_KIND])
+    k = istate_i[I_STEP]
+    row = 0 if ref.shape[0] == 1 else i
+    r = ref[row, _ref_index(ecfg, istate_i, ref.shape[1], k)]
+    d = dist[i, k - istate_i[I_DIST_START]]
+    tau_tot = tmp[0:3]
+    thdd = tmp[3:6]
+    st = _measure(pk, phys_i, d, ws, tau_tot, thdd)
+    pose_rate_known = st == STATUS_OK
+    if not pose_rate_known:
+        for j in range(3):
+            thdd[j] = 0.0  # no measurement at a singular state: reported as 0
+    for j in range(3):
+        phys_i[P_THDD + j] = thdd[j]
+        out_i[O_DISTURBANCE + j] = d[j]
+        out_i[O_TORQUE + j] = phys_i[P_TAU + j]
+    # platform twist J theta_dot
+    for a in range(3):
+        v = 0.0
+        if pose_rate_known:
+            for b in range(3):
+                v += phys_i[P_J + 3 * a + b] * phys_i[P_THD + b]
+        else:
+            v = r[9 + a]  # J unknown (singular state): the reference's rate, error 0
+        tmp[6 + a] = v
+    x, y, phi = phys_i[P_POSE], phys_i[P_POSE + 1], phys_i[P_POSE + 2]
+    ex = x - r[0]
+    ey = y - r[1]
+    eo = wrap(phi - r[2])
+    out_i[O_POSITION_ERROR] = math.sqrt(ex * ex + ey * ey)
+    out_i[O_ORIENTATION_ERROR] = eo
+    for j in range(3):
+        out_i[O_POSE + j] = phys_i[P_POSE + j]
+        out_i[O_POSE_D + j] = r[j]
+    for j in range(3):
+        je = wrap(r[3 + j] - phys_i[P_TH + j])
+        out_i[O_JOINT_ERROR + j] = je
+        obs_i[0 + j] = je / JOINT_ERROR_SCALE
+        obs_i[3 + j] = (r[6 + j] - phys_i[P_THD + j]) / JOINT_RATE_ERROR_SCALE
+        obs_i[14 + j] = r[6 + j] / JOINT_RATE_SCALE
+        obs_i[17 + j] = thdd[j] / ACCELERATION_SCALE
+        obs_i[20 + j] = phys_i[P_TAU + j] / TORQUE_SCALE
+    obs_i[6] = ex / POSITION_ERROR_SCALE
+    obs_i[7] = ey / POSITION_ERROR_SCALE
+    obs_i[8] = eo / ORIENTATION_ERROR_SCALE
+    for j in range(3):
+        obs_i[9 + j] = (tmp[6 + j] - r[9 + j]) / POSE_RATE_ERROR_SCALE
+    period = ecfg[E_PHASE_PERIOD]
+    angle = 2.0 * math.pi * ((k * ecfg[E_DT]) % period) / period
+    obs_i[12] = math.cos(angle)
+    obs_i[13] = math.sin(angle)
+    if kind != KIND_NONE:
+        for j in range(3):
+            obs_i[23 + j] = ctrl_i[S_INTEGRAL + j] / INTEGRAL_SCALE
+    if kind == KIND_AFC or kind == KIND_AFCAIL:
+        for j in range(3):
+            obs_i[26 + j] = ctrl_i[S_IN + j] / INERTIA_SCALE
+        obs_i[29] = ctrl_i[S_LEARNING]
+    return st
+
+
+@njit(**_JIT)
+def _frame_one(pk, ecfg, ccfg, phys_i, ctrl_i, istate_i, ref, dist, action_i, i, obs_i, out_i,
+               ws, kb, J0, J1, tmp):  # fmt: skip
+    """One agent step of robot i (the loop of the module docstring); returns its status."""
+    kind = int(ecfg[E_KIND])
+    fs = int(ecfg[E_FS])
+    dt = ecfg[E_DT]
+    gain = ecfg[E_GAIN]
+    s_tau = ecfg[E_S_TAU]
+    row = 0 if ref.shape[0] == 1 else i
+    th = phys_i[P_TH : P_TH + 3]
+    thd = phys_i[P_THD : P_THD + 3]
+    pose = phys_i[P_POSE : P_POSE + 3]
+    tau_prev = phys_i[P_TAU : P_TAU + 3]
+    thdd = phys_i[P_THDD : P_THDD + 3]
+    base = tmp[9:12]
+    tau_tot = tmp[12:15]
+    cmd = tmp[15:18]
+    a0 = min(max(action_i[0], -1.0), 1.0)
+    a1 = min(max(action_i[1], -1.0), 1.0)
+    a2 = min(max(action_i[2], -1.0), 1.0)
+    effort = 0.0
+    status = STATUS_OK
+    for s in range(fs):
+        k = istate_i[I_STEP]
+        d = dist[i, k - istate_i[I_DIST_START]]
+        if s > 0:
+            # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused
+            status = _measure(pk, phys_i, d, ws, tau_tot, thdd)
+            if status != STATUS_OK:
+                break
+        if kind != KIND_NONE:
+            r = ref[row, _ref_index(ecfg, istate_i, ref.shape[1], k)]
+            ex = pose[0] - r[0]
+            ey = pose[1] - r[1]
+            status = control_one(
+                kind, ccfg, ctrl_i, k * dt, th, thd, thdd, tau_prev, r[3:6], r[6:9],
+                math.sqrt(ex * ex + ey * ey), base,
+            )  # fmt: skip
+            if status != STATUS_OK:
+                break
+        else:
+            for j in range(3):
+                base[j] = 0.0
+        cmd[0] = base[0] + gain * a0
+        cmd[1] = base[1] + gain * a1
+        cmd[2] = base[2] + gain * a2
+        for j in range(3):
+            tau_tot[j] = cmd[j] + d[j]
+        status = rk4_one(pk, th, thd, pose, tau_tot, dt, ws, kb, J0, J1)
+        if status != STATUS_OK:
+            break
+        effort += ((cmd[0] / s_tau) ** 2 + (cmd[1] / s_tau) ** 2 + (cmd[2] / s_tau) ** 2) / 3.0
+        for j in range(3):
+            tau_prev[j] = cmd[j]
+            out_i[O_BASE_TORQUE + j] = base[j]
+        istate_i[I_STEP] = k + 1
+    if status == STATUS_OK:
+        status = observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i,
+                             ws, tmp)  # fmt: skip
+    else:
+        observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, ws, tmp)
+    if status != STATUS_OK:
+        istate_i[I_STATUS] = status
+        for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_EFFORT):
+            out_i[q] = 0.0  # a failed step earns nothing (see the env's Rewards section)
+        return status
+    effort /= fs
+    r_pos = ecfg[E_W_POS] * math.exp(-out_i[O_POSITION_ERROR] / ecfg[E_S_POS])
+    r_ori = ecfg[E_W_ORI] * math.exp(-abs(out_i[O_ORIENTATION_ERROR]) / ecfg[E_S_ORI])
+    r_eff = -ecfg[E_W_EFF] * effort
+    out_i[O_R_POS] = r_pos
+    out_i[O_R_ORI] = r_ori
+    out_i[O_R_EFF] = r_eff
+    out_i[O_REWARD] = r_pos + r_ori + r_eff
+    out_i[O_EFFORT] = effort
+    return STATUS_OK
+
+
+@njit(**_JIT)
+def _check_actions(action, istate, flags):
+    for i in range(action.shape[0]):
+        if istate[i, I_STATUS] != STATUS_OK:
+            continue
+        for j in range(3):
+            if not math.isfinite(action[i, j]):
+                flags[F_BAD_ACTION] = 1
+                return False
+    return True
+
+
+@njit(**_JIT)
+def _refill_flags(ecfg, istate, ref, dist, flags):
+    fs = int(ecfg[E_FS])
+    for i in range(istate.shape[0]):
+        if istate[i, I_STATUS] != STATUS_OK:
+            continue
+        k = istate[i, I_STEP]
+        # the next frame reads steps k .. k + fs
+        if ecfg[E_REF_PERIODIC] == 0.0 and k + fs - istate[i, I_REF_START] >= ref.shape[1]:
+            flags[F_REF_REFILL] = 1
+        if k + fs - istate[i, I_DIST_START] >= dist.shape[1]:
+            flags[F_DIST_REFILL] = 1
+
+
+@njit(**_JIT)
+def _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, lo, hi):
+    """:func:`_frame_one` for robots lo..hi-1 with one set of buffers; returns the number
+    of robots that failed."""
+    ws = np.empty(max(RK_WS_SIZE, WS_SIZE))
+    kb = np.empty((RK_KB_ROWS, 3))
+    J0 = np.empty((3, 3))
+    J1 = np.empty((3, 3))
+    tmp = np.empty(18)
+    failed = 0
+    for i in range(lo, hi):
+        if istate[i, I_STATUS] != STATUS_OK:
+            continue
+        if _frame_one(pk, ecfg, ccfg, phys[i], ctrl[i], istate[i], ref, dist, action[i], i,
+                      obs[i], out[i], ws, kb, J0, J1, tmp) != STATUS_OK:  # fmt: skip
+            failed += 1
+    return failed
+
+
+@njit(**_JIT)
+def frame_batch(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, flags):
+    """One agent step for every robot whose status is OK (others are skipped). Non-finite
+    actions set flags[F_BAD_ACTION] and return before anything is changed."""
+    for q in range(FLAGS_SIZE):
+        flags[q] = 0
+    if not _check_actions(action, istate, flags):
+        return
+    n = phys.shape[0]
+    flags[F_FAILED] = _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
+                                   out, 0, n)  # fmt: skip
+    _refill_flags(ecfg, istate, ref, dist, flags)
+
+
+@njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
+def frame_batch_parallel(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
+                         flags, n_chunks):  # fmt: skip
+    """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks over the
+    numba threads (bitwise the same result per robot: robots are independent)."""
+    for q in range(FLAGS_SIZE):
+        flags[q] = 0
+    if not _check_actions(action, istate, flags):
+        return
+    n = phys.shape[0]
+    n_chunks = max(1, min(n, n_chunks))
+    failed = np.zeros(n_chunks, dtype=np.int64)
+    for c in prange(n_chunks):
+        lo = c * n // n_chunks
+        hi = (c + 1) * n // n_chunks
+        failed[c] = _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
+                                 out, lo, hi)  # fmt: skip
+    flags[F_FAILED] = failed.sum()
+    _refill_flags(ecfg, istate, ref, dist, flags)
+
+
+@njit(**_JIT)
+def observe_batch(pk, ecfg, phys, ctrl, istate, ref, dist, mask, obs, out):
+    """:func:`observe_one` for the robots in ``mask`` (after a reset); the reward entries are
+    zeroed. A robot whose measurement fails gets that status."""
+    ws = np.empty(max(RK_WS_SIZE, WS_SIZE))
+    tmp = np.empty(18)
+    for i in range(phys.shape[0]):
+        if not mask[i]:
+            continue
+        st = observe_one(pk, ecfg, phys[i], ctrl[i], istate[i], ref, dist, i, obs[i], out[i],
+                         ws, tmp)  # fmt: skip
+        for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_EFFORT):
+            out[i, q] = 0.0
+        for j in range(3):
+            out[i, O_BASE_TORQUE + j] = 0.0
+        if st != STATUS_OK:
+            istate[i, I_STATUS] = st

@@ -1,0 +1,423 @@
+"""The batched core shared by :class:`~rrr3_gym.envs.rrr3_track.RRR3TrackEnv` (N = 1) and
+:class:`~rrr3_gym.envs.vector.RRR3TrackVectorEnv` (N robots), so that N batched envs equal N
+single envs by construction.
+
+:class:`TrackingCore` validates the options (one place for both envs), holds the state of
+N robots in flat arrays and advances all of them with ONE compiled call per agent step
+(:func:`rrr3_gym.envs._frame_kernel.frame_batch`): ``frame_skip`` x (measurement, base
+controller, RK4) per robot. Around that call, in numpy:
+
+- the joint reference of a periodic trajectory is one table over a period on the physics
+  grid, computed at construction by :func:`rrr3_gym.closed_loop.joint_reference` and looked
+  up at ``k mod period`` (a non-periodic trajectory is evaluated ahead in chunks);
+- each robot's disturbance (sampled at its reset) is evaluated ahead in chunks of
+  :data:`CHUNK_FRAMES` frames, vectorized over time (and over robots for harmonic ones).
+  A callable disturbance is therefore called ahead of the simulation: it must be a pure
+  function of ``t``.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, fields
+
+import numba
+import numpy as np
+
+from controllers import AFCAILConfig, AFCConfig, PIDGains
+from rrr3_gym import _kernels as K
+from rrr3_gym.closed_loop import joint_reference
+from rrr3_gym.disturbances import Harmonic, Zero, make_disturbance
+from rrr3_gym.envs import _control_kernels as CK
+from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.params import RRR3Params
+from rrr3_gym.simulator import status_reason
+from rrr3_gym.trajectories import make_trajectory
+
+__all__ = ["TrackingCore", "TrackingReward", "CONTROLLERS", "STARTS", "CHUNK_FRAMES"]
+
+CONTROLLERS = (None, "pid", "afc", "afcail")
+"""Accepted values of ``controller``."""
+STARTS = ("rest", "reference")
+"""Accepted values of ``start``."""
+CHUNK_FRAMES = 50
+"""Frames of disturbance (and of a non-periodic reference) evaluated ahead at once."""
+MAX_TABLE_STEPS = 2_000_000
+"""A periodic trajectory longer than this many physics steps is evaluated in chunks."""
+PARALLEL_MIN_ENVS = 256
+"""``parallel=None`` splits the robots over numba threads from this batch size on."""
+
+
+@dataclass(frozen=True)
+class TrackingReward:
+    """The reward of one agent step (the same in every mode, so every policy is scored in
+    the same units)::
+
+        r = w_p exp(-e_p / s_p) + w_o exp(-|e_o| / s_o) - w_e mean_frame mean_i (tau_i / s_tau)^2
+
+    with ``e_p`` the Cartesian position error ||(x, y) - (x_d, y_d)|| [m] and ``e_o`` the
+    orientation error phi - phi_d [rad] at the end of the step, and ``tau`` the control
+    torque (base + residual, without the disturbance) of each physics step of the frame.
+    The tracking terms lie in (0, w_p] and (0, w_o]: every step the robot survives earns
+    something, so ending an episode early by a physics failure never pays.
+    """
+
+    position_weight: float = 0.5
+    """w_p [-]."""
+    orientation_weight: float = 0.5
+    """w_o [-]."""
+    effort_weight: float = 0.1
+    """w_e [-]."""
+    position_scale: float = 0.01
+    """s_p [m]: the position term is exp(-1) = 0.37 of its maximum at 1 cm."""
+    orientation_scale: float = 0.025
+    """s_o [rad]: 0.025 rad moves the platform joints (l3 = 0.4 m) by 1 cm, like s_p."""
+    torque_scale: float = 100.0
+    """s_tau [Nm]."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            positive = f.name.endswith("_scale")
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise InvalidInputError(f"reward.{f.name} must be a real number, got {value!r}")
+            value = float(value)
+            if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
+                kind = "> 0" if positive else ">= 0"
+                raise InvalidInputError(f"reward.{f.name} must be finite and {kind}, got {value}")
+            object.__setattr__(self, f.name, value)
+
+
+def _positive(name: str, value, unit: str, upper: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InvalidInputError(f"{name} must be a positive number [{unit}], got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v > 0.0 and (upper is None or v <= upper)):
+        rng = f"(0, {upper}]" if upper is not None else "> 0"
+        raise InvalidInputError(f"{name} must be finite and in {rng} [{unit}], got {value!r}")
+    return v
+
+
+def _choice(name: str, value, choices) -> object:
+    if not any(value is c or (isinstance(value, str) and value == c) for c in choices):
+        raise InvalidInputError(f"{name} must be one of {list(choices)}, got {value!r}")
+    return value
+
+
+def _typed(name: str, value, cls, default):
+    if value is None:
+        return default
+    if not isinstance(value, cls):
+        raise TypeError(f"{name} must be a {cls.__name__} or None, got {type(value).__name__}")
+    return value
+
+
+class TrackingCore:
+    """N robots tracking one trajectory, each with its own disturbance, base controller
+    state and episode clock. The constructor arguments are the environments' (documented
+    in :class:`~rrr3_gym.envs.rrr3_track.RRR3TrackEnv`), plus ``num_envs`` and ``parallel``
+    (``None``: numba threads from :data:`PARALLEL_MIN_ENVS` robots on)."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        *,
+        controller=None,
+        residual_scale=10.0,
+        action_scale=100.0,
+        frame_skip=10,
+        dt=1e-3,
+        disturbance="paper",
+        trajectory="paper",
+        params=None,
+        start="rest",
+        reward=None,
+        pid_gains=None,
+        afc_config=None,
+        afcail_config=None,
+        initial_inertia=None,
+        keep_learned_inertia=None,
+        parallel=None,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+            raise InvalidInputError(f"num_envs must be a positive int, got {num_envs!r}")
+        self.num_envs = n = int(num_envs)
+        self.controller = _choice("controller", controller, CONTROLLERS)
+        self.kind = CK.KINDS[controller]
+        self.residual_scale = _positive("residual_scale", residual_scale, "Nm")
+        self.action_scale = _positive("action_scale", action_scale, "Nm")
+        if (
+            isinstance(frame_skip, bool)
+            or not isinstance(frame_skip, numbers.Integral)
+            or not 1 <= frame_skip <= 10_000
+        ):
+            raise InvalidInputError(
+                f"frame_skip must be an int in [1, 10000] (physics steps per agent step), "
+                f"got {frame_skip!r}"
+            )
+        self.frame_skip = int(frame_skip)
+        self.dt = _positive("dt", dt, "s", upper=0.01)
+        self.params = _typed("params", params, RRR3Params, None) or RRR3Params()
+        self.start = _choice("start", start, STARTS)
+        if isinstance(reward, dict):
+            reward = TrackingReward(**reward)
+        self.reward = _typed("reward", reward, TrackingReward, TrackingReward())
+        self.pid_gains = _typed("pid_gains", pid_gains, PIDGains, PIDGains())
+        self.afc_config = _typed("afc_config", afc_config, AFCConfig, AFCConfig())
+        self.afcail_config = _typed("afcail_config", afcail_config, AFCAILConfig, AFCAILConfig())
+        if keep_learned_inertia is not None:
+            if not isinstance(keep_learned_inertia, bool):
+                raise InvalidInputError(
+                    f"keep_learned_inertia must be True, False or None, got {keep_learned_inertia!r}"
+                )
+            self.afcail_config = self.afcail_config.replace(
+                keep_learned_inertia=keep_learned_inertia
+            )
+        self.keep_learned_inertia = (
+            self.controller == "afcail" and self.afcail_config.keep_learned_inertia
+        )
+        self._initial_inertia_spec = self._check_initial_inertia(initial_inertia)
+        if parallel not in (None, True, False):
+            raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
+        self.parallel = n >= PARALLEL_MIN_ENVS if parallel is None else parallel
+
+        # Scenario: the disturbance specification is sampled per robot at each reset.
+        self.disturbance_spec = make_disturbance(disturbance)
+        self.trajectory = make_trajectory(trajectory)
+        self._pk = self.params.packed()
+        self._setup_reference()
+
+        self.ecfg = np.zeros(FK.ECFG_SIZE)
+        self.ecfg[FK.E_KIND] = self.kind
+        self.ecfg[FK.E_FS] = self.frame_skip
+        self.ecfg[FK.E_DT] = self.dt
+        self.ecfg[FK.E_GAIN] = self.residual_scale if self.kind else self.action_scale
+        rw = self.reward
+        self.ecfg[FK.E_W_POS] = rw.position_weight
+        self.ecfg[FK.E_W_ORI] = rw.orientation_weight
+        self.ecfg[FK.E_W_EFF] = rw.effort_weight
+        self.ecfg[FK.E_S_POS] = rw.position_scale
+        self.ecfg[FK.E_S_ORI] = rw.orientation_scale
+        self.ecfg[FK.E_S_TAU] = rw.torque_scale
+        self.ecfg[FK.E_PHASE_PERIOD] = self.phase_period
+        self.ecfg[FK.E_REF_PERIODIC] = 1.0 if self.periodic_table else 0.0
+        self.ccfg = CK.pack_config(
+            self.pid_gains, self.afcail_config if self.controller == "afcail" else None
+        )
+
+        self.obs_size = FK.obs_size(self.kind)
+        self.phys = np.zeros((n, FK.PHYS_SIZE))
+        self.ctrl = np.zeros((n, CK.STATE_SIZE))
+        self.istate = np.zeros((n, FK.ISTATE_SIZE), dtype=np.int64)
+        self.istate[:, FK.I_STATUS] = -1  # not reset yet
+        self.obs = np.zeros((n, self.obs_size))
+        self.out = np.zeros((n, FK.OUT_SIZE))
+        self.flags = np.zeros(FK.FLAGS_SIZE, dtype=np.int64)
+        self._chunk = CHUNK_FRAMES * self.frame_skip + 1
+        self.dist = np.zeros((n, self._chunk, 3))
+        self.disturbances: list = [None] * n  # the concrete disturbance of each robot
+        self._harmonic = np.zeros((n, 4, 3))  # amplitude, frequency, phase, offset
+        self._is_harmonic = np.zeros(n, dtype=bool)
+        self.initial_inertia = np.zeros((n, 3))  # IN at the start of an episode [kg m^2]
+        self._inertia_drawn = np.zeros(n, dtype=bool)
+        self.ever_reset = np.zeros(n, dtype=bool)
+
+    # ------------------------------------------------------------------ construction
+    def _check_initial_inertia(self, value):
+        if value is None:
+            return None
+        if isinstance(value, str):
+            if value != "random" or self.controller != "afcail":
+                raise InvalidInputError(
+                    "initial_inertia must be None, a (3,) array [kg m^2] (controller 'afc' or "
+                    f"'afcail'), or 'random' (controller 'afcail'), got {value!r} with "
+                    f"controller={self.controller!r}"
+                )
+            return "random"
+        if self.controller not in ("afc", "afcail"):
+            raise InvalidInputError(
+                f"initial_inertia is only used with controller 'afc' or 'afcail', got "
+                f"controller={self.controller!r}"
+            )
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(
+                f"initial_inertia must be a (3,) array [kg m^2], None or 'random', got {value!r}"
+            ) from exc
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+            raise InvalidInputError(
+                f"initial_inertia must be 3 positive finite values [kg m^2], got {value!r}"
+            )
+        return arr.copy()
+
+    def _default_inertia(self) -> np.ndarray:
+        if self.controller == "afc":
+            return np.asarray(self.afc_config.inertia, dtype=np.float64)
+        return np.asarray(self.afcail_config.initial_inertia, dtype=np.float64)
+
+    def _setup_reference(self) -> None:
+        traj, dt = self.trajectory, self.dt
+        period = traj.period
+        self.phase_period = float(period) if period is not None else 5.0
+        steps = None if period is None else period / dt
+        self.periodic_table = (
+            steps is not None and abs(steps - round(steps)) < 1e-6 and 1 <= round(steps)
+            and round(steps) <= MAX_TABLE_STEPS
+        )  # fmt: skip
+        if self.periodic_table:
+            length = int(round(steps))
+            self.ref = self._reference_rows(np.arange(length) * dt)[None]
+        else:
+            self.ref = np.zeros((self.num_envs, CHUNK_FRAMES * self.frame_skip + 1, 12))
+        # the start state (the same for every robot): at the reference pose at t = 0,
+        # polished to machine precision as Simulator.reset does
+        r0 = self._reference_rows(np.zeros(1))[0]
+        pose = np.empty(3)
+        code = K.fk_newton(self._pk, r0[3:6].copy(), r0[0:3].copy(), pose, 1e-6)
+        if code != K.STATUS_OK:
+            raise InvalidInputError(
+                f"trajectory: the start pose {r0[0:3].tolist()} cannot be assembled with "
+                f"theta {r0[3:6].tolist()} ({status_reason(code)})"
+            )
+        self._start = np.zeros(FK.PHYS_SIZE)
+        self._start[FK.P_TH : FK.P_TH + 3] = r0[3:6]
+        self._start[FK.P_POSE : FK.P_POSE + 3] = pose
+        if self.start == "reference":
+            self._start[FK.P_THD : FK.P_THD + 3] = r0[6:9]
+
+    def _reference_rows(self, t: np.ndarray) -> np.ndarray:
+        """(T, 12): pose_d, theta_d, theta_dot_d, pose_rate_d at the times t [s]."""
+        pose_d, theta_d, theta_dot_d, _ = joint_reference(self.params, self.trajectory, t)
+        rate_d = self.trajectory.velocity(t)
+        return np.concatenate([pose_d, theta_d, theta_dot_d, rate_d], axis=-1)
+
+    # ------------------------------------------------------------------ chunks
+    def _fill_disturbance(self, idx: np.ndarray) -> None:
+        """Evaluate the disturbance of robots ``idx`` ahead from their current step."""
+        if idx.size == 0:
+            return
+        starts = self.istate[idx, FK.I_STEP]
+        t = (starts[:, None] + np.arange(self._chunk)) * self.dt  # (m, L) [s]
+        harmonic = self._is_harmonic[idx]
+        if np.any(harmonic):
+            h = self._harmonic[idx[harmonic]]
+            amplitude, frequency, phase, offset = (h[:, q, None, :] for q in range(4))
+            # the expression of Harmonic._evaluate, over robots and times at once
+            self.dist[idx[harmonic]] = offset + amplitude * np.sin(
+                frequency * t[harmonic][..., None] + phase
+            )
+        for k in np.flatnonzero(~harmonic):
+            i = idx[k]
+            self.dist[i] = self.disturbances[i](t[k])
+        self.istate[idx, FK.I_DIST_START] = starts
+
+    def _fill_reference(self, idx: np.ndarray) -> None:
+        if self.periodic_table or idx.size == 0:
+            return
+        starts = self.istate[idx, FK.I_STEP]
+        length = self.ref.shape[1]
+        t = (starts[:, None] + np.arange(length)) * self.dt
+        self.ref[idx] = self._reference_rows(t.ravel()).reshape(len(idx), length, 12)
+        self.istate[idx, FK.I_REF_START] = starts
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, mask: np.ndarray, rngs, reset_learning: bool = False) -> None:
+        """Start a new episode for the robots in ``mask`` (N,) bool, drawing their random
+        choices from ``rngs`` (one numpy Generator per True entry, in order): first the
+        disturbance (``disturbance.sample(rng)``), then a random initial IN."""
+        idx = np.flatnonzero(mask)
+        for k, i in enumerate(idx):
+            rng = rngs[k]
+            d = self.disturbance_spec.sample(rng)
+            self.disturbances[i] = d
+            self._is_harmonic[i] = isinstance(d, (Harmonic, Zero))
+            if isinstance(d, Harmonic):
+                self._harmonic[i] = (d.amplitude, d.frequency, d.phase, d.offset)
+            elif isinstance(d, Zero):
+                self._harmonic[i] = 0.0
+            first = reset_learning or not self.ever_reset[i]
+            if self.kind in (CK.KIND_AFC, CK.KIND_AFCAIL):
+                if self._initial_inertia_spec is None:
+                    self.initial_inertia[i] = self._default_inertia()
+                elif isinstance(self._initial_inertia_spec, str):
+                    # drawn at every reset, except while a learned IN is kept
+                    if first or not self.keep_learned_inertia:
+                        lo, hi = self.afcail_config.random_range
+                        self.initial_inertia[i] = rng.uniform(lo, hi, size=3)
+                else:
+                    self.initial_inertia[i] = self._initial_inertia_spec
+        restore = mask & (~self.ever_reset | (not self.keep_learned_inertia) | reset_learning)
+        CK.reset_state(self.ctrl, mask, self.initial_inertia, restore)
+        if self.kind != CK.KIND_AFCAIL:
+            self.ctrl[mask, CK.S_LEARNING] = 0.0  # only AFCAIL learns
+        self.phys[idx] = self._start
+        self.istate[idx] = 0
+        self.ever_reset[idx] = True
+        self._fill_disturbance(idx)
+        self._fill_reference(idx)
+        FK.observe_batch(
+            self._pk, self.ecfg, self.phys, self.ctrl, self.istate, self.ref, self.dist, mask,
+            self.obs, self.out,
+        )  # fmt: skip
+
+    def step(self, action: np.ndarray) -> int:
+        """One agent step of every running robot under ``action`` (N, 3) (clipped to
+        [-1, 1] in the kernel). Returns the number of robots that failed in this step.
+        Raises InvalidInputError for non-finite actions, changing nothing."""
+        args = (
+            self._pk, self.ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
+            self.dist, action, self.obs, self.out, self.flags,
+        )  # fmt: skip
+        if self.parallel:
+            # a few chunks per thread balance robots that fail (and stop) early
+            FK.frame_batch_parallel(*args, 4 * numba.get_num_threads())
+        else:
+            FK.frame_batch(*args)
+        flags = self.flags
+        if flags[FK.F_BAD_ACTION]:
+            raise InvalidInputError(
+                f"action must be finite (Box(-1, 1, (3,)); out-of-range values are clipped), "
+                f"got {np.asarray(action).tolist()}"
+            )
+        if flags[FK.F_DIST_REFILL] or flags[FK.F_REF_REFILL]:
+            running = self.istate[:, FK.I_STATUS] == K.STATUS_OK
+            k = self.istate[:, FK.I_STEP]
+            if flags[FK.F_DIST_REFILL]:
+                due = running & (
+                    k + self.frame_skip - self.istate[:, FK.I_DIST_START] >= self._chunk
+                )
+                self._fill_disturbance(np.flatnonzero(due))
+            if flags[FK.F_REF_REFILL]:
+                length = self.ref.shape[1]
+                due = running & (k + self.frame_skip - self.istate[:, FK.I_REF_START] >= length)
+                self._fill_reference(np.flatnonzero(due))
+        return int(flags[FK.F_FAILED])
+
+    # ------------------------------------------------------------------ views
+    @property
+    def status(self) -> np.ndarray:
+        return self.istate[:, FK.I_STATUS]
+
+    @property
+    def time(self) -> np.ndarray:
+        """(N,) time since each robot's reset [s]."""
+        return self.istate[:, FK.I_STEP] * self.dt
+
+    def termination_reason(self, i: int) -> str | None:
+        code = int(self.istate[i, FK.I_STATUS])
+        return None if code <= 0 else status_reason(code)
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """(N, 3) current IN [kg m^2]."""
+        return self.ctrl[:, CK.S_IN : CK.S_IN + 3]
+
+    @property
+    def learning(self) -> np.ndarray:
+        """(N,) bool: IN is being learned (AFCAIL; always False for AFC)."""
+        if self.kind != CK.KIND_AFCAIL:
+            return np.zeros(self.num_envs, dtype=bool)
+        return self.ctrl[:, CK.S_LEARNING] != 0.0

@@ -1,0 +1,267 @@
+"""Native batched ``RRR3Track-v0``: N robots advanced by one compiled call per step.
+
+``gym.make_vec("RRR3Track-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+builds :class:`RRR3TrackVectorEnv`. It runs on the same :class:`TrackingCore` as the single
+env, so robot i of a batch seeded with ``seed`` follows exactly the single env seeded with
+``seed + i`` (``tests/test_vector_env.py``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from rrr3_gym import _kernels as K
+from rrr3_gym.envs import _control_kernels as CK
+from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs.core import TrackingCore
+from rrr3_gym.envs.rrr3_track import RENDER_SIZE, _desired_path, _reset_options
+from rrr3_gym.errors import InvalidInputError
+
+__all__ = ["RRR3TrackVectorEnv"]
+
+_HOLD = -2  # istate status of a robot left out of one core step (it is being autoreset)
+
+
+class RRR3TrackVectorEnv(VectorEnv):
+    """N independent ``RRR3Track-v0`` robots in one batched step (physics and base
+    controllers of all robots in one numba call).
+
+    Arguments are those of :class:`~rrr3_gym.envs.rrr3_track.RRR3TrackEnv` (same meaning,
+    same defaults; ``render_mode`` may be None or ``"rgb_array"``), plus:
+
+    - ``num_envs``: N.
+    - ``max_episode_steps``: truncation after this many steps per robot (``gym.make_vec``
+      passes the registration's 500); None: never truncate.
+    - ``parallel``: split the robots over numba threads (None: from 256 robots on). The
+      result does not depend on it.
+
+    Autoreset (``metadata["autoreset_mode"]``) is Gymnasium's NEXT_STEP: the step after a
+    robot's episode ended resets it (its action is ignored) and returns its first
+    observation with reward 0 and ``terminated = truncated = False``. Seeding:
+    ``reset(seed=s)`` seeds robot i with ``s + i`` (a list gives one seed per robot); each
+    robot draws its episode's randomness from its own generator.
+    ``reset(options={"reset_mask": mask})`` resets only the robots in ``mask``.
+
+    ``info`` holds the single env's keys as arrays with a leading N axis (and Gymnasium's
+    ``"_key"`` masks); ``termination_reason`` is an object array, masked by the robots that
+    terminated in this step.
+    """
+
+    metadata = {
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array"],
+        "render_fps": 100,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        controller=None,
+        *,
+        max_episode_steps=None,
+        render_mode=None,
+        parallel=None,
+        **options,
+    ) -> None:
+        """Arguments: see the class docstring; ``options`` are the keyword arguments of
+        :class:`~rrr3_gym.envs.core.TrackingCore` (where the defaults live)."""
+        if render_mode not in (None, "rgb_array"):
+            raise InvalidInputError(
+                f"render_mode must be None or 'rgb_array' for the vector env, got {render_mode!r}"
+            )
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise InvalidInputError(
+                f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}"
+            )
+        self.core = core = TrackingCore(
+            num_envs, controller=controller, parallel=parallel, **options
+        )
+        self.num_envs = n = core.num_envs
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.controller = core.controller
+        self.frame_skip = core.frame_skip
+        self.dt = core.dt
+        self.params = core.params
+        self.metadata = {**self.metadata, "render_fps": 1.0 / (core.frame_skip * core.dt)}
+        self.render_mode = render_mode
+        self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (core.obs_size,), np.float64)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self._rngs: list = [None] * n
+        self._action = np.zeros((n, 3))
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._episode_steps = np.zeros(n, dtype=np.int64)
+        self._all = np.ones(n, dtype=bool)
+        self._with_base = core.kind != 0
+        self._with_inertia = core.controller in ("afc", "afcail")
+        self._traces: list | None = None
+        self._renderer = None
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed=None, options=None):
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        reset_learning = _reset_options(options)
+        n = self.num_envs
+        if mask is None:
+            mask = self._all.copy()
+        else:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (n,):
+                raise InvalidInputError(
+                    f"options['reset_mask'] must be a bool array of shape ({n},), got {mask!r}"
+                )
+        seeds = self._seeds(seed)
+        for i in np.flatnonzero(mask):
+            if seeds[i] is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+        self.core.reset(mask, [self._rngs[i] for i in np.flatnonzero(mask)], reset_learning)
+        self._autoreset[mask] = False
+        self._episode_steps[mask] = 0
+        if self.render_mode is not None:
+            self._record_trace(mask, reset=True)
+        return self.core.obs.copy(), self._info(np.zeros(n, dtype=bool))
+
+    def _seeds(self, seed) -> list:
+        n = self.num_envs
+        if seed is None:
+            return [None] * n
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            return [int(seed) + i for i in range(n)]
+        seeds = list(seed)
+        if len(seeds) != n:
+            raise InvalidInputError(
+                f"seed must be None, an int, or a list of {n} seeds, got {len(seeds)} seeds"
+            )
+        return seeds
+
+    def step(self, actions):
+        a = np.asarray(actions)
+        n = self.num_envs
+        if a.shape != (n, 3):
+            raise InvalidInputError(
+                f"actions must have shape ({n}, 3) (Box(-1, 1, (3,)) per robot), got {a.shape}"
+            )
+        core = self.core
+        reset = self._autoreset
+        hold = reset.any()
+        if hold:
+            # the robots that ended last step are reset now; their actions are ignored
+            status = core.istate[:, FK.I_STATUS]
+            saved = status[reset].copy()
+            status[reset] = _HOLD
+            self._action[~reset] = a[~reset]
+        else:
+            self._action[:] = a
+        try:
+            core.step(self._action)
+        finally:
+            if hold:
+                core.istate[reset, FK.I_STATUS] = saved
+        stepped = ~reset
+        terminated = stepped & (core.istate[:, FK.I_STATUS] > 0)
+        self._episode_steps[stepped] += 1
+        if self.max_episode_steps is None:
+            truncated = np.zeros(n, dtype=bool)
+        else:
+            truncated = stepped & ~terminated & (self._episode_steps >= self.max_episode_steps)
+        if hold:
+            idx = np.flatnonzero(reset)
+            core.reset(reset, [self._rngs[i] for i in idx])
+            self._episode_steps[reset] = 0
+        rewards = core.out[:, FK.O_REWARD].copy()
+        self._autoreset = terminated | truncated
+        if self.render_mode is not None:
+            self._record_trace(stepped, reset=False)
+            if hold:
+                self._record_trace(reset, reset=True)
+        return core.obs.copy(), rewards, terminated, truncated, self._info(terminated)
+
+    def _info(self, terminated: np.ndarray) -> dict:
+        core = self.core
+        out = core.out
+        n = self.num_envs
+        info = {
+            "tracking_error": out[:, FK.O_POSITION_ERROR].copy(),
+            "orientation_error": out[:, FK.O_ORIENTATION_ERROR].copy(),
+            "joint_error": out[:, FK.O_JOINT_ERROR : FK.O_JOINT_ERROR + 3].copy(),
+            "torque": out[:, FK.O_TORQUE : FK.O_TORQUE + 3].copy(),
+            "disturbance": out[:, FK.O_DISTURBANCE : FK.O_DISTURBANCE + 3].copy(),
+            "reward_position": out[:, FK.O_R_POS].copy(),
+            "reward_orientation": out[:, FK.O_R_ORI].copy(),
+            "reward_effort": out[:, FK.O_R_EFF].copy(),
+            "t": core.istate[:, FK.I_STEP] * core.dt,
+        }
+        if self._with_base:
+            info["base_torque"] = out[:, FK.O_BASE_TORQUE : FK.O_BASE_TORQUE + 3].copy()
+        if self._with_inertia:
+            info["IN"] = core.ctrl[:, CK.S_IN : CK.S_IN + 3].copy()
+            info["learning"] = core.ctrl[:, CK.S_LEARNING] != 0.0
+        everyone = np.ones(n, dtype=bool)
+        for key in list(info):
+            info["_" + key] = everyone
+        reasons = np.full(n, None, dtype=object)
+        for i in np.flatnonzero(terminated):
+            reasons[i] = core.termination_reason(i)
+        info["termination_reason"] = reasons
+        info["_termination_reason"] = terminated.copy()
+        return info
+
+    # ------------------------------------------------------------------ rendering
+    def _record_trace(self, mask: np.ndarray, reset: bool) -> None:
+        if self._traces is None:
+            self._traces = [[] for _ in range(self.num_envs)]
+        pose = self.core.out[:, FK.O_POSE : FK.O_POSE + 2]
+        for i in np.flatnonzero(mask):
+            if reset:
+                self._traces[i] = []
+            self._traces[i].append(pose[i].copy())
+
+    def render(self):
+        """A tuple of N (height, width, 3) uint8 frames (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            return None
+        from rrr3_gym.kinematics import leg_points
+        from rrr3_gym.rendering import Renderer
+
+        core = self.core
+        if self._renderer is None:
+            self._renderer = Renderer(core.params, RENDER_SIZE)
+            self._path = _desired_path(core)
+        frames = []
+        for i in range(self.num_envs):
+            phys = core.phys[i]
+            theta, pose = phys[FK.P_TH : FK.P_TH + 3], phys[FK.P_POSE : FK.P_POSE + 3]
+            B, C = leg_points(core.params, theta, pose)
+            trace = np.array(self._traces[i]) if self._traces and self._traces[i] else None
+            frames.append(
+                self._renderer.frame(
+                    B,
+                    C,
+                    pose,
+                    self._path,
+                    trace,
+                    core.out[i, FK.O_POSE_D : FK.O_POSE_D + 2],
+                    f"env {i}  t = {core.time[i]:5.2f} s",
+                )  # fmt: skip
+            )
+        return tuple(frames)
+
+    def close_extras(self, **kwargs) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    @property
+    def failed(self) -> np.ndarray:
+        """(N,) bool: robots whose current episode ended in a physics failure."""
+        return self.core.istate[:, FK.I_STATUS] > K.STATUS_OK
