@@ -1,0 +1,152 @@
+"""The paper's controllers (PID, AFC, AFCAIL) as policies of the torque-action env.
+
+A :class:`ScriptedPolicy` has stable-baselines3's ``predict(obs, state, episode_start,
+deterministic)``, so ``stable_baselines3.common.evaluation.evaluate_policy`` scores it in
+``RRR3Track-v0`` (``controller=None``) exactly as it scores a learned agent: same env, same
+reward, same episodes.
+
+It acts from the observation alone. The observation of ``RRR3Track-v0`` carries what the
+controllers measure (its docstring's table): the joint errors (entries 0-2), joint rate
+errors (3-5), Cartesian position errors (6-7), the measured joint acceleration (17-19) and
+the torque applied in the last physics step (20-22), each divided by a documented scale;
+the policy multiplies the scales back and calls a :mod:`controllers` object. The
+controllers use only the differences ``theta_d - theta`` and ``theta_dot_d -
+theta_dot``, so they are called with ``theta = theta_dot = 0`` and the errors in place
+of the reference. Time comes from the policy's own clock: ``frame_skip * dt`` per call,
+restarted at ``episode_start``.
+
+The controller then runs once per agent step, i.e. at ``1 / (frame_skip dt)`` (100 Hz by
+default) with its torque held over the frame; at ``frame_skip=1`` it runs at every physics
+step and reproduces the env's built-in base controller (``controller="afcail"`` with a
+zero action) to round-off (``tests/test_scripted.py``). Torques beyond ``action_scale``
+saturate (the action is clipped to [-1, 1]), for a scripted policy as for any agent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers import AFC, AFCAIL, PID, AFCAILConfig, AFCConfig, PIDGains
+from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.errors import InvalidInputError
+
+__all__ = ["ScriptedPolicy", "CONTROLLERS"]
+
+CONTROLLERS = ("pid", "afc", "afcail")
+
+_FIELDS = {name: (start, size, scale) for name, start, size, scale, _ in FK.OBS_FIELDS}
+
+
+def _field(obs: np.ndarray, name: str) -> np.ndarray:
+    start, size, scale = _FIELDS[name]
+    return obs[:, start : start + size] * scale
+
+
+class ScriptedPolicy:
+    """A controller of :mod:`controllers` acting in the torque-action ``RRR3Track-v0``.
+
+    Args:
+        controller: ``"pid"``, ``"afc"`` or ``"afcail"``.
+        env: the env it will act in (a ``gym.make`` result, its ``unwrapped``, or the
+            native vector env), with ``controller=None``; its ``frame_skip``, ``dt`` and
+            ``action_scale`` set the policy's clock and the torque-to-action scaling.
+        pid_gains, afc_config, afcail_config: the controller's parameters (None: the
+            paper's, as in the env).
+        initial_inertia: IN at the start of each episode [kg m^2], (3,) (AFC, AFCAIL).
+
+    ``predict`` accepts one observation ``(obs_dim,)`` or a batch ``(n_envs, obs_dim)``;
+    the controller keeps state per env, and ``episode_start`` (bool per env) restarts an
+    env's controller and clock (SB3's ``evaluate_policy`` passes it).
+    """
+
+    def __init__(
+        self,
+        controller: str,
+        env,
+        *,
+        pid_gains: PIDGains | None = None,
+        afc_config: AFCConfig | None = None,
+        afcail_config: AFCAILConfig | None = None,
+        initial_inertia=None,
+    ) -> None:
+        if controller not in CONTROLLERS:
+            raise InvalidInputError(
+                f"controller must be one of {list(CONTROLLERS)}, got {controller!r}"
+            )
+        core = getattr(getattr(env, "unwrapped", env), "core", None)
+        if core is None:
+            raise InvalidInputError(
+                f"env must be an RRR3Track-v0 environment, got {type(env).__name__}"
+            )
+        if core.controller is not None:
+            raise InvalidInputError(
+                "a scripted policy acts in the torque-action env (controller=None); this env "
+                f"already runs the base controller {core.controller!r}"
+            )
+        if initial_inertia is not None and controller == "pid":
+            raise InvalidInputError("initial_inertia is only used by 'afc' and 'afcail'")
+        self.controller = controller
+        self.frame_skip = core.frame_skip
+        self.dt = core.dt
+        self.action_scale = core.action_scale
+        self.period = core.frame_skip * core.dt  # [s] between calls
+        self._make = {
+            "pid": lambda n: PID(pid_gains, num_robots=n),
+            "afc": lambda n: AFC(pid_gains, afc_config, num_robots=n, inertia=initial_inertia),
+            "afcail": lambda n: AFCAIL(
+                pid_gains, afcail_config, num_robots=n, initial_inertia=initial_inertia
+            ),
+        }[controller]
+        self._ctrl = None
+        self._steps = None
+        self.saturated = 0
+        """Number of (env, step) calls whose torque exceeded ``action_scale`` (clipped)."""
+
+    @property
+    def controller_object(self):
+        """The :mod:`controllers` object (None before the first ``predict``)."""
+        return self._ctrl
+
+    def reset(self) -> None:
+        """Forget every env's state (the next ``predict`` starts new episodes)."""
+        self._ctrl = None
+        self._steps = None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """Actions for ``observation`` (SB3's signature; ``state`` and ``deterministic``
+        are unused: the policy is deterministic and has no recurrent state). Returns
+        ``(actions, None)``, float64 in [-1, 1]."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs = np.atleast_2d(obs)
+        if obs.ndim != 2 or obs.shape[1] != FK.OBS_BASE_SIZE:
+            raise InvalidInputError(
+                f"observation must have shape ({FK.OBS_BASE_SIZE},) or (n_envs, "
+                f"{FK.OBS_BASE_SIZE}) (the torque-action env's), got {np.shape(observation)}"
+            )
+        n = obs.shape[0]
+        if self._ctrl is None or self._ctrl.num_robots != n:
+            self._ctrl = self._make(n)
+            self._steps = np.zeros(n, dtype=np.int64)
+            starting = np.ones(n, dtype=bool)
+        elif episode_start is None:
+            starting = np.zeros(n, dtype=bool)
+        else:
+            starting = np.broadcast_to(np.asarray(episode_start, dtype=bool), (n,))
+        if np.any(starting):
+            self._ctrl.reset(starting)
+            self._steps[starting] = 0
+        t = self._steps * self.period
+        e = _field(obs, "joint_error")
+        ep = _field(obs, "position_error_xy")
+        zeros = np.zeros((n, 3))
+        tau = self._ctrl(
+            t, zeros, zeros, _field(obs, "measured_acceleration"), _field(obs, "applied_torque"),
+            e, _field(obs, "joint_rate_error"), zeros,
+            position_error=np.sqrt(ep[:, 0] ** 2 + ep[:, 1] ** 2),
+        )  # fmt: skip
+        self._steps += 1
+        action = tau / self.action_scale
+        self.saturated += int(np.count_nonzero(np.any(np.abs(action) > 1.0, axis=1)))
+        action = np.clip(action, -1.0, 1.0)
+        return (action[0] if single else action), None
