@@ -125,18 +125,23 @@ def test_truncation_from_the_registration_and_autoreset():
     np.testing.assert_array_equal(info["t"], 0.0)
 
 
-def test_parallel_equals_serial_bitwise():
+@pytest.mark.parametrize("parallel", [True, None])
+def test_threads_or_not_give_bitwise_the_same_rollout(parallel):
+    """parallel=True, and parallel=None (which times both and switches), equal serial."""
     kw = dict(controller="afcail", disturbance="random", max_episode_steps=None)
-    a, b = make_vec(8, parallel=False, **kw), make_vec(8, parallel=True, **kw)
+    n = 64  # parallel=None considers threads from PARALLEL_MIN_ENVS = 64 robots on
+    a, b = make_vec(n, parallel=False, **kw), make_vec(n, parallel=parallel, **kw)
     oa, _ = a.reset(seed=3)
     ob, _ = b.reset(seed=3)
     rng = np.random.default_rng(0)
-    for _ in range(20):
-        act = rng.uniform(-1, 1, (8, 3))
+    for _ in range(12):
+        act = rng.uniform(-1, 1, (n, 3))
         oa, ra, *_ = a.step(act)
         ob, rb, *_ = b.step(act)
         np.testing.assert_array_equal(oa, ob)
         np.testing.assert_array_equal(ra, rb)
+    if parallel is None:
+        assert b.core._timing == {False: [], True: []}  # the probe ran and chose
 
 
 def test_seeding_per_env_and_partial_reset():

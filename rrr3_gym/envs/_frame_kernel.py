@@ -142,16 +142,14 @@ def _ref_index(ecfg, istate_i, ref_len, k):
 
 
 @njit(**_JIT)
-def _measure(pk, phys_i, d, ws, tau_tot, thdd):
+def _measure(pk, th, thd, pose, tau_prev, d0, d1, d2, tau_tot, thdd, J, ws):
     """Step 2 of the loop: the acceleration under the previous control torque plus the
-    disturbance ``d``, written to ``thdd``; J to phys_i[P_J:]. Returns a status code."""
-    for j in range(3):
-        tau_tot[j] = phys_i[P_TAU + j] + d[j]
-    J = phys_i[P_J : P_J + 9].reshape((3, 3))
-    return accel_fast(
-        pk, phys_i[P_TH : P_TH + 3], phys_i[P_THD : P_THD + 3], phys_i[P_POSE : P_POSE + 3],
-        tau_tot, thdd, J, ws,
-    )  # fmt: skip
+    disturbance (d0, d1, d2), written to ``thdd``; J written too. Returns a status code.
+    (Arrays are views made once per frame: numba reference-counts every view.)"""
+    tau_tot[0] = tau_prev[0] + d0
+    tau_tot[1] = tau_prev[1] + d1
+    tau_tot[2] = tau_prev[2] + d2
+    return accel_fast(pk, th, thd, pose, tau_tot, thdd, J, ws)
 
 
 @njit(**_JIT)
@@ -166,7 +164,11 @@ def observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, 
     d = dist[i, k - istate_i[I_DIST_START]]
     tau_tot = tmp[0:3]
     thdd = tmp[3:6]
-    st = _measure(pk, phys_i, d, ws, tau_tot, thdd)
+    st = _measure(
+        pk, phys_i[P_TH : P_TH + 3], phys_i[P_THD : P_THD + 3], phys_i[P_POSE : P_POSE + 3],
+        phys_i[P_TAU : P_TAU + 3], d[0], d[1], d[2], tau_tot, thdd,
+        phys_i[P_J : P_J + 9].reshape((3, 3)), ws,
+    )  # fmt: skip
     pose_rate_known = st == STATUS_OK
     if not pose_rate_known:
         for j in range(3):
@@ -235,9 +237,12 @@ def _frame_one(pk, ecfg, ccfg, phys_i, ctrl_i, istate_i, ref, dist, action_i, i,
     pose = phys_i[P_POSE : P_POSE + 3]
     tau_prev = phys_i[P_TAU : P_TAU + 3]
     thdd = phys_i[P_THDD : P_THDD + 3]
+    J = phys_i[P_J : P_J + 9].reshape((3, 3))
     base = tmp[9:12]
     tau_tot = tmp[12:15]
     cmd = tmp[15:18]
+    th_ref = tmp[18:21]
+    thd_ref = tmp[21:24]
     a0 = min(max(action_i[0], -1.0), 1.0)
     a1 = min(max(action_i[1], -1.0), 1.0)
     a2 = min(max(action_i[2], -1.0), 1.0)
@@ -245,18 +250,22 @@ def _frame_one(pk, ecfg, ccfg, phys_i, ctrl_i, istate_i, ref, dist, action_i, i,
     status = STATUS_OK
     for s in range(fs):
         k = istate_i[I_STEP]
-        d = dist[i, k - istate_i[I_DIST_START]]
+        kd = k - istate_i[I_DIST_START]
+        d0, d1, d2 = dist[i, kd, 0], dist[i, kd, 1], dist[i, kd, 2]
         if s > 0:
             # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused
-            status = _measure(pk, phys_i, d, ws, tau_tot, thdd)
+            status = _measure(pk, th, thd, pose, tau_prev, d0, d1, d2, tau_tot, thdd, J, ws)
             if status != STATUS_OK:
                 break
         if kind != KIND_NONE:
-            r = ref[row, _ref_index(ecfg, istate_i, ref.shape[1], k)]
-            ex = pose[0] - r[0]
-            ey = pose[1] - r[1]
+            kr = _ref_index(ecfg, istate_i, ref.shape[1], k)
+            for j in range(3):
+                th_ref[j] = ref[row, kr, 3 + j]
+                thd_ref[j] = ref[row, kr, 6 + j]
+            ex = pose[0] - ref[row, kr, 0]
+            ey = pose[1] - ref[row, kr, 1]
             status = control_one(
-                kind, ccfg, ctrl_i, k * dt, th, thd, thdd, tau_prev, r[3:6], r[6:9],
+                kind, ccfg, ctrl_i, k * dt, th, thd, thdd, tau_prev, th_ref, thd_ref,
                 math.sqrt(ex * ex + ey * ey), base,
             )  # fmt: skip
             if status != STATUS_OK:
@@ -267,8 +276,9 @@ def _frame_one(pk, ecfg, ccfg, phys_i, ctrl_i, istate_i, ref, dist, action_i, i,
         cmd[0] = base[0] + gain * a0
         cmd[1] = base[1] + gain * a1
         cmd[2] = base[2] + gain * a2
-        for j in range(3):
-            tau_tot[j] = cmd[j] + d[j]
+        tau_tot[0] = cmd[0] + d0
+        tau_tot[1] = cmd[1] + d1
+        tau_tot[2] = cmd[2] + d2
         status = rk4_one(pk, th, thd, pose, tau_tot, dt, ws, kb, J0, J1)
         if status != STATUS_OK:
             break
@@ -333,7 +343,7 @@ def _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out
     kb = np.empty((RK_KB_ROWS, 3))
     J0 = np.empty((3, 3))
     J1 = np.empty((3, 3))
-    tmp = np.empty(18)
+    tmp = np.empty(24)
     failed = 0
     for i in range(lo, hi):
         if istate[i, I_STATUS] != STATUS_OK:
@@ -384,7 +394,7 @@ def observe_batch(pk, ecfg, phys, ctrl, istate, ref, dist, mask, obs, out):
     """:func:`observe_one` for the robots in ``mask`` (after a reset); the reward entries are
     zeroed. A robot whose measurement fails gets that status."""
     ws = np.empty(max(RK_WS_SIZE, WS_SIZE))
-    tmp = np.empty(18)
+    tmp = np.empty(24)
     for i in range(phys.shape[0]):
         if not mask[i]:
             continue

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import time
 from dataclasses import dataclass, fields
 
 import numba
@@ -46,8 +47,13 @@ CHUNK_FRAMES = 50
 """Frames of disturbance (and of a non-periodic reference) evaluated ahead at once."""
 MAX_TABLE_STEPS = 2_000_000
 """A periodic trajectory longer than this many physics steps is evaluated in chunks."""
-PARALLEL_MIN_ENVS = 256
-"""``parallel=None`` splits the robots over numba threads from this batch size on."""
+PARALLEL_MIN_ENVS = 64
+"""``parallel=None`` considers numba threads from this batch size on (below it the thread
+start-up costs more than it saves)."""
+PROBE_STEPS = 3
+"""``parallel=None``: steps timed with and without threads before choosing."""
+REPROBE_EVERY = 2000
+"""``parallel=None``: steps between two probes (the machine's load changes)."""
 
 
 @dataclass(frozen=True)
@@ -117,8 +123,12 @@ def _typed(name: str, value, cls, default):
 class TrackingCore:
     """N robots tracking one trajectory, each with its own disturbance, base controller
     state and episode clock. The constructor arguments are the environments' (documented
-    in :class:`~rrr3_gym.envs.rrr3_track.RRR3TrackEnv`), plus ``num_envs`` and ``parallel``
-    (``None``: numba threads from :data:`PARALLEL_MIN_ENVS` robots on)."""
+    in :class:`~rrr3_gym.envs.rrr3_track.RRR3TrackEnv`), plus ``num_envs`` and ``parallel``:
+    split the robots over numba threads (True), not (False), or ``None``: from
+    :data:`PARALLEL_MIN_ENVS` robots on, whichever of the two is faster, timed on
+    :data:`PROBE_STEPS` steps each and again every :data:`REPROBE_EVERY` steps (on a shared
+    machine threads can be slower than one core). Every robot's result is bitwise the same
+    either way, so the choice never changes a rollout."""
 
     def __init__(
         self,
@@ -181,7 +191,11 @@ class TrackingCore:
         self._initial_inertia_spec = self._check_initial_inertia(initial_inertia)
         if parallel not in (None, True, False):
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
-        self.parallel = n >= PARALLEL_MIN_ENVS if parallel is None else parallel
+        self.parallel = parallel
+        self._adaptive = parallel is None and n >= PARALLEL_MIN_ENVS
+        self._use_threads = bool(parallel)
+        self._steps_done = 0
+        self._timing = {False: [], True: []}
 
         # Scenario: the disturbance specification is sampled per robot at each reset.
         self.disturbance_spec = make_disturbance(disturbance)
@@ -371,11 +385,15 @@ class TrackingCore:
             self._pk, self.ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
             self.dist, action, self.obs, self.out, self.flags,
         )  # fmt: skip
-        if self.parallel:
+        threads = self._choose_threads() if self._adaptive else self._use_threads
+        start = time.perf_counter()
+        if threads:
             # a few chunks per thread balance robots that fail (and stop) early
             FK.frame_batch_parallel(*args, 4 * numba.get_num_threads())
         else:
             FK.frame_batch(*args)
+        if self._adaptive:
+            self._record_time(threads, time.perf_counter() - start)
         flags = self.flags
         if flags[FK.F_BAD_ACTION]:
             raise InvalidInputError(
@@ -395,6 +413,26 @@ class TrackingCore:
                 due = running & (k + self.frame_skip - self.istate[:, FK.I_REF_START] >= length)
                 self._fill_reference(np.flatnonzero(due))
         return int(flags[FK.F_FAILED])
+
+    def _choose_threads(self) -> bool:
+        """``parallel=None``: alternate during a probe, else the faster of the last one."""
+        phase = self._steps_done % REPROBE_EVERY
+        if phase < 2 * PROBE_STEPS:
+            return bool(phase % 2)
+        return self._use_threads
+
+    def _record_time(self, threads: bool, seconds: float) -> None:
+        phase = self._steps_done % REPROBE_EVERY
+        self._steps_done += 1
+        if phase < 2 * PROBE_STEPS:
+            self._timing[threads].append(seconds)
+            if phase == 2 * PROBE_STEPS - 1:
+                # the slowest sample of each is dropped (compilation, a hiccup of the machine)
+                serial, parallel = (
+                    sorted(self._timing[k])[: PROBE_STEPS - 1] for k in (False, True)
+                )
+                self._use_threads = sum(parallel) < sum(serial)
+                self._timing = {False: [], True: []}
 
     # ------------------------------------------------------------------ views
     @property

@@ -36,8 +36,9 @@ class RRR3TrackVectorEnv(VectorEnv):
     - ``num_envs``: N.
     - ``max_episode_steps``: truncation after this many steps per robot (``gym.make_vec``
       passes the registration's 500); None: never truncate.
-    - ``parallel``: split the robots over numba threads (None: from 256 robots on). The
-      result does not depend on it.
+    - ``parallel``: split the robots over numba threads (True), not (False), or None:
+      whichever is faster, timed now and then (``TrackingCore``). The result does not
+      depend on it.
 
     Autoreset (``metadata["autoreset_mode"]``) is Gymnasium's NEXT_STEP: the step after a
     robot's episode ended resets it (its action is ignored) and returns its first
