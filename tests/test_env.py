@@ -17,7 +17,7 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
-from controllers import AFC, AFCAIL, PID, AFCAILConfig
+from controllers import AFC, AFCAIL, PID, AFCAILConfig, PIDGains
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.disturbances import Harmonic, Sum, Zero
@@ -360,7 +360,13 @@ def test_initial_inertia_given_or_random():
         ({"controller": "pid", "initial_inertia": [1, 1, 1]}, "only used with controller 'afc'"),
         ({"controller": "afc", "initial_inertia": "random"}, "'random' \\(controller 'afcail'\\)"),
         ({"controller": "afcail", "initial_inertia": [1, -1, 1]}, "3 positive finite values"),
-        ({"keep_learned_inertia": "yes"}, "keep_learned_inertia must be True, False or None"),
+        ({"controller": "afcail", "keep_learned_inertia": "yes"}, "must be True, False or None"),
+        (
+            {"controller": "pid", "keep_learned_inertia": True},
+            r"only used with controller in \['afcail'\]",
+        ),
+        ({"controller": "afc", "afcail_config": AFCAILConfig()}, "afcail_config is only used"),
+        ({"pid_gains": PIDGains()}, r"pid_gains is only used with controller in \['pid'"),
     ],
 )
 def test_bad_values_raise_value_errors_naming_what_is_accepted(kwargs, match):

@@ -174,6 +174,18 @@ class TrackingCore:
         if isinstance(reward, dict):
             reward = TrackingReward(**reward)
         self.reward = _typed("reward", reward, TrackingReward, TrackingReward())
+        # no silent options: a controller's parameters are an error for the other modes
+        for name, value, modes in (
+            ("pid_gains", pid_gains, ("pid", "afc", "afcail")),
+            ("afc_config", afc_config, ("afc",)),
+            ("afcail_config", afcail_config, ("afcail",)),
+            ("keep_learned_inertia", keep_learned_inertia, ("afcail",)),
+        ):
+            if value is not None and controller not in modes:
+                raise InvalidInputError(
+                    f"{name} is only used with controller in {list(modes)}, got "
+                    f"controller={controller!r}"
+                )
         self.pid_gains = _typed("pid_gains", pid_gains, PIDGains, PIDGains())
         self.afc_config = _typed("afc_config", afc_config, AFCConfig, AFCConfig())
         self.afcail_config = _typed("afcail_config", afcail_config, AFCAILConfig, AFCAILConfig())
