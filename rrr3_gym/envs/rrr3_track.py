@@ -162,7 +162,8 @@ class RRR3TrackEnv(gym.Env):
     | `render_mode` | `None` | | `None`, `"rgb_array"` or `"human"` |
 
     Unknown arguments raise `TypeError`; bad values raise a `ValueError` that says what is
-    accepted. `reset(options=...)` accepts `{"reset_learning": bool}`.
+    accepted, and so do a controller's options in a mode that does not run it (e.g.
+    `pid_gains` with `controller=None`). `reset(options=...)` accepts `{"reset_learning": bool}`.
 
     ```python
     >>> import gymnasium as gym, rrr3_gym
