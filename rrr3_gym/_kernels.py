@@ -549,7 +549,14 @@ def _accel_core(pk, ws, o_thd, o_pose, tau, out, r_out, J):
                 ws[_MM + 3 * a + c] += Ib * t0 * ws[_TM + o + c] + mb * (
                     t1 * ws[_TM + o + 3 + c] + t2 * ws[_TM + o + 6 + c]
                 )
-    # M is symmetric: solve M thdd = tau - h by the adjugate.
+    return solve_stored(ws, tau, out, r_out)
+
+
+@njit(**_JIT)
+def solve_stored(ws, tau, out, r_out):
+    """theta_ddot = M^-1 (tau - h) into out[r_out] with M and h = C thd + G left in ``ws``
+    by the last :func:`accel_fast` (neither depends on tau: a second torque at the same
+    state costs one 3x3 solve). M is symmetric: solved by the adjugate."""
     m00, m01, m02, m11, m12, m22 = (
         ws[_MM + 0],
         ws[_MM + 1],
@@ -610,21 +617,28 @@ def _stage(pk, th0, thd0, pose0, J0, kb, r_k, h, tau, r_out, ws, J):
 
 
 @njit(**_JIT)
-def rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J):
+def rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J, warm=False):
     """One classical RK4 step of (th, thd) under a constant joint torque ``tau`` [Nm] over
     ``dt`` [s]; the pose is re-solved by FK at every stage, so the loop closures never
     drift. Updates th, thd, pose in place only on success; returns a status code.
-    Buffers: ``ws`` (RK_WS_SIZE,), ``kb`` (RK_KB_ROWS, 3), ``J0``, ``J`` (3, 3)."""
+    Buffers: ``ws`` (RK_WS_SIZE,), ``kb`` (RK_KB_ROWS, 3), ``J0``, ``J`` (3, 3).
+    ``warm=True``: the caller has just called :func:`accel_fast` at this same state with
+    this ``ws`` and ``J0`` as its J (e.g. to measure the acceleration under another
+    torque), so stage 1 reuses its M, h, J and bias (bitwise the same result)."""
     # kb rows: 0-7 k1a k1b k2a k2b k3a k3b k4a k4b; 8 new th; 9 new thd; 10 bias0.
     # Stage 1 at the current state: the pose is already exact, only J0 and k1 are needed.
     l1 = pk[6]
     for a in range(3):
         kb[0, a] = thd[a]
-        ws[_STHD + a] = thd[a]
-        ws[_POSE + a] = pose[a]
-        ws[_S + 2 * a] = l1 * math.cos(th[a])
-        ws[_S + 2 * a + 1] = l1 * math.sin(th[a])
-    code = _accel_core(pk, ws, _STHD, _POSE, tau, kb, 1, J0)
+    if warm:
+        code = solve_stored(ws, tau, kb, 1)
+    else:
+        for a in range(3):
+            ws[_STHD + a] = thd[a]
+            ws[_POSE + a] = pose[a]
+            ws[_S + 2 * a] = l1 * math.cos(th[a])
+            ws[_S + 2 * a + 1] = l1 * math.sin(th[a])
+        code = _accel_core(pk, ws, _STHD, _POSE, tau, kb, 1, J0)
     if code != STATUS_OK:
         return code
     for a in range(3):

@@ -279,7 +279,8 @@ def _frame_one(pk, ecfg, ccfg, phys_i, ctrl_i, istate_i, ref, dist, action_i, i,
         tau_tot[0] = cmd[0] + d0
         tau_tot[1] = cmd[1] + d1
         tau_tot[2] = cmd[2] + d2
-        status = rk4_one(pk, th, thd, pose, tau_tot, dt, ws, kb, J0, J1)
+        # After a fresh measurement (s > 0) stage 1 reuses its M, h and J (same state).
+        status = rk4_one(pk, th, thd, pose, tau_tot, dt, ws, kb, J, J1, s > 0)
         if status != STATUS_OK:
             break
         effort += ((cmd[0] / s_tau) ** 2 + (cmd[1] / s_tau) ** 2 + (cmd[2] / s_tau) ** 2) / 3.0
