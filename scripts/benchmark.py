@@ -1,61 +1,97 @@
-"""Speed benchmark: rrr3_gym's physics beside Gymnasium's own environments, in one run.
+"""Speed and memory of rrr3-gym beside Gymnasium's own environments, all in one run.
 
-    python scripts/benchmark.py [--quick]
+    python scripts/benchmark.py [--quick] [--repeats 3] [--skip-ppo]
 
-Prints one table (median of several repeats; these machines are shared and noisy, so
-compare the rows of one run, not numbers across runs):
+Rows (median of the repeats; these machines are shared and noisy, so compare the rows of
+one run, not numbers across runs):
 
-- Pendulum-v1 and Reacher-v5 (MuJoCo) env steps/s: the yardsticks;
-- MuJoCo ``mj_step`` of the same 3-RRR (scripts/mujoco_compare.py): what a user would
-  otherwise pick;
-- one RK4 physics step of one robot through ``Simulator.step`` (target <= 10 us);
-- one RK4 step per robot in batches of N = 1, 16, 256, 1024 (target <= 1 us per robot at
-  N = 1024), serial and split over the numba threads.
+- yardsticks: Pendulum-v1 and Reacher-v5 (MuJoCo) ``env.step`` through ``gym.make``;
+  MuJoCo ``mj_step`` of the same 3-RRR (``scripts/mujoco_compare.py``);
+- physics: one RK4 step of 1 ms of one robot through ``Simulator.step`` (target <= 10 us)
+  and per robot in batches of N = 1, 16, 256, 1024 (target <= 1 us per robot at 1024);
+- environment: ``RRR3Track-v0`` through ``gym.make`` (residual on AFCAIL, default
+  ``frame_skip`` = 10 physics steps per env step; target >= 1x Reacher-v5) and the native
+  vector env at N = 1, 16, 256, 1024 (target >= 10x Reacher-v5 at 1024);
+- PPO end to end: env-steps/s of SB3 PPO training on RRR3Track (native batch through
+  ``agents.sb3_vec_env``) and on Pendulum-v1 (``DummyVecEnv``), same PPO settings
+  (target >= 0.9x Pendulum's);
+- memory: peak resident memory of a process stepping the N = 1024 vector env, minus the
+  same process without it.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from rrr3_gym import RRR3Params  # noqa: E402
-from rrr3_gym.simulator import Simulator  # noqa: E402
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
 
 START = np.array([0.5, 0.3, -np.pi / 2])
+PPO_SETTINGS = dict(n_steps=256, batch_size=256, n_epochs=4, learning_rate=3e-4, gamma=0.99)
+"""The PPO hyperparameters of both end-to-end rows (8 envs, MlpPolicy, torch 1 thread)."""
+PPO_ENVS = 8
 
 
-def _median_rate(fn, repeats: int) -> float:
-    return statistics.median(fn() for _ in range(repeats))
-
-
-def gym_env_rate(env_id: str, n_steps: int) -> float:
-    """Steps/s of a Gymnasium env under random actions (resets included)."""
+def gym_env_rate(env_id: str, n_steps: int, **kwargs) -> float:
+    """Steps/s of ``gym.make(env_id, **kwargs)`` (wrappers and resets included) under seeded
+    random actions (zero residual for RRR3Track-v0 with a base controller)."""
     import gymnasium as gym
 
-    env = gym.make(env_id)
+    import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
+
+    env = gym.make(env_id, **kwargs)
     env.reset(seed=0)
     env.action_space.seed(0)
-    actions = [env.action_space.sample() for _ in range(n_steps)]
+    scale = 0.0 if kwargs.get("controller") else 1.0
+    actions = [env.action_space.sample() * scale for _ in range(n_steps)]
+    for a in actions[:50]:  # compile / warm up
+        if any(env.step(a)[2:4]):
+            env.reset()
     start = time.perf_counter()
     for a in actions:
-        _, _, term, trunc, _ = env.step(a)
-        if term or trunc:
+        if any(env.step(a)[2:4]):
             env.reset()
     rate = n_steps / (time.perf_counter() - start)
     env.close()
     return rate
 
 
+def vector_env_rate(num_envs: int, n_steps: int, **kwargs) -> float:
+    """Env-steps/s (robots x steps per second) of the native vector env, zero residual."""
+    import gymnasium as gym
+
+    import rrr3_gym  # noqa: F401
+
+    env = gym.make_vec(
+        "RRR3Track-v0", num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+    )
+    env.reset(seed=0)
+    actions = np.zeros((num_envs, 3))
+    for _ in range(8):  # compile, and let parallel=None probe threads against one core
+        env.step(actions)
+    start = time.perf_counter()
+    for _ in range(n_steps):
+        env.step(actions)
+    rate = num_envs * n_steps / (time.perf_counter() - start)
+    env.close()
+    return rate
+
+
 def simulator_rate(num_robots: int | None, n_steps: int, parallel: bool | None = None) -> float:
-    """Robot-steps/s of Simulator.step (one RK4 step of dt = 1 ms per call), from the
-    paper's start pose under small random torques (so no robot reaches a singularity)."""
+    """Robot-steps/s of ``Simulator.step`` (one RK4 step of 1 ms per call) from the paper's
+    start pose under small random torques, in chunks of 0.5 s (reset untimed) so that no
+    robot drifts into a singularity."""
+    from rrr3_gym import RRR3Params
+    from rrr3_gym.simulator import Simulator
+
     n = 1 if num_robots is None else num_robots
     sim = Simulator(RRR3Params(), num_robots=num_robots, parallel=parallel)
     rng = np.random.default_rng(0)
@@ -65,9 +101,8 @@ def simulator_rate(num_robots: int | None, n_steps: int, parallel: bool | None =
         poses, tau = poses[0], tau[0]
     sim.reset(pose=poses)
     sim.step(tau)  # compile / warm up
-    elapsed = 0.0
-    done = 0
-    while done < n_steps:  # chunks of <= 0.5 s simulated, then back to the start (untimed)
+    elapsed, done = 0.0, 0
+    while done < n_steps:
         chunk = min(500, n_steps - done)
         sim.reset(pose=poses)
         start = time.perf_counter()
@@ -78,51 +113,154 @@ def simulator_rate(num_robots: int | None, n_steps: int, parallel: bool | None =
     return n * n_steps / elapsed
 
 
+def ppo_rate(env: str, total_timesteps: int) -> float:
+    """Env-steps/s of ``PPO("MlpPolicy", venv, **PPO_SETTINGS).learn(total_timesteps)``
+    with PPO_ENVS envs, wall time including the gradient updates."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    torch.set_num_threads(1)
+    if env == "RRR3Track":
+        from agents.sb3_vec_env import make_sb3_vec_env
+
+        venv = make_sb3_vec_env(PPO_ENVS, controller="afcail")
+    else:
+        venv = DummyVecEnv([lambda: gym.make("Pendulum-v1")] * PPO_ENVS)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", verbose=0, **PPO_SETTINGS)
+    model.learn(PPO_SETTINGS["n_steps"] * PPO_ENVS)  # warm up (compile, allocate)
+    start = time.perf_counter()
+    model.learn(total_timesteps, reset_num_timesteps=False)
+    rate = total_timesteps / (time.perf_counter() - start)
+    venv.close()
+    return rate
+
+
+_MEMORY_PROBE = """
+import json, resource, sys, tracemalloc
+import numpy as np, gymnasium as gym, rrr3_gym
+n = int(sys.argv[1])
+traced = 0
+if n:
+    # Compile and load the kernels first, so the traced peak is the batch's own memory.
+    warm = gym.make_vec("RRR3Track-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        controller="afcail")
+    warm.reset(seed=0)
+    warm.step(np.zeros((2, 3)))
+    warm.close()
+    tracemalloc.start()
+    env = gym.make_vec("RRR3Track-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                       controller="afcail")
+    env.reset(seed=0)
+    for _ in range(200):
+        env.step(np.zeros((n, 3)))
+    traced = tracemalloc.get_traced_memory()[1]
+print(json.dumps([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, traced]))
+"""
+
+
+def peak_memory_mib(num_envs: int) -> tuple[float, float, float]:
+    """(peak RSS of a fresh process stepping the vector env, the same process without
+    the env, peak of the Python/numpy allocations of creating and stepping it) [MiB]."""
+
+    def run(n):
+        out = subprocess.run(
+            [sys.executable, "-c", _MEMORY_PROBE, str(n)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        rss_kib, traced = json.loads(out.stdout.strip().splitlines()[-1])
+        return rss_kib / 1024.0, traced / 2**20
+
+    (with_env, traced), (without, _) = run(num_envs), run(0)
+    return with_env, without, traced
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (a smoke run)")
-    args = ap.parse_args(argv)
-    reps = 1 if args.quick else 5
-    scale = 0.1 if args.quick else 1.0
-    rows: list[tuple[str, float, str]] = []
-
-    def add(name, rate, unit="steps/s"):
-        rows.append((name, rate, unit))
-        print(f"{name:<48s} {rate:>14,.0f} {unit}", flush=True)
-
-    add(
-        "Pendulum-v1 env.step",
-        _median_rate(lambda: gym_env_rate("Pendulum-v1", int(20000 * scale)), reps),
+    ap.add_argument("--quick", action="store_true", help="fewer steps (a smoke run, numbers rough)")
+    ap.add_argument(
+        "--repeats", type=int, default=3, help="repeats per row (the median is printed)"
     )
-    try:
-        add(
-            "Reacher-v5 env.step (MuJoCo)",
-            _median_rate(lambda: gym_env_rate("Reacher-v5", int(20000 * scale)), reps),
-        )
-    except Exception as exc:  # mujoco is a test extra
-        print(f"Reacher-v5 unavailable: {exc}")
-    try:
-        from mujoco_compare import mujoco_step_rate
+    ap.add_argument("--skip-ppo", action="store_true", help="leave out the PPO end-to-end rows")
+    args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats must be >= 1, got {args.repeats}")
+    reps = 1 if args.quick else args.repeats
+    scale = 0.1 if args.quick else 1.0
+    rates: dict[str, float] = {}
 
-        add(
-            "MuJoCo mj_step, same 3-RRR (RK4, 1 ms)",
-            _median_rate(lambda: mujoco_step_rate(n_steps=int(20000 * scale)), reps),
-        )
-    except ImportError as exc:
-        print(f"MuJoCo unavailable: {exc}")
-    single = _median_rate(lambda: simulator_rate(None, int(20000 * scale)), reps)
-    add("rrr3 Simulator.step, one robot (RK4, 1 ms)", single)
-    print(f"{'':<48s} {1e6 / single:>14.2f} us per step (target <= 10)")
-    for n in (1, 16, 256, 1024):
+    def row(name: str, fn, unit: str = "steps/s", note: str = "") -> float:
+        rate = statistics.median(fn() for _ in range(reps))
+        rates[name] = rate
+        print(f"{name:<52s} {rate:>12,.0f} {unit:<16s} {note}", flush=True)
+        return rate
+
+    print(f"{'':<52s} {'rate':>12s}")
+    row("Pendulum-v1 env.step", lambda: gym_env_rate("Pendulum-v1", int(20000 * scale)))
+    reacher = row(
+        "Reacher-v5 env.step (MuJoCo)", lambda: gym_env_rate("Reacher-v5", int(10000 * scale))
+    )
+    from mujoco_compare import mujoco_step_rate
+
+    row(
+        "MuJoCo mj_step, the same 3-RRR (RK4, 1 ms)",
+        lambda: mujoco_step_rate(n_steps=int(20000 * scale)),
+    )
+
+    single = row(
+        "Simulator.step, one robot (one RK4 step)", lambda: simulator_rate(None, int(20000 * scale))
+    )
+    print(f"{'':<52s} {1e6 / single:>12.2f} us/step          target <= 10")
+    for n in (16, 256, 1024):
         for parallel in (False, True):
             steps = max(20, int(20000 * scale) // n)
-            rate = _median_rate(lambda n=n, p=parallel, s=steps: simulator_rate(n, s, p), reps)
             label = "threads" if parallel else "serial"
-            add(f"rrr3 batch N={n:<5d} {label:<8s} robot-steps/s", rate)
+            r = row(
+                f"Simulator batch N={n} ({label})",
+                lambda n=n, p=parallel, s=steps: simulator_rate(n, s, p),
+                "robot-steps/s",
+            )
             if n == 1024:
-                print(f"{'':<48s} {1e6 / rate:>14.2f} us per robot-step (target <= 1)")
+                print(f"{'':<52s} {1e6 / r:>12.2f} us/robot-step    target <= 1")
+
+    env_single = row(
+        "RRR3Track-v0 gym.make, residual on AFCAIL",
+        lambda: gym_env_rate("RRR3Track-v0", int(5000 * scale), controller="afcail"),
+        note="",
+    )
+    print(f"{'':<52s} {env_single / reacher:>12.2f} x Reacher-v5     target >= 1")
+    for n in (1, 16, 256, 1024):
+        steps = max(5, int(20000 * scale) // n)
+        r = row(
+            f"RRR3Track-v0 native vector env N={n}",
+            lambda n=n, s=steps: vector_env_rate(n, s, controller="afcail"),
+            "env-steps/s",
+        )
+        if n == 1024:
+            print(f"{'':<52s} {r / reacher:>12.2f} x Reacher-v5     target >= 10")
+    if not args.skip_ppo:
+        total = int(PPO_SETTINGS["n_steps"] * PPO_ENVS * (2 if args.quick else 8))
+        ppo_pend = row(
+            "PPO end to end, Pendulum-v1 (DummyVecEnv x8)",
+            lambda: ppo_rate("Pendulum", total),
+            "env-steps/s",
+        )
+        ppo_rrr = row(
+            "PPO end to end, RRR3Track-v0 afcail (native x8)",
+            lambda: ppo_rate("RRR3Track", total),
+            "env-steps/s",
+        )
+        print(f"{'':<52s} {ppo_rrr / ppo_pend:>12.2f} x Pendulum PPO    target >= 0.9")
+    with_env, without, traced = peak_memory_mib(1024)
+    print(
+        f"{'peak RSS, process stepping the N=1024 vector env':<52s} {with_env:>12.0f} MiB (the same imports alone: {without:.0f} MiB)"
+    )
+    print(f"{'peak traced allocations of the N=1024 vector env':<52s} {traced:>12.1f} MiB")
 
 
 if __name__ == "__main__":
