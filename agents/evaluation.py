@@ -1,0 +1,485 @@
+"""Score scripted and learned policies identically: the comparison of issue 5.
+
+Every policy is an object with SB3's ``predict(obs, state, episode_start, deterministic)``
+paired with the ``RRR3Track-v0`` keyword arguments it acts in. :func:`evaluate` runs it with
+stable-baselines3's ``evaluate_policy`` for ``n_episodes`` seeded episodes (one per robot of
+an :class:`~agents.sb3_vec_env.RRR3SB3VecEnv`; robot i seeded ``seed + i``), so the reward
+is the env's, summed over the episode, the same function for every policy.
+
+The paper's controllers are the env's built-in base controllers with a zero residual
+(:class:`ZeroResidualPolicy`): ``controller="afcail"`` with zero action *is* AFCAIL at the
+paper's 1 ms loop (the env reproduces :func:`rrr3_gym.closed_loop.run_closed_loop`), which
+is what a residual policy must beat.
+
+Errors and torques at the physics rate. The env reports the errors at the end of each agent
+step (100 Hz) and the torque of the last physics step only; the peak torque of AFC's
+start-up transient lies between those samples. So after the episodes, their actions are
+replayed on a :class:`~rrr3_gym.envs.core.TrackingCore` with ``frame_skip=1`` (each action
+held for ``frame_skip`` physics steps, the same disturbance draw from the same seed): the
+same trajectory, recorded at every 1 ms step. :func:`evaluate` checks the replay against
+the episode (position error at every agent step to 1e-9 m) and raises if they differ.
+
+Metrics per episode (:data:`METRICS`), then their mean and standard deviation over the
+episodes: the episode reward [-]; RMS and peak Cartesian position error [mm]; RMS
+orientation error [rad]; RMS joint error over time and the three joints [rad]; peak |torque|
+over time and joints [Nm]; all over the physics samples ``0 < t <= T``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from gymnasium.utils import seeding
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from agents.sb3_vec_env import DEFAULT_MAX_EPISODE_STEPS, make_sb3_vec_env
+from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs.core import TrackingCore
+from rrr3_gym.errors import InvalidInputError
+
+__all__ = [
+    "ZeroResidualPolicy",
+    "EpisodeTrace",
+    "PolicyEvaluation",
+    "evaluate",
+    "METRICS",
+    "BASELINES",
+    "comparison_markdown",
+    "policy_entries",
+    "compare",
+    "run_comparison",
+    "comparison_report",
+    "plot_learning_curve",
+    "plot_trajectories",
+    "plot_errors",
+]
+
+BASELINES = ("pid", "afc", "afcail")
+"""The paper's controllers, compared as built-in base controllers with a zero residual."""
+
+METRICS = {
+    "reward": "episode reward (sum over the 500 agent steps) [-]",
+    "rms_position_error_mm": "RMS Cartesian position error ||(x, y) - (x_d, y_d)|| [mm]",
+    "peak_position_error_mm": "peak Cartesian position error [mm]",
+    "rms_orientation_error_rad": "RMS orientation error phi - phi_d [rad]",
+    "rms_joint_error_rad": "RMS joint error theta_d - theta over time and joints [rad]",
+    "peak_torque_nm": "peak |control torque| over time and joints (1 ms samples) [Nm]",
+    "peak_torque_after_startup_nm": "peak |control torque| for t >= 0.1 s, after the start-up transient [Nm]",
+}
+"""Per-episode metrics of :func:`evaluate` (the keys of comparison.json's entries)."""
+
+
+STARTUP = 0.1
+"""[s] end of the start-up transient (the robot starts at rest on a moving reference) for
+``peak_torque_after_startup_nm``."""
+
+
+class ZeroResidualPolicy:
+    """Always the zero action: in an env with a base controller, the base controller alone."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        shape = (3,) if obs.ndim == 1 else (obs.shape[0], 3)
+        return np.zeros(shape, dtype=np.float32), None
+
+
+@dataclass
+class EpisodeTrace:
+    """One evaluated episode at the physics rate (the replay, module docstring)."""
+
+    t: np.ndarray
+    """(T,) time of each sample [s] (end of each physics step)."""
+    pose: np.ndarray
+    """(T, 3) platform pose (x [m], y [m], phi [rad])."""
+    pose_d: np.ndarray
+    """(T, 3) desired pose."""
+    position_error: np.ndarray
+    """(T,) [m]."""
+    orientation_error: np.ndarray
+    """(T,) [rad]."""
+    joint_error: np.ndarray
+    """(T, 3) [rad]."""
+    torque: np.ndarray
+    """(T, 3) control torque [Nm]."""
+    actions: np.ndarray
+    """(steps, 3) the policy's actions (agent rate)."""
+    reward: float
+    """Episode reward [-] (the env's, at the agent rate)."""
+    termination_reason: str | None = None
+    """None, or the physics failure that ended the episode."""
+
+    def metrics(self) -> dict[str, float]:
+        """The :data:`METRICS` of this episode."""
+
+        def rms(x) -> float:
+            return float(np.sqrt(np.mean(np.square(x)))) if np.size(x) else math.nan
+
+        return {
+            "reward": float(self.reward),
+            "rms_position_error_mm": 1e3 * rms(self.position_error),
+            "peak_position_error_mm": 1e3 * float(np.max(self.position_error, initial=0.0)),
+            "rms_orientation_error_rad": rms(self.orientation_error),
+            "rms_joint_error_rad": rms(self.joint_error),
+            "peak_torque_nm": float(np.max(np.abs(self.torque), initial=0.0)),
+            "peak_torque_after_startup_nm": float(
+                np.max(np.abs(self.torque[self.t >= STARTUP - 1e-12]), initial=0.0)
+            ),
+        }
+
+
+@dataclass
+class PolicyEvaluation:
+    """:func:`evaluate`'s result: the episodes and their statistics."""
+
+    env_kwargs: dict
+    episodes: list[EpisodeTrace] = field(default_factory=list)
+    seed: int = 0
+
+    def per_episode(self) -> dict[str, list[float]]:
+        rows = [e.metrics() for e in self.episodes]
+        return {k: [r[k] for r in rows] for k in METRICS}
+
+    def summary(self) -> dict:
+        """comparison.json's entry: ``<metric>_mean``/``_std`` for each metric (std over
+        episodes, ddof 0), the per-episode values, ``n_episodes``, ``seeds`` and
+        ``failures`` (episodes ended by a physics failure)."""
+        per = self.per_episode()
+        out: dict = {}
+        for key, values in per.items():
+            out[f"{key}_mean"] = float(np.mean(values))
+            out[f"{key}_std"] = float(np.std(values))
+        out["n_episodes"] = len(self.episodes)
+        out["seeds"] = [self.seed + i for i in range(len(self.episodes))]
+        out["failures"] = sum(e.termination_reason is not None for e in self.episodes)
+        out["per_episode"] = per
+        return out
+
+
+def evaluate(
+    policy,
+    env_kwargs: dict,
+    n_episodes: int = 10,
+    seed: int = 0,
+    max_episode_steps: int = DEFAULT_MAX_EPISODE_STEPS,
+) -> PolicyEvaluation:
+    """Run ``policy`` for ``n_episodes`` seeded episodes of ``RRR3Track-v0(**env_kwargs)``
+    with SB3's ``evaluate_policy`` (deterministic actions), then replay them at the physics
+    rate (module docstring).
+
+    Args:
+        policy: an object with SB3's ``predict`` (a model, a policy, :func:`agents.load_policy`'s
+            result, :class:`ZeroResidualPolicy`).
+        env_kwargs: ``gym.make`` keyword arguments of the env it acts in.
+        n_episodes: number of episodes; episode i runs on robot i, seeded ``seed + i``.
+        seed: seed of the first episode.
+        max_episode_steps: episode length [agent steps].
+    """
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
+        raise InvalidInputError(f"n_episodes must be a positive int, got {n_episodes!r}")
+    if not hasattr(policy, "predict"):
+        raise InvalidInputError(
+            f"policy must have an SB3-style predict(), got {type(policy).__name__}"
+        )
+    env_kwargs = dict(env_kwargs)
+    venv = make_sb3_vec_env(
+        n_episodes, seed=seed, max_episode_steps=max_episode_steps, **env_kwargs
+    )
+    actions: list[list[np.ndarray]] = [[] for _ in range(n_episodes)]
+    reasons: list[str | None] = [None] * n_episodes
+    agent_errors: list[list[float]] = [[] for _ in range(n_episodes)]
+
+    def record(local_vars, _globals) -> None:
+        i = local_vars["i"]
+        actions[i].append(np.array(local_vars["actions"][i], dtype=np.float64))
+        info = local_vars["info"]
+        agent_errors[i].append(info["tracking_error"])
+        if info.get("termination_reason") is not None:
+            reasons[i] = info["termination_reason"]
+
+    rewards, _ = evaluate_policy(
+        policy,
+        venv,
+        n_eval_episodes=n_episodes,
+        deterministic=True,
+        callback=record,
+        return_episode_rewards=True,
+    )
+    venv.close()
+    traces = _replay(env_kwargs, seed, actions, agent_errors)
+    result = PolicyEvaluation(env_kwargs=env_kwargs, seed=seed)
+    # every robot ends its one episode at the same step unless one failed earlier; the
+    # Monitor's order is the order of completion, so match by episode length and index
+    lengths = [len(a) for a in actions]
+    order = sorted(range(n_episodes), key=lambda i: (lengths[i], i))
+    reward_of = dict(zip(order, rewards))
+    for i, trace in enumerate(traces):
+        trace.reward = float(reward_of[i])
+        trace.termination_reason = reasons[i]
+        result.episodes.append(trace)
+    return result
+
+
+def _replay(env_kwargs: dict, seed: int, actions, agent_errors) -> list[EpisodeTrace]:
+    """The episodes again on a frame_skip=1 core, every physics step recorded."""
+    n = len(actions)
+    kwargs = dict(env_kwargs)
+    frame_skip = int(kwargs.pop("frame_skip", 10))
+    kwargs.pop("render_mode", None)
+    core = TrackingCore(n, frame_skip=1, **kwargs)
+    # the env draws an episode's randomness from np_random seeded with seed + i
+    core.reset(np.ones(n, dtype=bool), [seeding.np_random(seed + i)[0] for i in range(n)])
+    steps = max(len(a) for a in actions)
+    act = np.zeros((n, 3))
+    total = steps * frame_skip
+    rec = {
+        "pose": np.full((total, n, 3), np.nan),
+        "pose_d": np.full((total, n, 3), np.nan),
+        "position_error": np.full((total, n), np.nan),
+        "orientation_error": np.full((total, n), np.nan),
+        "joint_error": np.full((total, n, 3), np.nan),
+        "torque": np.full((total, n, 3), np.nan),
+    }
+    alive = np.ones(n, dtype=bool)
+    for k in range(steps):
+        for i in range(n):
+            if k < len(actions[i]):
+                act[i] = actions[i][k]
+            else:
+                alive[i] = False
+        for s in range(frame_skip):
+            running = alive & (core.status == 0)
+            core.step(act)
+            q = k * frame_skip + s
+            out = core.out
+            ok = running & (core.status == 0)
+            rec["pose"][q, ok] = out[ok, FK.O_POSE : FK.O_POSE + 3]
+            rec["pose_d"][q, ok] = out[ok, FK.O_POSE_D : FK.O_POSE_D + 3]
+            rec["position_error"][q, ok] = out[ok, FK.O_POSITION_ERROR]
+            rec["orientation_error"][q, ok] = out[ok, FK.O_ORIENTATION_ERROR]
+            rec["joint_error"][q, ok] = out[ok, FK.O_JOINT_ERROR : FK.O_JOINT_ERROR + 3]
+            rec["torque"][q, ok] = out[ok, FK.O_TORQUE : FK.O_TORQUE + 3]
+        for i in np.flatnonzero(alive & (core.status == 0)):
+            e_env = agent_errors[i][k]
+            e_replay = rec["position_error"][(k + 1) * frame_skip - 1, i]
+            if not abs(e_env - e_replay) <= 1e-9:
+                raise RuntimeError(
+                    f"replay of episode {i} (seed {seed + i}) left the episode at agent step "
+                    f"{k}: position error {e_replay!r} m vs {e_env!r} m in the env"
+                )
+    dt = core.dt
+    traces = []
+    for i in range(n):
+        valid = ~np.isnan(rec["position_error"][:, i])
+        traces.append(
+            EpisodeTrace(
+                t=(np.arange(total) + 1)[valid] * dt,
+                pose=rec["pose"][valid, i],
+                pose_d=rec["pose_d"][valid, i],
+                position_error=rec["position_error"][valid, i],
+                orientation_error=rec["orientation_error"][valid, i],
+                joint_error=rec["joint_error"][valid, i],
+                torque=rec["torque"][valid, i],
+                actions=np.array(actions[i]),
+                reward=math.nan,
+            )
+        )
+    return traces
+
+
+def comparison_markdown(policies: dict, title: str = "Comparison") -> str:
+    """``{name: PolicyEvaluation.summary()}`` as a Markdown table (mean ± std over the
+    episodes)."""
+    lines = [
+        f"### {title}",
+        "",
+        "| policy | reward | RMS pos [mm] | peak pos [mm] | RMS phi [mrad] | RMS joint [mrad] "
+        "| peak torque [Nm] | peak torque t >= 0.1 s [Nm] | failures |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, s in policies.items():
+        lines.append(
+            f"| {name} | {s['reward_mean']:.1f} ± {s['reward_std']:.1f} "
+            f"| {s['rms_position_error_mm_mean']:.3f} ± {s['rms_position_error_mm_std']:.3f} "
+            f"| {s['peak_position_error_mm_mean']:.2f} "
+            f"| {1e3 * s['rms_orientation_error_rad_mean']:.3f} "
+            f"| {1e3 * s['rms_joint_error_rad_mean']:.3f} "
+            f"| {s['peak_torque_nm_mean']:.1f} | {s['peak_torque_after_startup_nm_mean']:.1f} "
+            f"| {s['failures']}/{s['n_episodes']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+# --- plots (matplotlib, Agg: no display needed) ----------------------------------------------
+
+_COLORS = {
+    "pid": "tab:gray",
+    "afc": "tab:blue",
+    "afcail": "tab:green",
+    "ppo_residual": "tab:red",
+    "ppo_scratch": "tab:purple",
+}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_learning_curve(evaluations_npz, path, reference: dict[str, float] | None = None,
+                        title: str = "PPO learning curve") -> None:  # fmt: skip
+    """Mean ± std evaluation reward over training (``EvalCallback``'s evaluations.npz), with
+    horizontal reference lines ``{label: reward}`` (AFCAIL's reward)."""
+    plt = _pyplot()
+    data = np.load(evaluations_npz)
+    steps, results = data["timesteps"], np.asarray(data["results"], dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    if len(steps):
+        mean, std = results.mean(axis=1), results.std(axis=1)
+        ax.plot(steps, mean, "o-", color="tab:red", ms=3, label="PPO (deterministic eval)")
+        ax.fill_between(steps, mean - std, mean + std, color="tab:red", alpha=0.2)
+    for k, (label, value) in enumerate((reference or {}).items()):
+        ax.axhline(value, ls="--", color=("tab:green", "tab:blue", "tab:gray")[k % 3], label=label)
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel("episode reward")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_trajectories(traces: dict[str, EpisodeTrace], path) -> None:
+    """Path overlay in the plane and the orientation over time (first episode of each)."""
+    plt = _pyplot()
+    fig, (ax_xy, ax_phi) = plt.subplots(1, 2, figsize=(11, 4.5))
+    first = next(iter(traces.values()))
+    ax_xy.plot(first.pose_d[:, 0], first.pose_d[:, 1], "k--", lw=1.5, label="desired")
+    ax_phi.plot(first.t, first.pose_d[:, 2], "k--", lw=1.5, label="desired")
+    for name, tr in traces.items():
+        color = _COLORS.get(name)
+        ax_xy.plot(tr.pose[:, 0], tr.pose[:, 1], lw=1, color=color, label=name)
+        ax_phi.plot(tr.t, tr.pose[:, 2], lw=1, color=color, label=name)
+    ax_xy.set_xlabel("x [m]")
+    ax_xy.set_ylabel("y [m]")
+    ax_xy.set_aspect("equal", adjustable="datalim")
+    ax_xy.set_title("platform centre")
+    ax_phi.set_xlabel("t [s]")
+    ax_phi.set_ylabel("phi [rad]")
+    ax_phi.set_title("platform orientation")
+    for ax in (ax_xy, ax_phi):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_errors(traces: dict[str, EpisodeTrace], path) -> None:
+    """Position error, orientation error and peak joint torque over time (1 ms samples)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    for name, tr in traces.items():
+        color = _COLORS.get(name)
+        axes[0].semilogy(tr.t, np.maximum(1e3 * tr.position_error, 1e-4), lw=0.8, color=color,
+                         label=name)  # fmt: skip
+        axes[1].plot(tr.t, 1e3 * tr.orientation_error, lw=0.8, color=color, label=name)
+        axes[2].plot(tr.t, np.max(np.abs(tr.torque), axis=1), lw=0.8, color=color, label=name)
+    axes[0].set_ylabel("position error [mm]")
+    axes[1].set_ylabel("orientation error [mrad]")
+    axes[2].set_ylabel("max_i |torque_i| [Nm]")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=len(traces))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# --- the comparison of issue 5 ------------------------------------------------------------------
+
+
+def policy_entries(learned: dict | None = None) -> dict[str, tuple[object, dict]]:
+    """``{name: (policy, env_kwargs without the disturbance)}``: the paper's controllers
+    (:data:`BASELINES`, zero residual on the built-in base) and the ``learned`` policies
+    ``{name: policy with .env_kwargs}`` (e.g. :func:`agents.load_policy` results)."""
+    entries: dict[str, tuple[object, dict]] = {
+        c: (ZeroResidualPolicy(), {"controller": c}) for c in BASELINES
+    }
+    for name, policy in (learned or {}).items():
+        kwargs = {k: v for k, v in policy.env_kwargs.items() if k != "disturbance"}
+        entries[name] = (policy, kwargs)
+    return entries
+
+
+def compare(entries: dict, disturbance, n_episodes: int = 10, seed: int = 0):
+    """Evaluate every entry of :func:`policy_entries` under ``disturbance``. Returns
+    ``({name: PolicyEvaluation.summary()}, {name: first EpisodeTrace})``."""
+    summaries, traces = {}, {}
+    for name, (policy, kwargs) in entries.items():
+        result = evaluate(policy, {**kwargs, "disturbance": disturbance},
+                          n_episodes=n_episodes, seed=seed)  # fmt: skip
+        summaries[name] = result.summary()
+        traces[name] = result.episodes[0]
+    return summaries, traces
+
+
+def run_comparison(learned: dict, *, disturbance="paper", held_out=(), n_episodes: int = 10,
+                   seed: int = 1000, reference: str | None = None):  # fmt: skip
+    """comparison.json's content: the :func:`compare` table of the paper's controllers and
+    the ``learned`` policies under ``disturbance`` (top-level keys ``pid``, ``afc``,
+    ``afcail``, and the learned names), ``held_out`` ``{name: table}`` for each held-out
+    disturbance, and ``meta``. ``reference`` names the learned policy whose RMS position
+    error and peak torque are compared with AFCAIL's in ``meta``. Returns
+    ``(comparison, traces)`` (traces of the main table's first episodes)."""
+    entries = policy_entries(learned)
+    table, traces = compare(entries, disturbance, n_episodes, seed)
+    held = {d: compare(entries, d, n_episodes, seed)[0] for d in held_out}
+    meta: dict = {
+        "scenario": {"disturbance": disturbance, "trajectory": "paper"},
+        "n_episodes": n_episodes,
+        "seed": seed,
+        "metrics": METRICS,
+        "env_kwargs": {name: kwargs for name, (_, kwargs) in entries.items()},
+    }
+    if reference is not None:
+        ours, afcail = table[reference], table["afcail"]
+        meta["reference"] = reference
+        meta["ratio_rms_position_error_vs_afcail"] = (
+            ours["rms_position_error_mm_mean"] / afcail["rms_position_error_mm_mean"]
+        )
+        meta["peak_torque_minus_afcail_nm"] = ours["peak_torque_nm_mean"] - afcail["peak_torque_nm_mean"]
+        meta["held_out_ratio_rms_position_error_vs_afcail"] = {
+            d: t[reference]["rms_position_error_mm_mean"] / t["afcail"]["rms_position_error_mm_mean"]
+            for d, t in held.items()
+        }
+    return {**table, "held_out": held, "meta": meta}, traces
+
+
+def comparison_report(comparison: dict) -> str:
+    """comparison.json as Markdown: the main table, then one per held-out disturbance."""
+    meta = comparison["meta"]
+    table = {k: v for k, v in comparison.items() if k not in ("held_out", "meta")}
+    text = comparison_markdown(
+        table,
+        f"Paper's scenario (disturbance {meta['scenario']['disturbance']!r}, "
+        f"{meta['n_episodes']} seeded episodes)",
+    )
+    for d, held in comparison["held_out"].items():
+        text += "\n" + comparison_markdown(held, f"Held-out disturbance {d!r}")
+    if "reference" in meta:
+        text += (
+            f"\n{meta['reference']}: RMS position error "
+            f"{meta['ratio_rms_position_error_vs_afcail']:.2f} x AFCAIL's, peak torque "
+            f"{meta['peak_torque_minus_afcail_nm']:+.1f} Nm vs AFCAIL's; held out: "
+            + ", ".join(f"{d} {r:.2f} x" for d, r in meta["held_out_ratio_rms_position_error_vs_afcail"].items())
+            + "\n"
+        )
+    return text

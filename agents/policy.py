@@ -1,0 +1,149 @@
+"""A trained policy as one object: :func:`load_policy` reads a run folder written by
+``train.py`` (or the shipped ``agents/pretrained/``).
+
+The object carries everything needed to act in the env it was trained for::
+
+    import gymnasium as gym
+    from agents import load_policy
+
+    policy = load_policy("agents/pretrained")
+    env = gym.make("RRR3Track-v0", **policy.env_kwargs)
+    obs, info = env.reset(seed=0)
+    action, _ = policy.predict(obs, deterministic=True)
+
+``predict`` normalizes the raw observation with the saved ``VecNormalize`` statistics (the
+policy was trained on normalized observations), applies the start-up gate of residual
+policies (:func:`startup_gate`) and returns actions in the env's action space.
+
+Run folder layout (:data:`RUN_FILES`): ``model.zip`` (SB3 PPO), ``vecnormalize.pkl``
+(observation statistics), ``env_kwargs.json`` (the ``gym.make`` keyword arguments),
+``args.json`` (the training arguments).
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+
+import numpy as np
+
+from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.errors import InvalidInputError
+
+__all__ = ["LearnedPolicy", "load_policy", "startup_gate", "RUN_FILES"]
+
+RUN_FILES = {
+    "model": "model.zip",
+    "vecnormalize": "vecnormalize.pkl",
+    "env_kwargs": "env_kwargs.json",
+    "args": "args.json",
+}
+"""File names of a run folder (the part :func:`load_policy` reads)."""
+
+_APPLIED = next(slice(s, s + n) for name, s, n, _, _ in FK.OBS_FIELDS if name == "applied_torque")
+
+
+def startup_gate(raw_obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Zero residual on the first observation of an episode, where no torque has been
+    applied yet (observation entries 20-22 exactly 0).
+
+    Why: the robot starts at rest while the reference moves (0.63 m/s at t = 0), so AFCAIL's
+    own torque peaks in the first 10 ms (164 Nm at 6 ms); any residual in that frame adds to
+    the peak. From the second agent step on the residual acts freely. Used both in training
+    (:class:`agents.training.StartupGate`) and in :meth:`LearnedPolicy.predict`.
+    """
+    raw_obs = np.asarray(raw_obs)
+    first = np.all(raw_obs[..., _APPLIED] == 0.0, axis=-1)
+    if not np.any(first):
+        return actions
+    actions = np.array(actions, copy=True)
+    actions[first] = 0.0
+    return actions
+
+
+class LearnedPolicy:
+    """A PPO model with its observation normalization and the env it was trained for.
+
+    Attributes:
+        model: the stable-baselines3 ``PPO``.
+        obs_rms: ``RunningMeanStd`` of the observations (``None``: not normalized).
+        clip_obs, epsilon: VecNormalize's clipping bound and epsilon.
+        env_kwargs: ``gym.make("RRR3Track-v0", **env_kwargs)`` is the env it acts in.
+        args: the training arguments (``args.json``), or ``{}``.
+        gate: whether :func:`startup_gate` applies (residual policies).
+    """
+
+    def __init__(self, model, obs_rms, env_kwargs: dict, *, clip_obs: float = 10.0,
+                 epsilon: float = 1e-8, args: dict | None = None, gate: bool | None = None):  # fmt: skip
+        self.model = model
+        self.obs_rms = obs_rms
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+        self.env_kwargs = dict(env_kwargs)
+        self.args = dict(args or {})
+        self.gate = (self.env_kwargs.get("controller") is not None) if gate is None else gate
+
+    def normalize(self, observation: np.ndarray) -> np.ndarray:
+        """VecNormalize's observation transform: clip((obs - mean) / sqrt(var + eps))."""
+        obs = np.asarray(observation, dtype=np.float64)
+        if self.obs_rms is None:
+            return obs
+        z = (obs - self.obs_rms.mean) / np.sqrt(self.obs_rms.var + self.epsilon)
+        return np.clip(z, -self.clip_obs, self.clip_obs)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        """SB3's ``predict`` on raw env observations ``(obs_dim,)`` or ``(n, obs_dim)``;
+        returns ``(actions, None)``."""
+        obs = np.asarray(observation)
+        expected = self.model.observation_space.shape
+        if obs.shape[-1:] != expected or obs.ndim not in (1, 2):
+            raise InvalidInputError(
+                f"observation must have shape {expected} or (n, {expected[0]}) (the env of "
+                f"env_kwargs {self.env_kwargs}), got {obs.shape}"
+            )
+        actions, _ = self.model.predict(
+            self.normalize(obs), state=state, episode_start=episode_start,
+            deterministic=deterministic,
+        )  # fmt: skip
+        if self.gate:
+            actions = startup_gate(obs, actions)
+        return actions, None
+
+
+def load_policy(run_dir, *, model_file: str | None = None) -> LearnedPolicy:
+    """The policy of a run folder (module docstring).
+
+    Args:
+        run_dir: folder with ``model.zip``, ``vecnormalize.pkl`` and ``env_kwargs.json``.
+        model_file: another model in it (e.g. ``"best/best_model.zip"``) instead of
+            ``model.zip``; its normalization is the run's ``vecnormalize.pkl``.
+    """
+    from stable_baselines3 import PPO
+
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise InvalidInputError(f"run_dir must be a run folder, got {str(run_dir)!r} (not a folder)")
+    model_path = run / (model_file or RUN_FILES["model"])
+    missing = [
+        str(p) for p in (model_path, run / RUN_FILES["env_kwargs"]) if not p.is_file()
+    ]
+    if missing:
+        raise InvalidInputError(f"run_dir {str(run_dir)!r} lacks {missing}")
+    env_kwargs = json.loads((run / RUN_FILES["env_kwargs"]).read_text())
+    args_path = run / RUN_FILES["args"]
+    args = json.loads(args_path.read_text()) if args_path.is_file() else {}
+    model = PPO.load(model_path, device="cpu")
+    obs_rms, clip_obs, epsilon = None, 10.0, 1e-8
+    norm_path = run / RUN_FILES["vecnormalize"]
+    if norm_path.is_file():
+        # VecNormalize pickles its statistics without the env (its __getstate__ drops venv)
+        with open(norm_path, "rb") as f:
+            vec_normalize = pickle.load(f)
+        if vec_normalize.norm_obs:
+            obs_rms = vec_normalize.obs_rms
+        clip_obs, epsilon = vec_normalize.clip_obs, vec_normalize.epsilon
+    return LearnedPolicy(
+        model, obs_rms, env_kwargs, clip_obs=clip_obs, epsilon=epsilon, args=args,
+        gate=args.get("startup_gate"),
+    )  # fmt: skip
