@@ -18,7 +18,11 @@ def check_params(p) -> RRR3Params:
 def as_batch(name: str, value, tail: tuple[int, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
     """``value`` as a C-contiguous float64 array of shape (N, *tail) plus the original
     leading batch shape. Raises InvalidInputError naming ``name`` for wrong shapes, non-numeric
-    or non-finite values."""
+    or non-finite values (and for complex ones: a cast would drop the imaginary part)."""
+    if np.iscomplexobj(value):
+        raise InvalidInputError(
+            f"{name} must be a real float array of shape (..., {_fmt(tail)}), got complex {value!r}"
+        )
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:

@@ -10,6 +10,7 @@ and records the reason in :attr:`Simulator.status`) -- never a silent jump.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 
 import numba
@@ -40,7 +41,14 @@ STATUS_ERRORS: dict[int, type[PhysicsError]] = {
 
 def status_reason(code: int) -> str | None:
     """The short reason tag of a kernel status code (None for OK)."""
-    return None if code == K.STATUS_OK else STATUS_ERRORS[int(code)].reason
+    if code == K.STATUS_OK:
+        return None
+    if code not in STATUS_ERRORS:
+        raise InvalidInputError(
+            f"code must be a kernel status code, one of {[K.STATUS_OK, *STATUS_ERRORS]}, "
+            f"got {code!r}"
+        )
+    return STATUS_ERRORS[int(code)].reason
 
 
 class Simulator:
@@ -69,12 +77,19 @@ class Simulator:
         parallel: bool | None = None,
     ) -> None:
         if num_robots is not None and (
-            not isinstance(num_robots, (int, np.integer)) or num_robots < 1
+            isinstance(num_robots, bool)
+            or not isinstance(num_robots, (int, np.integer))
+            or num_robots < 1
         ):
             raise InvalidInputError(
                 f"num_robots must be None or a positive int, got {num_robots!r}"
             )
-        if not (isinstance(dt, (int, float)) and np.isfinite(dt) and 0.0 < dt <= 0.1):
+        if not (
+            isinstance(dt, numbers.Real)
+            and not isinstance(dt, bool)
+            and np.isfinite(dt)
+            and 0.0 < dt <= 0.1
+        ):
             raise InvalidInputError(f"dt must be a step in seconds in (0, 0.1], got {dt!r}")
         if on_failure not in ("raise", "flag"):
             raise InvalidInputError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
@@ -85,11 +100,20 @@ class Simulator:
             self.params = params
             self._pk = params.packed()
         else:
-            plist = list(params)
-            if len(plist) != self.num_robots or not all(isinstance(q, RRR3Params) for q in plist):
+            plist = list(params) if isinstance(params, Sequence) else None
+            if (
+                plist is None
+                or len(plist) != self.num_robots
+                or not all(isinstance(q, RRR3Params) for q in plist)
+            ):
+                got = (
+                    f"{type(params).__name__} of length {len(plist)}"
+                    if plist is not None
+                    else repr(params)
+                )
                 raise InvalidInputError(
                     f"params must be an RRR3Params or a sequence of num_robots={self.num_robots} "
-                    f"RRR3Params, got {type(params).__name__} of length {len(plist)}"
+                    f"RRR3Params, got {got}"
                 )
             self.params = plist
             self._pk = np.ascontiguousarray(np.stack([q.packed() for q in plist]))
@@ -201,8 +225,13 @@ class Simulator:
 
     # ------------------------------------------------------------------ dynamics
     def _torque_arg(self, tau) -> np.ndarray:
-        arr = np.asarray(tau, dtype=np.float64)
         shape = (self.num_robots, 3) if self.batched else (3,)
+        try:
+            arr = np.asarray(tau, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(
+                f"tau must be a float array of shape {shape} [Nm], got {tau!r}"
+            ) from exc
         if arr.shape != shape:
             if self.batched and arr.shape == (3,):
                 arr = np.broadcast_to(arr, shape)
@@ -217,6 +246,8 @@ class Simulator:
         ((3,) or (N, 3)), held constant. Raises the robot's PhysicsError (or flags it)."""
         if not self._ready:
             raise InvalidInputError("Simulator.step called before reset()")
+        if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+            raise InvalidInputError(f"n_steps must be a positive int, got {n_steps!r}")
         tq = self._torque_arg(tau)
         if self._rk4(
             self._pk,
@@ -251,17 +282,31 @@ class Simulator:
 
     def acceleration(self, tau) -> np.ndarray:
         """theta_ddot [rad/s^2] at the current state under joint torque ``tau`` [Nm]
-        (what an accelerometer measures; used by AFC, Eq. 11)."""
+        (what an accelerometer measures; used by AFC, Eq. 11).
+
+        A robot whose acceleration cannot be computed (a singular configuration, a
+        non-finite result) fails as in :meth:`step`: the typed error is raised, or with
+        ``on_failure="flag"`` it is flagged and frozen. A frozen robot's acceleration is 0."""
+        if not self._ready:
+            raise InvalidInputError("Simulator.acceleration called before reset()")
         tq = self._torque_arg(tau)
         out = np.zeros((self.num_robots, 3))
         status = np.zeros(self.num_robots, dtype=np.int64)
         K.accel_batch(self._pk, self._theta, self._theta_dot, self._pose, tq, out, status)
+        running = self.status == K.STATUS_OK
+        new = running & (status != K.STATUS_OK)
+        if np.any(new):
+            self.status[new] = status[new]
+            self._raise_new_failures()
+        out[~(self.status == K.STATUS_OK)] = 0.0
         return self._view(out)
 
     def pose_rate(self) -> np.ndarray:
         """Platform twist (xdot, ydot, phidot) = J theta_dot [m/s, rad/s]."""
         from rrr3_gym.kinematics import platform_jacobian
 
+        if not self._ready:
+            raise InvalidInputError("Simulator.pose_rate called before reset()")
         if isinstance(self.params, RRR3Params):
             J = platform_jacobian(self.params, self._theta, self._pose)
         else:
