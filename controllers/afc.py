@@ -37,7 +37,9 @@ import numpy as np
 
 from controllers._base import check_joint_triple
 from controllers.pid import PID, Measurement, PIDGains
+from rrr3_gym._validate import as_batch, broadcast_batches
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
+from rrr3_gym.params import RRR3Params
 
 __all__ = ["AFCConfig", "AFC", "proximal_link_inertia", "loop_spectral_radius"]
 
@@ -63,6 +65,8 @@ class AFCConfig:
 def proximal_link_inertia(params) -> np.ndarray:
     """(3,) inertia of each proximal link about its motor axis [kg m^2]: ``I_i + m_i
     (l1/2)^2`` (bodies 1-3, centre of mass at the link midpoint). The crude AFC estimate."""
+    if not isinstance(params, RRR3Params):
+        raise InvalidParameterError(f"params must be an RRR3Params, got {type(params).__name__}")
     return np.asarray(params.inertias[:3]) + np.asarray(params.masses[:3]) * (params.l1 / 2) ** 2
 
 
@@ -74,10 +78,21 @@ def loop_spectral_radius(inertia, mass_matrix) -> np.ndarray:
         inertia: ``(..., 3)`` diagonal of IN [kg m^2].
         mass_matrix: ``(..., 3, 3)`` joint-space mass matrix M [kg m^2] (Eq. 5).
     """
-    inertia = np.asarray(inertia, dtype=np.float64)
-    m = np.asarray(mass_matrix, dtype=np.float64)
+    (inertia, m), batch = broadcast_batches(
+        {
+            "inertia": as_batch("inertia", inertia, (3,)),
+            "mass_matrix": as_batch("mass_matrix", mass_matrix, (3, 3)),
+        },
+        [(3,), (3, 3)],
+    )
+    cond = np.linalg.cond(m)
+    if np.any(~(cond < 1e12)):
+        raise InvalidInputError(
+            "mass_matrix must be invertible (a mass matrix is positive definite), got "
+            f"{m[np.argmax(~(cond < 1e12))].tolist()}"
+        )
     loop = np.eye(3) - inertia[..., :, None] * np.linalg.inv(m)
-    return np.max(np.abs(np.linalg.eigvals(loop)), axis=-1)
+    return np.max(np.abs(np.linalg.eigvals(loop)), axis=-1).reshape(batch)[()]
 
 
 class AFC(PID):

@@ -53,11 +53,17 @@ IN over time is :attr:`AFCAIL.inertia`, whether it is learning :attr:`AFCAIL.lea
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
-from controllers._base import check_choice, check_joint_triple, check_positive_finite
+from controllers._base import (
+    BatchedController,
+    check_choice,
+    check_joint_triple,
+    check_positive_finite,
+)
 from controllers.afc import AFC
 from controllers.pid import Measurement, PIDGains
 from rrr3_gym.errors import DivergenceError, InvalidInputError, InvalidParameterError
@@ -188,13 +194,18 @@ class AFCAIL(AFC):
             config = AFCAILConfig()
         if not isinstance(config, AFCAILConfig):
             raise TypeError(f"config must be an AFCAILConfig, got {type(config).__name__}")
-        n = 1 if num_robots is None else num_robots
+        # validated before the draw below uses them
+        n = BatchedController(num_robots)._n
         if isinstance(initial_inertia, str):
             if initial_inertia != "random":
                 raise InvalidParameterError(
                     "initial_inertia must be an array [kg m^2], None or 'random', "
                     f"got {initial_inertia!r}"
                 )
+            if seed is not None and (
+                isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0
+            ):
+                raise InvalidParameterError(f"seed must be None or an int >= 0, got {seed!r}")
             rng = np.random.default_rng(seed)
             initial_inertia = rng.uniform(*config.random_range, size=(n, 3))
             if num_robots is None:

@@ -26,7 +26,7 @@ import numbers
 import numpy as np
 
 from rrr3_gym.disturbances import make_disturbance
-from rrr3_gym.errors import InvalidInputError, PhysicsError
+from rrr3_gym.errors import InvalidInputError, PhysicsError, UnreachablePoseError
 from rrr3_gym.kinematics import inverse_kinematics, leg_points
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.simulator import Simulator
@@ -58,7 +58,13 @@ def joint_reference(params: RRR3Params, trajectory, t) -> tuple[np.ndarray, ...]
     pose = traj.pose(t)
     vel = traj.velocity(t)
     acc = traj.acceleration(t)
-    theta = inverse_kinematics(params, pose)
+    try:
+        theta = inverse_kinematics(params, pose)
+    except UnreachablePoseError as exc:
+        # the user's argument is the trajectory (or the robot), not a pose
+        raise UnreachablePoseError(
+            f"trajectory {traj!r} leaves the workspace of the robot: {exc}"
+        ) from exc
     if theta.ndim > 1:
         # IK returns angles in (-pi, pi]; joint 2 crosses pi on the paper's path. A motor angle
         # is continuous, so the reference is unwrapped along time.
@@ -130,6 +136,11 @@ def run_closed_loop(
         )
     traj = make_trajectory(trajectory)
     dist = disturbance if callable(disturbance) else make_disturbance(disturbance)
+    if not (callable(controller) and callable(getattr(controller, "reset", None))):
+        raise InvalidInputError(
+            "controller must be a controller of `controllers` (PID, AFC, AFCAIL) or an object "
+            f"with reset() and the same call, got {controller!r}"
+        )
     if not isinstance(duration, numbers.Real) or not math.isfinite(duration) or duration <= 0:
         raise InvalidInputError(f"duration must be a positive number of seconds, got {duration!r}")
     if start not in ("rest", "reference"):
@@ -158,7 +169,7 @@ def run_closed_loop(
     failure = None
     for k, t in enumerate(times):
         try:
-            d = np.broadcast_to(np.asarray(dist(t), dtype=np.float64), shape)
+            d = _disturbance_value(dist, t, shape)
             theta, theta_dot, pose = sim.theta, sim.theta_dot, sim.pose
             theta_ddot = sim.acceleration(tau + d)
             position_error = np.linalg.norm(pose[..., :2] - pose_d[k, :2], axis=-1)
@@ -213,6 +224,25 @@ def run_closed_loop(
     return out
 
 
+def _disturbance_value(dist, t: float, shape: tuple[int, ...]) -> np.ndarray:
+    """``dist(t)`` [Nm] checked to be finite and (3,) or ``shape`` (a raw callable of the
+    user is not wrapped by make_disturbance, so that it may return one row per robot)."""
+    value = dist(t)
+    expected = "(3,)" if shape == (3,) else f"(3,) or {shape}"
+    try:
+        d = np.broadcast_to(np.asarray(value, dtype=np.float64), shape)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(
+            f"disturbance returned {value!r} at t={t}; expected {expected} joint torques [Nm]"
+        ) from exc
+    if not np.all(np.isfinite(d)):
+        raise InvalidInputError(f"disturbance returned non-finite {d.tolist()} at t={t}")
+    return d
+
+
+_SUMMARY_KEYS = ("t", "position_error", "orientation_error", "joint_error", "tau")
+
+
 def summarize(result: dict, t_from: float = 0.0, t_to: float | None = None) -> dict:
     """Error and effort statistics of a :func:`run_closed_loop` result over
     ``t_from <= t <= t_to`` [s] (default: the whole run), per robot for a batch.
@@ -222,6 +252,12 @@ def summarize(result: dict, t_from: float = 0.0, t_to: float | None = None) -> d
     joints), ``rms_joint_error_per_joint``, ``peak_joint_error_per_joint`` [rad];
     ``peak_torque_per_joint``, ``rms_torque_per_joint`` [Nm]; ``duration`` [s] covered.
     """
+    if not isinstance(result, dict) or not all(k in result for k in _SUMMARY_KEYS):
+        raise InvalidInputError(
+            f"result must be a dict returned by run_closed_loop (keys {list(_SUMMARY_KEYS)}), "
+            f"got {type(result).__name__}"
+            + (f" with keys {sorted(result)}" if isinstance(result, dict) else "")
+        )
     t = result["t"]
     sel = (t >= t_from - 1e-12) & (t <= (t[-1] if t_to is None else t_to) + 1e-12)
     if not np.any(sel):

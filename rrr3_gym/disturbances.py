@@ -436,7 +436,12 @@ class OneOf(Disturbance):
         if weights is None:
             w = np.full(len(options), 1.0 / len(options))
         else:
-            w = np.asarray(weights, dtype=np.float64)
+            try:
+                w = np.asarray(weights, dtype=np.float64)
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(
+                    f"weights must be {len(options)} non-negative numbers, got {weights!r}"
+                ) from exc
             if (
                 w.shape != (len(options),)
                 or not np.all(np.isfinite(w))
