@@ -10,6 +10,7 @@ from rrr3_gym.errors import (
     InvalidInputError,
     InvalidParameterError,
     PhysicsError,
+    ResetNeededError,
     RRR3Error,
     SingularityError,
     UnreachablePoseError,
@@ -21,6 +22,7 @@ __all__ = [
     "RRR3Error",
     "InvalidParameterError",
     "InvalidInputError",
+    "ResetNeededError",
     "PhysicsError",
     "UnreachablePoseError",
     "SingularityError",
@@ -42,6 +44,9 @@ def _register_envs() -> None:
         vector_entry_point="rrr3_gym.envs.vector:RRR3TrackVectorEnv",
         # one 5 s period of the paper's path at frame_skip = 10, dt = 1 ms
         max_episode_steps=500,
+        # the env enforces reset-before-step itself, raising ResetNeededError (a ValueError
+        # and a gymnasium ResetNeeded) instead of the wrapper's plain ResetNeeded
+        order_enforce=False,
     )
 
 

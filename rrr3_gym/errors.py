@@ -6,10 +6,13 @@ of the physics errors below, whose message says which quantity failed and where.
 
 from __future__ import annotations
 
+from gymnasium.error import ResetNeeded
+
 __all__ = [
     "RRR3Error",
     "InvalidParameterError",
     "InvalidInputError",
+    "ResetNeededError",
     "PhysicsError",
     "UnreachablePoseError",
     "SingularityError",
@@ -28,6 +31,11 @@ class InvalidParameterError(RRR3Error, ValueError):
 
 class InvalidInputError(RRR3Error, ValueError):
     """A function argument of the wrong shape, dtype or value (NaN, inf)."""
+
+
+class ResetNeededError(InvalidInputError, ResetNeeded):
+    """An environment stepped (or rendered) before ``reset()`` or after its episode
+    terminated; also Gymnasium's ``ResetNeeded``."""
 
 
 class PhysicsError(RRR3Error, ValueError):

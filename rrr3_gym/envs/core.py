@@ -43,6 +43,10 @@ CONTROLLERS = (None, "pid", "afc", "afcail")
 """Accepted values of ``controller``."""
 STARTS = ("rest", "reference")
 """Accepted values of ``start``."""
+DEFAULT_RESIDUAL_SCALE = 10.0
+"""[Nm] residual torque per action unit with a base controller."""
+DEFAULT_ACTION_SCALE = 100.0
+"""[Nm] torque per action unit with ``controller=None``."""
 CHUNK_FRAMES = 50
 """Frames of disturbance (and of a non-periodic reference) evaluated ahead at once."""
 MAX_TABLE_STEPS = 2_000_000
@@ -135,8 +139,8 @@ class TrackingCore:
         num_envs: int,
         *,
         controller=None,
-        residual_scale=10.0,
-        action_scale=100.0,
+        residual_scale=None,
+        action_scale=None,
         frame_skip=10,
         dt=1e-3,
         disturbance="paper",
@@ -156,8 +160,15 @@ class TrackingCore:
         self.num_envs = n = int(num_envs)
         self.controller = _choice("controller", controller, CONTROLLERS)
         self.kind = CK.KINDS[controller]
-        self.residual_scale = _positive("residual_scale", residual_scale, "Nm")
-        self.action_scale = _positive("action_scale", action_scale, "Nm")
+        # None: the default; an explicit value for the other mode is an error (below)
+        self.residual_scale = _positive(
+            "residual_scale",
+            DEFAULT_RESIDUAL_SCALE if residual_scale is None else residual_scale,
+            "Nm",
+        )
+        self.action_scale = _positive(
+            "action_scale", DEFAULT_ACTION_SCALE if action_scale is None else action_scale, "Nm"
+        )
         if (
             isinstance(frame_skip, bool)
             or not isinstance(frame_skip, numbers.Integral)
@@ -176,6 +187,8 @@ class TrackingCore:
         self.reward = _typed("reward", reward, TrackingReward, TrackingReward())
         # no silent options: a controller's parameters are an error for the other modes
         for name, value, modes in (
+            ("residual_scale", residual_scale, ("pid", "afc", "afcail")),
+            ("action_scale", action_scale, (None,)),
             ("pid_gains", pid_gains, ("pid", "afc", "afcail")),
             ("afc_config", afc_config, ("afc",)),
             ("afcail_config", afcail_config, ("afcail",)),

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import numbers
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.error import ResetNeeded
 
 from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.core import TrackingCore
-from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.errors import InvalidInputError, ResetNeededError
 
 __all__ = ["RRR3TrackEnv", "RENDER_SIZE"]
 
@@ -145,8 +146,8 @@ class RRR3TrackEnv(gym.Env):
     | argument | default | unit | meaning |
     |----------|---------|------|---------|
     | `controller` | `None` | | `None` (torque action), `"pid"`, `"afc"` or `"afcail"` |
-    | `residual_scale` | `10.0` | Nm | residual torque per action unit (base controllers) |
-    | `action_scale` | `100.0` | Nm | torque per action unit (`controller=None`) |
+    | `residual_scale` | `None` | Nm | residual torque per action unit (base controllers only); `None`: 10 |
+    | `action_scale` | `None` | Nm | torque per action unit (`controller=None` only); `None`: 100 |
     | `frame_skip` | `10` | | physics steps per agent step |
     | `dt` | `0.001` | s | physics step (the paper's 1 ms loop) |
     | `disturbance` | `"paper"` | Nm | a name of `rrr3_gym.disturbances.NAMES`, a `Disturbance` (a random one, e.g. `"random"` or `HarmonicRange(...)`, is sampled at each reset), or a callable `d(t) -> (3,)` (a pure function of t: it is evaluated ahead in chunks) |
@@ -163,7 +164,10 @@ class RRR3TrackEnv(gym.Env):
 
     Unknown arguments raise `TypeError`; bad values raise a `ValueError` that says what is
     accepted, and so do a controller's options in a mode that does not run it (e.g.
-    `pid_gains` with `controller=None`). `reset(options=...)` accepts `{"reset_learning": bool}`.
+    `pid_gains` or `residual_scale` with `controller=None`, `action_scale` with a base
+    controller). `reset(options=...)` accepts `{"reset_learning": bool}`; a seed is None or an
+    int >= 0. `step()` or `render()` before `reset()`, and `step()` after a termination, raise
+    `rrr3_gym.ResetNeededError` (a `ValueError` and a Gymnasium `ResetNeeded`).
 
     ```python
     >>> import gymnasium as gym, rrr3_gym
@@ -216,7 +220,7 @@ class RRR3TrackEnv(gym.Env):
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        super().reset(seed=_check_seed("seed", seed))
         reset_learning = _reset_options(options)
         self.core.reset(self._mask, [self.np_random], reset_learning=reset_learning)
         self._done = False
@@ -227,11 +231,13 @@ class RRR3TrackEnv(gym.Env):
 
     def step(self, action):
         if self._done:
-            raise ResetNeeded(
+            if not self.core.ever_reset[0]:
+                raise ResetNeededError("step() before reset(); call reset() first")
+            raise ResetNeededError(
                 "step() after the episode terminated "
-                f"({self.core.termination_reason(0) or 'not reset yet'}); call reset() first"
+                f"({self.core.termination_reason(0)}); call reset() first"
             )
-        a = np.asarray(action)
+        a = _as_action("action", action, "Box(-1, 1, (3,))")
         if a.shape != (3,):
             raise InvalidInputError(
                 f"action must have shape (3,) (Box(-1, 1, (3,))), got shape {a.shape}"
@@ -277,6 +283,8 @@ class RRR3TrackEnv(gym.Env):
                 'render_mode="rgb_array" or "human"'
             )
             return None
+        if not self.core.ever_reset[0]:
+            raise ResetNeededError("render() before reset(); call reset() first")
         frame = self._frame()
         if self.render_mode == "human":
             self._window.show(frame)
@@ -312,6 +320,23 @@ class RRR3TrackEnv(gym.Env):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def _check_seed(name: str, seed) -> int | None:
+    """A seed for ``gymnasium.utils.seeding.np_random``: None or an int >= 0."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise InvalidInputError(f"{name} must be None or an int >= 0, got {seed!r}")
+    return int(seed)
+
+
+def _as_action(name: str, value, space: str) -> np.ndarray:
+    """``value`` as a float64 array (its shape and finiteness are checked by the caller)."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a float array ({space}), got {value!r}") from exc
 
 
 def _reset_options(options) -> bool:

@@ -18,8 +18,14 @@ from rrr3_gym import _kernels as K
 from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.core import TrackingCore
-from rrr3_gym.envs.rrr3_track import RENDER_SIZE, _desired_path, _reset_options
-from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.envs.rrr3_track import (
+    RENDER_SIZE,
+    _as_action,
+    _check_seed,
+    _desired_path,
+    _reset_options,
+)
+from rrr3_gym.errors import InvalidInputError, ResetNeededError
 
 __all__ = ["RRR3TrackVectorEnv"]
 
@@ -137,16 +143,18 @@ class RRR3TrackVectorEnv(VectorEnv):
         if seed is None:
             return [None] * n
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            return [int(seed) + i for i in range(n)]
-        seeds = list(seed)
-        if len(seeds) != n:
+            return [_check_seed("seed", seed) + i for i in range(n)]
+        if not isinstance(seed, (list, tuple, np.ndarray)) or len(seed) != n:
             raise InvalidInputError(
-                f"seed must be None, an int, or a list of {n} seeds, got {len(seeds)} seeds"
+                f"seed must be None, an int >= 0, or a list of {n} seeds, got {seed!r}"
             )
-        return seeds
+        return [_check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
 
     def step(self, actions):
-        a = np.asarray(actions)
+        if not self.core.ever_reset.all():
+            never = np.flatnonzero(~self.core.ever_reset).tolist()
+            raise ResetNeededError(f"step() before reset() of robots {never}; call reset() first")
+        a = _as_action("actions", actions, "Box(-1, 1, (3,)) per robot")
         n = self.num_envs
         if a.shape != (n, 3):
             raise InvalidInputError(
@@ -231,6 +239,8 @@ class RRR3TrackVectorEnv(VectorEnv):
         """A tuple of N (height, width, 3) uint8 frames (``render_mode="rgb_array"``)."""
         if self.render_mode is None:
             return None
+        if not self.core.ever_reset.all():
+            raise ResetNeededError("render() before reset(); call reset() first")
         from rrr3_gym.kinematics import leg_points
         from rrr3_gym.rendering import Renderer
 
