@@ -83,8 +83,38 @@ class ScriptedPolicy:
                 "a scripted policy acts in the torque-action env (controller=None); this env "
                 f"already runs the base controller {core.controller!r}"
             )
-        if initial_inertia is not None and controller == "pid":
-            raise InvalidInputError("initial_inertia is only used by 'afc' and 'afcail'")
+        # no silent options: each is checked here, not at the first predict
+        for name, value, cls, users in (
+            ("pid_gains", pid_gains, PIDGains, CONTROLLERS),
+            ("afc_config", afc_config, AFCConfig, ("afc",)),
+            ("afcail_config", afcail_config, AFCAILConfig, ("afcail",)),
+            ("initial_inertia", initial_inertia, object, ("afc", "afcail")),
+        ):
+            if value is None:
+                continue
+            if controller not in users:
+                raise InvalidInputError(
+                    f"{name} is only used by {list(users)}, got controller={controller!r}"
+                )
+            if not isinstance(value, cls):
+                raise TypeError(
+                    f"{name} must be a {cls.__name__} or None, got {type(value).__name__}"
+                )
+        if initial_inertia is not None:
+            try:
+                inertia = np.asarray(initial_inertia, dtype=np.float64)
+            except (TypeError, ValueError):
+                inertia = None
+            if (
+                inertia is None
+                or inertia.shape != (3,)
+                or not np.all(np.isfinite(inertia))
+                or np.any(inertia <= 0.0)
+            ):
+                raise InvalidInputError(
+                    f"initial_inertia must be 3 positive finite values [kg m^2], "
+                    f"got {initial_inertia!r}"
+                )
         self.controller = controller
         self.frame_skip = core.frame_skip
         self.dt = core.dt
@@ -124,7 +154,14 @@ class ScriptedPolicy:
                 f"observation must have shape ({FK.OBS_BASE_SIZE},) or (n_envs, "
                 f"{FK.OBS_BASE_SIZE}) (the torque-action env's), got {np.shape(observation)}"
             )
+        if not np.all(np.isfinite(obs)):
+            raise InvalidInputError(f"observation must be finite, got {obs.tolist()}")
         n = obs.shape[0]
+        if episode_start is not None and np.shape(episode_start) not in ((), (n,)):
+            raise InvalidInputError(
+                f"episode_start must be a bool or shape ({n},) (one per env), "
+                f"got shape {np.shape(episode_start)}"
+            )
         if self._ctrl is None or self._ctrl.num_robots != n:
             self._ctrl = self._make(n)
             self._steps = np.zeros(n, dtype=np.int64)
