@@ -248,6 +248,14 @@ class Simulator:
             raise InvalidInputError("Simulator.step called before reset()")
         if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
             raise InvalidInputError(f"n_steps must be a positive int, got {n_steps!r}")
+        if self.on_failure == "raise" and np.any(self.status > 0):
+            # a failed robot is frozen: stepping on would silently leave it behind
+            i = int(np.argmax(self.status > 0))
+            raise InvalidInputError(
+                f"step after a physics failure ({status_reason(self.status[i])}"
+                + (f" of robot {i}" if self.batched else "")
+                + f" at t={self._t[i]:.4f} s): reset() first, or use on_failure='flag'"
+            )
         tq = self._torque_arg(tau)
         if self._rk4(
             self._pk,
