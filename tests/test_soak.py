@@ -1,0 +1,56 @@
+"""The soak script's quick run (10^4 steps): it completes, finds no violation, and its
+checks do catch one (``scripts/soak.py``; the full 10^6-step run is not part of CI)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+import soak  # noqa: E402
+
+
+def test_quick_soak_passes_and_counts_every_episode_end():
+    run = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "soak.py"), "--quick"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = run.stdout
+    assert "OK: no exception" in out and "robot-steps" in out
+    total = next(line for line in out.splitlines() if line.startswith("all "))
+    counts = [int(c) for c in total.split()[1:]]
+    # the torque-action episodes under random full-scale torques end in a failure, the
+    # base controllers' run to the time limit
+    singular, truncated, episodes = counts[0], counts[4], counts[5]
+    assert singular > 0 and truncated > 0 and episodes == sum(counts[:5])
+
+
+def test_checks_report_violations():
+    found = []
+
+    def report(scenario, k, message):
+        found.append(message)
+
+    n = 2
+    obs = np.zeros((n, 4))
+    obs[1, 2] = np.nan
+    info = {
+        "tracking_error": np.array([0.0, np.inf]),
+        "_tracking_error": np.ones(n, dtype=bool),
+        "termination_reason": np.array(["exploded", None], dtype=object),
+    }
+    terminated = np.array([True, False])
+    truncated = np.array([True, False])
+    soak.check_step(("None", "paper"), 0, obs, np.array([0.0, np.nan]), terminated, truncated,
+                    info, report)  # fmt: skip
+    assert Counter(m.split()[0] for m in found) == Counter(
+        {"non-finite": 3, "terminated": 1, "robot": 1}
+    )
+    assert any("reason 'exploded'" in m for m in found)
