@@ -128,28 +128,29 @@ class RRR3SB3VecEnv(VecEnv):
 
     def _split_info(self, info: dict) -> list[dict[str, Any]]:
         """Gymnasium's batched info (arrays + ``_key`` masks) as N single-env info dicts,
-        with the single env's Python types (floats, bools, None)."""
-        n = self.num_envs
-        infos: list[dict[str, Any]] = [{} for _ in range(n)]
+        with the single env's Python types (floats, bools, None). One C-level conversion
+        per key (``tolist``, rows of one fresh copy), not per entry: this runs every step."""
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for key, value in info.items():
             if key.startswith("_"):
                 continue
             mask = info.get("_" + key)
-            for i in range(n):
-                if key == "termination_reason":
-                    infos[i][key] = value[i] if mask[i] else None
-                    continue
-                if mask is not None and not mask[i]:
-                    continue
-                v = value[i]
-                if isinstance(v, np.ndarray) and v.ndim > 0:
-                    infos[i][key] = v.copy()
-                elif isinstance(v, (np.bool_, bool)):
-                    infos[i][key] = bool(v)
-                elif isinstance(v, (np.floating, float, np.integer, int)):
-                    infos[i][key] = float(v)
-                else:
-                    infos[i][key] = v
+            value = np.asarray(value)
+            if key == "termination_reason":
+                vals = [v if m else None for v, m in zip(value.tolist(), mask.tolist())]
+                mask = None
+            elif value.ndim > 1:
+                vals = list(value.copy())  # each env gets its own (k,) row
+            elif value.dtype.kind in "iu":
+                vals = value.astype(np.float64).tolist()
+            else:
+                vals = value.tolist()
+            if mask is None or mask.all():
+                for d, v in zip(infos, vals):
+                    d[key] = v
+            else:
+                for i in np.flatnonzero(mask):
+                    infos[i][key] = vals[i]
         return infos
 
     # ------------------------------------------------------------------ the rest of VecEnv
