@@ -39,7 +39,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from rrr3_gym.disturbances import HELD_OUT, NAMES
+from agents.evaluation import HELD_OUT_SET
+from rrr3_gym.disturbances import NAMES
 
 
 @dataclass
@@ -123,8 +124,8 @@ class Args:
     """seed of the first comparison episode"""
     eval_disturbance: str = "paper"
     """disturbance of the comparison's main table (the paper's scenario)"""
-    held_out: tuple[str, ...] = tuple(HELD_OUT)
-    """disturbances not used in training, evaluated as well (rrr3_gym.disturbances.HELD_OUT)"""
+    held_out: tuple[str, ...] = HELD_OUT_SET
+    """disturbances not used in training, evaluated as well: rrr3_gym.disturbances.HELD_OUT and 'random' (a different A sin(w t + c) per seed)"""
     compare_runs: tuple[str, ...] = ()
     """other run folders whose policies join the comparison (e.g. the --base none ablation as ppo_scratch)"""
     plots: bool = True
@@ -174,6 +175,7 @@ def main(args: Args) -> dict:
         ZeroResidualPolicy,
         comparison_report,
         evaluate,
+        load_runs,
         plot_errors,
         plot_learning_curve,
         plot_trajectories,
@@ -278,11 +280,7 @@ def main(args: Args) -> dict:
     eval_env.close()
 
     # --- evaluation: every policy through the same evaluate_policy loop ------------------------
-    learned = {name: load_policy(out)}
-    for run in args.compare_runs:
-        other = load_policy(run)
-        scratch = other.env_kwargs.get("controller") is None
-        learned["ppo_scratch" if scratch else f"ppo_{Path(run).name}"] = other
+    learned = {name: load_policy(out), **load_runs(args.compare_runs)}
     comparison, traces = run_comparison(
         learned,
         disturbance=args.eval_disturbance,

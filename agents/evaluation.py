@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from agents.sb3_vec_env import DEFAULT_MAX_EPISODE_STEPS, make_sb3_vec_env
+from rrr3_gym.disturbances import HELD_OUT
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.errors import InvalidInputError
@@ -46,7 +48,9 @@ __all__ = [
     "evaluate",
     "METRICS",
     "BASELINES",
+    "HELD_OUT_SET",
     "comparison_markdown",
+    "load_runs",
     "policy_entries",
     "compare",
     "run_comparison",
@@ -55,6 +59,11 @@ __all__ = [
     "plot_trajectories",
     "plot_errors",
 ]
+
+HELD_OUT_SET = (*HELD_OUT, "random")
+"""Disturbances not used in training the headline policy (it trains on ``"paper"``):
+:data:`rrr3_gym.disturbances.HELD_OUT` and ``"random"`` (a different ``A sin(w t + c)``,
+``A ~ U(0, 30) Nm``, ``w ~ U(0.5, 2) rad/s``, drawn per seed)."""
 
 BASELINES = ("pid", "afc", "afcail")
 """The paper's controllers, compared as built-in base controllers with a zero residual."""
@@ -391,7 +400,17 @@ def plot_errors(traces: dict[str, EpisodeTrace], path) -> None:
                          label=name)  # fmt: skip
         axes[1].plot(tr.t, 1e3 * tr.orientation_error, lw=0.8, color=color, label=name)
         axes[2].plot(tr.t, np.max(np.abs(tr.torque), axis=1), lw=0.8, color=color, label=name)
+    # the start-up transient (first 50 ms) holds the torque peaks: zoom on it
+    inset = axes[2].inset_axes([0.6, 0.35, 0.38, 0.6])
+    for name, tr in traces.items():
+        early = tr.t <= 0.05
+        inset.plot(tr.t[early] * 1e3, np.max(np.abs(tr.torque[early]), axis=1), lw=0.8,
+                   color=_COLORS.get(name))  # fmt: skip
+    inset.set_xlabel("t [ms]", fontsize=7)
+    inset.tick_params(labelsize=7)
+    inset.grid(alpha=0.3)
     axes[0].set_ylabel("position error [mm]")
+    axes[1].set_yscale("symlog", linthresh=1.0)  # PID's 0.1 rad next to AFC's 0.1 mrad
     axes[1].set_ylabel("orientation error [mrad]")
     axes[2].set_ylabel("max_i |torque_i| [Nm]")
     axes[2].set_xlabel("t [s]")
@@ -404,6 +423,20 @@ def plot_errors(traces: dict[str, EpisodeTrace], path) -> None:
 
 
 # --- the comparison of issue 5 ------------------------------------------------------------------
+
+
+def load_runs(runs) -> dict:
+    """``{name: agents.load_policy(run)}`` for other run folders joining a comparison:
+    ``"ppo_scratch"`` for a torque-action policy (``--base none``), ``"ppo_<folder>"``
+    otherwise."""
+    from agents.policy import load_policy
+
+    out = {}
+    for run in runs:
+        policy = load_policy(run)
+        scratch = policy.env_kwargs.get("controller") is None
+        out["ppo_scratch" if scratch else f"ppo_{Path(run).name}"] = policy
+    return out
 
 
 def policy_entries(learned: dict | None = None) -> dict[str, tuple[object, dict]]:

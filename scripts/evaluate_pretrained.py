@@ -3,6 +3,7 @@ the comparison table (the paper's scenario and the held-out disturbances).
 
     python scripts/evaluate_pretrained.py                 # agents/pretrained, 10 episodes
     python scripts/evaluate_pretrained.py --run runs/ppo_residual --episodes 3
+    python scripts/evaluate_pretrained.py --with runs/ppo_scratch   # and the ablation
 
 Every policy runs through SB3's ``evaluate_policy`` in ``RRR3Track-v0`` with the same
 reward (``agents.evaluation``); errors and torques are measured at the 1 ms physics rate.
@@ -19,10 +20,9 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # runnable from a checkout without installing
     sys.path.insert(0, str(ROOT))
 
-from agents.evaluation import comparison_report, run_comparison  # noqa: E402
+from agents.evaluation import HELD_OUT_SET, comparison_report, load_runs, run_comparison  # noqa: E402
 from agents.policy import load_policy  # noqa: E402
 from agents.training import write_json  # noqa: E402
-from rrr3_gym.disturbances import HELD_OUT  # noqa: E402
 
 PRETRAINED = ROOT / "agents" / "pretrained"
 
@@ -33,16 +33,19 @@ def main(argv: list[str] | None = None) -> dict:
                         help="run folder of the policy (default: the shipped agents/pretrained)")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=10, help="seeded episodes per policy")
     parser.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
-    parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT),
+    parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT_SET),
                         help="held-out disturbances to evaluate as well")  # fmt: skip
+    parser.add_argument("--with", dest="others", nargs="*", default=[], metavar="RUN",
+                        help="more run folders to compare (e.g. runs/ppo_scratch, the --base none ablation)")  # fmt: skip
     parser.add_argument("--json", default=None, help="also write the comparison to this file")
     args = parser.parse_args(argv)
 
     start = time.perf_counter()
     policy = load_policy(args.run)
     name = "ppo_scratch" if policy.env_kwargs.get("controller") is None else "ppo_residual"
+    learned = {name: policy, **load_runs(args.others)}
     comparison, _ = run_comparison(
-        {name: policy},
+        learned,
         disturbance="paper",
         held_out=tuple(args.held_out),
         n_episodes=args.episodes,

@@ -186,3 +186,21 @@ def test_scratch_ablation_joins_the_comparison(smoke_run, tmp_path):
     both = train.main(train.Args(out=str(out), resume=str(out), compare_runs=(str(tmp_path / "scratch"),),
                                  **{**SMOKE, "total_timesteps": 1024, "held_out": (), "plots": False}))  # fmt: skip
     assert {"ppo_residual", "ppo_scratch"} <= set(both)
+
+
+def test_batched_and_dummy_vec_envs_train_the_same_policy(tmp_path):
+    """train.py's default SB3 VecEnv (one batched env) and DummyVecEnv of gym.make envs
+    give the same rollouts, hence the same PPO updates and parameters."""
+    small = {**SMOKE, "total_timesteps": 1024, "eval_freq": 512, "held_out": (), "plots": False,
+             "eval_episodes": 1}  # fmt: skip
+    runs = {}
+    for vec_env in ("batched", "dummy"):
+        train.main(train.Args(out=str(tmp_path / vec_env), vec_env=vec_env, keep="last", **small))
+        runs[vec_env] = load_policy(tmp_path / vec_env)
+    params = [p.model.policy.state_dict() for p in runs.values()]
+    for key in params[0]:
+        np.testing.assert_allclose(params[0][key].numpy(), params[1][key].numpy(), rtol=0,
+                                   atol=1e-6, err_msg=key)  # fmt: skip
+    np.testing.assert_allclose(runs["batched"].obs_rms.mean, runs["dummy"].obs_rms.mean, atol=1e-9)
+    curves = [np.load(tmp_path / v / "eval" / "evaluations.npz")["results"] for v in runs]
+    np.testing.assert_allclose(curves[0], curves[1], atol=1e-4)
