@@ -150,7 +150,9 @@ def check_args(args: Args) -> None:
     for name in positive:
         value = getattr(args, name)
         if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-            raise InvalidInputError(f"--{name.replace('_', '-')} must be a positive int, got {value!r}")
+            raise InvalidInputError(
+                f"--{name.replace('_', '-')} must be a positive int, got {value!r}"
+            )
     for name in ("disturbance", "eval_disturbance", *(["held_out"] * len(args.held_out))):
         values = args.held_out if name == "held_out" else (getattr(args, name),)
         for v in values:

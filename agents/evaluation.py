@@ -488,9 +488,12 @@ def run_comparison(learned: dict, *, disturbance="paper", held_out=(), n_episode
         meta["ratio_rms_position_error_vs_afcail"] = (
             ours["rms_position_error_mm_mean"] / afcail["rms_position_error_mm_mean"]
         )
-        meta["peak_torque_minus_afcail_nm"] = ours["peak_torque_nm_mean"] - afcail["peak_torque_nm_mean"]
+        meta["peak_torque_minus_afcail_nm"] = (
+            ours["peak_torque_nm_mean"] - afcail["peak_torque_nm_mean"]
+        )
         meta["held_out_ratio_rms_position_error_vs_afcail"] = {
-            d: t[reference]["rms_position_error_mm_mean"] / t["afcail"]["rms_position_error_mm_mean"]
+            d: t[reference]["rms_position_error_mm_mean"]
+            / t["afcail"]["rms_position_error_mm_mean"]
             for d, t in held.items()
         }
     return {**table, "held_out": held, "meta": meta}, traces
@@ -512,7 +515,10 @@ def comparison_report(comparison: dict) -> str:
             f"\n{meta['reference']}: RMS position error "
             f"{meta['ratio_rms_position_error_vs_afcail']:.2f} x AFCAIL's, peak torque "
             f"{meta['peak_torque_minus_afcail_nm']:+.1f} Nm vs AFCAIL's; held out: "
-            + ", ".join(f"{d} {r:.2f} x" for d, r in meta["held_out_ratio_rms_position_error_vs_afcail"].items())
+            + ", ".join(
+                f"{d} {r:.2f} x"
+                for d, r in meta["held_out_ratio_rms_position_error_vs_afcail"].items()
+            )
             + "\n"
         )
     return text

@@ -123,11 +123,11 @@ def load_policy(run_dir, *, model_file: str | None = None) -> LearnedPolicy:
 
     run = Path(run_dir)
     if not run.is_dir():
-        raise InvalidInputError(f"run_dir must be a run folder, got {str(run_dir)!r} (not a folder)")
+        raise InvalidInputError(
+            f"run_dir must be a run folder, got {str(run_dir)!r} (not a folder)"
+        )
     model_path = run / (model_file or RUN_FILES["model"])
-    missing = [
-        str(p) for p in (model_path, run / RUN_FILES["env_kwargs"]) if not p.is_file()
-    ]
+    missing = [str(p) for p in (model_path, run / RUN_FILES["env_kwargs"]) if not p.is_file()]
     if missing:
         raise InvalidInputError(f"run_dir {str(run_dir)!r} lacks {missing}")
     env_kwargs = json.loads((run / RUN_FILES["env_kwargs"]).read_text())

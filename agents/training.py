@@ -210,9 +210,7 @@ def make_training_env(
 
         import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
 
-        venv = DummyVecEnv(
-            [lambda: gym.make("RRR3Track-v0", **env_kwargs) for _ in range(n_envs)]
-        )
+        venv = DummyVecEnv([lambda: gym.make("RRR3Track-v0", **env_kwargs) for _ in range(n_envs)])
         venv.seed(seed)
     else:
         raise InvalidInputError(f"vec_env must be 'batched' or 'dummy', got {vec_env!r}")

@@ -69,13 +69,19 @@ class Toy:
 def test_field_docstrings_are_the_help_text():
     assert field_docs(Toy)["rate"] == "a rate [1/s]"
     text = build_parser(Toy).format_help()
-    for flag, doc in (("--count", "how many"), ("--no-flag", "switch it"), ("--mode", "which mode")):
+    for flag, doc in (
+        ("--count", "how many"),
+        ("--no-flag", "switch it"),
+        ("--mode", "which mode"),
+    ):
         assert flag in text and doc in text
     # every field of train.Args is documented and reaches --help
     docs = field_docs(train.Args)
     assert set(docs) == {f.name for f in dataclasses.fields(train.Args)}
     help_text = " ".join(build_parser(train.Args).format_help().split())
-    assert "--total-timesteps" in help_text and " ".join(docs["residual_scale"].split()) in help_text
+    assert (
+        "--total-timesteps" in help_text and " ".join(docs["residual_scale"].split()) in help_text
+    )
 
 
 def test_parse_args_types():
@@ -162,7 +168,9 @@ def test_load_policy_round_trip(smoke_run):
     from agents.evaluation import evaluate
 
     again = evaluate(policy, policy.env_kwargs, n_episodes=1, seed=1000).summary()
-    assert again["reward_mean"] == pytest.approx(comparison["ppo_residual"]["reward_mean"], abs=1e-9)
+    assert again["reward_mean"] == pytest.approx(
+        comparison["ppo_residual"]["reward_mean"], abs=1e-9
+    )
 
 
 def test_resume_continues_the_run(smoke_run, tmp_path):
