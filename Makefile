@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test reproduce bench lint clean
+.PHONY: demo test train reproduce bench soak lint clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -13,8 +13,11 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/pip install -q -c constraints.txt -e ".[test]"
 	touch $(STAMP)
 
-demo: $(STAMP)  ## the main job on its embedded default
-	$(BIN)/python scripts/demo.py
+demo: $(STAMP)  ## the main job on its embedded default: the shipped policy vs PID/AFC/AFCAIL
+	$(BIN)/python scripts/evaluate_pretrained.py
+
+train: $(STAMP)  ## train the PPO residual policy on AFCAIL with the defaults (~3-4 min here)
+	$(BIN)/python train.py
 
 test: $(STAMP)  ## the test suite (what CI runs)
 	$(BIN)/python -m pytest -q
@@ -24,6 +27,9 @@ reproduce: $(STAMP)  ## the paper's figures and claims table
 
 bench: $(STAMP)  ## speed beside Gymnasium's own envs
 	$(BIN)/python scripts/benchmark.py
+
+soak: $(STAMP)  ## 10^6 random full-scale env steps (not part of CI)
+	$(BIN)/python scripts/soak.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -134,6 +134,7 @@ class Simulator:
         self._t = np.zeros(n)
         self.status = np.full(n, -1, dtype=np.int64)  # -1: not reset yet
         self._ready = False
+        self._any_failed = False
 
     # ------------------------------------------------------------------ state
     def _view(self, arr):
@@ -203,6 +204,7 @@ class Simulator:
         self._t[idx] = 0.0
         self.status[idx] = K.STATUS_OK
         self._ready = bool(self.status.min() >= 0)
+        self._any_failed = bool(np.any(self.status > 0))
 
     def _mask_indices(self, mask) -> np.ndarray:
         if mask is None:
@@ -248,7 +250,7 @@ class Simulator:
             raise InvalidInputError("Simulator.step called before reset()")
         if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
             raise InvalidInputError(f"n_steps must be a positive int, got {n_steps!r}")
-        if self.on_failure == "raise" and np.any(self.status > 0):
+        if self.on_failure == "raise" and self._any_failed:
             # a failed robot is frozen: stepping on would silently leave it behind
             i = int(np.argmax(self.status > 0))
             raise InvalidInputError(
@@ -268,6 +270,7 @@ class Simulator:
             self.status,
             self._t,
         ):
+            self._any_failed = True  # a flag, not a scan of status: this is the hot path
             self._raise_new_failures()
 
     def _raise_new_failures(self) -> None:
@@ -305,6 +308,7 @@ class Simulator:
         new = running & (status != K.STATUS_OK)
         if np.any(new):
             self.status[new] = status[new]
+            self._any_failed = True
             self._raise_new_failures()
         out[~(self.status == K.STATUS_OK)] = 0.0
         return self._view(out)
