@@ -105,6 +105,19 @@ def jacobian_parts(r, s, u, A, Bd):
 
 
 @njit(**_JIT)
+def closure(pk, th, pose):
+    """(s, r, u, A, Bd) of :func:`geometry` and :func:`jacobian_parts` at (th, pose)."""
+    s = np.empty((3, 2))
+    r = np.empty((3, 2))
+    u = np.empty((3, 2))
+    A = np.empty((3, 3))
+    Bd = np.empty(3)
+    geometry(pk, th, pose, s, r, u)
+    jacobian_parts(r, s, u, A, Bd)
+    return s, r, u, A, Bd
+
+
+@njit(**_JIT)
 def health(pk, A, Bd):
     """(parallel, serial) cheap singularity measures used in the hot loop, in [0, 1]:
     Hadamard ratio |det A_n| of the row-normalised parallel Jacobian, and the smallest
@@ -225,13 +238,7 @@ def _fk_core(pk, gx, gy, gphi, out, o_out, max_jump, bx0, by0, bx1, by1, bx2, by
 def _fk_failure(pk, th, guess):
     """Classify a failed FK solve: near a parallel singularity two assembly modes merge and
     Newton cannot tell them apart, which is a singularity, not a silent mode change."""
-    s = np.empty((3, 2))
-    r = np.empty((3, 2))
-    u = np.empty((3, 2))
-    A = np.empty((3, 3))
-    Bd = np.empty(3)
-    geometry(pk, th, guess, s, r, u)
-    jacobian_parts(r, s, u, A, Bd)
+    _, _, _, A, Bd = closure(pk, th, guess)
     par, ser = health(pk, A, Bd)
     if par < FK_NEAR_SINGULAR or ser < FK_NEAR_SINGULAR:
         return STATUS_SINGULAR
@@ -245,13 +252,7 @@ def noc_matrices(pk, th, thd, pose, T, Td, J):
     each twist (omega, v_x, v_y) of the centre of mass. Also writes the platform Jacobian
     J (3x3), (xdot, ydot, phidot) = J th_dot. Returns the health measures
     (parallel, serial) (see :func:`health`); parallel = 0 means A is singular."""
-    s = np.empty((3, 2))
-    r = np.empty((3, 2))
-    u = np.empty((3, 2))
-    A = np.empty((3, 3))
-    Bd = np.empty(3)
-    geometry(pk, th, pose, s, r, u)
-    jacobian_parts(r, s, u, A, Bd)
+    s, r, u, A, Bd = closure(pk, th, pose)
     par, ser = health(pk, A, Bd)
     if par == 0.0:
         return par, ser

@@ -138,7 +138,7 @@ def ppo_rate(env: str, total_timesteps: int) -> float:
 
 
 _MEMORY_PROBE = """
-import json, resource, sys, tracemalloc
+import json, sys, tracemalloc
 import numpy as np, gymnasium as gym, rrr3_gym
 n = int(sys.argv[1])
 traced = 0
@@ -156,7 +156,9 @@ if n:
     for _ in range(200):
         env.step(np.zeros((n, 3)))
     traced = tracemalloc.get_traced_memory()[1]
-print(json.dumps([resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, traced]))
+# VmHWM, not ru_maxrss: a forked child's ru_maxrss starts at its parent's footprint.
+hwm = [int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:")][0]
+print(json.dumps([hwm, traced]))
 """
 
 
