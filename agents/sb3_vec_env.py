@@ -57,6 +57,12 @@ class RRR3SB3VecEnv(VecEnv):
         num_envs: N.
         max_episode_steps: truncation per robot (default 500, the registration's); None:
             never truncate.
+        info_keys: which of the env's ``info`` entries each step's info dicts carry:
+            ``None`` (default) all of them, exactly as ``DummyVecEnv`` of single envs; a
+            sequence of names (e.g. ``()`` for training: SB3's algorithms and callbacks
+            read none of them) only those. SB3's own ``TimeLimit.truncated`` and
+            ``terminal_observation`` are always set. Splitting every entry into N dicts
+            costs about as much as the physics at N = 8, so training leaves them out.
         env_kwargs: the keyword arguments of ``gym.make("RRR3Track-v0", ...)``
             (``controller``, ``residual_scale``, ``disturbance``, ...); an unknown one is an
             error (raised by the env).
@@ -71,8 +77,16 @@ class RRR3SB3VecEnv(VecEnv):
         num_envs: int,
         *,
         max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
+        info_keys: Sequence[str] | None = None,
         **env_kwargs,
     ) -> None:
+        if info_keys is not None:
+            if isinstance(info_keys, str) or not all(isinstance(k, str) for k in info_keys):
+                raise InvalidInputError(
+                    f"info_keys must be None or a sequence of info key names, got {info_keys!r}"
+                )
+            info_keys = tuple(info_keys)
+        self.info_keys = info_keys
         self.vector_env = RRR3TrackVectorEnv(
             num_envs, max_episode_steps=max_episode_steps, **env_kwargs
         )
@@ -131,6 +145,16 @@ class RRR3SB3VecEnv(VecEnv):
         with the single env's Python types (floats, bools, None). One C-level conversion
         per key (``tolist``, rows of one fresh copy), not per entry: this runs every step."""
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if self.info_keys is not None:
+            missing = [k for k in self.info_keys if k not in info]
+            if missing:
+                raise InvalidInputError(
+                    f"info_keys {missing} are not in this env's info; it has "
+                    f"{sorted(k for k in info if not k.startswith('_'))}"
+                )
+            info = {k: info[k] for k in self.info_keys} | {
+                "_" + k: info["_" + k] for k in self.info_keys if "_" + k in info
+            }
         for key, value in info.items():
             if key.startswith("_"):
                 continue
@@ -188,15 +212,18 @@ def make_sb3_vec_env(
     seed: int | None = None,
     max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
     monitor: bool = True,
+    info_keys: Sequence[str] | None = None,
     **env_kwargs,
 ):
     """:class:`RRR3SB3VecEnv` of ``num_envs`` robots, seeded with ``seed`` (robot i gets
     ``seed + i`` at the first reset), wrapped in SB3's ``VecMonitor`` if ``monitor``
     (episode returns and lengths in ``info["episode"]``, which SB3's logger and
-    ``evaluate_policy`` read)."""
+    ``evaluate_policy`` read). ``info_keys``: see :class:`RRR3SB3VecEnv`."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    venv: VecEnv = RRR3SB3VecEnv(num_envs, max_episode_steps=max_episode_steps, **env_kwargs)
+    venv: VecEnv = RRR3SB3VecEnv(
+        num_envs, max_episode_steps=max_episode_steps, info_keys=info_keys, **env_kwargs
+    )
     if seed is not None:
         venv.seed(seed)
     return VecMonitor(venv) if monitor else venv

@@ -203,7 +203,8 @@ def make_training_env(
     :class:`StartupGate` (``gate``), ``VecMonitor`` (raw episode returns for the logs and
     ``evaluate_policy``) and ``VecNormalize`` (observations; rewards if ``norm_reward``)."""
     if vec_env == "batched":
-        venv = make_sb3_vec_env(n_envs, seed=seed, monitor=False, **env_kwargs)
+        # SB3's algorithms and callbacks read no env info entries: skip splitting them.
+        venv = make_sb3_vec_env(n_envs, seed=seed, monitor=False, info_keys=(), **env_kwargs)
     elif vec_env == "dummy":
         import gymnasium as gym
         from stable_baselines3.common.vec_env import DummyVecEnv

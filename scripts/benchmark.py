@@ -125,7 +125,7 @@ def ppo_rate(env: str, total_timesteps: int) -> float:
     if env == "RRR3Track":
         from agents.sb3_vec_env import make_sb3_vec_env
 
-        venv = make_sb3_vec_env(PPO_ENVS, controller="afcail")
+        venv = make_sb3_vec_env(PPO_ENVS, controller="afcail", info_keys=())  # as train.py
     else:
         venv = DummyVecEnv([lambda: gym.make("Pendulum-v1")] * PPO_ENVS)
     model = PPO("MlpPolicy", venv, seed=0, device="cpu", verbose=0, **PPO_SETTINGS)

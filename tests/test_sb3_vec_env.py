@@ -116,3 +116,34 @@ def test_errors():
         RRR3SB3VecEnv(2, controller="afcail", bogus=1)
     assert venv.get_attr("frame_skip") == [10, 10]
     assert venv.env_is_wrapped(VecMonitor) == [False, False]
+
+
+def test_info_keys_select_what_the_info_dicts_carry():
+    """info_keys=() (what training uses) leaves the rollout unchanged and the info dicts
+    with SB3's own entries only; a named subset carries just those; unknown names fail."""
+    kw = dict(controller="afcail", max_episode_steps=5)
+    full, lean, some = (
+        RRR3SB3VecEnv(2, info_keys=k, **kw) for k in (None, (), ("tracking_error",))
+    )
+    for venv in (full, lean, some):
+        venv.seed(3)
+        venv.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(7):  # through a truncation at step 5
+        a = rng.uniform(-1, 1, (2, 3))
+        (o1, r1, d1, i1), (o2, r2, d2, i2), (o3, r3, d3, i3) = (
+            v.step(a) for v in (full, lean, some)
+        )
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r3)
+        np.testing.assert_array_equal(d1, d2)
+        for a_full, a_lean, a_some in zip(i1, i2, i3):
+            assert set(a_lean) == {"TimeLimit.truncated"} | ({"terminal_observation"} & set(a_full))
+            assert a_some["tracking_error"] == a_full["tracking_error"]
+            assert "torque" not in a_some
+    with pytest.raises(InvalidInputError, match=r"info_keys \['nope'\] are not in this env's info"):
+        bad = RRR3SB3VecEnv(1, info_keys=("nope",), **kw)
+        bad.reset()
+        bad.step(np.zeros((1, 3)))
+    with pytest.raises(InvalidInputError, match="info_keys must be None or a sequence"):
+        RRR3SB3VecEnv(1, info_keys="tracking_error", **kw)
