@@ -115,11 +115,12 @@ def simulator_rate(num_robots: int | None, n_steps: int, parallel: bool | None =
 
 def ppo_rate(env: str, total_timesteps: int) -> float:
     """Env-steps/s of ``PPO("MlpPolicy", venv, **PPO_SETTINGS).learn(total_timesteps)``
-    with PPO_ENVS envs, wall time including the gradient updates."""
+    with PPO_ENVS envs behind SB3's ``VecMonitor`` (as in training), wall time including
+    the gradient updates."""
     import gymnasium as gym
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
     torch.set_num_threads(1)
     if env == "RRR3Track":
@@ -127,7 +128,7 @@ def ppo_rate(env: str, total_timesteps: int) -> float:
 
         venv = make_sb3_vec_env(PPO_ENVS, controller="afcail", info_keys=())  # as train.py
     else:
-        venv = DummyVecEnv([lambda: gym.make("Pendulum-v1")] * PPO_ENVS)
+        venv = VecMonitor(DummyVecEnv([lambda: gym.make("Pendulum-v1")] * PPO_ENVS))
     model = PPO("MlpPolicy", venv, seed=0, device="cpu", verbose=0, **PPO_SETTINGS)
     model.learn(PPO_SETTINGS["n_steps"] * PPO_ENVS)  # warm up (compile, allocate)
     start = time.perf_counter()
