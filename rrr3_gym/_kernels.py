@@ -729,6 +729,8 @@ def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks)
     for c in prange(n_chunks):
         lo = c * n // n_chunks
         hi = (c + 1) * n // n_chunks
+        # Two calls, not one with a conditional argument: a shared (31,) pk and a per-robot
+        # (N, 31) pk are different numba types.
         failed[c] = (
             rk4_batch(
                 pk,
