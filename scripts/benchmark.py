@@ -15,6 +15,7 @@ one run, not numbers across runs):
 - PPO end to end: env-steps/s of SB3 PPO training on RRR3Track (native batch through
   ``agents.sb3_vec_env``) and on Pendulum-v1 (``DummyVecEnv``), same PPO settings
   (target >= 0.9x Pendulum's);
+- rendering: ``render()`` frames/s (rgb_array);
 - memory: peak resident memory of a process stepping the N = 1024 vector env, minus the
   same process without it.
 """
@@ -111,6 +112,25 @@ def simulator_rate(num_robots: int | None, n_steps: int, parallel: bool | None =
         elapsed += time.perf_counter() - start
         done += chunk
     return n * n_steps / elapsed
+
+
+def render_rate(n_frames: int) -> float:
+    """Frames/s of ``RRR3Track-v0``'s ``render()`` (rgb_array, 480 x 480, matplotlib Agg)."""
+    import gymnasium as gym
+
+    import rrr3_gym  # noqa: F401
+
+    env = gym.make("RRR3Track-v0", controller="afcail", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.zeros(3))
+    env.render()  # first frame builds the figure
+    start = time.perf_counter()
+    for _ in range(n_frames):
+        env.step(np.zeros(3))
+        env.render()
+    rate = n_frames / (time.perf_counter() - start)
+    env.close()
+    return rate
 
 
 def ppo_rate(env: str, total_timesteps: int) -> float:
@@ -246,6 +266,11 @@ def main(argv=None) -> None:
         )
         if n == 1024:
             print(f"{'':<52s} {r / reacher:>12.2f} x Reacher-v5     target >= 10")
+    row(
+        "RRR3Track-v0 render() rgb_array 480x480 (+ step)",
+        lambda: render_rate(int(100 * scale) or 10),
+        "frames/s",
+    )
     if not args.skip_ppo:
         total = int(PPO_SETTINGS["n_steps"] * PPO_ENVS * (2 if args.quick else 8))
         ppo_pend = row(

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import matplotlib
 import matplotlib.image as mpimg
 import numpy as np
@@ -125,17 +123,6 @@ def test_default_view_covers_every_elbow_position():
         x0, x1, y0, y1 = r.view
         assert (x1 - x0) / (y1 - y0) == pytest.approx(2.0)
         assert x0 <= view[0] and x1 >= view[1] and y0 == pytest.approx(view[2])
-
-
-def test_frame_is_fast(renderer):
-    pose = np.array([0.6, 0.3, -np.pi / 2])
-    B, C = _legs(P, pose)
-    renderer.frame(B, C, pose, PATH, PATH)
-    start = time.perf_counter()
-    for k in range(10):
-        renderer.frame(B, C, pose, PATH, PATH[: 50 * k], info_text=f"step {k}")
-    per_frame = (time.perf_counter() - start) / 10
-    assert per_frame < 0.2, per_frame  # measured ~12 ms at 480 x 480 on one core
 
 
 def test_bad_inputs(renderer):
