@@ -168,7 +168,7 @@ def fk_newton(pk, th, guess, pose, max_jump):
     assembly-mode jump. Scalar code: this runs five times per RK4 step."""
     l1 = pk[6]
     return _fk_core(
-        pk, guess[0], guess[1], guess[2], pose, 0, max_jump,
+        pk, guess[0], guess[1], guess[2], pose, 0, -1, max_jump,
         pk[0] + l1 * math.cos(th[0]), pk[1] + l1 * math.sin(th[0]),
         pk[2] + l1 * math.cos(th[1]), pk[3] + l1 * math.sin(th[1]),
         pk[4] + l1 * math.cos(th[2]), pk[5] + l1 * math.sin(th[2]),
@@ -176,10 +176,11 @@ def fk_newton(pk, th, guess, pose, max_jump):
 
 
 @njit(**_JIT)
-def _fk_core(pk, gx, gy, gphi, out, o_out, max_jump, bx0, by0, bx1, by1, bx2, by2):
+def _fk_core(pk, gx, gy, gphi, out, o_out, o_trig, max_jump, bx0, by0, bx1, by1, bx2, by2):
     """:func:`fk_newton` from the guess (gx, gy, gphi), given the elbow positions B_i
-    (shared with the dynamics); the pose is written to out[o_out:o_out + 3]. Scalars and
-    offsets only: no array views in the hot path."""
+    (shared with the dynamics); the pose is written to out[o_out:o_out + 3] and, if
+    ``o_trig >= 0``, (l3 cos phi, l3 sin phi) of it to out[o_trig:o_trig + 2] for the
+    dynamics. Scalars and offsets only: no array views in the hot path."""
     l2, l3 = pk[7], pk[8]
     l2sq = l2 * l2
     x, y, phi = gx, gy, gphi
@@ -221,6 +222,11 @@ def _fk_core(pk, gx, gy, gphi, out, o_out, max_jump, bx0, by0, bx1, by1, bx2, by
             out[o_out], out[o_out + 1], out[o_out + 2] = x, y, phi
             jump = max(abs(x - gx), abs(y - gy), abs(phi - gphi))
             if jump <= max_jump:
+                if o_trig >= 0:
+                    # cos/sin of phi + dp from those of phi, to O(dp^3) < 1e-24: no trig call
+                    h = 0.5 * dp * dp
+                    out[o_trig] = cp - sp * dp - h * cp
+                    out[o_trig + 1] = sp + cp * dp - h * sp
                 return STATUS_OK
             break
     out[o_out], out[o_out + 1], out[o_out + 2] = x, y, phi
@@ -389,10 +395,11 @@ def dynamics_one(pk, th, thd, pose, M, C, G, J):
 # T_dot theta_dot are needed), and every temporary in one caller-provided workspace ``ws``
 # (numba heap-allocates each small array, which dominated the cost). tests/test_kernels.py
 # holds it equal to the readable form above (noc_matrices / dynamics_one).
-WS_SIZE = 138
+WS_SIZE = 140
 # Offsets into ``ws`` (indexing one array beats slicing views, which numba refcounts).
 _S, _R, _U, _BD, _AI, _TM, _F, _MM, _HV, _PB, _POSE = 0, 6, 12, 18, 21, 30, 93, 114, 123, 126, 129
 _STH, _STHD = 132, 135  # a stage's theta and theta_dot
+_CPH, _SPH = 138, 139  # l3 cos(phi), l3 sin(phi) of the pose at ws[_POSE]
 
 
 @njit(**_JIT)
@@ -408,6 +415,19 @@ def accel_fast(pk, th, thd, pose, tau, thdd, J, ws):
     for i in range(3):
         ws[_STHD + i] = thd[i]
         ws[_POSE + i] = pose[i]
+    ws[_CPH] = pk[8] * math.cos(pose[2])
+    ws[_SPH] = pk[8] * math.sin(pose[2])
+    return _accel_core(pk, ws, _STHD, _POSE, tau, thdd.reshape((1, 3)), 0, J)
+
+
+@njit(**_JIT)
+def accel_after_step(pk, thd, tau, thdd, J, ws):
+    """:func:`accel_fast` at the state the last :func:`rk4_one` call with this ``ws`` just
+    reached (its pose and the trig of its angles are still in ``ws``): e.g. the measured
+    acceleration before the next step. Bitwise the same as accel_fast up to the last bit
+    of cos/sin(phi) (series, error < 1e-24)."""
+    for i in range(3):
+        ws[_STHD + i] = thd[i]
     return _accel_core(pk, ws, _STHD, _POSE, tau, thdd.reshape((1, 3)), 0, J)
 
 
@@ -415,12 +435,13 @@ def accel_fast(pk, th, thd, pose, tau, thdd, J, ws):
 def _accel_core(pk, ws, o_thd, o_pose, tau, out, r_out, J):
     """:func:`accel_fast` with s_i = B_i - O_i already in ws[_S:_S + 6] (trig is most of
     the cost, so a stage computes it once for FK and dynamics), the rates and pose read
-    from ws[o_thd:o_thd + 3], ws[o_pose:o_pose + 3], theta_ddot written to out[r_out].
+    from ws[o_thd:o_thd + 3], ws[o_pose:o_pose + 3] and l3 (cos, sin) of phi from
+    ws[_CPH], ws[_SPH], theta_ddot written to out[r_out].
     Indices instead of array views: numba reference-counts every view."""
     l1, l2, l3 = pk[6], pk[7], pk[8]
     gx, gy = pk[26], pk[27]
     inv_l2sq = 1.0 / (l2 * l2)
-    cp, sp = l3 * math.cos(ws[o_pose + 2]), l3 * math.sin(ws[o_pose + 2])
+    cp, sp = ws[_CPH], ws[_SPH]  # l3 (cos phi, sin phi), left by the caller (FK or trig)
     for i in range(3):
         # r_i = -l3 R(phi) (cos a_i, sin a_i)
         ws[_R + 2 * i] = -(cp * pk[31 + i] - sp * pk[34 + i])
@@ -608,7 +629,7 @@ def _stage(pk, th0, thd0, pose0, J0, kb, r_k, h, tau, r_out, ws, J):
         pose0[0] + J0[0, 0] * d0 + J0[0, 1] * d1 + J0[0, 2] * d2 + c * kb[10, 0],
         pose0[1] + J0[1, 0] * d0 + J0[1, 1] * d1 + J0[1, 2] * d2 + c * kb[10, 1],
         pose0[2] + J0[2, 0] * d0 + J0[2, 1] * d1 + J0[2, 2] * d2 + c * kb[10, 2],
-        ws, _POSE, FK_MAX_JUMP,
+        ws, _POSE, _CPH, FK_MAX_JUMP,
         pk[0] + ws[_S], pk[1] + ws[_S + 1], pk[2] + ws[_S + 2],
         pk[3] + ws[_S + 3], pk[4] + ws[_S + 4], pk[5] + ws[_S + 5],
     )  # fmt: skip
@@ -639,6 +660,8 @@ def rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J, warm=False):
             ws[_POSE + a] = pose[a]
             ws[_S + 2 * a] = l1 * math.cos(th[a])
             ws[_S + 2 * a + 1] = l1 * math.sin(th[a])
+        ws[_CPH] = pk[8] * math.cos(pose[2])
+        ws[_SPH] = pk[8] * math.sin(pose[2])
         code = _accel_core(pk, ws, _STHD, _POSE, tau, kb, 1, J0)
     if code != STATUS_OK:
         return code
@@ -656,15 +679,18 @@ def rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J, warm=False):
             return STATUS_DIVERGED
     d0, d1, d2 = kb[8, 0] - th[0], kb[8, 1] - th[1], kb[8, 2] - th[2]
     h2 = 0.5 * dt * dt
+    for a in range(3):
+        # kept in ws with the pose: the next measurement at this state reuses them
+        ws[_S + 2 * a] = l1 * math.cos(kb[8, a])
+        ws[_S + 2 * a + 1] = l1 * math.sin(kb[8, a])
     code = _fk_core(
         pk,
         pose[0] + J0[0, 0] * d0 + J0[0, 1] * d1 + J0[0, 2] * d2 + h2 * kb[10, 0],
         pose[1] + J0[1, 0] * d0 + J0[1, 1] * d1 + J0[1, 2] * d2 + h2 * kb[10, 1],
         pose[2] + J0[2, 0] * d0 + J0[2, 1] * d1 + J0[2, 2] * d2 + h2 * kb[10, 2],
-        ws, _POSE, FK_MAX_JUMP,
-        pk[0] + l1 * math.cos(kb[8, 0]), pk[1] + l1 * math.sin(kb[8, 0]),
-        pk[2] + l1 * math.cos(kb[8, 1]), pk[3] + l1 * math.sin(kb[8, 1]),
-        pk[4] + l1 * math.cos(kb[8, 2]), pk[5] + l1 * math.sin(kb[8, 2]),
+        ws, _POSE, _CPH, FK_MAX_JUMP,
+        pk[0] + ws[_S], pk[1] + ws[_S + 1], pk[2] + ws[_S + 2],
+        pk[3] + ws[_S + 3], pk[4] + ws[_S + 4], pk[5] + ws[_S + 5],
     )  # fmt: skip
     if code != STATUS_OK:
         return code

@@ -40,6 +40,7 @@ from rrr3_gym._kernels import (
     RK_WS_SIZE,
     STATUS_OK,
     WS_SIZE,
+    accel_after_step,
     accel_fast,
     rk4_one,
 )
@@ -253,8 +254,12 @@ def _frame_one(pk, ecfg, ccfg, phys_i, ctrl_i, istate_i, ref, dist, action_i, i,
         kd = k - istate_i[I_DIST_START]
         d0, d1, d2 = dist[i, kd, 0], dist[i, kd, 1], dist[i, kd, 2]
         if s > 0:
-            # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused
-            status = _measure(pk, th, thd, pose, tau_prev, d0, d1, d2, tau_tot, thdd, J, ws)
+            # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused.
+            # Right after rk4_one, ws still holds this state's pose and trig: reuse them.
+            tau_tot[0] = tau_prev[0] + d0
+            tau_tot[1] = tau_prev[1] + d1
+            tau_tot[2] = tau_prev[2] + d2
+            status = accel_after_step(pk, thd, tau_tot, thdd, J, ws)
             if status != STATUS_OK:
                 break
         if kind != KIND_NONE:
