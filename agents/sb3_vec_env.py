@@ -125,10 +125,14 @@ class RRR3SB3VecEnv(VecEnv):
         if not self._started or self._actions is None:
             raise InvalidInputError("RRR3SB3VecEnv: call reset() before step()")
         venv = self.vector_env
-        obs, rewards, terminated, truncated, info = venv.step(self._actions)
+        if self.info_keys == ():
+            obs, rewards, terminated, truncated = venv.step_arrays(self._actions)
+            infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        else:
+            obs, rewards, terminated, truncated, info = venv.step(self._actions)
+            infos = self._split_info(info)
         self._actions = None
         dones = terminated | truncated
-        infos = self._split_info(info)
         for i in range(self.num_envs):
             # on every step, as DummyVecEnv does (Gym 0.26's split of done)
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])

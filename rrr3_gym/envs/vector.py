@@ -151,6 +151,12 @@ class RRR3TrackVectorEnv(VectorEnv):
         return [_check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
 
     def step(self, actions):
+        obs, rewards, terminated, truncated = self.step_arrays(actions)
+        return obs, rewards, terminated, truncated, self._info(terminated)
+
+    def step_arrays(self, actions):
+        """:meth:`step` without building ``info`` (obs, rewards, terminated, truncated):
+        for callers that read none of it, e.g. the SB3 VecEnv during training."""
         if not self.core.ever_reset.all():
             never = np.flatnonzero(~self.core.ever_reset).tolist()
             raise ResetNeededError(f"step() before reset() of robots {never}; call reset() first")
@@ -193,7 +199,7 @@ class RRR3TrackVectorEnv(VectorEnv):
             self._record_trace(stepped, reset=False)
             if hold:
                 self._record_trace(reset, reset=True)
-        return core.obs.copy(), rewards, terminated, truncated, self._info(terminated)
+        return core.obs.copy(), rewards, terminated, truncated
 
     def _info(self, terminated: np.ndarray) -> dict:
         core = self.core
