@@ -129,7 +129,7 @@ def test_truncation_from_the_registration_and_autoreset():
 def test_threads_or_not_give_bitwise_the_same_rollout(parallel):
     """parallel=True, and parallel=None (which times both and switches), equal serial."""
     kw = dict(controller="afcail", disturbance="random", max_episode_steps=None)
-    n = 64  # parallel=None considers threads from PARALLEL_MIN_ENVS = 64 robots on
+    n = 64  # above PARALLEL_MIN_ENVS: parallel=None probes threads against one core
     a, b = make_vec(n, parallel=False, **kw), make_vec(n, parallel=parallel, **kw)
     oa, _ = a.reset(seed=3)
     ob, _ = b.reset(seed=3)

@@ -51,9 +51,10 @@ CHUNK_FRAMES = 50
 """Frames of disturbance (and of a non-periodic reference) evaluated ahead at once."""
 MAX_TABLE_STEPS = 2_000_000
 """A periodic trajectory longer than this many physics steps is evaluated in chunks."""
-PARALLEL_MIN_ENVS = 64
-"""``parallel=None`` considers numba threads from this batch size on (below it the thread
-start-up costs more than it saves)."""
+PARALLEL_MIN_ENVS = 4
+"""``parallel=None`` considers numba threads from this batch size on; the probe then keeps
+whichever is faster (measured here: at 8 robots threads already win, 149 -> 85 us per step,
+because one agent step is 10 physics steps per robot)."""
 PROBE_STEPS = 3
 """``parallel=None``: steps timed with and without threads before choosing."""
 REPROBE_EVERY = 2000
