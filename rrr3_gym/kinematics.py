@@ -15,6 +15,7 @@ from rrr3_gym import _kernels as K
 from rrr3_gym._validate import as_batch, broadcast_batches, check_params
 from rrr3_gym.errors import (
     AssemblyModeError,
+    InvalidInputError,
     SingularityError,
     UnreachablePoseError,
 )
@@ -177,8 +178,6 @@ def forward_kinematics_all(p: RRR3Params, theta) -> np.ndarray:
     p = check_params(p)
     th, batch = as_batch("theta", theta, (3,))
     if batch != ():
-        from rrr3_gym.errors import InvalidInputError
-
         raise InvalidInputError(
             f"theta must have shape (3,) for forward_kinematics_all, got {batch + (3,)}"
         )

@@ -12,7 +12,7 @@ import numpy as np
 
 from controllers import AFC, AFCAIL, PID
 from rrr3_gym import RRR3Params
-from rrr3_gym.closed_loop import run_closed_loop
+from rrr3_gym.closed_loop import run_closed_loop, summarize
 
 
 def main() -> None:
@@ -23,14 +23,11 @@ def main() -> None:
     )
     start = time.perf_counter()
     for name, ctrl in (("PID", PID()), ("AFC", AFC()), ("AFCAIL", AFCAIL())):
-        r = run_closed_loop(p, ctrl, "paper", "paper", duration=5.0)
-        pos = np.asarray(r["position_error"])
-        phi = np.asarray(r["orientation_error"])
-        joint = np.asarray(r["joint_error"])
+        s = summarize(run_closed_loop(p, ctrl, "paper", "paper", duration=5.0))
         print(
-            f"{name:<10s} {1e3 * np.sqrt(np.mean(pos**2)):>13.2f} {1e3 * pos.max():>14.2f} "
-            f"{1e3 * np.sqrt(np.mean(phi**2)):>15.2f} {1e3 * np.sqrt(np.mean(joint**2)):>17.2f} "
-            f"{np.abs(r['tau']).max():>16.1f}"
+            f"{name:<10s} {1e3 * s['rms_position_error']:>13.2f} "
+            f"{1e3 * s['peak_position_error']:>14.2f} {1e3 * s['rms_orientation_error']:>15.2f} "
+            f"{1e3 * s['rms_joint_error']:>17.2f} {np.max(s['peak_torque_per_joint']):>16.1f}"
         )
     print(f"\n3 closed-loop runs of 5000 steps in {time.perf_counter() - start:.1f} s")
 
