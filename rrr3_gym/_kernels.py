@@ -408,22 +408,16 @@ def accel_fast(pk, th, thd, pose, tau, thdd, J, ws):
     T^T W^g (Eqs. 5-8), the bias accelerations T_dot thd obtained from the twice
     differentiated closures A a_p = b (a_p the platform acceleration at theta_ddot = 0).
     Writes J (platform Jacobian). Returns a status code."""
-    _load_state(pk, th, thd, pose, ws)
-    return _accel_core(pk, ws, _STHD, _POSE, tau, thdd.reshape((1, 3)), 0, J)
-
-
-@njit(**_JIT)
-def _load_state(pk, th, thd, pose, ws):
-    """The state and its trig into ws, as :func:`_accel_core` reads them: s_i into ws[_S],
-    thd into ws[_STHD], the pose into ws[_POSE], l3 (cos, sin) of phi into ws[_CPH]."""
     l1 = pk[6]
     for i in range(3):
         ws[_S + 2 * i] = l1 * math.cos(th[i])
         ws[_S + 2 * i + 1] = l1 * math.sin(th[i])
+    for i in range(3):
         ws[_STHD + i] = thd[i]
         ws[_POSE + i] = pose[i]
     ws[_CPH] = pk[8] * math.cos(pose[2])
     ws[_SPH] = pk[8] * math.sin(pose[2])
+    return _accel_core(pk, ws, _STHD, _POSE, tau, thdd.reshape((1, 3)), 0, J)
 
 
 @njit(**_JIT)
@@ -614,19 +608,23 @@ def solve_stored(ws, tau, out, r_out):
 
 
 @njit(**_JIT)
-def _track_pose(pk, th0, pose0, J0, kb, h, ws):
-    """The pose at the angles ws[_STH:_STH + 3], reached a time h after (th0, pose0), by
+def _stage(pk, th0, thd0, pose0, J0, kb, r_k, h, tau, r_out, ws, J):
+    """One RK4 stage at (th0 + h kb[r_k], thd0 + h kb[r_k + 1]): the pose is tracked by
     Newton from the second-order prediction pose0 + J0 (th - th0) + h^2 bias0 / 2 (bias0 =
     Jdot thd0 in kb[10], the pose's curvature along the motion; error O(h^3), so one Newton
-    step converges). Leaves s_i in ws[_S], the pose in ws[_POSE] and l3 (cos, sin) of its
-    phi in ws[_CPH] for the dynamics; returns a status code."""
+    step converges), then Eq. 5 gives the derivatives kb[r_out] = thd, kb[r_out + 1] = thdd.
+    Rows and offsets instead of array views (numba reference-counts every view)."""
     l1 = pk[6]
     for a in range(3):
-        ws[_S + 2 * a] = l1 * math.cos(ws[_STH + a])
-        ws[_S + 2 * a + 1] = l1 * math.sin(ws[_STH + a])
+        th = th0[a] + h * kb[r_k, a]
+        ws[_STH + a] = th
+        ws[_STHD + a] = thd0[a] + h * kb[r_k + 1, a]
+        kb[r_out, a] = ws[_STHD + a]
+        ws[_S + 2 * a] = l1 * math.cos(th)
+        ws[_S + 2 * a + 1] = l1 * math.sin(th)
     d0, d1, d2 = ws[_STH] - th0[0], ws[_STH + 1] - th0[1], ws[_STH + 2] - th0[2]
     c = 0.5 * h * h
-    return _fk_core(
+    code = _fk_core(
         pk,
         pose0[0] + J0[0, 0] * d0 + J0[0, 1] * d1 + J0[0, 2] * d2 + c * kb[10, 0],
         pose0[1] + J0[1, 0] * d0 + J0[1, 1] * d1 + J0[1, 2] * d2 + c * kb[10, 1],
@@ -635,19 +633,6 @@ def _track_pose(pk, th0, pose0, J0, kb, h, ws):
         pk[0] + ws[_S], pk[1] + ws[_S + 1], pk[2] + ws[_S + 2],
         pk[3] + ws[_S + 3], pk[4] + ws[_S + 4], pk[5] + ws[_S + 5],
     )  # fmt: skip
-
-
-@njit(**_JIT)
-def _stage(pk, th0, thd0, pose0, J0, kb, r_k, h, tau, r_out, ws, J):
-    """One RK4 stage at (th0 + h kb[r_k], thd0 + h kb[r_k + 1]): the pose by
-    :func:`_track_pose`, then Eq. 5 gives the derivatives kb[r_out] = thd,
-    kb[r_out + 1] = thdd. Rows and offsets instead of array views (numba reference-counts
-    every view)."""
-    for a in range(3):
-        ws[_STH + a] = th0[a] + h * kb[r_k, a]
-        ws[_STHD + a] = thd0[a] + h * kb[r_k + 1, a]
-        kb[r_out, a] = ws[_STHD + a]
-    code = _track_pose(pk, th0, pose0, J0, kb, h, ws)
     if code != STATUS_OK:
         return code
     return _accel_core(pk, ws, _STHD, _POSE, tau, kb, r_out + 1, J)
@@ -664,12 +649,19 @@ def rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J, warm=False):
     torque), so stage 1 reuses its M, h, J and bias (bitwise the same result)."""
     # kb rows: 0-7 k1a k1b k2a k2b k3a k3b k4a k4b; 8 new th; 9 new thd; 10 bias0.
     # Stage 1 at the current state: the pose is already exact, only J0 and k1 are needed.
+    l1 = pk[6]
     for a in range(3):
         kb[0, a] = thd[a]
     if warm:
         code = solve_stored(ws, tau, kb, 1)
     else:
-        _load_state(pk, th, thd, pose, ws)
+        for a in range(3):
+            ws[_STHD + a] = thd[a]
+            ws[_POSE + a] = pose[a]
+            ws[_S + 2 * a] = l1 * math.cos(th[a])
+            ws[_S + 2 * a + 1] = l1 * math.sin(th[a])
+        ws[_CPH] = pk[8] * math.cos(pose[2])
+        ws[_SPH] = pk[8] * math.sin(pose[2])
         code = _accel_core(pk, ws, _STHD, _POSE, tau, kb, 1, J0)
     if code != STATUS_OK:
         return code
@@ -685,10 +677,24 @@ def rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J, warm=False):
         kb[9, a] = thd[a] + c * (kb[1, a] + 2.0 * kb[3, a] + 2.0 * kb[5, a] + kb[7, a])
         if not (math.isfinite(kb[9, a]) and abs(kb[9, a]) < MAX_JOINT_RATE):
             return STATUS_DIVERGED
+    d0, d1, d2 = kb[8, 0] - th[0], kb[8, 1] - th[1], kb[8, 2] - th[2]
+    h2 = 0.5 * dt * dt
+    # The prediction + Newton below repeats _stage's on purpose: factored into one helper
+    # (even inline="always") it measured 8-10% slower per env step (interleaved runs, numba
+    # caches cleared).
     for a in range(3):
-        ws[_STH + a] = kb[8, a]
-    # The trig and pose it leaves in ws are what the next measurement at this state reuses.
-    code = _track_pose(pk, th, pose, J0, kb, dt, ws)
+        # kept in ws with the pose: the next measurement at this state reuses them
+        ws[_S + 2 * a] = l1 * math.cos(kb[8, a])
+        ws[_S + 2 * a + 1] = l1 * math.sin(kb[8, a])
+    code = _fk_core(
+        pk,
+        pose[0] + J0[0, 0] * d0 + J0[0, 1] * d1 + J0[0, 2] * d2 + h2 * kb[10, 0],
+        pose[1] + J0[1, 0] * d0 + J0[1, 1] * d1 + J0[1, 2] * d2 + h2 * kb[10, 1],
+        pose[2] + J0[2, 0] * d0 + J0[2, 1] * d1 + J0[2, 2] * d2 + h2 * kb[10, 2],
+        ws, _POSE, _CPH, FK_MAX_JUMP,
+        pk[0] + ws[_S], pk[1] + ws[_S + 1], pk[2] + ws[_S + 2],
+        pk[3] + ws[_S + 3], pk[4] + ws[_S + 4], pk[5] + ws[_S + 5],
+    )  # fmt: skip
     if code != STATUS_OK:
         return code
     for a in range(3):

@@ -143,17 +143,13 @@ def _ref_index(ecfg, istate_i, ref_len, k):
 
 
 @njit(**_JIT)
-def _measure(pk, th, thd, pose, tau_prev, d0, d1, d2, tau_tot, thdd, J, ws, after_step):
+def _measure(pk, th, thd, pose, tau_prev, d0, d1, d2, tau_tot, thdd, J, ws):
     """Step 2 of the loop: the acceleration under the previous control torque plus the
     disturbance (d0, d1, d2), written to ``thdd``; J written too. Returns a status code.
-    ``after_step``: the last rk4_one with this ``ws`` ended at this state, so its pose and
-    trig are still in ``ws`` and are reused. (Arrays are views made once per frame: numba
-    reference-counts every view.)"""
+    (Arrays are views made once per frame: numba reference-counts every view.)"""
     tau_tot[0] = tau_prev[0] + d0
     tau_tot[1] = tau_prev[1] + d1
     tau_tot[2] = tau_prev[2] + d2
-    if after_step:
-        return accel_after_step(pk, thd, tau_tot, thdd, J, ws)
     return accel_fast(pk, th, thd, pose, tau_tot, thdd, J, ws)
 
 
@@ -170,20 +166,10 @@ def observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, 
     tau_tot = tmp[0:3]
     thdd = tmp[3:6]
     st = _measure(
-        pk,
-        phys_i[P_TH : P_TH + 3],
-        phys_i[P_THD : P_THD + 3],
-        phys_i[P_POSE : P_POSE + 3],
-        phys_i[P_TAU : P_TAU + 3],
-        d[0],
-        d[1],
-        d[2],
-        tau_tot,
-        thdd,
-        phys_i[P_J : P_J + 9].reshape((3, 3)),
-        ws,
-        False,
-    )  # fmt: skip  (cold: this also runs after a failed step, whose ws holds a stage)
+        pk, phys_i[P_TH : P_TH + 3], phys_i[P_THD : P_THD + 3], phys_i[P_POSE : P_POSE + 3],
+        phys_i[P_TAU : P_TAU + 3], d[0], d[1], d[2], tau_tot, thdd,
+        phys_i[P_J : P_J + 9].reshape((3, 3)), ws,
+    )  # fmt: skip
     pose_rate_known = st == STATUS_OK
     if not pose_rate_known:
         for j in range(3):
@@ -268,8 +254,12 @@ def _frame_one(pk, ecfg, ccfg, phys_i, ctrl_i, istate_i, ref, dist, action_i, i,
         kd = k - istate_i[I_DIST_START]
         d0, d1, d2 = dist[i, kd, 0], dist[i, kd, 1], dist[i, kd, 2]
         if s > 0:
-            # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused
-            status = _measure(pk, th, thd, pose, tau_prev, d0, d1, d2, tau_tot, thdd, J, ws, True)
+            # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused.
+            # Right after rk4_one, ws still holds this state's pose and trig: reuse them.
+            tau_tot[0] = tau_prev[0] + d0
+            tau_tot[1] = tau_prev[1] + d1
+            tau_tot[2] = tau_prev[2] + d2
+            status = accel_after_step(pk, thd, tau_tot, thdd, J, ws)
             if status != STATUS_OK:
                 break
         if kind != KIND_NONE:
