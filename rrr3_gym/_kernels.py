@@ -28,6 +28,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+
 STATUS_OK = 0
 STATUS_UNREACHABLE = 1  # IK: a leg cannot reach its platform joint
 STATUS_SINGULAR = 2  # parallel (A) or serial (B) Jacobian lost rank (below threshold)

@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
+import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
 from rrr3_gym._kernels import STATUS_DIVERGED, STATUS_OK
 
 # Controller kinds (the env's ``controller`` argument).

@@ -35,6 +35,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
 from rrr3_gym._kernels import (
     RK_KB_ROWS,
     RK_WS_SIZE,

@@ -1,0 +1,34 @@
+"""The numba cache folder is keyed by every kernel file, so a change to any of them (say
+_kernels.py, called by the frame kernel) cannot leave stale machine code behind."""
+
+import hashlib
+from pathlib import Path
+
+import numba
+
+import rrr3_gym._numba_cache as nc
+import rrr3_gym.envs._frame_kernel  # noqa: F401  (imports all kernel modules)
+
+
+def test_cache_folder_is_keyed_by_all_kernel_sources(monkeypatch, tmp_path):
+    root = Path(nc.__file__).resolve().parent
+    digest = hashlib.sha1(b"".join((root / f).read_bytes() for f in nc._KERNEL_FILES))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    nc._configure()
+    assert numba.config.CACHE_DIR == str(tmp_path / "rrr3_gym" / f"numba-{digest.hexdigest()[:16]}")
+    # every file that holds cache=True kernels is in the key
+    kernel_files = {
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*.py")
+        if "cache=True" in p.read_text() and p.name != "_numba_cache.py"
+    }
+    assert kernel_files == set(nc._KERNEL_FILES)
+
+
+def test_a_user_cache_dir_is_left_alone(monkeypatch):
+    monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere")
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "/somewhere")
+    nc._configure()
+    assert numba.config.CACHE_DIR == "/somewhere"
