@@ -161,16 +161,66 @@ def ik_one(pk, pose, th):
     return STATUS_OK
 
 
+@njit(inline="always", **_JIT)
+def _fk_consts(pk):
+    """(l2^2, cos a_i, sin a_i): the parameters of :func:`_newton_step`, loaded once
+    outside the loops (so that they stay in registers)."""
+    return pk[7] * pk[7], pk[31], pk[32], pk[33], pk[34], pk[35], pk[36]
+
+
+@njit(inline="always", **_JIT)
+def _closure_terms(geo, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2):
+    """The closure geometry at the pose (x, y, phi), (cp, sp) = l3 (cos, sin) phi, elbows
+    B_i: r_i = C_i - P = -l3 R(phi) (cos a_i, sin a_i), u_i = C_i - B_i, the third column
+    cross(r_i, u_i) of A (rows [u_i, cross(r_i, u_i)], Eqs. A.9-A.10), the cofactors of its
+    first row and det A. ``geo``: :func:`_fk_consts`."""
+    _, ca0, ca1, ca2, sa0, sa1, sa2 = geo
+    rx0, ry0 = -(cp * ca0 - sp * sa0), -(sp * ca0 + cp * sa0)
+    rx1, ry1 = -(cp * ca1 - sp * sa1), -(sp * ca1 + cp * sa1)
+    rx2, ry2 = -(cp * ca2 - sp * sa2), -(sp * ca2 + cp * sa2)
+    ux0, uy0 = x + rx0 - bx0, y + ry0 - by0
+    ux1, uy1 = x + rx1 - bx1, y + ry1 - by1
+    ux2, uy2 = x + rx2 - bx2, y + ry2 - by2
+    a02 = rx0 * uy0 - ry0 * ux0
+    a12 = rx1 * uy1 - ry1 * ux1
+    a22 = rx2 * uy2 - ry2 * ux2
+    c00 = uy1 * a22 - a12 * uy2
+    c01 = a12 * ux2 - ux1 * a22
+    c02 = ux1 * uy2 - uy1 * ux2
+    det = ux0 * c00 + uy0 * c01 + a02 * c02
+    return (rx0, ry0, rx1, ry1, rx2, ry2, ux0, uy0, ux1, uy1, ux2, uy2, a02, a12, a22,
+            c00, c01, c02, det)  # fmt: skip
+
+
+@njit(inline="always", **_JIT)
+def _newton_step(geo, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2):
+    """One Newton step (dx, dy, dphi) on the loop closures f_i = |C_i - B_i|^2 - l2^2 = 0
+    (Eq. A.19 for all legs at once; Jacobian 2 A, rows [u_i, cross(r_i, u_i)]) at the
+    pose (x, y, phi) with (cp, sp) = l3 (cos, sin) phi and elbows B_i; also whether the
+    residuals were finite and det A. ``geo``: :func:`_fk_consts`."""
+    (_, _, _, _, _, _, ux0, uy0, ux1, uy1, ux2, uy2, a02, a12, a22, c00, c01, c02,
+     det) = _closure_terms(geo, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2)  # fmt: skip
+    l2sq = geo[0]
+    f0 = -0.5 * (ux0 * ux0 + uy0 * uy0 - l2sq)
+    f1 = -0.5 * (ux1 * ux1 + uy1 * uy1 - l2sq)
+    f2 = -0.5 * (ux2 * ux2 + uy2 * uy2 - l2sq)
+    inv = 1.0 / det
+    dx = (c00 * f0 + (a02 * uy2 - uy0 * a22) * f1 + (uy0 * a12 - a02 * uy1) * f2) * inv
+    dy = (c01 * f0 + (ux0 * a22 - a02 * ux2) * f1 + (a02 * ux1 - ux0 * a12) * f2) * inv
+    dp = (c02 * f0 + (uy0 * ux2 - ux0 * uy2) * f1 + (ux0 * uy1 - uy0 * ux1) * f2) * inv
+    return dx, dy, dp, (f0 == f0 and f1 == f1 and f2 == f2), det
+
+
 @njit(**_JIT)
 def fk_newton(pk, th, guess, pose, max_jump):
     """Forward kinematics by Newton's method on the loop closures
     f_i = |C_i(pose) - B_i(th)|^2 - l2^2 = 0 (Eq. A.19 for all legs at once), from ``guess``.
     The Jacobian of f is 2 A (rows [u_i, cross(r_i, u_i)]). Writes ``pose``; returns a
     status code. A converged pose farther than ``max_jump`` (m, rad) from the guess is an
-    assembly-mode jump. Scalar code: this runs five times per RK4 step."""
+    assembly-mode jump."""
     l1 = pk[6]
     return _fk_core(
-        pk, guess[0], guess[1], guess[2], pose, 0, -1, max_jump,
+        pk, guess[0], guess[1], guess[2], pose, max_jump,
         pk[0] + l1 * math.cos(th[0]), pk[1] + l1 * math.sin(th[0]),
         pk[2] + l1 * math.cos(th[1]), pk[3] + l1 * math.sin(th[1]),
         pk[4] + l1 * math.cos(th[2]), pk[5] + l1 * math.sin(th[2]),
@@ -178,60 +228,32 @@ def fk_newton(pk, th, guess, pose, max_jump):
 
 
 @njit(**_JIT)
-def _fk_core(pk, gx, gy, gphi, out, o_out, o_trig, max_jump, bx0, by0, bx1, by1, bx2, by2):
-    """:func:`fk_newton` from the guess (gx, gy, gphi), given the elbow positions B_i
-    (shared with the dynamics); the pose is written to out[o_out:o_out + 3] and, if
-    ``o_trig >= 0``, (l3 cos phi, l3 sin phi) of it to out[o_trig:o_trig + 2] for the
-    dynamics. Scalars and offsets only: no array views in the hot path."""
-    l2, l3 = pk[7], pk[8]
-    l2sq = l2 * l2
+def _fk_core(pk, gx, gy, gphi, out, max_jump, bx0, by0, bx1, by1, bx2, by2):
+    """:func:`fk_newton` from the guess (gx, gy, gphi), given the elbow positions B_i;
+    the pose is written to out[0:3]. (The simulator's own, SIMD form is :func:`fk_lanes`.)"""
+    l3 = pk[8]
+    geo = _fk_consts(pk)
     x, y, phi = gx, gy, gphi
-    ca0, ca1, ca2 = pk[31], pk[32], pk[33]
-    sa0, sa1, sa2 = pk[34], pk[35], pk[36]
     for _ in range(FK_MAXIT):
-        # r_i = -l3 R(phi) (cos a_i, sin a_i): two trig calls instead of six.
-        cp, sp = l3 * math.cos(phi), l3 * math.sin(phi)
-        rx0, ry0 = -(cp * ca0 - sp * sa0), -(sp * ca0 + cp * sa0)
-        rx1, ry1 = -(cp * ca1 - sp * sa1), -(sp * ca1 + cp * sa1)
-        rx2, ry2 = -(cp * ca2 - sp * sa2), -(sp * ca2 + cp * sa2)
-        ux0, uy0 = x + rx0 - bx0, y + ry0 - by0
-        ux1, uy1 = x + rx1 - bx1, y + ry1 - by1
-        ux2, uy2 = x + rx2 - bx2, y + ry2 - by2
-        f0 = -0.5 * (ux0 * ux0 + uy0 * uy0 - l2sq)
-        f1 = -0.5 * (ux1 * ux1 + uy1 * uy1 - l2sq)
-        f2 = -0.5 * (ux2 * ux2 + uy2 * uy2 - l2sq)
-        if not (f0 == f0 and f1 == f1 and f2 == f2):
+        # two trig calls per step: the r_i are (cos phi, sin phi) rotated by the a_i
+        dx, dy, dp, finite, det = _newton_step(
+            geo, x, y, l3 * math.cos(phi), l3 * math.sin(phi), bx0, by0, bx1, by1, bx2, by2
+        )
+        if not finite:
             return STATUS_DIVERGED
-        a02 = rx0 * uy0 - ry0 * ux0
-        a12 = rx1 * uy1 - ry1 * ux1
-        a22 = rx2 * uy2 - ry2 * ux2
-        c00 = uy1 * a22 - a12 * uy2
-        c01 = a12 * ux2 - ux1 * a22
-        c02 = ux1 * uy2 - uy1 * ux2
-        det = ux0 * c00 + uy0 * c01 + a02 * c02
         if det == 0.0:
             return STATUS_SINGULAR
-        inv = 1.0 / det
-        dx = (c00 * f0 + (a02 * uy2 - uy0 * a22) * f1 + (uy0 * a12 - a02 * uy1) * f2) * inv
-        dy = (c01 * f0 + (ux0 * a22 - a02 * ux2) * f1 + (a02 * ux1 - ux0 * a12) * f2) * inv
-        dp = (c02 * f0 + (uy0 * ux2 - ux0 * uy2) * f1 + (ux0 * uy1 - uy0 * ux1) * f2) * inv
         x += dx
         y += dy
         phi += dp
         # Newton converges quadratically: after a step below FK_STEP_TOL the error left is
         # ~FK_STEP_TOL^2, i.e. at machine precision, so no extra residual evaluation.
         if max(abs(dx), abs(dy), abs(dp)) < FK_STEP_TOL:
-            out[o_out], out[o_out + 1], out[o_out + 2] = x, y, phi
-            jump = max(abs(x - gx), abs(y - gy), abs(phi - gphi))
-            if jump <= max_jump:
-                if o_trig >= 0:
-                    # cos/sin of phi + dp from those of phi, to O(dp^3) < 1e-24: no trig call
-                    h = 0.5 * dp * dp
-                    out[o_trig] = cp - sp * dp - h * cp
-                    out[o_trig + 1] = sp + cp * dp - h * sp
+            out[0], out[1], out[2] = x, y, phi
+            if max(abs(x - gx), abs(y - gy), abs(phi - gphi)) <= max_jump:
                 return STATUS_OK
             break
-    out[o_out], out[o_out + 1], out[o_out + 2] = x, y, phi
+    out[0], out[1], out[2] = x, y, phi
     # Rare path: rebuild theta from the elbows to classify the failure.
     th = np.empty(3)
     th[0] = math.atan2(by0 - pk[1], bx0 - pk[0])
@@ -393,359 +415,597 @@ def dynamics_one(pk, th, thd, pose, M, C, G, J):
 
 
 # ------------------------------------------------------------ fast form (hot path)
-# The same Eqs. 5-8 arranged for speed: no T_dot matrix (only the bias accelerations
-# T_dot theta_dot are needed), and every temporary in one caller-provided workspace ``ws``
-# (numba heap-allocates each small array, which dominated the cost). tests/test_kernels.py
-# holds it equal to the readable form above (noc_matrices / dynamics_one).
-WS_SIZE = 140
-# Offsets into ``ws`` (indexing one array beats slicing views, which numba refcounts).
-_S, _R, _U, _BD, _AI, _TM, _F, _MM, _HV, _PB, _POSE = 0, 6, 12, 18, 21, 30, 93, 114, 123, 126, 129
-_STH, _STHD = 132, 135  # a stage's theta and theta_dot
-_CPH, _SPH = 138, 139  # l3 cos(phi), l3 sin(phi) of the pose at ws[_POSE]
+# The same Eqs. 5-8 arranged for speed, in closed form per body with every temporary a
+# local scalar: no T or T_dot matrix (only the bias accelerations T_dot theta_dot are
+# needed), the proximal links' constant mass terms, rank-one updates of M per body.
+# tests/test_dynamics.py holds it equal to the readable form above (noc_matrices /
+# dynamics_one), tests/test_dynamics_crosscheck.py to an independent formulation.
+#
+# The hot loops run LANES robots at once in "lanes" (structure of arrays): every per-robot
+# scalar is a row of LANES floats of one flat workspace ``W`` (index row * LANES + lane), so
+# that LLVM turns each loop over the lanes into SIMD instructions. One robot (the public
+# scalar API) goes through the same loop body, so a robot's result does not depend on the
+# lane or the batch it is computed in (bitwise: no fast-math, no reassociation).
+LANES = 8
+"""Robots per SIMD block (two AVX2 vectors of 4 doubles; measured faster than 4 and 16)."""
+
+# Rows of the lanes workspace (each LANES floats).
+R_TH, R_THD, R_POSE = 0, 3, 6  # committed state: theta, theta_dot, pose
+R_S, R_CS = 9, 15  # l1 (cos, sin) theta_i (6) and l3 (cos, sin) phi (2) of the state, exact
+R_TAU = 17  # joint torque held over the step [Nm]
+R_ST = 21  # status code of the last call (float)
+# inputs and outputs of one dynamics evaluation
+R_AS, R_APOSE, R_ACS, R_ATHD, R_ATAU = 22, 28, 31, 33, 36
+R_AOUT, R_AJ, R_APB, R_AMH, R_AST = 39, 42, 51, 54, 63  # thdd, J, bias a_p, (M, h), status
+# RK4
+R_K = 64  # k1a k1b k2a k2b k3a k3b k4a k4b, 3 rows each
+R_J0, R_B0 = 88, 97  # J and bias at the step's start (the pose predictor)
+R_NTH, R_NTHD, R_STH = 100, 103, 106  # new theta, theta_dot; a stage's theta
+R_G = 109  # FK guess (3)
+R_FDONE, R_FST, R_FIX = 112, 113, 114  # FK: lane finished, its status, trig to recompute
+N_ROWS = 115
+LANES_WS_SIZE = N_ROWS * LANES
+
+STATUS_CLASSIFY = 99  # FK lanes: failed to converge or jumped; classified by _fk_failure
+SERIES_MAX_ANGLE = 0.1  # [rad] below this a rotation's cos/sin come from their series
 
 
-@njit(**_JIT)
-def accel_fast(pk, th, thd, pose, tau, thdd, J, ws):
-    """theta_ddot = M^-1 (tau - h) with M = T^T M_total T and h = T^T M_total (T_dot thd) -
-    T^T W^g (Eqs. 5-8), the bias accelerations T_dot thd obtained from the twice
+@njit(inline="always", **_JIT)
+def _consts(pk):
+    """The parameters the dynamics read, as a tuple (kept in registers across lanes)."""
+    return (
+        pk[0], pk[1], pk[2], pk[3], pk[4], pk[5], pk[6], pk[7], pk[8],
+        pk[31], pk[32], pk[33], pk[34], pk[35], pk[36],
+        pk[12], pk[13], pk[14], pk[15], pk[16], pk[17], pk[18],
+        pk[19], pk[20], pk[21], pk[22], pk[23], pk[24], pk[25],
+        pk[26], pk[27],
+    )  # fmt: skip
+
+
+@njit(inline="always", **_JIT)
+def _distal(acc, J, ux, uy, rx, ry, sx, sy, e0, e1, e2, axp, ayp, aphi, phid2, td2, md, Id,
+            inv_l2sq, gx, gy):  # fmt: skip
+    """``acc`` = (M upper triangle (6), h (3)) plus distal link i's terms: twist columns
+    omega_j = cross(u_i, Cdot_ij - Bdot_ij) / l2^2, v_j = (Bdot_ij + Cdot_ij) / 2 with
+    Cdot_ij = J_p,j + J_phi,j E r_i and Bdot_ij = e_j E s_i (e = unit vector of leg i); bias
+    accelerations C''_i = a_p + aphi E r_i - phid^2 r_i, B''_i = -thd_i^2 s_i. J: the
+    platform Jacobian (9, row-major)."""
+    j00, j01, j02, j10, j11, j12, j20, j21, j22 = J
+    bx0, bx1, bx2 = -sy * e0, -sy * e1, -sy * e2
+    by0, by1, by2 = sx * e0, sx * e1, sx * e2
+    cx0, cy0 = j00 - j20 * ry, j10 + j20 * rx
+    cx1, cy1 = j01 - j21 * ry, j11 + j21 * rx
+    cx2, cy2 = j02 - j22 * ry, j12 + j22 * rx
+    w0 = (ux * (cy0 - by0) - uy * (cx0 - bx0)) * inv_l2sq
+    w1 = (ux * (cy1 - by1) - uy * (cx1 - bx1)) * inv_l2sq
+    w2 = (ux * (cy2 - by2) - uy * (cx2 - bx2)) * inv_l2sq
+    vx0, vx1, vx2 = 0.5 * (bx0 + cx0), 0.5 * (bx1 + cx1), 0.5 * (bx2 + cx2)
+    vy0, vy1, vy2 = 0.5 * (by0 + cy0), 0.5 * (by1 + cy1), 0.5 * (by2 + cy2)
+    ccx = axp - aphi * ry - phid2 * rx
+    ccy = ayp + aphi * rx - phid2 * ry
+    bbx = -td2 * sx
+    bby = -td2 * sy
+    fw = Id * (ux * (ccy - bby) - uy * (ccx - bbx)) * inv_l2sq
+    fx = md * (0.5 * (bbx + ccx) - gx)
+    fy = md * (0.5 * (bby + ccy) - gy)
+    return (
+        acc[0] + (Id * w0 * w0 + md * (vx0 * vx0 + vy0 * vy0)),
+        acc[1] + (Id * w0 * w1 + md * (vx0 * vx1 + vy0 * vy1)),
+        acc[2] + (Id * w0 * w2 + md * (vx0 * vx2 + vy0 * vy2)),
+        acc[3] + (Id * w1 * w1 + md * (vx1 * vx1 + vy1 * vy1)),
+        acc[4] + (Id * w1 * w2 + md * (vx1 * vx2 + vy1 * vy2)),
+        acc[5] + (Id * w2 * w2 + md * (vx2 * vx2 + vy2 * vy2)),
+        acc[6] + (w0 * fw + vx0 * fx + vy0 * fy),
+        acc[7] + (w1 * fw + vx1 * fx + vy1 * fy),
+        acc[8] + (w2 * fw + vx2 * fx + vy2 * fy),
+    )
+
+
+@njit(inline="always", **_JIT)
+def _solve_body(M00, M01, M02, M11, M12, M22, q0, q1, q2):
+    """M^-1 q for the symmetric M by the adjugate, and a status code (M not positive
+    definite: singular; a non-finite result: diverged)."""
+    d00 = M11 * M22 - M12 * M12
+    d01 = M02 * M12 - M01 * M22
+    d02 = M01 * M12 - M02 * M11
+    d11 = M00 * M22 - M02 * M02
+    d12 = M01 * M02 - M00 * M12
+    d22 = M00 * M11 - M01 * M01
+    detm = M00 * d00 + M01 * d01 + M02 * d02
+    im = 1.0 / detm
+    o0 = (d00 * q0 + d01 * q1 + d02 * q2) * im
+    o1 = (d01 * q0 + d11 * q1 + d12 * q2) * im
+    o2 = (d02 * q0 + d12 * q1 + d22 * q2) * im
+    st = STATUS_OK
+    if not (abs(o0) < math.inf and abs(o1) < math.inf and abs(o2) < math.inf):
+        st = STATUS_DIVERGED
+    if not (detm > 0.0):
+        st = STATUS_SINGULAR
+    return o0, o1, o2, st
+
+
+@njit(inline="always", **_JIT)
+def _accel_body(c, sx0, sy0, sx1, sy1, sx2, sy2, x, y, cp, sp, t0, t1, t2, tau0, tau1, tau2):
+    """theta_ddot = M^-1 (tau - h), M = T^T M_total T, h = T^T M_total (T_dot thd) - T^T W^g
+    (Eqs. 5-8) at s_i = l1 (cos, sin) theta_i, platform (x, y), (cp, sp) = l3 (cos, sin) phi,
+    rates t, torque tau [Nm]; the bias accelerations T_dot thd come from the twice
     differentiated closures A a_p = b (a_p the platform acceleration at theta_ddot = 0).
-    Writes J (platform Jacobian). Returns a status code."""
-    l1 = pk[6]
-    for i in range(3):
-        ws[_S + 2 * i] = l1 * math.cos(th[i])
-        ws[_S + 2 * i + 1] = l1 * math.sin(th[i])
-    for i in range(3):
-        ws[_STHD + i] = thd[i]
-        ws[_POSE + i] = pose[i]
-    ws[_CPH] = pk[8] * math.cos(pose[2])
-    ws[_SPH] = pk[8] * math.sin(pose[2])
-    return _accel_core(pk, ws, _STHD, _POSE, tau, thdd.reshape((1, 3)), 0, J)
-
-
-@njit(**_JIT)
-def accel_after_step(pk, thd, tau, thdd, J, ws):
-    """:func:`accel_fast` at the state the last :func:`rk4_one` call with this ``ws`` just
-    reached (its pose and the trig of its angles are still in ``ws``): e.g. the measured
-    acceleration before the next step. Bitwise the same as accel_fast up to the last bit
-    of cos/sin(phi) (series, error < 1e-24)."""
-    for i in range(3):
-        ws[_STHD + i] = thd[i]
-    return _accel_core(pk, ws, _STHD, _POSE, tau, thdd.reshape((1, 3)), 0, J)
-
-
-@njit(**_JIT)
-def _accel_core(pk, ws, o_thd, o_pose, tau, out, r_out, J):
-    """:func:`accel_fast` with s_i = B_i - O_i already in ws[_S:_S + 6] (trig is most of
-    the cost, so a stage computes it once for FK and dynamics), the rates and pose read
-    from ws[o_thd:o_thd + 3], ws[o_pose:o_pose + 3] and l3 (cos, sin) of phi from
-    ws[_CPH], ws[_SPH], theta_ddot written to out[r_out].
-    Indices instead of array views: numba reference-counts every view."""
-    l1, l2, l3 = pk[6], pk[7], pk[8]
-    gx, gy = pk[26], pk[27]
+    Returns (thdd (3), J (9, row-major), a_p (3), M upper triangle (6), h (3), status)
+    (all floats: a uniform tuple can be indexed in a loop)."""
+    (ox0, oy0, ox1, oy1, ox2, oy2, l1, l2, l3, ca0, ca1, ca2, sa0, sa1, sa2,
+     m0, m1, m2, m3, m4, m5, m6, I0, I1, I2, I3, I4, I5, I6, gx, gy) = c  # fmt: skip
     inv_l2sq = 1.0 / (l2 * l2)
-    cp, sp = ws[_CPH], ws[_SPH]  # l3 (cos phi, sin phi), left by the caller (FK or trig)
-    for i in range(3):
-        # r_i = -l3 R(phi) (cos a_i, sin a_i)
-        ws[_R + 2 * i] = -(cp * pk[31 + i] - sp * pk[34 + i])
-        ws[_R + 2 * i + 1] = -(sp * pk[31 + i] + cp * pk[34 + i])
-        ws[_U + 2 * i] = ws[o_pose + 0] + ws[_R + 2 * i] - pk[2 * i] - ws[_S + 2 * i]
-        ws[_U + 2 * i + 1] = (
-            ws[o_pose + 1] + ws[_R + 2 * i + 1] - pk[2 * i + 1] - ws[_S + 2 * i + 1]
-        )
-        ws[_BD + i] = ws[_S + 2 * i] * ws[_U + 2 * i + 1] - ws[_S + 2 * i + 1] * ws[_U + 2 * i]
-    # A rows [u_i, cross(r_i, u_i)]; its inverse by the adjugate.
-    a00, a01, a02 = ws[_U + 0], ws[_U + 1], ws[_R + 0] * ws[_U + 1] - ws[_R + 1] * ws[_U + 0]
-    a10, a11, a12 = ws[_U + 2], ws[_U + 3], ws[_R + 2] * ws[_U + 3] - ws[_R + 3] * ws[_U + 2]
-    a20, a21, a22 = ws[_U + 4], ws[_U + 5], ws[_R + 4] * ws[_U + 5] - ws[_R + 5] * ws[_U + 4]
-    c00 = a11 * a22 - a12 * a21
-    c01 = a12 * a20 - a10 * a22
-    c02 = a10 * a21 - a11 * a20
-    det = a00 * c00 + a01 * c01 + a02 * c02
+    (rx0, ry0, rx1, ry1, rx2, ry2, ux0, uy0, ux1, uy1, ux2, uy2, a02, a12, a22, c00, c01, c02,
+     det) = _closure_terms((l2 * l2, ca0, ca1, ca2, sa0, sa1, sa2), x, y, cp, sp, ox0 + sx0,
+                           oy0 + sy0, ox1 + sx1, oy1 + sy1, ox2 + sx2, oy2 + sy2)  # fmt: skip
+    bd0 = sx0 * uy0 - sy0 * ux0  # Bd_i = cross(s_i, u_i)
+    bd1 = sx1 * uy1 - sy1 * ux1
+    bd2 = sx2 * uy2 - sy2 * ux2
     # Health (see :func:`health`): Hadamard ratio of the row-normalised A, serial |sin|.
     prod = (
-        math.sqrt(a00 * a00 + a01 * a01 + (a02 / l3) ** 2)
-        * math.sqrt(a10 * a10 + a11 * a11 + (a12 / l3) ** 2)
-        * math.sqrt(a20 * a20 + a21 * a21 + (a22 / l3) ** 2)
+        math.sqrt(ux0 * ux0 + uy0 * uy0 + (a02 / l3) ** 2)
+        * math.sqrt(ux1 * ux1 + uy1 * uy1 + (a12 / l3) ** 2)
+        * math.sqrt(ux2 * ux2 + uy2 * uy2 + (a22 / l3) ** 2)
     )
-    if not (abs(det / l3) >= PARALLEL_SINGULAR_TOL * prod):
-        return STATUS_SINGULAR
-    for i in range(3):
-        if abs(ws[_BD + i]) < SERIAL_SINGULAR_TOL * l1 * l2:
-            return STATUS_SINGULAR
+    stol = SERIAL_SINGULAR_TOL * l1 * l2
+    healthy = (
+        abs(det / l3) >= PARALLEL_SINGULAR_TOL * prod
+        and abs(bd0) >= stol
+        and abs(bd1) >= stol
+        and abs(bd2) >= stol
+    )
     inv = 1.0 / det
-    ws[_AI + 0] = c00 * inv
-    ws[_AI + 1] = (a02 * a21 - a01 * a22) * inv
-    ws[_AI + 2] = (a01 * a12 - a02 * a11) * inv
-    ws[_AI + 3] = c01 * inv
-    ws[_AI + 4] = (a00 * a22 - a02 * a20) * inv
-    ws[_AI + 5] = (a02 * a10 - a00 * a12) * inv
-    ws[_AI + 6] = c02 * inv
-    ws[_AI + 7] = (a01 * a20 - a00 * a21) * inv
-    ws[_AI + 8] = (a00 * a11 - a01 * a10) * inv
-    for k in range(3):
-        for j in range(3):
-            J[k, j] = ws[_AI + 3 * k + j] * ws[_BD + j]
-    xd = J[0, 0] * ws[o_thd + 0] + J[0, 1] * ws[o_thd + 1] + J[0, 2] * ws[o_thd + 2]
-    yd = J[1, 0] * ws[o_thd + 0] + J[1, 1] * ws[o_thd + 1] + J[1, 2] * ws[o_thd + 2]
-    phid = J[2, 0] * ws[o_thd + 0] + J[2, 1] * ws[o_thd + 1] + J[2, 2] * ws[o_thd + 2]
+    i00 = c00 * inv
+    i01 = (a02 * uy2 - uy0 * a22) * inv
+    i02 = (uy0 * a12 - a02 * uy1) * inv
+    i10 = c01 * inv
+    i11 = (ux0 * a22 - a02 * ux2) * inv
+    i12 = (a02 * ux1 - ux0 * a12) * inv
+    i20 = c02 * inv
+    i21 = (uy0 * ux2 - ux0 * uy2) * inv
+    i22 = (ux0 * uy1 - uy0 * ux1) * inv
+    # J = A^-1 diag(Bd)
+    j00, j01, j02 = i00 * bd0, i01 * bd1, i02 * bd2
+    j10, j11, j12 = i10 * bd0, i11 * bd1, i12 * bd2
+    j20, j21, j22 = i20 * bd0, i21 * bd1, i22 * bd2
+    xd = j00 * t0 + j01 * t1 + j02 * t2
+    yd = j10 * t0 + j11 * t1 + j12 * t2
+    phid = j20 * t0 + j21 * t1 + j22 * t2
+    phid2 = phid * phid
     # Platform bias acceleration: A a_p = b, b_i = -|w_i|^2 + phid^2 u.r - thd_i^2 u.s.
-    b0 = 0.0
-    b1 = 0.0
-    b2 = 0.0
-    for i in range(3):
-        wx = xd - phid * ws[_R + 2 * i + 1] + ws[o_thd + i] * ws[_S + 2 * i + 1]
-        wy = yd + phid * ws[_R + 2 * i] - ws[o_thd + i] * ws[_S + 2 * i]
-        bi = (
-            -(wx * wx + wy * wy)
-            + phid
-            * phid
-            * (ws[_U + 2 * i] * ws[_R + 2 * i] + ws[_U + 2 * i + 1] * ws[_R + 2 * i + 1])
-            - ws[o_thd + i]
-            * ws[o_thd + i]
-            * (ws[_U + 2 * i] * ws[_S + 2 * i] + ws[_U + 2 * i + 1] * ws[_S + 2 * i + 1])
-        )
-        if i == 0:
-            b0 = bi
-        elif i == 1:
-            b1 = bi
-        else:
-            b2 = bi
-    axp = ws[_AI + 0] * b0 + ws[_AI + 1] * b1 + ws[_AI + 2] * b2
-    ayp = ws[_AI + 3] * b0 + ws[_AI + 4] * b1 + ws[_AI + 5] * b2
-    aphi = ws[_AI + 6] * b0 + ws[_AI + 7] * b1 + ws[_AI + 8] * b2
-    # Kept for the RK4 pose predictor: the curvature of the pose along theta_dot.
-    ws[_PB], ws[_PB + 1], ws[_PB + 2] = axp, ayp, aphi
-    for q in range(63):
-        ws[_TM + q] = 0.0
-    # Platform (body 7 -> index 6): twist rows (omega, vx, vy) = rows (2, 0, 1) of J.
-    m7, I7 = pk[18], pk[25]
-    for j in range(3):
-        ws[_TM + 54 + j] = J[2, j]
-        ws[_TM + 57 + j] = J[0, j]
-        ws[_TM + 60 + j] = J[1, j]
-    ws[_F + 18] = I7 * aphi
-    ws[_F + 19] = m7 * (axp - gx)
-    ws[_F + 20] = m7 * (ayp - gy)
-    for i in range(3):
-        sx, sy = ws[_S + 2 * i], ws[_S + 2 * i + 1]
-        rx, ry = ws[_R + 2 * i], ws[_R + 2 * i + 1]
-        ux, uy = ws[_U + 2 * i], ws[_U + 2 * i + 1]
-        # Proximal link i: omega = thd_i, v = thd_i E s_i / 2; bias accel -thd_i^2 s_i / 2.
-        mp = pk[12 + i]  # its inertia enters M only (no bias: omega_dot = 0)
-        ws[_TM + 9 * i + i] = 1.0
-        ws[_TM + 9 * i + 3 + i] = -0.5 * sy
-        ws[_TM + 9 * i + 6 + i] = 0.5 * sx
-        ws[_F + 3 * i] = 0.0
-        ws[_F + 3 * i + 1] = mp * (-0.5 * ws[o_thd + i] * ws[o_thd + i] * sx - gx)
-        ws[_F + 3 * i + 2] = mp * (-0.5 * ws[o_thd + i] * ws[o_thd + i] * sy - gy)
-        # Distal link i (body 4+i -> index 3+i): columns of Cdot_i and Bdot_i.
-        base = 9 * (3 + i)
-        for j in range(3):
-            cx = J[0, j] - J[2, j] * ry
-            cy = J[1, j] + J[2, j] * rx
-            bx = -sy if i == j else 0.0
-            by = sx if i == j else 0.0
-            ws[_TM + base + j] = (ux * (cy - by) - uy * (cx - bx)) * inv_l2sq
-            ws[_TM + base + 3 + j] = 0.5 * (bx + cx)
-            ws[_TM + base + 6 + j] = 0.5 * (by + cy)
-        # Bias: C''_i = a_p + aphi E r_i - phid^2 r_i, B''_i = -thd_i^2 s_i.
-        ccx = axp - aphi * ry - phid * phid * rx
-        ccy = ayp + aphi * rx - phid * phid * ry
-        bbx = -ws[o_thd + i] * ws[o_thd + i] * sx
-        bby = -ws[o_thd + i] * ws[o_thd + i] * sy
-        md, Id = pk[15 + i], pk[22 + i]
-        ws[_F + 3 * (3 + i)] = Id * (ux * (ccy - bby) - uy * (ccx - bbx)) * inv_l2sq
-        ws[_F + 3 * (3 + i) + 1] = md * (0.5 * (bbx + ccx) - gx)
-        ws[_F + 3 * (3 + i) + 2] = md * (0.5 * (bby + ccy) - gy)
-    for a in range(9):
-        ws[_MM + a] = 0.0
-    for a in range(3):
-        ws[_HV + a] = 0.0
-    for bdy in range(7):
-        mb, Ib = pk[12 + bdy], pk[19 + bdy]
-        o = 9 * bdy
-        for a in range(3):
-            t0, t1, t2 = ws[_TM + o + a], ws[_TM + o + 3 + a], ws[_TM + o + 6 + a]
-            ws[_HV + a] += (
-                t0 * ws[_F + 3 * bdy] + t1 * ws[_F + 3 * bdy + 1] + t2 * ws[_F + 3 * bdy + 2]
-            )
-            for c in range(a, 3):
-                ws[_MM + 3 * a + c] += Ib * t0 * ws[_TM + o + c] + mb * (
-                    t1 * ws[_TM + o + 3 + c] + t2 * ws[_TM + o + 6 + c]
-                )
-    return solve_stored(ws, tau, out, r_out)
+    wx, wy = xd - phid * ry0 + t0 * sy0, yd + phid * rx0 - t0 * sx0
+    b0 = -(wx * wx + wy * wy) + phid2 * (ux0 * rx0 + uy0 * ry0) - t0 * t0 * (ux0 * sx0 + uy0 * sy0)
+    wx, wy = xd - phid * ry1 + t1 * sy1, yd + phid * rx1 - t1 * sx1
+    b1 = -(wx * wx + wy * wy) + phid2 * (ux1 * rx1 + uy1 * ry1) - t1 * t1 * (ux1 * sx1 + uy1 * sy1)
+    wx, wy = xd - phid * ry2 + t2 * sy2, yd + phid * rx2 - t2 * sx2
+    b2 = -(wx * wx + wy * wy) + phid2 * (ux2 * rx2 + uy2 * ry2) - t2 * t2 * (ux2 * sx2 + uy2 * sy2)
+    axp = i00 * b0 + i01 * b1 + i02 * b2
+    ayp = i10 * b0 + i11 * b1 + i12 * b2
+    aphi = i20 * b0 + i21 * b1 + i22 * b2
+    # Proximal link i: omega = thd_i, v = thd_i E s_i / 2: M_ii += I_i + m_i |s_i|^2 / 4;
+    # its bias (-thd_i^2 s_i / 2) is normal to E s_i, so only gravity enters h.
+    # Platform: twist rows (omega, vx, vy) = rows (2, 0, 1) of J.
+    fx7, fy7, fw7 = m6 * (axp - gx), m6 * (ayp - gy), I6 * aphi
+    M00 = I0 + m0 * 0.25 * (sx0 * sx0 + sy0 * sy0) + I6 * j20 * j20 + m6 * (j00 * j00 + j10 * j10)
+    M01 = I6 * j20 * j21 + m6 * (j00 * j01 + j10 * j11)
+    M02 = I6 * j20 * j22 + m6 * (j00 * j02 + j10 * j12)
+    M11 = I1 + m1 * 0.25 * (sx1 * sx1 + sy1 * sy1) + I6 * j21 * j21 + m6 * (j01 * j01 + j11 * j11)
+    M12 = I6 * j21 * j22 + m6 * (j01 * j02 + j11 * j12)
+    M22 = I2 + m2 * 0.25 * (sx2 * sx2 + sy2 * sy2) + I6 * j22 * j22 + m6 * (j02 * j02 + j12 * j12)
+    h0 = 0.5 * m0 * (sy0 * gx - sx0 * gy) + j20 * fw7 + j00 * fx7 + j10 * fy7
+    h1 = 0.5 * m1 * (sy1 * gx - sx1 * gy) + j21 * fw7 + j01 * fx7 + j11 * fy7
+    h2 = 0.5 * m2 * (sy2 * gx - sx2 * gy) + j22 * fw7 + j02 * fx7 + j12 * fy7
+    acc = (M00, M01, M02, M11, M12, M22, h0, h1, h2)
+    J9 = (j00, j01, j02, j10, j11, j12, j20, j21, j22)
+    acc = _distal(acc, J9, ux0, uy0, rx0, ry0, sx0, sy0, 1.0, 0.0, 0.0,
+                  axp, ayp, aphi, phid2, t0 * t0, m3, I3, inv_l2sq, gx, gy)  # fmt: skip
+    acc = _distal(acc, J9, ux1, uy1, rx1, ry1, sx1, sy1, 0.0, 1.0, 0.0,
+                  axp, ayp, aphi, phid2, t1 * t1, m4, I4, inv_l2sq, gx, gy)  # fmt: skip
+    acc = _distal(acc, J9, ux2, uy2, rx2, ry2, sx2, sy2, 0.0, 0.0, 1.0,
+                  axp, ayp, aphi, phid2, t2 * t2, m5, I5, inv_l2sq, gx, gy)  # fmt: skip
+    M00, M01, M02, M11, M12, M22, h0, h1, h2 = acc
+    o0, o1, o2, st = _solve_body(M00, M01, M02, M11, M12, M22, tau0 - h0, tau1 - h1, tau2 - h2)
+    if not healthy:
+        st = STATUS_SINGULAR
+    return (o0, o1, o2, j00, j01, j02, j10, j11, j12, j20, j21, j22, axp, ayp, aphi,
+            M00, M01, M02, M11, M12, M22, h0, h1, h2, float(st))  # fmt: skip
 
 
 @njit(**_JIT)
-def solve_stored(ws, tau, out, r_out):
-    """theta_ddot = M^-1 (tau - h) into out[r_out] with M and h = C thd + G left in ``ws``
-    by the last :func:`accel_fast` (neither depends on tau: a second torque at the same
-    state costs one 3x3 solve). M is symmetric: solved by the adjugate."""
-    m00, m01, m02, m11, m12, m22 = (
-        ws[_MM + 0],
-        ws[_MM + 1],
-        ws[_MM + 2],
-        ws[_MM + 4],
-        ws[_MM + 5],
-        ws[_MM + 8],
-    )
-    q0, q1, q2 = tau[0] - ws[_HV + 0], tau[1] - ws[_HV + 1], tau[2] - ws[_HV + 2]
-    d00 = m11 * m22 - m12 * m12
-    d01 = m02 * m12 - m01 * m22
-    d02 = m01 * m12 - m02 * m11
-    d11 = m00 * m22 - m02 * m02
-    d12 = m01 * m02 - m00 * m12
-    d22 = m00 * m11 - m01 * m01
-    detm = m00 * d00 + m01 * d01 + m02 * d02
-    if not (detm > 0.0):
-        return STATUS_SINGULAR
-    im = 1.0 / detm
-    out[r_out, 0] = (d00 * q0 + d01 * q1 + d02 * q2) * im
-    out[r_out, 1] = (d01 * q0 + d11 * q1 + d12 * q2) * im
-    out[r_out, 2] = (d02 * q0 + d12 * q1 + d22 * q2) * im
-    for a in range(3):
-        if not math.isfinite(out[r_out, a]):
-            return STATUS_DIVERGED
-    return STATUS_OK
-
-
-@njit(**_JIT)
-def _stage(pk, th0, thd0, pose0, J0, kb, r_k, h, tau, r_out, ws, J):
-    """One RK4 stage at (th0 + h kb[r_k], thd0 + h kb[r_k + 1]): the pose is tracked by
-    Newton from the second-order prediction pose0 + J0 (th - th0) + h^2 bias0 / 2 (bias0 =
-    Jdot thd0 in kb[10], the pose's curvature along the motion; error O(h^3), so one Newton
-    step converges), then Eq. 5 gives the derivatives kb[r_out] = thd, kb[r_out + 1] = thdd.
-    Rows and offsets instead of array views (numba reference-counts every view)."""
-    l1 = pk[6]
-    for a in range(3):
-        th = th0[a] + h * kb[r_k, a]
-        ws[_STH + a] = th
-        ws[_STHD + a] = thd0[a] + h * kb[r_k + 1, a]
-        kb[r_out, a] = ws[_STHD + a]
-        ws[_S + 2 * a] = l1 * math.cos(th)
-        ws[_S + 2 * a + 1] = l1 * math.sin(th)
-    d0, d1, d2 = ws[_STH] - th0[0], ws[_STH + 1] - th0[1], ws[_STH + 2] - th0[2]
-    c = 0.5 * h * h
-    code = _fk_core(
-        pk,
-        pose0[0] + J0[0, 0] * d0 + J0[0, 1] * d1 + J0[0, 2] * d2 + c * kb[10, 0],
-        pose0[1] + J0[1, 0] * d0 + J0[1, 1] * d1 + J0[1, 2] * d2 + c * kb[10, 1],
-        pose0[2] + J0[2, 0] * d0 + J0[2, 1] * d1 + J0[2, 2] * d2 + c * kb[10, 2],
-        ws, _POSE, _CPH, FK_MAX_JUMP,
-        pk[0] + ws[_S], pk[1] + ws[_S + 1], pk[2] + ws[_S + 2],
-        pk[3] + ws[_S + 3], pk[4] + ws[_S + 4], pk[5] + ws[_S + 5],
+def accel_fast(pk, th, thd, pose, tau, thdd, J):
+    """theta_ddot [rad/s^2] at (th, thd, pose) under the joint torque ``tau`` [Nm] (Eqs.
+    5-8) into ``thdd``, the platform Jacobian into ``J`` (3, 3); returns a status code.
+    The arithmetic of the lanes (:func:`accel_lanes`) for one robot: bitwise the same."""
+    l1, l3 = pk[6], pk[8]
+    res = _accel_body(
+        _consts(pk),
+        l1 * math.cos(th[0]), l1 * math.sin(th[0]), l1 * math.cos(th[1]),
+        l1 * math.sin(th[1]), l1 * math.cos(th[2]), l1 * math.sin(th[2]),
+        pose[0], pose[1], l3 * math.cos(pose[2]), l3 * math.sin(pose[2]),
+        thd[0], thd[1], thd[2], tau[0], tau[1], tau[2],
     )  # fmt: skip
-    if code != STATUS_OK:
-        return code
-    return _accel_core(pk, ws, _STHD, _POSE, tau, kb, r_out + 1, J)
+    thdd[0], thdd[1], thdd[2] = res[0], res[1], res[2]
+    for q in range(9):
+        J[q // 3, q % 3] = res[3 + q]
+    return int(res[24])
+
+
+# ---------------------------------------------------------------- lanes (SIMD blocks)
+# Every kernel below is one or a few loops ``for r in range(n)`` over lanes 0..n-1 of rows of
+# ``W`` at fixed offsets: rows a fixed LANES apart let LLVM prove they do not overlap and
+# vectorize (n = 1, a single robot, runs the same operations in the scalar remainder
+# loop: IEEE operations without fast-math give bitwise the same result either way).
+@njit(**_JIT)
+def accel_lanes(pk, W, n):
+    """:func:`_accel_body` for every lane: reads rows R_AS, R_APOSE (x, y), R_ACS, R_ATHD,
+    R_ATAU; writes R_AOUT (theta_ddot), R_AJ, R_APB, R_AMH (M, h for :func:`solve_lanes`)
+    and R_AST (status)."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    c = _consts(pk)
+    L = LANES
+    for r in range(n):
+        res = _accel_body(
+            c,
+            W[(R_AS + 0) * L + r], W[(R_AS + 1) * L + r], W[(R_AS + 2) * L + r],
+            W[(R_AS + 3) * L + r], W[(R_AS + 4) * L + r], W[(R_AS + 5) * L + r],
+            W[(R_APOSE + 0) * L + r], W[(R_APOSE + 1) * L + r],
+            W[(R_ACS + 0) * L + r], W[(R_ACS + 1) * L + r],
+            W[(R_ATHD + 0) * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r],
+            W[(R_ATAU + 0) * L + r], W[(R_ATAU + 1) * L + r], W[(R_ATAU + 2) * L + r],
+        )  # fmt: skip
+        for q in range(3):
+            W[(R_AOUT + q) * L + r] = res[q]
+            W[(R_APB + q) * L + r] = res[12 + q]
+        for q in range(9):
+            W[(R_AJ + q) * L + r] = res[3 + q]
+            W[(R_AMH + q) * L + r] = res[15 + q]
+        W[R_AST * L + r] = res[24]
 
 
 @njit(**_JIT)
-def rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J, warm=False):
-    """One classical RK4 step of (th, thd) under a constant joint torque ``tau`` [Nm] over
-    ``dt`` [s]; the pose is re-solved by FK at every stage, so the loop closures never
-    drift. Updates th, thd, pose in place only on success; returns a status code.
-    Buffers: ``ws`` (RK_WS_SIZE,), ``kb`` (RK_KB_ROWS, 3), ``J0``, ``J`` (3, 3).
-    ``warm=True``: the caller has just called :func:`accel_fast` at this same state with
-    this ``ws`` and ``J0`` as its J (e.g. to measure the acceleration under another
-    torque), so stage 1 reuses its M, h, J and bias (bitwise the same result)."""
-    # kb rows: 0-7 k1a k1b k2a k2b k3a k3b k4a k4b; 8 new th; 9 new thd; 10 bias0.
-    # Stage 1 at the current state: the pose is already exact, only J0 and k1 are needed.
-    l1 = pk[6]
-    for a in range(3):
-        kb[0, a] = thd[a]
+def solve_lanes(W, n):
+    """theta_ddot = M^-1 (tau - h) into R_AOUT with M, h left in R_AMH by the last
+    :func:`accel_lanes` and tau in R_ATAU (a second torque at the same state: one 3x3
+    solve). Writes R_AST (M was positive definite there, so only divergence is new)."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    for r in range(n):
+        o0, o1, o2, st = _solve_body(
+            W[(R_AMH + 0) * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r],
+            W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r],
+            W[(R_ATAU + 0) * L + r] - W[(R_AMH + 6) * L + r],
+            W[(R_ATAU + 1) * L + r] - W[(R_AMH + 7) * L + r],
+            W[(R_ATAU + 2) * L + r] - W[(R_AMH + 8) * L + r],
+        )  # fmt: skip
+        W[(R_AOUT + 0) * L + r] = o0
+        W[(R_AOUT + 1) * L + r] = o1
+        W[(R_AOUT + 2) * L + r] = o2
+        W[R_AST * L + r] = st
+
+
+@njit(inline="always", **_JIT)
+def _rotate(c, s, d):
+    """(c, s) rotated by the angle d: c cos d - s sin d, s cos d + c sin d, with cos d and
+    sin d from their Taylor series (error < 1e-20 for |d| <= SERIES_MAX_ANGLE); also
+    returns whether |d| is beyond that (the caller then recomputes cos and sin)."""
+    d2 = d * d
+    cd = 1.0 - d2 * (1.0 / 2.0 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (
+        1.0 / 40320.0 - d2 * (1.0 / 3628800.0)))))  # fmt: skip
+    sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0 - d2 * (
+        1.0 / 362880.0 - d2 * (1.0 / 39916800.0))))))  # fmt: skip
+    return c * cd - s * sd, s * cd + c * sd, not (abs(d) <= SERIES_MAX_ANGLE)
+
+
+@njit(**_JIT)
+def fk_lanes(pk, W, n, max_jump):
+    """Forward kinematics of every lane by Newton's method on the loop closures
+    f_i = |C_i(pose) - B_i|^2 - l2^2 = 0 (Eq. A.19 for all legs at once, Jacobian 2 A),
+    from the guess R_G whose l3 (cos, sin) phi is already in R_ACS, elbows B_i = O_i + s_i
+    from R_AS. Lanes with R_FDONE = 1 are left alone. Writes the pose to R_APOSE, its
+    l3 (cos, sin) phi to R_ACS (rotated along with each Newton step) and a status to
+    R_FST. A converged pose farther than ``max_jump`` (m, rad) from the guess is an
+    assembly-mode jump."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    l3 = pk[8]
+    geo = _fk_consts(pk)
+    ox0, oy0, ox1, oy1, ox2, oy2 = pk[0], pk[1], pk[2], pk[3], pk[4], pk[5]
+    for r in range(n):
+        for q in range(3):
+            W[(R_APOSE + q) * L + r] = W[(R_G + q) * L + r]
+        W[R_FST * L + r] = STATUS_OK
+    for _ in range(FK_MAXIT):
+        for r in range(n):
+            x, y, phi = W[R_APOSE * L + r], W[(R_APOSE + 1) * L + r], W[(R_APOSE + 2) * L + r]
+            cp, sp = W[R_ACS * L + r], W[(R_ACS + 1) * L + r]
+            bx0, by0 = ox0 + W[R_AS * L + r], oy0 + W[(R_AS + 1) * L + r]
+            bx1, by1 = ox1 + W[(R_AS + 2) * L + r], oy1 + W[(R_AS + 3) * L + r]
+            bx2, by2 = ox2 + W[(R_AS + 4) * L + r], oy2 + W[(R_AS + 5) * L + r]
+            dx, dy, dp, finite, det = _newton_step(geo, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2)
+            cn, sn, big = _rotate(cp, sp, dp)
+            # Newton converges quadratically: after a step below FK_STEP_TOL the error left
+            # is ~FK_STEP_TOL^2, i.e. at machine precision, so no extra residual evaluation.
+            conv = max(abs(dx), abs(dy), abs(dp)) < FK_STEP_TOL
+            xn, yn, pn = x + dx, y + dy, phi + dp
+            jump = max(
+                abs(xn - W[R_G * L + r]), abs(yn - W[(R_G + 1) * L + r]),
+                abs(pn - W[(R_G + 2) * L + r]),
+            )  # fmt: skip
+            st = STATUS_CLASSIFY if (conv and not (jump <= max_jump)) else STATUS_OK
+            if not finite:
+                st = STATUS_DIVERGED
+            elif det == 0.0:
+                st = STATUS_SINGULAR
+            done = W[R_FDONE * L + r] != 0.0
+            move = not done and st != STATUS_DIVERGED and st != STATUS_SINGULAR
+            W[R_APOSE * L + r] = xn if move else x
+            W[(R_APOSE + 1) * L + r] = yn if move else y
+            W[(R_APOSE + 2) * L + r] = pn if move else phi
+            W[R_ACS * L + r] = cn if move else cp
+            W[(R_ACS + 1) * L + r] = sn if move else sp
+            W[R_FIX * L + r] = 1.0 if (move and big) else 0.0
+            W[R_FST * L + r] = W[R_FST * L + r] if done else st
+            W[R_FDONE * L + r] = 1.0 if (done or conv or st != STATUS_OK) else 0.0
+        remaining = 0
+        for r in range(n):
+            if W[R_FIX * L + r] != 0.0:  # a large Newton step: cos and sin afresh
+                phi = W[(R_APOSE + 2) * L + r]
+                W[R_ACS * L + r] = l3 * math.cos(phi)
+                W[(R_ACS + 1) * L + r] = l3 * math.sin(phi)
+            if W[R_FDONE * L + r] == 0.0:
+                remaining += 1
+        if remaining == 0:
+            break
+    for r in range(n):
+        if W[R_FDONE * L + r] == 0.0 or W[R_FST * L + r] == STATUS_CLASSIFY:
+            # Rare path: rebuild theta from the elbows to classify the failure.
+            th = np.empty(3)
+            guess = np.empty(3)
+            for q in range(3):
+                th[q] = math.atan2(W[(R_AS + 2 * q + 1) * L + r], W[(R_AS + 2 * q) * L + r])
+                guess[q] = W[(R_G + q) * L + r]
+            W[R_FST * L + r] = _fk_failure(pk, th, guess)
+            W[R_FDONE * L + r] = 1.0
+
+
+@njit(**_JIT)
+def load_lanes(pk, W, th, thd, pose, idx, n):
+    """Copy robots idx[0:n] (rows of th, thd, pose (N, 3)) into lanes 0..n-1 with exact
+    l1 (cos, sin) theta and l3 (cos, sin) phi, status OK."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    l1, l3 = pk[6], pk[8]
+    for r in range(n):
+        i = idx[r]
+        for q in range(3):
+            W[(R_TH + q) * L + r] = th[i, q]
+            W[(R_THD + q) * L + r] = thd[i, q]
+            W[(R_POSE + q) * L + r] = pose[i, q]
+            W[(R_S + 2 * q) * L + r] = l1 * math.cos(th[i, q])
+            W[(R_S + 2 * q + 1) * L + r] = l1 * math.sin(th[i, q])
+        W[R_CS * L + r] = l3 * math.cos(pose[i, 2])
+        W[(R_CS + 1) * L + r] = l3 * math.sin(pose[i, 2])
+        W[R_ST * L + r] = STATUS_OK
+
+
+@njit(**_JIT)
+def store_lanes(W, th, thd, pose, idx, n):
+    """The lanes' state rows back into robots idx[0:n]."""
+    L = LANES
+    for r in range(n):
+        i = idx[r]
+        for q in range(3):
+            th[i, q] = W[(R_TH + q) * L + r]
+            thd[i, q] = W[(R_THD + q) * L + r]
+            pose[i, q] = W[(R_POSE + q) * L + r]
+
+
+@njit(**_JIT)
+def measure_lanes(pk, W, n):
+    """:func:`accel_lanes` at each lane's committed state (R_TH.., exact trig) under the
+    torque in R_ATAU: the measured acceleration, J and bias of that state."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    for r in range(n):
+        for q in range(6):
+            W[(R_AS + q) * L + r] = W[(R_S + q) * L + r]
+        for q in range(3):
+            W[(R_APOSE + q) * L + r] = W[(R_POSE + q) * L + r]
+            W[(R_ATHD + q) * L + r] = W[(R_THD + q) * L + r]
+        W[R_ACS * L + r] = W[R_CS * L + r]
+        W[(R_ACS + 1) * L + r] = W[(R_CS + 1) * L + r]
+    accel_lanes(pk, W, n)
+
+
+@njit(**_JIT)
+def _first_failure(W, n, row):
+    """R_ST = the status in ``row`` for live lanes that had none yet."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    for r in range(n):
+        if W[R_ST * L + r] == STATUS_OK and W[row * L + r] != STATUS_OK:
+            W[R_ST * L + r] = W[row * L + r]
+
+
+@njit(**_JIT)
+def rk4_lanes(pk, W, n, dt, warm):
+    """One classical RK4 step of (theta, theta_dot) of every lane under the torque R_TAU
+    held over ``dt`` [s]; the pose is re-solved by FK at every stage, so the loop closures
+    never drift. A lane whose R_ST is not OK is skipped; a lane that fails gets its status
+    in R_ST and keeps its state. ``warm``: :func:`measure_lanes` was just called at this
+    same state, so stage 1 reuses its M, h, J and bias (bitwise the same result).
+
+    Stages 2-4 track the pose by Newton from the second-order prediction pose0 +
+    J0 (th - th0) + h^2 bias0 / 2 (error O(h^3): one Newton step converges); their cos and
+    sin come from the exact ones at the step's start rotated by the (small) stage angle."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    l1, l3 = pk[6], pk[8]
+    # Stage 1 at the current state: the pose is exact, only J0, the bias and k1 are needed.
     if warm:
-        code = solve_stored(ws, tau, kb, 1)
+        for r in range(n):
+            for q in range(3):
+                W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]
+        solve_lanes(W, n)
     else:
-        for a in range(3):
-            ws[_STHD + a] = thd[a]
-            ws[_POSE + a] = pose[a]
-            ws[_S + 2 * a] = l1 * math.cos(th[a])
-            ws[_S + 2 * a + 1] = l1 * math.sin(th[a])
-        ws[_CPH] = pk[8] * math.cos(pose[2])
-        ws[_SPH] = pk[8] * math.sin(pose[2])
-        code = _accel_core(pk, ws, _STHD, _POSE, tau, kb, 1, J0)
-    if code != STATUS_OK:
-        return code
-    for a in range(3):
-        kb[10, a] = ws[_PB + a]
-    for r_k, h, r_out in ((0, 0.5 * dt, 2), (2, 0.5 * dt, 4), (4, dt, 6)):
-        code = _stage(pk, th, thd, pose, J0, kb, r_k, h, tau, r_out, ws, J)
-        if code != STATUS_OK:
-            return code
-    c = dt / 6.0
-    for a in range(3):
-        kb[8, a] = th[a] + c * (kb[0, a] + 2.0 * kb[2, a] + 2.0 * kb[4, a] + kb[6, a])
-        kb[9, a] = thd[a] + c * (kb[1, a] + 2.0 * kb[3, a] + 2.0 * kb[5, a] + kb[7, a])
-        if not (math.isfinite(kb[9, a]) and abs(kb[9, a]) < MAX_JOINT_RATE):
-            return STATUS_DIVERGED
-    d0, d1, d2 = kb[8, 0] - th[0], kb[8, 1] - th[1], kb[8, 2] - th[2]
-    h2 = 0.5 * dt * dt
-    # The prediction + Newton below repeats _stage's on purpose: factored into one helper
-    # (even inline="always") it measured 8-10% slower per env step (interleaved runs, numba
-    # caches cleared).
-    for a in range(3):
-        # kept in ws with the pose: the next measurement at this state reuses them
-        ws[_S + 2 * a] = l1 * math.cos(kb[8, a])
-        ws[_S + 2 * a + 1] = l1 * math.sin(kb[8, a])
-    code = _fk_core(
-        pk,
-        pose[0] + J0[0, 0] * d0 + J0[0, 1] * d1 + J0[0, 2] * d2 + h2 * kb[10, 0],
-        pose[1] + J0[1, 0] * d0 + J0[1, 1] * d1 + J0[1, 2] * d2 + h2 * kb[10, 1],
-        pose[2] + J0[2, 0] * d0 + J0[2, 1] * d1 + J0[2, 2] * d2 + h2 * kb[10, 2],
-        ws, _POSE, _CPH, FK_MAX_JUMP,
-        pk[0] + ws[_S], pk[1] + ws[_S + 1], pk[2] + ws[_S + 2],
-        pk[3] + ws[_S + 3], pk[4] + ws[_S + 4], pk[5] + ws[_S + 5],
-    )  # fmt: skip
-    if code != STATUS_OK:
-        return code
-    for a in range(3):
-        th[a] = kb[8, a]
-        thd[a] = kb[9, a]
-        pose[a] = ws[_POSE + a]
-    return STATUS_OK
-
-
-RK_WS_SIZE = WS_SIZE
-RK_KB_ROWS = 11
-
-
-@njit(**_JIT)
-def rk4_robot(pk, th, thd, pose, tau, dt, n_steps, t, ws, kb, J0, J):
-    """``n_steps`` RK4 steps of one robot (rows of the batch arrays); returns the status
-    and advances t[0] by dt per completed step."""
-    for _ in range(n_steps):
-        code = rk4_one(pk, th, thd, pose, tau, dt, ws, kb, J0, J)
-        if code != STATUS_OK:
-            return code
-        t[0] += dt
-    return STATUS_OK
+        for r in range(n):
+            for q in range(3):
+                W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]
+        measure_lanes(pk, W, n)
+    for r in range(n):
+        for q in range(3):
+            W[(R_K + q) * L + r] = W[(R_THD + q) * L + r]
+            W[(R_K + 3 + q) * L + r] = W[(R_AOUT + q) * L + r]
+            W[(R_B0 + q) * L + r] = W[(R_APB + q) * L + r]
+        for q in range(9):
+            W[(R_J0 + q) * L + r] = W[(R_AJ + q) * L + r]
+    _first_failure(W, n, R_AST)
+    for stage in range(4):
+        # stages 2-4 from k1, k2, k3 with h = dt/2, dt/2, dt; "stage 4" is the new state
+        final = stage == 3
+        h = dt if stage >= 2 else 0.5 * dt
+        rk = R_K + 6 * stage  # the k of the previous stage
+        if final:
+            c6 = dt / 6.0
+            for r in range(n):
+                bad = False
+                for q in range(3):
+                    W[(R_NTH + q) * L + r] = W[(R_TH + q) * L + r] + c6 * (
+                        W[(R_K + q) * L + r] + 2.0 * W[(R_K + 6 + q) * L + r]
+                        + 2.0 * W[(R_K + 12 + q) * L + r] + W[(R_K + 18 + q) * L + r]
+                    )  # fmt: skip
+                    v = W[(R_THD + q) * L + r] + c6 * (
+                        W[(R_K + 3 + q) * L + r] + 2.0 * W[(R_K + 9 + q) * L + r]
+                        + 2.0 * W[(R_K + 15 + q) * L + r] + W[(R_K + 21 + q) * L + r]
+                    )  # fmt: skip
+                    W[(R_NTHD + q) * L + r] = v
+                    W[(R_STH + q) * L + r] = W[(R_NTH + q) * L + r]
+                    W[(R_ATHD + q) * L + r] = v
+                    bad = bad or not (abs(v) < MAX_JOINT_RATE)
+                st = W[R_ST * L + r]
+                W[R_ST * L + r] = STATUS_DIVERGED if (st == STATUS_OK and bad) else st
+        else:
+            for r in range(n):
+                for q in range(3):
+                    W[(R_STH + q) * L + r] = W[(R_TH + q) * L + r] + h * W[(rk + q) * L + r]
+                    v = W[(R_THD + q) * L + r] + h * W[(rk + 3 + q) * L + r]
+                    W[(R_ATHD + q) * L + r] = v
+                    W[(rk + 6 + q) * L + r] = v  # k_a of this stage
+        for r in range(n):
+            d0 = W[R_STH * L + r] - W[R_TH * L + r]
+            d1 = W[(R_STH + 1) * L + r] - W[(R_TH + 1) * L + r]
+            d2 = W[(R_STH + 2) * L + r] - W[(R_TH + 2) * L + r]
+            big = False
+            for q in range(3):
+                dq = d0 if q == 0 else (d1 if q == 1 else d2)
+                cn, sn, bq = _rotate(W[(R_S + 2 * q) * L + r], W[(R_S + 2 * q + 1) * L + r], dq)
+                W[(R_AS + 2 * q) * L + r] = cn
+                W[(R_AS + 2 * q + 1) * L + r] = sn
+                big = big or bq
+            hh = 0.5 * h * h
+            for q in range(3):
+                W[(R_G + q) * L + r] = (
+                    W[(R_POSE + q) * L + r]
+                    + W[(R_J0 + 3 * q) * L + r] * d0
+                    + W[(R_J0 + 3 * q + 1) * L + r] * d1
+                    + W[(R_J0 + 3 * q + 2) * L + r] * d2
+                    + hh * W[(R_B0 + q) * L + r]
+                )
+            cn, sn, bq = _rotate(
+                W[R_CS * L + r], W[(R_CS + 1) * L + r],
+                W[(R_G + 2) * L + r] - W[(R_POSE + 2) * L + r],
+            )  # fmt: skip
+            W[R_ACS * L + r] = cn
+            W[(R_ACS + 1) * L + r] = sn
+            W[R_FIX * L + r] = 1.0 if (big or bq) else 0.0
+            W[R_FDONE * L + r] = 0.0 if W[R_ST * L + r] == STATUS_OK else 1.0
+        for r in range(n):
+            if final or W[R_FIX * L + r] != 0.0:
+                # The new state's cos and sin exactly (so no rounding accumulates over
+                # steps); a stage's too if its angle was too large for the series.
+                for q in range(3):
+                    t = W[(R_STH + q) * L + r]
+                    W[(R_AS + 2 * q) * L + r] = l1 * math.cos(t)
+                    W[(R_AS + 2 * q + 1) * L + r] = l1 * math.sin(t)
+                if W[R_FIX * L + r] != 0.0:
+                    W[R_ACS * L + r] = l3 * math.cos(W[(R_G + 2) * L + r])
+                    W[(R_ACS + 1) * L + r] = l3 * math.sin(W[(R_G + 2) * L + r])
+        fk_lanes(pk, W, n, FK_MAX_JUMP)
+        _first_failure(W, n, R_FST)
+        if final:
+            break
+        for r in range(n):
+            for q in range(3):
+                W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]
+        accel_lanes(pk, W, n)
+        for r in range(n):
+            for q in range(3):
+                W[(rk + 9 + q) * L + r] = W[(R_AOUT + q) * L + r]  # k_b of this stage
+        _first_failure(W, n, R_AST)
+    for r in range(n):
+        if W[R_ST * L + r] == STATUS_OK:
+            for q in range(3):
+                W[(R_TH + q) * L + r] = W[(R_NTH + q) * L + r]
+                W[(R_THD + q) * L + r] = W[(R_NTHD + q) * L + r]
+                W[(R_POSE + q) * L + r] = W[(R_APOSE + q) * L + r]
+            for q in range(6):
+                W[(R_S + q) * L + r] = W[(R_AS + q) * L + r]
+            phi = W[(R_POSE + 2) * L + r]
+            W[R_CS * L + r] = l3 * math.cos(phi)
+            W[(R_CS + 1) * L + r] = l3 * math.sin(phi)
 
 
 # ---------------------------------------------------------------- batched loops
 @njit(**_JIT)
+def _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx):
+    """:func:`rk4_batch` for robots lo..hi-1 (a shared pk (37,)) in blocks of LANES."""
+    L = LANES
+    failed = 0
+    i = lo
+    while i < hi:
+        n = 0
+        while i < hi and n < L:
+            if status[i] == STATUS_OK:
+                idx[n] = i
+                n += 1
+            i += 1
+        if n == 0:
+            break
+        load_lanes(pk, W, th, thd, pose, idx, n)
+        for r in range(n):
+            for q in range(3):
+                W[(R_TAU + q) * L + r] = tau[idx[r], q]
+        for _ in range(n_steps):
+            rk4_lanes(pk, W, n, dt, False)
+            alive = 0
+            for r in range(n):
+                if W[R_ST * L + r] == STATUS_OK:
+                    t[idx[r]] += dt
+                    alive += 1
+            if alive == 0:
+                break
+        store_lanes(W, th, thd, pose, idx, n)
+        for r in range(n):
+            code = int(W[R_ST * L + r])
+            if code != STATUS_OK:
+                status[idx[r]] = code
+                failed += 1
+    return failed
+
+
+@njit(**_JIT)
 def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     """``n_steps`` RK4 steps of dt for N robots (arrays (N, 3)) under a torque held over
-    them; ``pk`` is (31,) shared or (N, 31) per robot. Robots whose status is non-zero are
-    skipped (frozen); t (N,) advances for the others. Returns the number of robots that
-    failed during this call."""
-    n = th.shape[0]
-    shared = pk.ndim == 1
-    ws = np.empty(RK_WS_SIZE)
-    kb = np.empty((RK_KB_ROWS, 3))
-    J0 = np.empty((3, 3))
-    J = np.empty((3, 3))
+    them; ``pk`` is (37,) shared or (N, 37) per robot (then one robot per block). Robots
+    whose status is non-zero are skipped (frozen); t (N,) advances for the others. Returns
+    the number of robots that failed during this call."""
+    W = np.empty(LANES_WS_SIZE)
+    idx = np.zeros(LANES, dtype=np.int64)
+    if pk.ndim == 1:
+        return _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, 0, th.shape[0], W, idx)
     failed = 0
-    for i in range(n):
-        if status[i] != STATUS_OK:
-            continue
-        pki = pk if shared else pk[i]
-        code = rk4_robot(
-            pki, th[i], thd[i], pose[i], tau[i], dt, n_steps, t[i : i + 1], ws, kb, J0, J
-        )
-        if code != STATUS_OK:
-            status[i] = code
-            failed += 1
+    for i in range(th.shape[0]):
+        failed += _rk4_range(pk[i], th, thd, pose, tau, dt, n_steps, status, t, i, i + 1, W, idx)
     return failed
 
 
@@ -760,33 +1020,15 @@ def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks)
     for c in prange(n_chunks):
         lo = c * n // n_chunks
         hi = (c + 1) * n // n_chunks
-        # Two calls, not one with a conditional argument: a shared (31,) pk and a per-robot
-        # (N, 31) pk are different numba types.
-        failed[c] = (
-            rk4_batch(
-                pk,
-                th[lo:hi],
-                thd[lo:hi],
-                pose[lo:hi],
-                tau[lo:hi],
-                dt,
-                n_steps,
-                status[lo:hi],
-                t[lo:hi],
-            )
-            if pk.ndim == 1
-            else rk4_batch(
-                pk[lo:hi],
-                th[lo:hi],
-                thd[lo:hi],
-                pose[lo:hi],
-                tau[lo:hi],
-                dt,
-                n_steps,
-                status[lo:hi],
-                t[lo:hi],
-            )
-        )
+        W = np.empty(LANES_WS_SIZE)
+        idx = np.zeros(LANES, dtype=np.int64)
+        if pk.ndim == 1:
+            failed[c] = _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx)
+        else:
+            f = 0
+            for i in range(lo, hi):
+                f += _rk4_range(pk[i], th, thd, pose, tau, dt, n_steps, status, t, i, i + 1, W, idx)
+            failed[c] = f
     return failed.sum()
 
 
@@ -795,10 +1037,9 @@ def accel_batch(pk, th, thd, pose, tau, thdd, status):
     n = th.shape[0]
     shared = pk.ndim == 1
     J = np.empty((3, 3))
-    ws = np.empty(WS_SIZE)
     for i in range(n):
         pki = pk if shared else pk[i]
-        status[i] = accel_fast(pki, th[i], thd[i], pose[i], tau[i], thdd[i], J, ws)
+        status[i] = accel_fast(pki, th[i], thd[i], pose[i], tau[i], thdd[i], J)
 
 
 @njit(**_JIT)

@@ -40,11 +40,10 @@ def test_fast_kernel_equals_the_readable_form(paper_params, gravity):
     fast = forward_dynamics(p, theta, theta_dot, tau, poses)
     scale = np.abs(readable).max(axis=1, keepdims=True)
     assert np.max(np.abs(fast - readable) / scale) < 1e-12
-    ws = np.empty(K.WS_SIZE)
     J = np.empty((3, 3))
     out = np.empty(3)
     for k in range(5):
-        assert K.accel_fast(p.packed(), theta[k], theta_dot[k], poses[k], tau[k], out, J, ws) == 0
+        assert K.accel_fast(p.packed(), theta[k], theta_dot[k], poses[k], tau[k], out, J) == 0
         np.testing.assert_allclose(J, platform_jacobian(p, theta[k], poses[k]), rtol=0, atol=1e-14)
 
 

@@ -114,127 +114,136 @@ def reset_state(state: np.ndarray, mask: np.ndarray, initial_inertia: np.ndarray
 @njit(**_JIT)
 def wrap(angle):
     """Angle wrapped to [-pi, pi) [rad], the same arithmetic as ``PID.joint_error``."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+    a = angle + math.pi
+    if 0.0 <= a < 2.0 * math.pi:
+        return a - math.pi  # x % y == x here: skips the (slow) floating-point modulo
+    return a % (2.0 * math.pi) - math.pi
 
 
 @njit(**_JIT)
-def _clear_memory(st):
+def _clear_memory(st, i):
     for j in range(3):
-        st[S_TE_SUM + j] = 0.0
-        st[S_TE_PREV + j] = 0.0
-        st[S_ERR_INT + j] = 0.0
-    st[S_HAS_PREV] = 0.0
+        st[i, S_TE_SUM + j] = 0.0
+        st[i, S_TE_PREV + j] = 0.0
+        st[i, S_ERR_INT + j] = 0.0
+    st[i, S_HAS_PREV] = 0.0
 
 
 @njit(**_JIT)
-def _project(cfg, st):
+def _project(cfg, st, i):
     """Clip IN to the bounds; STATUS_DIVERGED if it became non-finite (the objects raise
     DivergenceError)."""
     if cfg[C_HAS_BOUNDS] != 0.0:
         lo, hi = cfg[C_LO], cfg[C_HI]
         for j in range(3):
-            v = st[S_IN + j]
+            v = st[i, S_IN + j]
             # np.clip semantics: min(max(v, lo), hi), NaN stays NaN
             if v < lo:
                 v = lo
             if v > hi:
                 v = hi
-            st[S_IN + j] = v
+            st[i, S_IN + j] = v
     for j in range(3):
-        if not math.isfinite(st[S_IN + j]):
+        if not math.isfinite(st[i, S_IN + j]):
             return STATUS_DIVERGED
     return STATUS_OK
 
 
 @njit(**_JIT)
-def _learn_interval(cfg, st, dt, e0, e1, e2, measure):
+def _learn_interval(cfg, st, i, dt, e0, e1, e2, measure):
     """Eq. 13 over learning intervals (:mod:`controllers.afcail`, ``mode="interval"``)."""
-    st[S_ELAPSED] += dt
-    st[S_SQ_ERROR + 0] += e0 * e0 * dt
-    st[S_SQ_ERROR + 1] += e1 * e1 * dt
-    st[S_SQ_ERROR + 2] += e2 * e2 * dt
+    st[i, S_ELAPSED] += dt
+    st[i, S_SQ_ERROR + 0] += e0 * e0 * dt
+    st[i, S_SQ_ERROR + 1] += e1 * e1 * dt
+    st[i, S_SQ_ERROR + 2] += e2 * e2 * dt
     m = measure if dt > 0.0 else 0.0
-    if m > st[S_GOAL_PEAK]:
-        st[S_GOAL_PEAK] = m
-    st[S_GOAL_SQ] += measure * measure * dt
-    if not (st[S_ELAPSED] >= cfg[C_INTERVAL] * (1.0 - 1e-9)):
+    if m > st[i, S_GOAL_PEAK]:
+        st[i, S_GOAL_PEAK] = m
+    st[i, S_GOAL_SQ] += measure * measure * dt
+    if not (st[i, S_ELAPSED] >= cfg[C_INTERVAL] * (1.0 - 1e-9)):
         return STATUS_OK
-    elapsed = st[S_ELAPSED]
+    elapsed = st[i, S_ELAPSED]
     if cfg[C_GOAL_STATISTIC] == 0.0:
-        stat = st[S_GOAL_PEAK]
+        stat = st[i, S_GOAL_PEAK]
     else:
-        stat = math.sqrt(st[S_GOAL_SQ] / elapsed)
+        stat = math.sqrt(st[i, S_GOAL_SQ] / elapsed)
     status = STATUS_OK
     if stat <= cfg[C_GOAL]:
-        st[S_LEARNING] = 0.0
-        _clear_memory(st)
+        st[i, S_LEARNING] = 0.0
+        _clear_memory(st, i)
     else:
         for j in range(3):
-            te = math.sqrt(st[S_SQ_ERROR + j] / elapsed)  # TE_k [rad]
-            st[S_TE_SUM + j] += te
-            derivative = te - st[S_TE_PREV + j] if st[S_HAS_PREV] != 0.0 else 0.0
-            step = cfg[C_PHI] * te + cfg[C_PSI] * st[S_TE_SUM + j] + cfg[C_GAMMA] * derivative
+            te = math.sqrt(st[i, S_SQ_ERROR + j] / elapsed)  # TE_k [rad]
+            st[i, S_TE_SUM + j] += te
+            derivative = te - st[i, S_TE_PREV + j] if st[i, S_HAS_PREV] != 0.0 else 0.0
+            step = cfg[C_PHI] * te + cfg[C_PSI] * st[i, S_TE_SUM + j] + cfg[C_GAMMA] * derivative
             if cfg[C_DESCENT] != 0.0:
-                st[S_IN + j] += -step
+                st[i, S_IN + j] += -step
             else:
-                st[S_IN + j] += step
-            st[S_TE_PREV + j] = te
-        st[S_HAS_PREV] = 1.0
-        st[S_LEARNING] = 1.0
-        st[S_UPDATES] += 1.0
-        status = _project(cfg, st)
-    st[S_ELAPSED] = 0.0
+                st[i, S_IN + j] += step
+            st[i, S_TE_PREV + j] = te
+        st[i, S_HAS_PREV] = 1.0
+        st[i, S_LEARNING] = 1.0
+        st[i, S_UPDATES] += 1.0
+        status = _project(cfg, st, i)
+    st[i, S_ELAPSED] = 0.0
     for j in range(3):
-        st[S_SQ_ERROR + j] = 0.0
-    st[S_GOAL_PEAK] = 0.0
-    st[S_GOAL_SQ] = 0.0
+        st[i, S_SQ_ERROR + j] = 0.0
+    st[i, S_GOAL_PEAK] = 0.0
+    st[i, S_GOAL_SQ] = 0.0
     return status
 
 
 @njit(**_JIT)
-def _learn_per_sample(cfg, st, dt, e0, e1, e2, r0, r1, r2, measure):
+def _learn_per_sample(cfg, st, i, dt, e0, e1, e2, r0, r1, r2, measure):
     """``mode="literal"`` (Eq. 13 at every call, e = joint error, r = rate error) and
     ``"continuous"`` (its rate x dt)."""
-    st[S_ERR_INT + 0] += e0 * dt
-    st[S_ERR_INT + 1] += e1 * dt
-    st[S_ERR_INT + 2] += e2 * dt
+    st[i, S_ERR_INT + 0] += e0 * dt
+    st[i, S_ERR_INT + 1] += e1 * dt
+    st[i, S_ERR_INT + 2] += e2 * dt
     learn = measure > cfg[C_GOAL]
-    st[S_LEARNING] = 1.0 if learn else 0.0
+    st[i, S_LEARNING] = 1.0 if learn else 0.0
     if not (learn and dt > 0.0):
         return STATUS_OK
     for j in range(3):
         e = e0 if j == 0 else (e1 if j == 1 else e2)
         r = r0 if j == 0 else (r1 if j == 1 else r2)
-        step = cfg[C_PHI] * e + cfg[C_PSI] * st[S_ERR_INT + j] + cfg[C_GAMMA] * r
+        step = cfg[C_PHI] * e + cfg[C_PSI] * st[i, S_ERR_INT + j] + cfg[C_GAMMA] * r
         if cfg[C_MODE] == 2.0:
             step = step * dt
-        st[S_IN + j] += step
-    st[S_UPDATES] += 1.0
-    return _project(cfg, st)
+        st[i, S_IN + j] += step
+    st[i, S_UPDATES] += 1.0
+    return _project(cfg, st, i)
 
 
 @njit(**_JIT)
-def control_one(kind, cfg, st, t, th, thd, thdd, tau_prev, th_d, thd_d, position_error, out):
-    """One controller call for one robot (the objects' ``__call__``): writes the joint
-    torques [Nm] to ``out`` and advances the state ``st``. Returns a status code
-    (STATUS_DIVERGED when the learned IN became non-finite). Scalar code: numba would
-    heap-allocate small temporary arrays."""
-    dt = t - st[S_T_PREV] if st[S_HAS_T] != 0.0 else 0.0
-    st[S_T_PREV] = t
-    st[S_HAS_T] = 1.0
-    e0 = wrap(th_d[0] - th[0])
-    e1 = wrap(th_d[1] - th[1])
-    e2 = wrap(th_d[2] - th[2])
-    r0 = thd_d[0] - thd[0]
-    r1 = thd_d[1] - thd[1]
-    r2 = thd_d[2] - thd[2]
-    st[S_INTEGRAL + 0] += e0 * dt
-    st[S_INTEGRAL + 1] += e1 * dt
-    st[S_INTEGRAL + 2] += e2 * dt
+def control_one(kind, cfg, st, i, t, th0, th1, th2, thd0, thd1, thd2, a0, a1, a2, p0, p1, p2,
+                thr0, thr1, thr2, thdr0, thdr1, thdr2, position_error):  # fmt: skip
+    """One controller call for robot i (the objects' ``__call__``) at time t [s]: joint
+    angles th [rad], rates thd [rad/s], measured acceleration a [rad/s^2], previously
+    applied torque p [Nm], reference angles thr and rates thdr, position error [m].
+    Advances row i of the state ``st``; returns the joint torques (3) [Nm] and a status
+    code (STATUS_DIVERGED when the learned IN became non-finite). Scalars and a row index
+    instead of array views: numba reference-counts every view."""
+    dt = t - st[i, S_T_PREV] if st[i, S_HAS_T] != 0.0 else 0.0
+    st[i, S_T_PREV] = t
+    st[i, S_HAS_T] = 1.0
+    e0 = wrap(thr0 - th0)
+    e1 = wrap(thr1 - th1)
+    e2 = wrap(thr2 - th2)
+    r0 = thdr0 - thd0
+    r1 = thdr1 - thd1
+    r2 = thdr2 - thd2
+    st[i, S_INTEGRAL + 0] += e0 * dt
+    st[i, S_INTEGRAL + 1] += e1 * dt
+    st[i, S_INTEGRAL + 2] += e2 * dt
     kp, ki, kd = cfg[C_KP], cfg[C_KI], cfg[C_KD]
-    st[S_TAU_PID + 0] = kp * e0 + ki * st[S_INTEGRAL + 0] + kd * r0
-    st[S_TAU_PID + 1] = kp * e1 + ki * st[S_INTEGRAL + 1] + kd * r1
-    st[S_TAU_PID + 2] = kp * e2 + ki * st[S_INTEGRAL + 2] + kd * r2
+    u0 = kp * e0 + ki * st[i, S_INTEGRAL + 0] + kd * r0
+    u1 = kp * e1 + ki * st[i, S_INTEGRAL + 1] + kd * r1
+    u2 = kp * e2 + ki * st[i, S_INTEGRAL + 2] + kd * r2
+    st[i, S_TAU_PID + 0] = u0
+    st[i, S_TAU_PID + 1] = u1
+    st[i, S_TAU_PID + 2] = u2
     status = STATUS_OK
     if kind == KIND_AFCAIL:
         if cfg[C_GOAL_MEASURE] == 1.0:
@@ -242,17 +251,19 @@ def control_one(kind, cfg, st, t, th, thd, thdd, tau_prev, th_d, thd_d, position
         else:
             measure = position_error
         if cfg[C_MODE] == 0.0:
-            status = _learn_interval(cfg, st, dt, e0, e1, e2, measure)
+            status = _learn_interval(cfg, st, i, dt, e0, e1, e2, measure)
         else:
-            status = _learn_per_sample(cfg, st, dt, e0, e1, e2, r0, r1, r2, measure)
+            status = _learn_per_sample(cfg, st, i, dt, e0, e1, e2, r0, r1, r2, measure)
     if kind == KIND_AFC or kind == KIND_AFCAIL:
-        for j in range(3):
-            st[S_DIST + j] = tau_prev[j] - st[S_IN + j] * thdd[j]  # Eq. 11, one-sample delay
-            out[j] = st[S_TAU_PID + j] + st[S_DIST + j]
-    else:
-        for j in range(3):
-            out[j] = st[S_TAU_PID + j]
-    return status
+        # Eq. 11 with the one-sample delay: tau_d* = tau_applied,prev - IN theta_ddot
+        d0 = p0 - st[i, S_IN + 0] * a0
+        d1 = p1 - st[i, S_IN + 1] * a1
+        d2 = p2 - st[i, S_IN + 2] * a2
+        st[i, S_DIST + 0] = d0
+        st[i, S_DIST + 1] = d1
+        st[i, S_DIST + 2] = d2
+        return u0 + d0, u1 + d1, u2 + d2, status
+    return u0, u1, u2, status
 
 
 @njit(**_JIT)
@@ -261,7 +272,11 @@ def control_batch(kind, cfg, state, t, th, thd, thdd, tau_prev, th_d, thd_d, pos
     """:func:`control_one` for N robots (arrays (N, 3), t and position_error (N,)); used by
     the tests that hold these kernels equal to the controller objects."""
     for i in range(th.shape[0]):
-        status[i] = control_one(
-            kind, cfg, state[i], t[i], th[i], thd[i], thdd[i], tau_prev[i], th_d[i], thd_d[i],
-            position_error[i], out[i],
+        o0, o1, o2, code = control_one(
+            kind, cfg, state, i, t[i], th[i, 0], th[i, 1], th[i, 2], thd[i, 0], thd[i, 1],
+            thd[i, 2], thdd[i, 0], thdd[i, 1], thdd[i, 2], tau_prev[i, 0], tau_prev[i, 1],
+            tau_prev[i, 2], th_d[i, 0], th_d[i, 1], th_d[i, 2], thd_d[i, 0], thd_d[i, 1],
+            thd_d[i, 2], position_error[i],
         )  # fmt: skip
+        out[i, 0], out[i, 1], out[i, 2] = o0, o1, o2
+        status[i] = code

@@ -37,13 +37,22 @@ from numba import njit, prange
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
 from rrr3_gym._kernels import (
-    RK_KB_ROWS,
-    RK_WS_SIZE,
+    LANES,
+    LANES_WS_SIZE,
+    R_AJ,
+    R_AOUT,
+    R_AST,
+    R_ATAU,
+    R_POSE,
+    R_ST,
+    R_TAU,
+    R_TH,
+    R_THD,
     STATUS_OK,
-    WS_SIZE,
-    accel_after_step,
-    accel_fast,
-    rk4_one,
+    load_lanes,
+    measure_lanes,
+    rk4_lanes,
+    store_lanes,
 )
 from rrr3_gym.envs._control_kernels import (
     KIND_AFC,
@@ -137,46 +146,28 @@ _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
 @njit(**_JIT)
-def _ref_index(ecfg, istate_i, ref_len, k):
+def _ref_index(ecfg, ref_start, ref_len, k):
+    """Row of the reference table for physics step k (``ref_start``: istate's I_REF_START)."""
     if ecfg[E_REF_PERIODIC] != 0.0:
         return k % ref_len
-    return k - istate_i[I_REF_START]
+    return k - ref_start
 
 
 @njit(**_JIT)
-def _measure(pk, th, thd, pose, tau_prev, d0, d1, d2, tau_tot, thdd, J, ws):
-    """Step 2 of the loop: the acceleration under the previous control torque plus the
-    disturbance (d0, d1, d2), written to ``thdd``; J written too. Returns a status code.
-    (Arrays are views made once per frame: numba reference-counts every view.)"""
-    tau_tot[0] = tau_prev[0] + d0
-    tau_tot[1] = tau_prev[1] + d1
-    tau_tot[2] = tau_prev[2] + d2
-    return accel_fast(pk, th, thd, pose, tau_tot, thdd, J, ws)
-
-
-@njit(**_JIT)
-def observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, ws, tmp):
-    """Measurement at the current state (step 2), then the observation and the error
-    entries of ``out``. Returns the measurement's status code (on failure the measured
-    acceleration is reported as 0)."""
+def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, tmp, st):
+    """The observation and the error entries of ``out`` at the current state, after the
+    measurement (step 2) of status ``st`` wrote its theta_ddot and J into ``phys_i`` (on
+    failure the measured acceleration is reported as 0)."""
     kind = int(ecfg[E_KIND])
     k = istate_i[I_STEP]
     row = 0 if ref.shape[0] == 1 else i
-    r = ref[row, _ref_index(ecfg, istate_i, ref.shape[1], k)]
+    r = ref[row, _ref_index(ecfg, istate_i[I_REF_START], ref.shape[1], k)]
     d = dist[i, k - istate_i[I_DIST_START]]
-    tau_tot = tmp[0:3]
-    thdd = tmp[3:6]
-    st = _measure(
-        pk, phys_i[P_TH : P_TH + 3], phys_i[P_THD : P_THD + 3], phys_i[P_POSE : P_POSE + 3],
-        phys_i[P_TAU : P_TAU + 3], d[0], d[1], d[2], tau_tot, thdd,
-        phys_i[P_J : P_J + 9].reshape((3, 3)), ws,
-    )  # fmt: skip
     pose_rate_known = st == STATUS_OK
     if not pose_rate_known:
         for j in range(3):
-            thdd[j] = 0.0  # no measurement at a singular state: reported as 0
+            phys_i[P_THDD + j] = 0.0  # no measurement at a singular state: reported as 0
     for j in range(3):
-        phys_i[P_THDD + j] = thdd[j]
         out_i[O_DISTURBANCE + j] = d[j]
         out_i[O_TORQUE + j] = phys_i[P_TAU + j]
     # platform twist J theta_dot
@@ -187,7 +178,7 @@ def observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, 
                 v += phys_i[P_J + 3 * a + b] * phys_i[P_THD + b]
         else:
             v = r[9 + a]  # J unknown (singular state): the reference's rate, error 0
-        tmp[6 + a] = v
+        tmp[a] = v
     x, y, phi = phys_i[P_POSE], phys_i[P_POSE + 1], phys_i[P_POSE + 2]
     ex = x - r[0]
     ey = y - r[1]
@@ -203,13 +194,13 @@ def observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, 
         obs_i[0 + j] = je / JOINT_ERROR_SCALE
         obs_i[3 + j] = (r[6 + j] - phys_i[P_THD + j]) / JOINT_RATE_ERROR_SCALE
         obs_i[14 + j] = r[6 + j] / JOINT_RATE_SCALE
-        obs_i[17 + j] = thdd[j] / ACCELERATION_SCALE
+        obs_i[17 + j] = phys_i[P_THDD + j] / ACCELERATION_SCALE
         obs_i[20 + j] = phys_i[P_TAU + j] / TORQUE_SCALE
     obs_i[6] = ex / POSITION_ERROR_SCALE
     obs_i[7] = ey / POSITION_ERROR_SCALE
     obs_i[8] = eo / ORIENTATION_ERROR_SCALE
     for j in range(3):
-        obs_i[9 + j] = (tmp[6 + j] - r[9 + j]) / POSE_RATE_ERROR_SCALE
+        obs_i[9 + j] = (tmp[j] - r[9 + j]) / POSE_RATE_ERROR_SCALE
     period = ecfg[E_PHASE_PERIOD]
     angle = 2.0 * math.pi * ((k * ecfg[E_DT]) % period) / period
     obs_i[12] = math.cos(angle)
@@ -225,95 +216,131 @@ def observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, 
 
 
 @njit(**_JIT)
-def _frame_one(pk, ecfg, ccfg, phys_i, ctrl_i, istate_i, ref, dist, action_i, i, obs_i, out_i,
-               ws, kb, J0, J1, tmp):  # fmt: skip
-    """One agent step of robot i (the loop of the module docstring); returns its status."""
+def _measure_block(pk, phys, istate, dist, idx, n, W, with_j):
+    """Step 2 for the robots in the lanes: theta_ddot under the previous control torque
+    plus the disturbance at their step, at their committed state, into ``phys`` (and J if
+    ``with_j``). The status of each lane is left in W's R_AST row."""
+    L = LANES
+    for r in range(n):
+        i = idx[r]
+        kd = istate[i, I_STEP] - istate[i, I_DIST_START]
+        for q in range(3):
+            W[(R_ATAU + q) * L + r] = phys[i, P_TAU + q] + dist[i, kd, q]
+    measure_lanes(pk, W, n)
+    for r in range(n):
+        i = idx[r]
+        for q in range(3):
+            phys[i, P_THDD + q] = W[(R_AOUT + q) * L + r]
+        if with_j:
+            for q in range(9):
+                phys[i, P_J + q] = W[(R_AJ + q) * L + r]
+
+
+@njit(**_JIT)
+def _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, tmp):
+    """Measurement and observation of the robots in the lanes (their state in W and in
+    ``phys``); leaves each lane's measurement status in R_AST."""
+    _measure_block(pk, phys, istate, dist, idx, n, W, True)
+    for r in range(n):
+        i = idx[r]
+        observe_one(ecfg, phys[i], ctrl[i], istate[i], ref, dist, i, obs[i], out[i], tmp,
+                    int(W[R_AST * LANES + r]))  # fmt: skip
+
+
+@njit(**_JIT)
+def _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, idx, n,
+                 W, lane, tmp):  # fmt: skip
+    """One agent step (the loop of the module docstring) of the robots idx[0:n], all in one
+    block of lanes; returns how many failed. ``lane`` (LANES, 10): per lane the clipped
+    action (0:3), base torque (3:6), command (6:9) and effort (9). Scalars and indices in
+    the loop, no array views (numba reference-counts every view)."""
+    L = LANES
     kind = int(ecfg[E_KIND])
     fs = int(ecfg[E_FS])
     dt = ecfg[E_DT]
     gain = ecfg[E_GAIN]
     s_tau = ecfg[E_S_TAU]
-    row = 0 if ref.shape[0] == 1 else i
-    th = phys_i[P_TH : P_TH + 3]
-    thd = phys_i[P_THD : P_THD + 3]
-    pose = phys_i[P_POSE : P_POSE + 3]
-    tau_prev = phys_i[P_TAU : P_TAU + 3]
-    thdd = phys_i[P_THDD : P_THDD + 3]
-    J = phys_i[P_J : P_J + 9].reshape((3, 3))
-    base = tmp[9:12]
-    tau_tot = tmp[12:15]
-    cmd = tmp[15:18]
-    th_ref = tmp[18:21]
-    thd_ref = tmp[21:24]
-    a0 = min(max(action_i[0], -1.0), 1.0)
-    a1 = min(max(action_i[1], -1.0), 1.0)
-    a2 = min(max(action_i[2], -1.0), 1.0)
-    effort = 0.0
-    status = STATUS_OK
+    ref_len = ref.shape[1]
+    load_lanes(pk, W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
+               phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
+    for r in range(n):
+        for j in range(3):
+            lane[r, j] = min(max(action[idx[r], j], -1.0), 1.0)
+        lane[r, 9] = 0.0
     for s in range(fs):
-        k = istate_i[I_STEP]
-        kd = k - istate_i[I_DIST_START]
-        d0, d1, d2 = dist[i, kd, 0], dist[i, kd, 1], dist[i, kd, 2]
         if s > 0:
             # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused.
-            # Right after rk4_one, ws still holds this state's pose and trig: reuse them.
-            tau_tot[0] = tau_prev[0] + d0
-            tau_tot[1] = tau_prev[1] + d1
-            tau_tot[2] = tau_prev[2] + d2
-            status = accel_after_step(pk, thd, tau_tot, thdd, J, ws)
-            if status != STATUS_OK:
-                break
-        if kind != KIND_NONE:
-            kr = _ref_index(ecfg, istate_i, ref.shape[1], k)
+            # Then stage 1 of RK4 (same state) reuses its M, h and J (warm).
+            _measure_block(pk, phys, istate, dist, idx, n, W, False)
+            for r in range(n):
+                if W[R_ST * L + r] == STATUS_OK and W[R_AST * L + r] != STATUS_OK:
+                    W[R_ST * L + r] = W[R_AST * L + r]
+        for r in range(n):
+            if W[R_ST * L + r] != STATUS_OK:
+                continue
+            i = idx[r]
+            k = istate[i, I_STEP]
+            kd = k - istate[i, I_DIST_START]
+            b0 = b1 = b2 = 0.0
+            if kind != KIND_NONE:
+                row = 0 if ref.shape[0] == 1 else i
+                kr = _ref_index(ecfg, istate[i, I_REF_START], ref_len, k)
+                ex = W[R_POSE * L + r] - ref[row, kr, 0]
+                ey = W[(R_POSE + 1) * L + r] - ref[row, kr, 1]
+                b0, b1, b2, st = control_one(
+                    kind, ccfg, ctrl, i, k * dt,
+                    W[R_TH * L + r], W[(R_TH + 1) * L + r], W[(R_TH + 2) * L + r],
+                    W[R_THD * L + r], W[(R_THD + 1) * L + r], W[(R_THD + 2) * L + r],
+                    phys[i, P_THDD], phys[i, P_THDD + 1], phys[i, P_THDD + 2],
+                    phys[i, P_TAU], phys[i, P_TAU + 1], phys[i, P_TAU + 2],
+                    ref[row, kr, 3], ref[row, kr, 4], ref[row, kr, 5],
+                    ref[row, kr, 6], ref[row, kr, 7], ref[row, kr, 8],
+                    math.sqrt(ex * ex + ey * ey),
+                )  # fmt: skip
+                if st != STATUS_OK:
+                    W[R_ST * L + r] = st
+                    continue
+            lane[r, 3], lane[r, 4], lane[r, 5] = b0, b1, b2
             for j in range(3):
-                th_ref[j] = ref[row, kr, 3 + j]
-                thd_ref[j] = ref[row, kr, 6 + j]
-            ex = pose[0] - ref[row, kr, 0]
-            ey = pose[1] - ref[row, kr, 1]
-            status = control_one(
-                kind, ccfg, ctrl_i, k * dt, th, thd, thdd, tau_prev, th_ref, thd_ref,
-                math.sqrt(ex * ex + ey * ey), base,
-            )  # fmt: skip
-            if status != STATUS_OK:
-                break
-        else:
+                c = lane[r, 3 + j] + gain * lane[r, j]
+                lane[r, 6 + j] = c
+                W[(R_TAU + j) * L + r] = c + dist[i, kd, j]
+        rk4_lanes(pk, W, n, dt, s > 0)
+        for r in range(n):
+            if W[R_ST * L + r] != STATUS_OK:
+                continue
+            i = idx[r]
+            c0, c1, c2 = lane[r, 6], lane[r, 7], lane[r, 8]
+            lane[r, 9] += ((c0 / s_tau) ** 2 + (c1 / s_tau) ** 2 + (c2 / s_tau) ** 2) / 3.0
             for j in range(3):
-                base[j] = 0.0
-        cmd[0] = base[0] + gain * a0
-        cmd[1] = base[1] + gain * a1
-        cmd[2] = base[2] + gain * a2
-        tau_tot[0] = cmd[0] + d0
-        tau_tot[1] = cmd[1] + d1
-        tau_tot[2] = cmd[2] + d2
-        # After a fresh measurement (s > 0) stage 1 reuses its M, h and J (same state).
-        status = rk4_one(pk, th, thd, pose, tau_tot, dt, ws, kb, J, J1, s > 0)
+                phys[i, P_TAU + j] = lane[r, 6 + j]
+                out[i, O_BASE_TORQUE + j] = lane[r, 3 + j]
+            istate[i, I_STEP] += 1
+    store_lanes(W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
+                phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
+    _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, tmp)
+    failed = 0
+    for r in range(n):
+        i = idx[r]
+        status = int(W[R_ST * L + r])
+        if status == STATUS_OK:
+            status = int(W[R_AST * L + r])
         if status != STATUS_OK:
-            break
-        effort += ((cmd[0] / s_tau) ** 2 + (cmd[1] / s_tau) ** 2 + (cmd[2] / s_tau) ** 2) / 3.0
-        for j in range(3):
-            tau_prev[j] = cmd[j]
-            out_i[O_BASE_TORQUE + j] = base[j]
-        istate_i[I_STEP] = k + 1
-    if status == STATUS_OK:
-        status = observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i,
-                             ws, tmp)  # fmt: skip
-    else:
-        observe_one(pk, ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, ws, tmp)
-    if status != STATUS_OK:
-        istate_i[I_STATUS] = status
-        for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_EFFORT):
-            out_i[q] = 0.0  # a failed step earns nothing (see the env's Rewards section)
-        return status
-    effort /= fs
-    r_pos = ecfg[E_W_POS] * math.exp(-out_i[O_POSITION_ERROR] / ecfg[E_S_POS])
-    r_ori = ecfg[E_W_ORI] * math.exp(-abs(out_i[O_ORIENTATION_ERROR]) / ecfg[E_S_ORI])
-    r_eff = -ecfg[E_W_EFF] * effort
-    out_i[O_R_POS] = r_pos
-    out_i[O_R_ORI] = r_ori
-    out_i[O_R_EFF] = r_eff
-    out_i[O_REWARD] = r_pos + r_ori + r_eff
-    out_i[O_EFFORT] = effort
-    return STATUS_OK
+            istate[i, I_STATUS] = status
+            for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_EFFORT):
+                out[i, q] = 0.0  # a failed step earns nothing (see the env's Rewards section)
+            failed += 1
+            continue
+        effort = lane[r, 9] / fs
+        r_pos = ecfg[E_W_POS] * math.exp(-out[i, O_POSITION_ERROR] / ecfg[E_S_POS])
+        r_ori = ecfg[E_W_ORI] * math.exp(-abs(out[i, O_ORIENTATION_ERROR]) / ecfg[E_S_ORI])
+        r_eff = -ecfg[E_W_EFF] * effort
+        out[i, O_R_POS] = r_pos
+        out[i, O_R_ORI] = r_ori
+        out[i, O_R_EFF] = r_eff
+        out[i, O_REWARD] = r_pos + r_ori + r_eff
+        out[i, O_EFFORT] = effort
+    return failed
 
 
 @njit(**_JIT)
@@ -342,22 +369,29 @@ def _refill_flags(ecfg, istate, ref, dist, flags):
             flags[F_DIST_REFILL] = 1
 
 
+TMP_SIZE = 8
+
+
 @njit(**_JIT)
 def _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, lo, hi):
-    """:func:`_frame_one` for robots lo..hi-1 with one set of buffers; returns the number
-    of robots that failed."""
-    ws = np.empty(max(RK_WS_SIZE, WS_SIZE))
-    kb = np.empty((RK_KB_ROWS, 3))
-    J0 = np.empty((3, 3))
-    J1 = np.empty((3, 3))
-    tmp = np.empty(24)
+    """:func:`_frame_block` for the running robots among lo..hi-1, LANES at a time; returns
+    the number of robots that failed."""
+    W = np.zeros(LANES_WS_SIZE)
+    lane = np.zeros((LANES, 10))
+    tmp = np.zeros(TMP_SIZE)
+    idx = np.zeros(LANES, dtype=np.int64)
     failed = 0
-    for i in range(lo, hi):
-        if istate[i, I_STATUS] != STATUS_OK:
-            continue
-        if _frame_one(pk, ecfg, ccfg, phys[i], ctrl[i], istate[i], ref, dist, action[i], i,
-                      obs[i], out[i], ws, kb, J0, J1, tmp) != STATUS_OK:  # fmt: skip
-            failed += 1
+    i = lo
+    while i < hi:
+        n = 0
+        while i < hi and n < LANES:
+            if istate[i, I_STATUS] == STATUS_OK:
+                idx[n] = i
+                n += 1
+            i += 1
+        if n > 0:
+            failed += _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
+                                   out, idx, n, W, lane, tmp)  # fmt: skip
     return failed
 
 
@@ -400,16 +434,29 @@ def frame_batch_parallel(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, 
 def observe_batch(pk, ecfg, phys, ctrl, istate, ref, dist, mask, obs, out):
     """:func:`observe_one` for the robots in ``mask`` (after a reset); the reward entries are
     zeroed. A robot whose measurement fails gets that status."""
-    ws = np.empty(max(RK_WS_SIZE, WS_SIZE))
-    tmp = np.empty(24)
-    for i in range(phys.shape[0]):
-        if not mask[i]:
-            continue
-        st = observe_one(pk, ecfg, phys[i], ctrl[i], istate[i], ref, dist, i, obs[i], out[i],
-                         ws, tmp)  # fmt: skip
-        for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_EFFORT):
-            out[i, q] = 0.0
-        for j in range(3):
-            out[i, O_BASE_TORQUE + j] = 0.0
-        if st != STATUS_OK:
-            istate[i, I_STATUS] = st
+    W = np.zeros(LANES_WS_SIZE)
+    tmp = np.zeros(TMP_SIZE)
+    idx = np.zeros(LANES, dtype=np.int64)
+    N = phys.shape[0]
+    i = 0
+    while i < N:
+        n = 0
+        while i < N and n < LANES:
+            if mask[i]:
+                idx[n] = i
+                n += 1
+            i += 1
+        if n == 0:
+            break
+        load_lanes(pk, W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
+                   phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
+        _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, tmp)
+        for r in range(n):
+            j = idx[r]
+            for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_EFFORT):
+                out[j, q] = 0.0
+            for q in range(3):
+                out[j, O_BASE_TORQUE + q] = 0.0
+            st = int(W[R_AST * LANES + r])
+            if st != STATUS_OK:
+                istate[j, I_STATUS] = st
