@@ -999,7 +999,7 @@ def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     them; ``pk`` is (37,) shared or (N, 37) per robot (then one robot per block). Robots
     whose status is non-zero are skipped (frozen); t (N,) advances for the others. Returns
     the number of robots that failed during this call."""
-    W = np.empty(LANES_WS_SIZE)
+    W = np.zeros(LANES_WS_SIZE)
     idx = np.zeros(LANES, dtype=np.int64)
     if pk.ndim == 1:
         return _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, 0, th.shape[0], W, idx)
@@ -1009,18 +1009,29 @@ def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     return failed
 
 
+@njit(**_JIT)
+def chunk_bounds(n, n_chunks, c):
+    """Robots lo..hi-1 of chunk c when n robots are split in ``n_chunks`` chunks over the
+    threads: whole blocks of LANES each (a block split between two threads would run two
+    half-empty SIMD loops)."""
+    blocks = (n + LANES - 1) // LANES
+    lo = (c * blocks // n_chunks) * LANES
+    hi = min(n, ((c + 1) * blocks // n_chunks) * LANES)
+    return lo, hi
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks):
-    """:func:`rk4_batch` with the robots split in contiguous chunks over the numba threads
-    (each robot's result is bitwise the same as in the serial loop: robots are independent).
+    """:func:`rk4_batch` with the robots split in contiguous chunks of whole lane blocks
+    over the numba threads (:func:`chunk_bounds`; each robot's result is bitwise the same as
+    in the serial loop: robots are independent).
     ``n_chunks``: how many chunks (a few per thread). Returns the number of new failures."""
     n = th.shape[0]
-    n_chunks = max(1, min(n, n_chunks))
+    n_chunks = max(1, min((n + LANES - 1) // LANES, n_chunks))
     failed = np.zeros(n_chunks, dtype=np.int64)
     for c in prange(n_chunks):
-        lo = c * n // n_chunks
-        hi = (c + 1) * n // n_chunks
-        W = np.empty(LANES_WS_SIZE)
+        lo, hi = chunk_bounds(n, n_chunks, c)
+        W = np.zeros(LANES_WS_SIZE)
         idx = np.zeros(LANES, dtype=np.int64)
         if pk.ndim == 1:
             failed[c] = _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx)

@@ -14,6 +14,10 @@ residual reproduces the base controller of the reference loop):
 The measurement of step 2 at the end of a frame is the observation's measured acceleration
 and is reused by the first sample of the next frame.
 
+The running robots go through this loop in blocks of ``LANES`` (the SIMD lanes of
+:mod:`rrr3_gym._kernels`): measurement and RK4 for a whole block at once, the controller
+and the bookkeeping robot by robot in scalar code.
+
 Arrays (rows = robots):
 
 - ``phys`` (N, PHYS_SIZE): theta, theta_dot, pose, last applied control torque, measured
@@ -49,6 +53,7 @@ from rrr3_gym._kernels import (
     R_TH,
     R_THD,
     STATUS_OK,
+    chunk_bounds,
     load_lanes,
     measure_lanes,
     rk4_lanes,
@@ -412,18 +417,18 @@ def frame_batch(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
 @njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
 def frame_batch_parallel(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
                          flags, n_chunks):  # fmt: skip
-    """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks over the
-    numba threads (bitwise the same result per robot: robots are independent)."""
+    """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks of whole
+    lane blocks over the numba threads (bitwise the same result per robot: robots are
+    independent)."""
     for q in range(FLAGS_SIZE):
         flags[q] = 0
     if not _check_actions(action, istate, flags):
         return
     n = phys.shape[0]
-    n_chunks = max(1, min(n, n_chunks))
+    n_chunks = max(1, min((n + LANES - 1) // LANES, n_chunks))
     failed = np.zeros(n_chunks, dtype=np.int64)
     for c in prange(n_chunks):
-        lo = c * n // n_chunks
-        hi = (c + 1) * n // n_chunks
+        lo, hi = chunk_bounds(n, n_chunks, c)
         failed[c] = _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
                                  out, lo, hi)  # fmt: skip
     flags[F_FAILED] = failed.sum()

@@ -51,10 +51,11 @@ CHUNK_FRAMES = 50
 """Frames of disturbance (and of a non-periodic reference) evaluated ahead at once."""
 MAX_TABLE_STEPS = 2_000_000
 """A periodic trajectory longer than this many physics steps is evaluated in chunks."""
-PARALLEL_MIN_ENVS = 4
-"""``parallel=None`` considers numba threads from this batch size on; the probe then keeps
-whichever is faster (measured here: at 8 robots threads already win, 149 -> 85 us per step,
-because one agent step is 10 physics steps per robot)."""
+PARALLEL_MIN_ENVS = 16
+"""``parallel=None`` considers numba threads from this batch size on (two lane blocks); the
+probe then keeps whichever is faster. Threads split the robots in whole blocks of
+``rrr3_gym._kernels.LANES``, so one block cannot use two (measured here per robot-frame,
+AFCAIL: 8 robots 6.7 us serial vs 8.1 with threads; 16 robots 5.3 vs 4.1)."""
 PROBE_STEPS = 3
 """``parallel=None``: steps timed with and without threads before choosing."""
 REPROBE_EVERY = 2000
