@@ -8,13 +8,16 @@ one run, not numbers across runs):
 - yardsticks: Pendulum-v1 and Reacher-v5 (MuJoCo) ``env.step`` through ``gym.make``;
   MuJoCo ``mj_step`` of the same 3-RRR (``scripts/mujoco_compare.py``);
 - physics: one RK4 step of 1 ms of one robot through ``Simulator.step`` (target <= 10 us)
-  and per robot in batches of N = 1, 16, 256, 1024 (target <= 1 us per robot at 1024);
+  and per robot in batches of N = 16, 256, 1024 (target <= 1 us per robot at 1024);
+- kernels (the profile): ns per robot of the NOC dynamics (one robot, and in SIMD lanes),
+  of FK Newton and of one RK4 step in lanes, timed inside compiled loops;
 - environment: ``RRR3Track-v0`` through ``gym.make`` (residual on AFCAIL, default
   ``frame_skip`` = 10 physics steps per env step; target >= 1x Reacher-v5) and the native
-  vector env at N = 1, 16, 256, 1024 (target >= 10x Reacher-v5 at 1024);
+  vector env at N = 1, 16, 256, 1024 (target >= 10x Reacher-v5 at 1024), and at N = 256 on
+  one core (the cost per robot and env step without threads);
 - PPO end to end: env-steps/s of SB3 PPO training on RRR3Track (native batch through
-  ``agents.sb3_vec_env``) and on Pendulum-v1 (``DummyVecEnv``), same PPO settings
-  (target >= 0.9x Pendulum's);
+  ``agents.sb3_vec_env``) and on Pendulum-v1 (``DummyVecEnv``), same PPO settings, run in
+  interleaved pairs (target >= 0.9x Pendulum's: the median of the pairs' ratios);
 - rendering: ``render()`` frames/s (rgb_array);
 - memory: peak resident memory of a process stepping the N = 1024 vector env, minus the
   same process without it.
@@ -24,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import subprocess
 import sys
@@ -112,6 +116,65 @@ def simulator_rate(num_robots: int | None, n_steps: int, parallel: bool | None =
         elapsed += time.perf_counter() - start
         done += chunk
     return n * n_steps / elapsed
+
+
+def kernel_costs(n_calls: int) -> dict[str, float]:
+    """ns per robot of the physics kernels, timed inside compiled loops (no Python in
+    between): the NOC dynamics of one robot (``accel_fast``) and in lanes of LANES robots
+    (``accel_lanes``), FK Newton in lanes from a converged guess, and one RK4 step in lanes
+    (measurement + warm step, as in the env), from the paper's start pose."""
+    from numba import njit
+
+    from rrr3_gym import RRR3Params
+    from rrr3_gym import _kernels as K
+    from rrr3_gym.kinematics import inverse_kinematics
+
+    p = RRR3Params()
+    pk, L = p.packed(), K.LANES
+    rng = np.random.default_rng(0)
+    poses = START + rng.uniform(-0.02, 0.02, (L, 3))
+    th = inverse_kinematics(p, poses)
+    thd = rng.normal(0.0, 0.5, (L, 3))
+    idx = np.arange(L)
+    W = np.zeros(K.LANES_WS_SIZE)
+
+    @njit
+    def run(which, n, pk, W, th, thd, poses, idx):
+        J = np.empty((3, 3))
+        out = np.empty(3)
+        tau = np.zeros(3)
+        for k in range(n):
+            if k % 200 == 0:  # back to the start: stay away from singularities
+                K.load_lanes(pk, W, th, thd, poses, idx, L)
+            if which == 0:
+                K.accel_fast(pk, th[0], thd[0], poses[0], tau, out, J)
+            elif which == 1:
+                K.accel_lanes(pk, W, L)
+            elif which == 2:
+                K.measure_lanes(pk, W, L)  # also sets the FK inputs
+                K.fk_lanes(pk, W, L, K.FK_MAX_JUMP)
+            else:
+                K.measure_lanes(pk, W, L)
+                K.rk4_lanes(pk, W, L, 1e-3, True)
+
+    costs = {}
+    for which, (name, robots) in enumerate(
+        [
+            ("NOC dynamics, one robot (accel_fast)", 1),
+            (f"NOC dynamics in lanes ({L} robots, accel_lanes)", L),
+            ("measurement + FK Newton in lanes (converged guess)", L),
+            ("measurement + RK4 step in lanes (as in the env)", L),
+        ]
+    ):
+        args = (pk, W, th, thd, poses, idx)
+        run(which, 10, *args)  # compile
+        best = math.inf
+        for _ in range(3):
+            start = time.perf_counter()
+            run(which, n_calls, *args)
+            best = min(best, time.perf_counter() - start)
+        costs[name] = best / (n_calls * robots) * 1e9
+    return costs
 
 
 def render_rate(n_frames: int) -> float:
@@ -251,6 +314,9 @@ def main(argv=None) -> None:
             if n == 1024:
                 print(f"{'':<52s} {1e6 / r:>12.2f} us/robot-step    target <= 1")
 
+    for name, ns in kernel_costs(int(200000 * scale)).items():
+        print(f"{name:<52s} {ns:>12.0f} ns/robot (best of 3)", flush=True)
+
     env_single = row(
         "RRR3Track-v0 gym.make, residual on AFCAIL",
         lambda: gym_env_rate("RRR3Track-v0", int(5000 * scale), controller="afcail"),
@@ -266,6 +332,13 @@ def main(argv=None) -> None:
         )
         if n == 1024:
             print(f"{'':<52s} {r / reacher:>12.2f} x Reacher-v5     target >= 10")
+    r = row(
+        "native vector env N=256, one core (parallel=False)",
+        lambda: vector_env_rate(256, max(5, int(20000 * scale) // 256), controller="afcail",
+                                parallel=False),
+        "env-steps/s",
+    )  # fmt: skip
+    print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
     row(
         "RRR3Track-v0 render() rgb_array 480x480 (+ step)",
         lambda: render_rate(int(100 * scale) or 10),
@@ -273,17 +346,17 @@ def main(argv=None) -> None:
     )
     if not args.skip_ppo:
         total = int(PPO_SETTINGS["n_steps"] * PPO_ENVS * (2 if args.quick else 8))
-        ppo_pend = row(
-            "PPO end to end, Pendulum-v1 (DummyVecEnv x8)",
-            lambda: ppo_rate("Pendulum", total),
-            "env-steps/s",
-        )
-        ppo_rrr = row(
-            "PPO end to end, RRR3Track-v0 afcail (native x8)",
-            lambda: ppo_rate("RRR3Track", total),
-            "env-steps/s",
-        )
-        print(f"{'':<52s} {ppo_rrr / ppo_pend:>12.2f} x Pendulum PPO    target >= 0.9")
+        # Interleaved (Pendulum, RRR3Track) pairs: each ratio compares two runs made back to
+        # back, so a slow spell of the shared machine does not land on one side only.
+        pairs = [(ppo_rate("Pendulum", total), ppo_rate("RRR3Track", total)) for _ in range(reps)]
+        for k, name in enumerate(
+            ["PPO end to end, Pendulum-v1 (DummyVecEnv x8)",
+             "PPO end to end, RRR3Track-v0 afcail (native x8)"]
+        ):  # fmt: skip
+            rates[name] = statistics.median(p[k] for p in pairs)
+            print(f"{name:<52s} {rates[name]:>12,.0f} {'env-steps/s':<16s}", flush=True)
+        ratio = statistics.median(b / a for a, b in pairs)
+        print(f"{'':<52s} {ratio:>12.2f} x Pendulum PPO    target >= 0.9 (median of pairs)")
     with_env, without, traced = peak_memory_mib(1024)
     print(
         f"{'peak RSS, process stepping the N=1024 vector env':<52s} {with_env:>12.0f} MiB (the same imports alone: {without:.0f} MiB)"
