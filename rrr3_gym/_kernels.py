@@ -1,9 +1,12 @@
 """Compiled (numba) physics kernels: the single source of truth for the equations.
 
-Everything here works on one robot at a time with a flat parameter vector ``pk``
-(:meth:`RRR3Params.packed`), plus ``*_batch`` loops over robots. The public, validated,
-batched API is in :mod:`rrr3_gym.kinematics`, :mod:`rrr3_gym.dynamics` and
-:mod:`rrr3_gym.simulator`.
+Three parts: the readable form (one robot, small arrays: :func:`noc_matrices`,
+:func:`dynamics_one`, the reference the tests hold everything else to); the fast form
+(:func:`_accel_body`, scalars only) and the lanes kernels that run it, FK Newton and RK4
+for up to :data:`LANES` robots at once in SIMD (:func:`rk4_lanes`); and ``*_batch`` loops
+over robots. All take a flat parameter vector ``pk`` (:meth:`RRR3Params.packed`). The
+public, validated, batched API is in :mod:`rrr3_gym.kinematics`, :mod:`rrr3_gym.dynamics`
+and :mod:`rrr3_gym.simulator`.
 
 Packed layout of ``pk``::
 
