@@ -141,3 +141,16 @@ def test_fk_lanes_statuses_match_the_scalar_newton(paper_params):
         if code == K.STATUS_OK:
             np.testing.assert_allclose(W[K.R_APOSE : K.R_APOSE + 3, r], out, rtol=0, atol=1e-14)
             np.testing.assert_allclose(W[K.R_APOSE : K.R_APOSE + 3, r], poses[r], atol=1e-13)
+
+
+def test_thread_chunks_cover_every_robot_once_in_whole_blocks():
+    """chunk_bounds (the threads' share of a batch): contiguous, disjoint, covering 0..n-1,
+    every chunk starting on a block boundary and none empty."""
+    for n in range(1, 5 * K.LANES + 3):
+        blocks = -(-n // K.LANES)
+        for requested in range(1, 12):
+            n_chunks = max(1, min(blocks, requested))  # as the parallel kernels clamp it
+            bounds = [K.chunk_bounds.py_func(n, n_chunks, c) for c in range(n_chunks)]
+            assert bounds[0][0] == 0 and bounds[-1][1] == n
+            for (lo, hi), (lo2, _) in zip(bounds, bounds[1:] + [(n, n)]):
+                assert lo % K.LANES == 0 and lo < hi == lo2, (n, requested, bounds)
