@@ -43,8 +43,8 @@ class RRR3TrackVectorEnv(VectorEnv):
     - ``max_episode_steps``: truncation after this many steps per robot (``gym.make_vec``
       passes the registration's 500); None: never truncate.
     - ``parallel``: split the robots over numba threads (True), not (False), or None:
-      whichever is faster, timed now and then (``TrackingCore``). The result does not
-      depend on it.
+      whichever is faster, timed now and then, from 16 robots on (``TrackingCore``). The
+      result does not depend on it. Processes sharing the cores: pass False.
 
     Autoreset (``metadata["autoreset_mode"]``) is Gymnasium's NEXT_STEP: the step after a
     robot's episode ended resets it (its action is ignored) and returns its first
