@@ -844,16 +844,13 @@ def rk4_lanes(pk, W, n, dt, warm):
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
     l1, l3 = pk[6], pk[8]
+    for r in range(n):
+        for q in range(3):
+            W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]  # every stage's torque
     # Stage 1 at the current state: the pose is exact, only J0, the bias and k1 are needed.
     if warm:
-        for r in range(n):
-            for q in range(3):
-                W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]
         solve_lanes(W, n)
     else:
-        for r in range(n):
-            for q in range(3):
-                W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]
         measure_lanes(pk, W, n)
     for r in range(n):
         for q in range(3):
@@ -937,9 +934,6 @@ def rk4_lanes(pk, W, n, dt, warm):
         _first_failure(W, n, R_FST)
         if final:
             break
-        for r in range(n):
-            for q in range(3):
-                W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]
         accel_lanes(pk, W, n)
         for r in range(n):
             for q in range(3):
