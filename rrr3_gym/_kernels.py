@@ -821,8 +821,9 @@ def measure_lanes(pk, W, n):
 
 
 @njit(**_JIT)
-def _first_failure(W, n, row):
-    """R_ST = the status in ``row`` for live lanes that had none yet."""
+def first_failure(W, n, row):
+    """R_ST = the status in ``row`` for the lanes that had none yet (the first failure of a
+    robot is the one it keeps)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
     for r in range(n):
@@ -859,7 +860,7 @@ def rk4_lanes(pk, W, n, dt, warm):
             W[(R_B0 + q) * L + r] = W[(R_APB + q) * L + r]
         for q in range(9):
             W[(R_J0 + q) * L + r] = W[(R_AJ + q) * L + r]
-    _first_failure(W, n, R_AST)
+    first_failure(W, n, R_AST)
     for stage in range(4):
         # stages 2-4 from k1, k2, k3 with h = dt/2, dt/2, dt; "stage 4" is the new state
         final = stage == 3
@@ -898,10 +899,13 @@ def rk4_lanes(pk, W, n, dt, warm):
             big = False
             for q in range(3):
                 dq = d0 if q == 0 else (d1 if q == 1 else d2)
-                cn, sn, bq = _rotate(W[(R_S + 2 * q) * L + r], W[(R_S + 2 * q + 1) * L + r], dq)
-                W[(R_AS + 2 * q) * L + r] = cn
-                W[(R_AS + 2 * q + 1) * L + r] = sn
-                big = big or bq
+                if final:  # the new state's cos and sin are computed exactly below
+                    big = big or not (abs(dq) <= SERIES_MAX_ANGLE)
+                else:
+                    cn, sn, bq = _rotate(W[(R_S + 2 * q) * L + r], W[(R_S + 2 * q + 1) * L + r], dq)
+                    W[(R_AS + 2 * q) * L + r] = cn
+                    W[(R_AS + 2 * q + 1) * L + r] = sn
+                    big = big or bq
             hh = 0.5 * h * h
             for q in range(3):
                 W[(R_G + q) * L + r] = (
@@ -931,14 +935,14 @@ def rk4_lanes(pk, W, n, dt, warm):
                     W[R_ACS * L + r] = l3 * math.cos(W[(R_G + 2) * L + r])
                     W[(R_ACS + 1) * L + r] = l3 * math.sin(W[(R_G + 2) * L + r])
         fk_lanes(pk, W, n, FK_MAX_JUMP)
-        _first_failure(W, n, R_FST)
+        first_failure(W, n, R_FST)
         if final:
             break
         accel_lanes(pk, W, n)
         for r in range(n):
             for q in range(3):
                 W[(rk + 9 + q) * L + r] = W[(R_AOUT + q) * L + r]  # k_b of this stage
-        _first_failure(W, n, R_AST)
+        first_failure(W, n, R_AST)
     for r in range(n):
         if W[R_ST * L + r] == STATUS_OK:
             for q in range(3):
@@ -954,20 +958,26 @@ def rk4_lanes(pk, W, n, dt, warm):
 
 # ---------------------------------------------------------------- batched loops
 @njit(**_JIT)
+def next_block(live, i, hi, idx):
+    """Gather the next block: the first up to LANES robots k in i..hi-1 with ``live[k]``
+    into idx; returns (where the search stopped, how many were gathered)."""
+    n = 0
+    while i < hi and n < LANES:
+        if live[i]:
+            idx[n] = i
+            n += 1
+        i += 1
+    return i, n
+
+
+@njit(**_JIT)
 def _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx):
     """:func:`rk4_batch` for robots lo..hi-1 (a shared pk (37,)) in blocks of LANES."""
     L = LANES
     failed = 0
-    i = lo
-    while i < hi:
-        n = 0
-        while i < hi and n < L:
-            if status[i] == STATUS_OK:
-                idx[n] = i
-                n += 1
-            i += 1
-        if n == 0:
-            break
+    live = status == STATUS_OK
+    i, n = next_block(live, lo, hi, idx)
+    while n > 0:
         load_lanes(pk, W, th, thd, pose, idx, n)
         for r in range(n):
             for q in range(3):
@@ -987,6 +997,21 @@ def _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx):
             if code != STATUS_OK:
                 status[idx[r]] = code
                 failed += 1
+        i, n = next_block(live, i, hi, idx)
+    return failed
+
+
+@njit(**_JIT)
+def _rk4_span(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi):
+    """:func:`rk4_batch` for robots lo..hi-1: in blocks of LANES with a shared pk (37,), one
+    robot per block with a per-robot pk (N, 37)."""
+    W = np.zeros(LANES_WS_SIZE)
+    idx = np.zeros(LANES, dtype=np.int64)
+    if pk.ndim == 1:
+        return _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx)
+    failed = 0
+    for i in range(lo, hi):
+        failed += _rk4_range(pk[i], th, thd, pose, tau, dt, n_steps, status, t, i, i + 1, W, idx)
     return failed
 
 
@@ -996,14 +1021,7 @@ def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     them; ``pk`` is (37,) shared or (N, 37) per robot (then one robot per block). Robots
     whose status is non-zero are skipped (frozen); t (N,) advances for the others. Returns
     the number of robots that failed during this call."""
-    W = np.zeros(LANES_WS_SIZE)
-    idx = np.zeros(LANES, dtype=np.int64)
-    if pk.ndim == 1:
-        return _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, 0, th.shape[0], W, idx)
-    failed = 0
-    for i in range(th.shape[0]):
-        failed += _rk4_range(pk[i], th, thd, pose, tau, dt, n_steps, status, t, i, i + 1, W, idx)
-    return failed
+    return _rk4_span(pk, th, thd, pose, tau, dt, n_steps, status, t, 0, th.shape[0])
 
 
 @njit(**_JIT)
@@ -1028,15 +1046,7 @@ def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks)
     failed = np.zeros(n_chunks, dtype=np.int64)
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(n, n_chunks, c)
-        W = np.zeros(LANES_WS_SIZE)
-        idx = np.zeros(LANES, dtype=np.int64)
-        if pk.ndim == 1:
-            failed[c] = _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx)
-        else:
-            f = 0
-            for i in range(lo, hi):
-                f += _rk4_range(pk[i], th, thd, pose, tau, dt, n_steps, status, t, i, i + 1, W, idx)
-            failed[c] = f
+        failed[c] = _rk4_span(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi)
     return failed.sum()
 
 

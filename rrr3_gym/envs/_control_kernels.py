@@ -56,19 +56,18 @@ S_INTEGRAL = 0  # (3) int e dt [rad s]
 S_T_PREV = 3  # time of the previous call [s]
 S_HAS_T = 4  # 1 once called since the last reset (the objects' "t_prev is not NaN")
 S_IN = 5  # (3) current IN [kg m^2]
-S_DIST = 8  # (3) estimated disturbance tau_d* [Nm] (Eq. 11)
-S_TAU_PID = 11  # (3) last PID torque [Nm]
-S_LEARNING = 14  # 1 while IN is learned
-S_UPDATES = 15  # number of IN updates since construction
-S_ELAPSED = 16  # [s] time in the current learning interval
-S_SQ_ERROR = 17  # (3) sum e^2 dt [rad^2 s]
-S_GOAL_PEAK = 20  # max goal measure in the interval
-S_GOAL_SQ = 21  # sum measure^2 dt
-S_TE_SUM = 22  # (3) sum_j TE_j [rad]
-S_TE_PREV = 25  # (3) TE_{k-1} [rad]
-S_HAS_PREV = 28  # 1 when TE_{k-1} exists in this learning phase
-S_ERR_INT = 29  # (3) literal/continuous: int e dt [rad s]
-STATE_SIZE = 32
+S_TAU_PID = 8  # (3) last PID torque [Nm]
+S_LEARNING = 11  # 1 while IN is learned
+S_UPDATES = 12  # number of IN updates since construction
+S_ELAPSED = 13  # [s] time in the current learning interval
+S_SQ_ERROR = 14  # (3) sum e^2 dt [rad^2 s]
+S_GOAL_PEAK = 17  # max goal measure in the interval
+S_GOAL_SQ = 18  # sum measure^2 dt
+S_TE_SUM = 19  # (3) sum_j TE_j [rad]
+S_TE_PREV = 22  # (3) TE_{k-1} [rad]
+S_HAS_PREV = 25  # 1 when TE_{k-1} exists in this learning phase
+S_ERR_INT = 26  # (3) literal/continuous: int e dt [rad s]
+STATE_SIZE = 29
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
@@ -259,9 +258,6 @@ def control_one(kind, cfg, st, i, t, th0, th1, th2, thd0, thd1, thd2, a0, a1, a2
         d0 = p0 - st[i, S_IN + 0] * a0
         d1 = p1 - st[i, S_IN + 1] * a1
         d2 = p2 - st[i, S_IN + 2] * a2
-        st[i, S_DIST + 0] = d0
-        st[i, S_DIST + 1] = d1
-        st[i, S_DIST + 2] = d2
         return u0 + d0, u1 + d1, u2 + d2, status
     return u0, u1, u2, status
 

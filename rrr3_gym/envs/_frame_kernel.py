@@ -54,8 +54,10 @@ from rrr3_gym._kernels import (
     R_THD,
     STATUS_OK,
     chunk_bounds,
+    first_failure,
     load_lanes,
     measure_lanes,
+    next_block,
     rk4_lanes,
     store_lanes,
 )
@@ -138,10 +140,9 @@ O_BASE_TORQUE = 8  # (3) base controller torque of the last physics step [Nm]
 O_DISTURBANCE = 11  # (3) disturbance at the end of the step [Nm]
 O_REWARD = 14
 O_R_POS, O_R_ORI, O_R_EFF = 15, 16, 17  # reward terms (their sum is the reward)
-O_EFFORT = 18  # mean over the frame of mean_i (tau_i / torque_scale)^2
-O_POSE = 19  # (3) platform pose at the end of the step
-O_POSE_D = 22  # (3) desired pose at the end of the step
-OUT_SIZE = 25
+O_POSE = 18  # (3) platform pose at the end of the step
+O_POSE_D = 21  # (3) desired pose at the end of the step
+OUT_SIZE = 24
 
 # flags
 F_FAILED, F_REF_REFILL, F_DIST_REFILL, F_BAD_ACTION = 0, 1, 2, 3
@@ -159,7 +160,7 @@ def _ref_index(ecfg, ref_start, ref_len, k):
 
 
 @njit(**_JIT)
-def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, tmp, st):
+def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
     """The observation and the error entries of ``out`` at the current state, after the
     measurement (step 2) of status ``st`` wrote its theta_ddot and J into ``phys_i`` (on
     failure the measured acceleration is reported as 0)."""
@@ -175,7 +176,7 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, tmp,
     for j in range(3):
         out_i[O_DISTURBANCE + j] = d[j]
         out_i[O_TORQUE + j] = phys_i[P_TAU + j]
-    # platform twist J theta_dot
+    # platform twist J theta_dot against the reference's
     for a in range(3):
         v = 0.0
         if pose_rate_known:
@@ -183,7 +184,7 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, tmp,
                 v += phys_i[P_J + 3 * a + b] * phys_i[P_THD + b]
         else:
             v = r[9 + a]  # J unknown (singular state): the reference's rate, error 0
-        tmp[a] = v
+        obs_i[9 + a] = (v - r[9 + a]) / POSE_RATE_ERROR_SCALE
     x, y, phi = phys_i[P_POSE], phys_i[P_POSE + 1], phys_i[P_POSE + 2]
     ex = x - r[0]
     ey = y - r[1]
@@ -204,8 +205,6 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, tmp,
     obs_i[6] = ex / POSITION_ERROR_SCALE
     obs_i[7] = ey / POSITION_ERROR_SCALE
     obs_i[8] = eo / ORIENTATION_ERROR_SCALE
-    for j in range(3):
-        obs_i[9 + j] = (tmp[j] - r[9 + j]) / POSE_RATE_ERROR_SCALE
     period = ecfg[E_PHASE_PERIOD]
     angle = 2.0 * math.pi * ((k * ecfg[E_DT]) % period) / period
     obs_i[12] = math.cos(angle)
@@ -217,7 +216,6 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, tmp,
         for j in range(3):
             obs_i[26 + j] = ctrl_i[S_IN + j] / INERTIA_SCALE
         obs_i[29] = ctrl_i[S_LEARNING]
-    return st
 
 
 @njit(**_JIT)
@@ -242,19 +240,19 @@ def _measure_block(pk, phys, istate, dist, idx, n, W, with_j):
 
 
 @njit(**_JIT)
-def _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, tmp):
+def _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W):
     """Measurement and observation of the robots in the lanes (their state in W and in
     ``phys``); leaves each lane's measurement status in R_AST."""
     _measure_block(pk, phys, istate, dist, idx, n, W, True)
     for r in range(n):
         i = idx[r]
-        observe_one(ecfg, phys[i], ctrl[i], istate[i], ref, dist, i, obs[i], out[i], tmp,
+        observe_one(ecfg, phys[i], ctrl[i], istate[i], ref, dist, i, obs[i], out[i],
                     int(W[R_AST * LANES + r]))  # fmt: skip
 
 
 @njit(**_JIT)
 def _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, idx, n,
-                 W, lane, tmp):  # fmt: skip
+                 W, lane):  # fmt: skip
     """One agent step (the loop of the module docstring) of the robots idx[0:n], all in one
     block of lanes; returns how many failed. ``lane`` (LANES, 10): per lane the clipped
     action (0:3), base torque (3:6), command (6:9) and effort (9). Scalars and indices in
@@ -277,9 +275,7 @@ def _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out
             # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused.
             # Then stage 1 of RK4 (same state) reuses its M, h and J (warm).
             _measure_block(pk, phys, istate, dist, idx, n, W, False)
-            for r in range(n):
-                if W[R_ST * L + r] == STATUS_OK and W[R_AST * L + r] != STATUS_OK:
-                    W[R_ST * L + r] = W[R_AST * L + r]
+            first_failure(W, n, R_AST)
         for r in range(n):
             if W[R_ST * L + r] != STATUS_OK:
                 continue
@@ -323,16 +319,15 @@ def _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out
             istate[i, I_STEP] += 1
     store_lanes(W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
                 phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
-    _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, tmp)
+    _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W)
+    first_failure(W, n, R_AST)  # a failed end-of-frame measurement fails the step too
     failed = 0
     for r in range(n):
         i = idx[r]
         status = int(W[R_ST * L + r])
-        if status == STATUS_OK:
-            status = int(W[R_AST * L + r])
         if status != STATUS_OK:
             istate[i, I_STATUS] = status
-            for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_EFFORT):
+            for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF):
                 out[i, q] = 0.0  # a failed step earns nothing (see the env's Rewards section)
             failed += 1
             continue
@@ -344,7 +339,6 @@ def _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out
         out[i, O_R_ORI] = r_ori
         out[i, O_R_EFF] = r_eff
         out[i, O_REWARD] = r_pos + r_ori + r_eff
-        out[i, O_EFFORT] = effort
     return failed
 
 
@@ -374,29 +368,20 @@ def _refill_flags(ecfg, istate, ref, dist, flags):
             flags[F_DIST_REFILL] = 1
 
 
-TMP_SIZE = 8
-
-
 @njit(**_JIT)
 def _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, lo, hi):
     """:func:`_frame_block` for the running robots among lo..hi-1, LANES at a time; returns
     the number of robots that failed."""
     W = np.zeros(LANES_WS_SIZE)
     lane = np.zeros((LANES, 10))
-    tmp = np.zeros(TMP_SIZE)
     idx = np.zeros(LANES, dtype=np.int64)
+    live = istate[:, I_STATUS] == STATUS_OK
     failed = 0
-    i = lo
-    while i < hi:
-        n = 0
-        while i < hi and n < LANES:
-            if istate[i, I_STATUS] == STATUS_OK:
-                idx[n] = i
-                n += 1
-            i += 1
-        if n > 0:
-            failed += _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                                   out, idx, n, W, lane, tmp)  # fmt: skip
+    i, n = next_block(live, lo, hi, idx)
+    while n > 0:
+        failed += _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
+                               out, idx, n, W, lane)  # fmt: skip
+        i, n = next_block(live, i, hi, idx)
     return failed
 
 
@@ -440,28 +425,19 @@ def observe_batch(pk, ecfg, phys, ctrl, istate, ref, dist, mask, obs, out):
     """:func:`observe_one` for the robots in ``mask`` (after a reset); the reward entries are
     zeroed. A robot whose measurement fails gets that status."""
     W = np.zeros(LANES_WS_SIZE)
-    tmp = np.zeros(TMP_SIZE)
     idx = np.zeros(LANES, dtype=np.int64)
-    N = phys.shape[0]
-    i = 0
-    while i < N:
-        n = 0
-        while i < N and n < LANES:
-            if mask[i]:
-                idx[n] = i
-                n += 1
-            i += 1
-        if n == 0:
-            break
+    i, n = next_block(mask, 0, phys.shape[0], idx)
+    while n > 0:
         load_lanes(pk, W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
                    phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
-        _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, tmp)
+        _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W)
         for r in range(n):
             j = idx[r]
-            for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_EFFORT):
+            for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF):
                 out[j, q] = 0.0
             for q in range(3):
                 out[j, O_BASE_TORQUE + q] = 0.0
             st = int(W[R_AST * LANES + r])
             if st != STATUS_OK:
                 istate[j, I_STATUS] = st
+        i, n = next_block(mask, i, phys.shape[0], idx)
