@@ -94,10 +94,10 @@ def pack_config(gains, afcail_config=None) -> np.ndarray:
 
 
 def reset_state(state: np.ndarray, mask: np.ndarray, initial_inertia: np.ndarray,
-                restore_inertia: np.ndarray) -> None:  # fmt: skip
+                restore_inertia: np.ndarray, learning: float = 1.0) -> None:  # fmt: skip
     """Per-episode reset of the robots in ``mask`` (the objects' ``reset(mask)``): PID
-    integral and clock, estimated disturbance, interval accumulators and learning memory
-    cleared, ``learning = 1``; IN set to ``initial_inertia`` (N, 3) where
+    integral and clock, interval accumulators and learning memory cleared, the learning
+    flag set to ``learning`` (1: AFCAIL starts learning; 0 for the others); IN set to ``initial_inertia`` (N, 3) where
     ``restore_inertia`` (N,) is True (AFCAIL without ``keep_learned_inertia``, or a first
     reset). The update counter is kept (it counts since construction)."""
     updates = state[mask, S_UPDATES].copy()
@@ -107,7 +107,7 @@ def reset_state(state: np.ndarray, mask: np.ndarray, initial_inertia: np.ndarray
     state[mask, S_IN : S_IN + 3] = np.where(
         restore_inertia[mask, None], initial_inertia[mask], inertia
     )
-    state[mask, S_LEARNING] = 1.0
+    state[mask, S_LEARNING] = learning
 
 
 @njit(**_JIT)

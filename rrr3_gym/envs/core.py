@@ -40,6 +40,18 @@ from rrr3_gym.trajectories import make_trajectory
 __all__ = ["TrackingCore", "TrackingReward", "CONTROLLERS", "STARTS", "CHUNK_FRAMES"]
 
 CONTROLLERS = (None, "pid", "afc", "afcail")
+INFO_FIELDS = (
+    ("tracking_error", FK.O_POSITION_ERROR, 1),
+    ("orientation_error", FK.O_ORIENTATION_ERROR, 1),
+    ("joint_error", FK.O_JOINT_ERROR, 3),
+    ("torque", FK.O_TORQUE, 3),
+    ("disturbance", FK.O_DISTURBANCE, 3),
+    ("reward_position", FK.O_R_POS, 1),
+    ("reward_orientation", FK.O_R_ORI, 1),
+    ("reward_effort", FK.O_R_EFF, 1),
+)
+"""Info entries read from the kernel's ``out`` rows: (key, offset, size), size 1 a scalar;
+with a base controller also ``base_torque`` (:attr:`TrackingCore.info_fields`)."""
 """Accepted values of ``controller``."""
 STARTS = ("rest", "reference")
 """Accepted values of ``start``."""
@@ -215,10 +227,20 @@ class TrackingCore:
         self.keep_learned_inertia = (
             self.controller == "afcail" and self.afcail_config.keep_learned_inertia
         )
+        # None, a (3,) array or "random" (checked); None means the config's default
         self._initial_inertia_spec = self._check_initial_inertia(initial_inertia)
+        if self._initial_inertia_spec is None and self.controller == "afc":
+            self._initial_inertia_spec = np.asarray(self.afc_config.inertia, dtype=np.float64)
+        elif self._initial_inertia_spec is None and self.controller == "afcail":
+            self._initial_inertia_spec = np.asarray(
+                self.afcail_config.initial_inertia, dtype=np.float64
+            )
         if parallel not in (None, True, False):
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
-        self.parallel = parallel
+        self.info_fields = INFO_FIELDS + (
+            (("base_torque", FK.O_BASE_TORQUE, 3),) if self.kind != CK.KIND_NONE else ()
+        )
+        self.has_inertia = self.kind in (CK.KIND_AFC, CK.KIND_AFCAIL)  # info: IN, learning
         self._adaptive = parallel is None and n >= PARALLEL_MIN_ENVS
         self._use_threads = bool(parallel)
         self._steps_done = 0
@@ -262,7 +284,6 @@ class TrackingCore:
         self._harmonic = np.zeros((n, 4, 3))  # amplitude, frequency, phase, offset
         self._is_harmonic = np.zeros(n, dtype=bool)
         self.initial_inertia = np.zeros((n, 3))  # IN at the start of an episode [kg m^2]
-        self._inertia_drawn = np.zeros(n, dtype=bool)
         self.ever_reset = np.zeros(n, dtype=bool)
 
     # ------------------------------------------------------------------ construction
@@ -293,11 +314,6 @@ class TrackingCore:
                 f"initial_inertia must be 3 positive finite values [kg m^2], got {value!r}"
             )
         return arr.copy()
-
-    def _default_inertia(self) -> np.ndarray:
-        if self.controller == "afc":
-            return np.asarray(self.afc_config.inertia, dtype=np.float64)
-        return np.asarray(self.afcail_config.initial_inertia, dtype=np.float64)
 
     def _setup_reference(self) -> None:
         traj, dt = self.trajectory, self.dt
@@ -370,6 +386,8 @@ class TrackingCore:
         choices from ``rngs`` (one numpy Generator per True entry, in order): first the
         disturbance (``disturbance.sample(rng)``), then a random initial IN."""
         idx = np.flatnonzero(mask)
+        # IN restarts from its initial value unless AFCAIL keeps a learned one
+        restore = mask & (~self.ever_reset | (not self.keep_learned_inertia) | reset_learning)
         for k, i in enumerate(idx):
             rng = rngs[k]
             d = self.disturbance_spec.sample(rng)
@@ -379,21 +397,17 @@ class TrackingCore:
                 self._harmonic[i] = (d.amplitude, d.frequency, d.phase, d.offset)
             elif isinstance(d, Zero):
                 self._harmonic[i] = 0.0
-            first = reset_learning or not self.ever_reset[i]
             if self.kind in (CK.KIND_AFC, CK.KIND_AFCAIL):
-                if self._initial_inertia_spec is None:
-                    self.initial_inertia[i] = self._default_inertia()
-                elif isinstance(self._initial_inertia_spec, str):
-                    # drawn at every reset, except while a learned IN is kept
-                    if first or not self.keep_learned_inertia:
+                if isinstance(self._initial_inertia_spec, str):  # "random": a new draw
+                    if restore[i]:
                         lo, hi = self.afcail_config.random_range
                         self.initial_inertia[i] = rng.uniform(lo, hi, size=3)
                 else:
                     self.initial_inertia[i] = self._initial_inertia_spec
-        restore = mask & (~self.ever_reset | (not self.keep_learned_inertia) | reset_learning)
-        CK.reset_state(self.ctrl, mask, self.initial_inertia, restore)
-        if self.kind != CK.KIND_AFCAIL:
-            self.ctrl[mask, CK.S_LEARNING] = 0.0  # only AFCAIL learns
+        CK.reset_state(
+            self.ctrl, mask, self.initial_inertia, restore,
+            learning=1.0 if self.kind == CK.KIND_AFCAIL else 0.0,  # only AFCAIL learns
+        )  # fmt: skip
         self.phys[idx] = self._start
         self.istate[idx] = 0
         self.ever_reset[idx] = True
@@ -413,7 +427,7 @@ class TrackingCore:
             self.dist, action, self.obs, self.out, self.flags,
         )  # fmt: skip
         threads = self._choose_threads() if self._adaptive else self._use_threads
-        start = time.perf_counter()
+        start = time.perf_counter() if self._adaptive else 0.0
         if threads:
             # a few chunks per thread balance robots that fail (and stop) early
             FK.frame_batch_parallel(*args, 4 * numba.get_num_threads())

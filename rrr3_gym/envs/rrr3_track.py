@@ -207,8 +207,6 @@ class RRR3TrackEnv(gym.Env):
         self._out = core.out[0]
         self._obs = core.obs[0]
         self._mask = np.ones(1, dtype=bool)
-        self._with_base = core.kind != 0
-        self._with_inertia = core.controller in ("afc", "afcail")
         self._done = True
         self._trace: list = []
         self._renderer = None
@@ -257,20 +255,11 @@ class RRR3TrackEnv(gym.Env):
         out = self._out
         core = self.core
         info = {
-            "tracking_error": float(out[FK.O_POSITION_ERROR]),
-            "orientation_error": float(out[FK.O_ORIENTATION_ERROR]),
-            "joint_error": out[FK.O_JOINT_ERROR : FK.O_JOINT_ERROR + 3].copy(),
-            "torque": out[FK.O_TORQUE : FK.O_TORQUE + 3].copy(),
-            "disturbance": out[FK.O_DISTURBANCE : FK.O_DISTURBANCE + 3].copy(),
-            "reward_position": float(out[FK.O_R_POS]),
-            "reward_orientation": float(out[FK.O_R_ORI]),
-            "reward_effort": float(out[FK.O_R_EFF]),
-            "t": float(core.istate[0, FK.I_STEP]) * core.dt,
-            "termination_reason": core.termination_reason(0),
+            k: float(out[o]) if m == 1 else out[o : o + m].copy() for k, o, m in core.info_fields
         }
-        if self._with_base:
-            info["base_torque"] = out[FK.O_BASE_TORQUE : FK.O_BASE_TORQUE + 3].copy()
-        if self._with_inertia:
+        info["t"] = float(core.istate[0, FK.I_STEP]) * core.dt
+        info["termination_reason"] = core.termination_reason(0)
+        if core.has_inertia:
             info["IN"] = core.ctrl[0, CK.S_IN : CK.S_IN + 3].copy()
             info["learning"] = bool(core.ctrl[0, CK.S_LEARNING] != 0.0)
         return info
@@ -292,26 +281,15 @@ class RRR3TrackEnv(gym.Env):
         return frame
 
     def _frame(self) -> np.ndarray:
-        from rrr3_gym.kinematics import leg_points
-        from rrr3_gym.rendering import Renderer
-
-        core = self.core
         if self._renderer is None:
-            self._renderer = Renderer(core.params, RENDER_SIZE)
-            self._path = _desired_path(core)
-        phys = core.phys[0]
-        theta, pose = phys[FK.P_TH : FK.P_TH + 3], phys[FK.P_POSE : FK.P_POSE + 3]
-        B, C = leg_points(core.params, theta, pose)
+            self._renderer, self._path = _renderer_and_path(self.core)
         out = self._out
         text = (
-            f"t = {core.time[0]:5.2f} s\n"
+            f"t = {self.core.time[0]:5.2f} s\n"
             f"e_p = {1e3 * out[FK.O_POSITION_ERROR]:6.2f} mm\n"
             f"e_phi = {out[FK.O_ORIENTATION_ERROR]:+.4f} rad"
         )
-        return self._renderer.frame(
-            B, C, pose, self._path, np.array(self._trace) if self._trace else None,
-            out[FK.O_POSE_D : FK.O_POSE_D + 2], text,
-        )  # fmt: skip
+        return _robot_frame(self.core, self._renderer, self._path, 0, self._trace, text)
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -354,6 +332,27 @@ def _reset_options(options) -> bool:
     if not isinstance(value, bool):
         raise InvalidInputError(f"options['reset_learning'] must be True or False, got {value!r}")
     return value
+
+
+def _renderer_and_path(core: TrackingCore):
+    """A Renderer for the core's robot and the desired path to draw (built on first use)."""
+    from rrr3_gym.rendering import Renderer
+
+    return Renderer(core.params, RENDER_SIZE), _desired_path(core)
+
+
+def _robot_frame(core: TrackingCore, renderer, path, i: int, trace: list, text: str):
+    """The frame of robot i of the core: its legs and platform, the desired path, its
+    trace (list of (x, y), may be empty) and the desired position."""
+    from rrr3_gym.kinematics import leg_points
+
+    phys = core.phys[i]
+    theta, pose = phys[FK.P_TH : FK.P_TH + 3], phys[FK.P_POSE : FK.P_POSE + 3]
+    B, C = leg_points(core.params, theta, pose)
+    return renderer.frame(
+        B, C, pose, path, np.array(trace) if trace else None,
+        core.out[i, FK.O_POSE_D : FK.O_POSE_D + 2], text,
+    )  # fmt: skip
 
 
 def _desired_path(core: TrackingCore) -> np.ndarray:

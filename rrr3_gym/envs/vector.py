@@ -15,15 +15,14 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from rrr3_gym import _kernels as K
-from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.envs.rrr3_track import (
-    RENDER_SIZE,
     _as_action,
     _check_seed,
-    _desired_path,
+    _renderer_and_path,
     _reset_options,
+    _robot_frame,
 )
 from rrr3_gym.errors import InvalidInputError, ResetNeededError
 
@@ -108,8 +107,6 @@ class RRR3TrackVectorEnv(VectorEnv):
         self._autoreset = np.zeros(n, dtype=bool)
         self._episode_steps = np.zeros(n, dtype=np.int64)
         self._all = np.ones(n, dtype=bool)
-        self._with_base = core.kind != 0
-        self._with_inertia = core.controller in ("afc", "afcail")
         self._traces: list | None = None
         self._renderer = None
 
@@ -203,24 +200,16 @@ class RRR3TrackVectorEnv(VectorEnv):
 
     def _info(self, terminated: np.ndarray) -> dict:
         core = self.core
-        out = core.out
         n = self.num_envs
+        out = core.out
         info = {
-            "tracking_error": out[:, FK.O_POSITION_ERROR].copy(),
-            "orientation_error": out[:, FK.O_ORIENTATION_ERROR].copy(),
-            "joint_error": out[:, FK.O_JOINT_ERROR : FK.O_JOINT_ERROR + 3].copy(),
-            "torque": out[:, FK.O_TORQUE : FK.O_TORQUE + 3].copy(),
-            "disturbance": out[:, FK.O_DISTURBANCE : FK.O_DISTURBANCE + 3].copy(),
-            "reward_position": out[:, FK.O_R_POS].copy(),
-            "reward_orientation": out[:, FK.O_R_ORI].copy(),
-            "reward_effort": out[:, FK.O_R_EFF].copy(),
-            "t": core.istate[:, FK.I_STEP] * core.dt,
+            k: out[:, o : o + m].copy() if m > 1 else out[:, o].copy()
+            for k, o, m in core.info_fields
         }
-        if self._with_base:
-            info["base_torque"] = out[:, FK.O_BASE_TORQUE : FK.O_BASE_TORQUE + 3].copy()
-        if self._with_inertia:
-            info["IN"] = core.ctrl[:, CK.S_IN : CK.S_IN + 3].copy()
-            info["learning"] = core.ctrl[:, CK.S_LEARNING] != 0.0
+        info["t"] = core.time
+        if core.has_inertia:
+            info["IN"] = core.inertia.copy()
+            info["learning"] = core.learning
         everyone = np.ones(n, dtype=bool)
         for key in list(info):
             info["_" + key] = everyone
@@ -247,31 +236,20 @@ class RRR3TrackVectorEnv(VectorEnv):
             return None
         if not self.core.ever_reset.all():
             raise ResetNeededError("render() before reset(); call reset() first")
-        from rrr3_gym.kinematics import leg_points
-        from rrr3_gym.rendering import Renderer
-
         core = self.core
         if self._renderer is None:
-            self._renderer = Renderer(core.params, RENDER_SIZE)
-            self._path = _desired_path(core)
-        frames = []
-        for i in range(self.num_envs):
-            phys = core.phys[i]
-            theta, pose = phys[FK.P_TH : FK.P_TH + 3], phys[FK.P_POSE : FK.P_POSE + 3]
-            B, C = leg_points(core.params, theta, pose)
-            trace = np.array(self._traces[i]) if self._traces and self._traces[i] else None
-            frames.append(
-                self._renderer.frame(
-                    B,
-                    C,
-                    pose,
-                    self._path,
-                    trace,
-                    core.out[i, FK.O_POSE_D : FK.O_POSE_D + 2],
-                    f"env {i}  t = {core.time[i]:5.2f} s",
-                )  # fmt: skip
-            )
-        return tuple(frames)
+            self._renderer, self._path = _renderer_and_path(core)
+        return tuple(
+            _robot_frame(
+                core,
+                self._renderer,
+                self._path,
+                i,
+                self._traces[i] if self._traces else [],
+                f"env {i}  t = {core.time[i]:5.2f} s",
+            )  # fmt: skip
+            for i in range(self.num_envs)
+        )
 
     def close_extras(self, **kwargs) -> None:
         if self._renderer is not None:
