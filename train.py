@@ -153,8 +153,11 @@ def check_args(args: Args) -> None:
             raise InvalidInputError(
                 f"--{name.replace('_', '-')} must be a positive int, got {value!r}"
             )
-    for name in ("disturbance", "eval_disturbance", *(["held_out"] * len(args.held_out))):
-        values = args.held_out if name == "held_out" else (getattr(args, name),)
+    for name, values in (
+        ("disturbance", (args.disturbance,)),
+        ("eval_disturbance", (args.eval_disturbance,)),
+        ("held_out", args.held_out),
+    ):
         for v in values:
             if v not in NAMES:
                 raise InvalidInputError(

@@ -193,38 +193,37 @@ def evaluate(
         )
     env_kwargs = dict(env_kwargs)
     venv = make_sb3_vec_env(
-        n_episodes, seed=seed, max_episode_steps=max_episode_steps, **env_kwargs
-    )
+        n_episodes, seed=seed, max_episode_steps=max_episode_steps,
+        info_keys=("tracking_error", "termination_reason"), **env_kwargs,
+    )  # fmt: skip
     actions: list[list[np.ndarray]] = [[] for _ in range(n_episodes)]
     reasons: list[str | None] = [None] * n_episodes
     agent_errors: list[list[float]] = [[] for _ in range(n_episodes)]
+    episode_reward = [float("nan")] * n_episodes
 
     def record(local_vars, _globals) -> None:
+        # robot i runs exactly one episode: the one evaluate_policy counts
         i = local_vars["i"]
         actions[i].append(np.array(local_vars["actions"][i], dtype=np.float64))
         info = local_vars["info"]
         agent_errors[i].append(info["tracking_error"])
         if info.get("termination_reason") is not None:
             reasons[i] = info["termination_reason"]
+        if local_vars["done"]:
+            episode_reward[i] = float(info["episode"]["r"])  # what evaluate_policy records
 
-    rewards, _ = evaluate_policy(
+    evaluate_policy(
         policy,
         venv,
         n_eval_episodes=n_episodes,
         deterministic=True,
         callback=record,
-        return_episode_rewards=True,
     )
     venv.close()
     traces = _replay(env_kwargs, seed, actions, agent_errors)
     result = PolicyEvaluation(env_kwargs=env_kwargs, seed=seed)
-    # every robot ends its one episode at the same step unless one failed earlier; the
-    # Monitor's order is the order of completion, so match by episode length and index
-    lengths = [len(a) for a in actions]
-    order = sorted(range(n_episodes), key=lambda i: (lengths[i], i))
-    reward_of = dict(zip(order, rewards))
     for i, trace in enumerate(traces):
-        trace.reward = float(reward_of[i])
+        trace.reward = episode_reward[i]
         trace.termination_reason = reasons[i]
         result.episodes.append(trace)
     return result

@@ -133,9 +133,10 @@ class RRR3SB3VecEnv(VecEnv):
             infos = self._split_info(info)
         self._actions = None
         dones = terminated | truncated
-        for i in range(self.num_envs):
-            # on every step, as DummyVecEnv does (Gym 0.26's split of done)
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        # on every step, as DummyVecEnv does (Gym 0.26's split of done); the vector env's
+        # truncated already excludes terminated
+        for d, trunc in zip(infos, truncated.tolist()):
+            d["TimeLimit.truncated"] = trunc
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = obs[i].copy()
         if np.any(dones):

@@ -297,7 +297,7 @@ def find_checkpoint(path) -> tuple[Path, Path]:
     p = Path(path)
     if p.is_dir():
         found = []
-        for f in (p / "checkpoints").glob("*_steps.zip") if (p / "checkpoints").is_dir() else ():
+        for f in (p / "checkpoints").glob("*_steps.zip"):  # none if the folder is missing
             m = _CHECKPOINT.match(f.name)
             if m:
                 found.append((int(m["steps"]), f))

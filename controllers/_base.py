@@ -16,7 +16,6 @@ import numpy as np
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 
 # A (3,) per-joint value or an (N, 3) per-robot one; a scalar time or an (N,) per-robot one.
-ArrayLike = "float | np.ndarray"
 
 
 def check_positive_finite(name: str, value, unit: str, *, allow_zero: bool = False) -> float:

@@ -43,15 +43,20 @@ from rrr3_gym.params import RRR3Params
 
 __all__ = ["AFCConfig", "AFC", "proximal_link_inertia", "loop_spectral_radius"]
 
-CRUDE_INERTIA = 0.04 + 3.0 * 0.2**2
-"""[kg m^2] proximal link about its motor axis for the paper's robot (module docstring)."""
+
+def proximal_link_inertia(params) -> np.ndarray:
+    """(3,) inertia of each proximal link about its motor axis [kg m^2]: ``I_i + m_i
+    (l1/2)^2`` (bodies 1-3, centre of mass at the link midpoint). The crude AFC estimate."""
+    if not isinstance(params, RRR3Params):
+        raise InvalidParameterError(f"params must be an RRR3Params, got {type(params).__name__}")
+    return np.asarray(params.inertias[:3]) + np.asarray(params.masses[:3]) * (params.l1 / 2) ** 2
 
 
 @dataclass(frozen=True)
 class AFCConfig:
     """Constant estimated inertia of the AFC loop (paper, Eq. 11)."""
 
-    inertia: tuple[float, float, float] = (CRUDE_INERTIA,) * 3
+    inertia: tuple[float, float, float] = tuple(proximal_link_inertia(RRR3Params()).tolist())
     """Diagonal of IN [kg m^2], one per actuated joint. Default: the crude estimate
     I_1 + m_1 (l_1/2)^2 = 0.16 kg m^2 of each proximal link about its motor axis."""
 
@@ -60,14 +65,6 @@ class AFCConfig:
         if min(inertia) <= 0.0:
             raise InvalidParameterError(f"inertia must be > 0 [kg m^2], got {inertia}")
         object.__setattr__(self, "inertia", inertia)
-
-
-def proximal_link_inertia(params) -> np.ndarray:
-    """(3,) inertia of each proximal link about its motor axis [kg m^2]: ``I_i + m_i
-    (l1/2)^2`` (bodies 1-3, centre of mass at the link midpoint). The crude AFC estimate."""
-    if not isinstance(params, RRR3Params):
-        raise InvalidParameterError(f"params must be an RRR3Params, got {type(params).__name__}")
-    return np.asarray(params.inertias[:3]) + np.asarray(params.masses[:3]) * (params.l1 / 2) ** 2
 
 
 def loop_spectral_radius(inertia, mass_matrix) -> np.ndarray:

@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from controllers._base import BatchedController, check_positive_finite
+from rrr3_gym.closed_loop import wrap_angle
 
 __all__ = ["PIDGains", "PID", "Measurement"]
 
@@ -115,7 +116,7 @@ class PID(BatchedController):
             dt=self._time_step(t),
             # A reference from inverse kinematics lives in (-pi, pi], a motor angle is
             # continuous: the error is wrapped to [-pi, pi).
-            error=(error + np.pi) % (2.0 * np.pi) - np.pi,
+            error=wrap_angle(error),
             rate_error=self._joint("theta_dot_d", theta_dot_d, "rad/s")
             - self._joint("theta_dot", theta_dot, "rad/s"),
             theta_ddot=self._joint("theta_ddot", theta_ddot, "rad/s^2"),

@@ -77,9 +77,6 @@ __all__ = [
     "RETRIGGER_OFFSET",
 ]
 
-# What make_disturbance accepts: a name, None, a Disturbance, or any callable d(t) -> (3,).
-DisturbanceSpec = "str | None | Disturbance | Callable[[float], np.ndarray]"
-
 
 # --- validation helpers -------------------------------------------------------------------
 

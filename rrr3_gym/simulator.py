@@ -185,7 +185,9 @@ class Simulator:
             if theta_dot is None
             else self._per_robot("theta_dot", theta_dot, idx)
         )
-        if theta is None:
+        if theta is None and isinstance(self.params, RRR3Params):
+            th = inverse_kinematics(self.params, ps)  # one batched call for shared params
+        elif theta is None:
             th = np.stack([inverse_kinematics(self.params_of(i), ps[k]) for k, i in enumerate(idx)])
         else:
             th = self._per_robot("theta", theta, idx)

@@ -61,6 +61,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from rrr3_gym.closed_loop import wrap_angle
 from rrr3_gym.errors import InvalidInputError, UnreachablePoseError
 from rrr3_gym.params import RRR3Params
 
@@ -234,10 +235,6 @@ def make_model(p: RRR3Params, **options) -> mujoco.MjModel:
 # --- state mapping ----------------------------------------------------------------------
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
-
-
 def _perp(v: np.ndarray) -> np.ndarray:
     """E v: v turned by +90 degrees."""
     return np.stack([-v[..., 1], v[..., 0]], axis=-1)
@@ -344,8 +341,8 @@ def set_state(
 
     qmot, qelb, qplat, vmot, velb, vplat = _joint_addresses(model)
     data.qpos[qmot] = theta
-    data.qpos[qelb] = _wrap(beta - theta)
-    data.qpos[qplat] = _wrap(pose[2] - beta[0])
+    data.qpos[qelb] = wrap_angle(beta - theta)
+    data.qpos[qplat] = wrap_angle(pose[2] - beta[0])
     data.qvel[vmot] = theta_dot
     data.qvel[velb] = beta_dot - theta_dot
     data.qvel[vplat] = pose_dot[2] - beta_dot[0]
@@ -578,5 +575,5 @@ def max_pose_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """(max position difference [m], max orientation difference [rad]) of two pose runs."""
     return (
         float(np.linalg.norm(a[:, :2] - b[:, :2], axis=1).max()),
-        float(np.abs(_wrap(a[:, 2] - b[:, 2])).max()),
+        float(np.abs(wrap_angle(a[:, 2] - b[:, 2])).max()),
     )
