@@ -6,7 +6,7 @@ Rows (median of the repeats; these machines are shared and noisy, so compare the
 one run, not numbers across runs):
 
 - yardsticks: Pendulum-v1 and Reacher-v5 (MuJoCo) ``env.step`` through ``gym.make``;
-  MuJoCo ``mj_step`` of the same 3-RRR (``scripts/mujoco_compare.py``);
+  MuJoCo ``mj_step`` of the same 3-RRR (``rrr3_gym.validation.mujoco_model``);
 - physics: one RK4 step of 1 ms of one robot through ``Simulator.step`` (target <= 10 us)
   and per robot in batches of N = 16, 256, 1024 (target <= 1 us per robot at 1024);
 - kernels (the profile): ns per robot of the NOC dynamics (one robot, and in SIMD lanes),
@@ -32,12 +32,8 @@ import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
 
 START = np.array([0.5, 0.3, -np.pi / 2])
 PPO_SETTINGS = dict(n_steps=256, batch_size=256, n_epochs=4, learning_rate=3e-4, gamma=0.99)
@@ -291,7 +287,7 @@ def main(argv=None) -> None:
     reacher = row(
         "Reacher-v5 env.step (MuJoCo)", lambda: gym_env_rate("Reacher-v5", int(10000 * scale))
     )
-    from mujoco_compare import mujoco_step_rate
+    from rrr3_gym.validation.mujoco_model import mujoco_step_rate
 
     row(
         "MuJoCo mj_step, the same 3-RRR (RK4, 1 ms)",

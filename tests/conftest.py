@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,6 +13,18 @@ from rrr3_gym import RRR3Params
 from rrr3_gym.kinematics import inverse_kinematics
 
 PATH_POSE = np.array([0.5, 0.3, -np.pi / 2])  # start of the paper's trajectory (t = 0)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_script(relpath: str):
+    """Import the repository's script ``relpath`` (e.g. "scripts/reproduce.py") as a module
+    named after it, registered in sys.modules (dataclasses resolve annotations there)."""
+    name = Path(relpath).stem
+    spec = importlib.util.spec_from_file_location(name, ROOT / relpath)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture(scope="session")

@@ -16,9 +16,7 @@ The soft-closure floor is MuJoCo's impedance limit d <= 0.9999 (module docstring
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,8 +32,6 @@ from rrr3_gym.validation import mujoco_model as mm  # noqa: E402
 SOFT_TOL = 3e-4  # relative theta_ddot error of MuJoCo's own (soft-closure) qacc
 RIGID_TOL = 1e-12  # relative theta_ddot error of the rigid limit of MuJoCo's quantities
 POSE_TOL = 1e-7  # [m] and [rad] over a 1 s run
-HEAVY = [1, 1, 1, 1, 1, 1, 1.1]  # platform mass +10% in MuJoCo only
-FREE_RUN_RATES = (0.6, -0.4, 0.3)  # [rad/s]: 0.24 m of travel in 1 s, no singularity
 
 GRAVITIES = [(0.0, 0.0), (0.0, -9.81), (3.0, -5.0)]
 
@@ -109,7 +105,7 @@ def test_accelerations_agree(gravity, closure, tol):
 def test_heavier_platform_breaks_acceleration_agreement(paper, closure):
     """The tolerance is tight enough to see a 10% platform-mass error at every state."""
     states, ours = _states_and_ours(paper)
-    heavy = paper.replace(masses=paper.masses * HEAVY)
+    heavy = mm.heavier_platform(paper)
     err = mm.relative_errors(
         mm.mujoco_accelerations(paper, states, closure=closure, model_params=heavy), ours
     )
@@ -125,7 +121,7 @@ def test_driven_trajectory_agrees(paper):
     assert position < POSE_TOL and orientation < POSE_TOL, (position, orientation)
     assert run["closure_gap"].max() < 1e-7
 
-    heavy = paper.replace(masses=paper.masses * HEAVY)
+    heavy = mm.heavier_platform(paper)
     wrong = mm.mujoco_trajectory(paper, mm.probe_torque, model_params=heavy)
     assert mm.max_pose_difference(wrong["pose"], ours)[0] > 1e-3
 
@@ -134,16 +130,16 @@ def test_free_run_conserves_energy_and_agrees(paper):
     def zero(t):
         return np.zeros(3)
 
-    ours = mm.our_trajectory(paper, zero, theta_dot0=FREE_RUN_RATES)
-    run = mm.mujoco_trajectory(paper, zero, theta_dot0=FREE_RUN_RATES)
+    ours = mm.our_trajectory(paper, zero, theta_dot0=mm.FREE_RUN_RATES)
+    run = mm.mujoco_trajectory(paper, zero, theta_dot0=mm.FREE_RUN_RATES)
     energy = run["energy"]
     assert energy[0] > 0.3
     assert np.abs(energy - energy[0]).max() / energy[0] < 1e-7
     position, orientation = mm.max_pose_difference(run["pose"], ours)
     assert position < POSE_TOL and orientation < POSE_TOL, (position, orientation)
 
-    heavy = paper.replace(masses=paper.masses * HEAVY)
-    wrong = mm.mujoco_trajectory(paper, zero, theta_dot0=FREE_RUN_RATES, model_params=heavy)
+    heavy = mm.heavier_platform(paper)
+    wrong = mm.mujoco_trajectory(paper, zero, theta_dot0=mm.FREE_RUN_RATES, model_params=heavy)
     assert mm.max_pose_difference(wrong["pose"], ours)[0] > 1e-5
 
 
@@ -181,10 +177,6 @@ def test_bad_input_is_rejected(paper):
 
 
 def test_step_rate_is_measured(paper):
-    path = Path(__file__).resolve().parents[1] / "scripts" / "mujoco_compare.py"
-    spec = importlib.util.spec_from_file_location("mujoco_compare", path)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    assert script.mujoco_step_rate(paper, n_steps=2000) > 1000.0
+    assert mm.mujoco_step_rate(paper, n_steps=2000) > 1000.0
     with pytest.raises(ValueError, match="n_steps must be a positive int"):
-        script.mujoco_step_rate(paper, n_steps=0)
+        mm.mujoco_step_rate(paper, n_steps=0)

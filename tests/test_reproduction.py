@@ -8,14 +8,13 @@ by the assertions.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 from controllers import AFC, AFCAIL, PID, AFCAILConfig
 from rrr3_gym import InvalidInputError, PhysicsError, RRR3Params
@@ -23,19 +22,10 @@ from rrr3_gym.closed_loop import joint_reference, run_closed_loop, summarize
 from rrr3_gym.kinematics import inverse_kinematics, platform_jacobian
 from rrr3_gym.trajectories import PAPER
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "reproduce.py"
 GOAL = AFCAILConfig().goal  # 1 mm
 
 
-def _load_script():
-    spec = importlib.util.spec_from_file_location("reproduce", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["reproduce"] = module  # dataclasses need the module registered
-    spec.loader.exec_module(module)
-    return module
-
-
-reproduce = _load_script()
+reproduce = load_script("scripts/reproduce.py")
 
 
 @pytest.fixture(scope="module")

@@ -6,14 +6,11 @@ from __future__ import annotations
 import subprocess
 import sys
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
+from conftest import ROOT, load_script
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-
-import soak  # noqa: E402
+soak = load_script("scripts/soak.py")
 
 
 def test_quick_soak_passes_and_counts_every_episode_end():

@@ -3,33 +3,20 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
-import sys
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Literal
 
 import numpy as np
 import pytest
+from conftest import load_script
 
 from agents.evaluation import METRICS
 from agents.policy import load_policy
 from agents.training import build_parser, field_docs, find_checkpoint, parse_args
 from rrr3_gym.errors import InvalidInputError
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _load_train():
-    spec = importlib.util.spec_from_file_location("train", ROOT / "train.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["train"] = module  # dataclasses resolve annotations through sys.modules
-    spec.loader.exec_module(module)
-    return module
-
-
-train = _load_train()
+train = load_script("train.py")
 
 SMOKE = dict(
     total_timesteps=2048,

@@ -56,6 +56,7 @@ Units: m, rad, kg, kg m^2, s, N m.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 
 import mujoco
@@ -86,6 +87,11 @@ __all__ = [
     "mujoco_trajectory",
     "our_trajectory",
     "max_pose_difference",
+    "FREE_RUN_RATES",
+    "heavier_platform",
+    "mujoco_step_rate",
+    "acceleration_agreement",
+    "trajectory_agreement",
 ]
 
 DEFAULT_SOLREF = (2e-3, 1.0)
@@ -577,3 +583,74 @@ def max_pose_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
         float(np.linalg.norm(a[:, :2] - b[:, :2], axis=1).max()),
         float(np.abs(wrap_angle(a[:, 2] - b[:, 2])).max()),
     )
+
+
+FREE_RUN_RATES = (0.6, -0.4, 0.3)
+"""Initial joint rates [rad/s] of the zero-torque (energy-conserving) comparison run: 0.24 m
+of travel in 1 s, no singularity."""
+
+
+def heavier_platform(p: RRR3Params, factor: float = 1.1) -> RRR3Params:
+    """``p`` with the platform's mass times ``factor``: a deliberately wrong model that the
+    comparisons must be able to tell apart."""
+    return p.replace(masses=p.masses * np.array([1, 1, 1, 1, 1, 1, factor]))
+
+
+def mujoco_step_rate(p: RRR3Params | None = None, n_steps: int = 20000, **options) -> float:
+    """``mj_step`` calls per second [1/s] for the single 3-RRR MuJoCo model (default: RK4,
+    dt = 1 ms, the settings of :func:`~rrr3_gym.validation.mujoco_model.build_mjcf`), timed
+    over ``n_steps`` steps under a constant torque from the paper's start pose."""
+    p = RRR3Params() if p is None else p
+    if not (isinstance(n_steps, int) and n_steps > 0):
+        raise InvalidInputError(f"n_steps must be a positive int, got {n_steps!r}")
+    model = make_model(p, **options)
+    data = mujoco.MjData(model)
+    pose = np.asarray(PAPER_START_POSE)
+    set_state(model, data, p, inverse_kinematics(p, pose), np.zeros(3), pose)
+    data.ctrl[:] = [0.3, -0.3, 0.1]  # small: the robot must not reach a singularity
+    for _ in range(100):  # warm-up (first calls allocate)
+        mujoco.mj_step(model, data)
+    start = time.perf_counter()
+    for _ in range(n_steps):
+        mujoco.mj_step(model, data)
+    return n_steps / (time.perf_counter() - start)
+
+
+def acceleration_agreement(p: RRR3Params, n_states: int = 20, seed: int = 0) -> dict[str, float]:
+    """Max (and median) relative theta_ddot error of MuJoCo against forward_dynamics."""
+    from rrr3_gym.dynamics import forward_dynamics
+
+    states = paper_region_states(p, n_states, seed)
+    ours = forward_dynamics(p, states["theta"], states["theta_dot"], states["tau"], states["pose"])
+    heavy = heavier_platform(p)
+    out = {}
+    for closure in ("soft", "rigid"):
+        err = relative_errors(mujoco_accelerations(p, states, closure=closure), ours)
+        out[f"{closure}_max"], out[f"{closure}_median"] = float(err.max()), float(np.median(err))
+        wrong = relative_errors(
+            mujoco_accelerations(p, states, closure=closure, model_params=heavy), ours
+        )
+        out[f"{closure}_heavy_platform_min"] = float(wrong.min())
+    return out
+
+
+def trajectory_agreement(p: RRR3Params, torque, theta_dot0=(0.0, 0.0, 0.0)) -> dict[str, float]:
+    """Max pose difference over 1 s (MuJoCo vs Simulator), MuJoCo's closure gap and
+    relative energy drift (NaN when the run starts with no energy), and the pose difference
+    with a 10% heavier MuJoCo platform."""
+    ours = our_trajectory(p, torque, theta_dot0=theta_dot0)
+    run = mujoco_trajectory(p, torque, theta_dot0=theta_dot0)
+    heavy = heavier_platform(p)
+    wrong = mujoco_trajectory(p, torque, theta_dot0=theta_dot0, model_params=heavy)
+    position, orientation = max_pose_difference(run["pose"], ours)
+    energy = run["energy"]
+    return {
+        "position_m": position,
+        "orientation_rad": orientation,
+        "closure_gap_m": float(run["closure_gap"].max()),
+        "energy_drift_rel": (
+            float(np.abs(energy - energy[0]).max() / energy[0]) if energy[0] > 0 else np.nan
+        ),
+        "heavy_platform_position_m": max_pose_difference(wrong["pose"], ours)[0],
+        "travel_m": float(np.linalg.norm(np.ptp(ours[:, :2], axis=0))),
+    }
