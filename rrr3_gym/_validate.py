@@ -57,3 +57,12 @@ def broadcast_batches(named: dict[str, tuple[np.ndarray, tuple[int, ...]]], tail
 
 def _fmt(tail):
     return ", ".join(str(t) for t in tail)
+
+
+def triple_batches(**named):
+    """The named (..., 3) arguments (theta, pose, ...) as (N, 3) float arrays broadcast to
+    one batch, and the batch shape (:func:`as_batch`, :func:`broadcast_batches`)."""
+    return broadcast_batches(
+        {name: as_batch(name, value, (3,)) for name, value in named.items()},
+        [(3,)] * len(named),
+    )

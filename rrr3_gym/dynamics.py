@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from rrr3_gym import _kernels as K
-from rrr3_gym._validate import as_batch, broadcast_batches, check_params
+from rrr3_gym._validate import check_params, triple_batches
 from rrr3_gym.errors import DivergenceError, SingularityError
 from rrr3_gym.params import RRR3Params
 
@@ -29,16 +29,9 @@ __all__ = [
 ]
 
 
-def _prepare(p, theta, theta_dot, pose, extra=None):
+def _prepare(p, **named):
     p = check_params(p)
-    named = {
-        "theta": as_batch("theta", theta, (3,)),
-        "theta_dot": as_batch("theta_dot", theta_dot, (3,)),
-        "pose": as_batch("pose", pose, (3,)),
-    }
-    if extra is not None:
-        named[extra[0]] = as_batch(extra[0], extra[1], (3,))
-    arrays, batch = broadcast_batches(named, [(3,)] * len(named))
+    arrays, batch = triple_batches(**named)
     return p, arrays, batch
 
 
@@ -53,7 +46,7 @@ def noc_matrices(p: RRR3Params, theta, theta_dot, pose) -> tuple[np.ndarray, np.
     """The NOC matrix T (..., 21, 3) and its time derivative T_dot (..., 21, 3) (Eq. 1):
     rows 3b..3b+2 are body b's twist (omega [rad/s], v_x, v_y [m/s]) per unit joint rate,
     bodies 1-3 proximal, 4-6 distal, 7 platform."""
-    p, (th, thd, ps), batch = _prepare(p, theta, theta_dot, pose)
+    p, (th, thd, ps), batch = _prepare(p, theta=theta, theta_dot=theta_dot, pose=pose)
     n = len(th)
     T = np.empty((n, 21, 3))
     Td = np.empty((n, 21, 3))
@@ -71,7 +64,7 @@ def joint_space_dynamics(p: RRR3Params, theta, theta_dot, pose):
 
     ``pose`` (..., 3) must be the platform pose of ``theta`` (it fixes the assembly mode).
     Raises SingularityError at a parallel singularity."""
-    p, (th, thd, ps), batch = _prepare(p, theta, theta_dot, pose)
+    p, (th, thd, ps), batch = _prepare(p, theta=theta, theta_dot=theta_dot, pose=pose)
     n = len(th)
     M = np.empty((n, 3, 3))
     C = np.empty((n, 3, 3))
@@ -90,7 +83,7 @@ def forward_dynamics(p: RRR3Params, theta, theta_dot, tau, pose) -> np.ndarray:
 
     Raises SingularityError within the simulator's singularity thresholds
     (``_kernels.PARALLEL_SINGULAR_TOL``, ``SERIAL_SINGULAR_TOL``)."""
-    p, (th, thd, ps, tq), batch = _prepare(p, theta, theta_dot, pose, extra=("tau", tau))
+    p, (th, thd, ps, tq), batch = _prepare(p, theta=theta, theta_dot=theta_dot, pose=pose, tau=tau)
     n = len(th)
     out = np.empty((n, 3))
     status = np.zeros(n, dtype=np.int64)
@@ -110,13 +103,10 @@ def forward_dynamics(p: RRR3Params, theta, theta_dot, tau, pose) -> np.ndarray:
 
 
 def _health(p, th, ps):
-    M = np.empty((1, 3, 3))
-    C = np.empty((1, 3, 3))
-    G = np.empty((1, 3))
-    J = np.empty((1, 3, 3))
-    health = np.empty((1, 2))
-    K.dynamics_batch(p.packed(), th[None], np.zeros((1, 3)), ps[None], M, C, G, J, health)
-    return health[0, 0], health[0, 1]
+    """(parallel, serial) singularity measures of one state (``_kernels.health``)."""
+    pk = p.packed()
+    _, _, _, A, Bd = K.closure(pk, th, ps)
+    return K.health(pk, A, Bd)
 
 
 def kinetic_energy(p: RRR3Params, theta, theta_dot, pose) -> np.ndarray:

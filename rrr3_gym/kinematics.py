@@ -12,7 +12,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from rrr3_gym import _kernels as K
-from rrr3_gym._validate import as_batch, broadcast_batches, check_params
+from rrr3_gym._validate import as_batch, check_params, triple_batches
 from rrr3_gym.errors import (
     AssemblyModeError,
     InvalidInputError,
@@ -65,10 +65,7 @@ def inverse_kinematics(p: RRR3Params, pose) -> np.ndarray:
 def leg_points(p: RRR3Params, theta, pose) -> tuple[np.ndarray, np.ndarray]:
     """Elbows B_i and platform joints C_i, each (..., 3, 2) [m]."""
     p = check_params(p)
-    (th, ps), batch = broadcast_batches(
-        {"theta": as_batch("theta", theta, (3,)), "pose": as_batch("pose", pose, (3,))},
-        [(3,), (3,)],
-    )
+    (th, ps), batch = triple_batches(theta=theta, pose=pose)
     elbow = p.base + p.l1 * np.stack([np.cos(th), np.sin(th)], axis=-1)
     ang = ps[:, 2:3] + p.platform_angles
     joint = ps[:, None, :2] - p.l3 * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
@@ -104,10 +101,7 @@ def singularity_measures(p: RRR3Params, theta, pose) -> tuple[np.ndarray, np.nda
     - serial (type I): min_i |u_i . E (B_i - O_i)| / (l1 l2), the |sine| of the elbow angle.
     """
     p = check_params(p)
-    (th, ps), batch = broadcast_batches(
-        {"theta": as_batch("theta", theta, (3,)), "pose": as_batch("pose", pose, (3,))},
-        [(3,), (3,)],
-    )
+    (th, ps), batch = triple_batches(theta=theta, pose=pose)
     s, r, u = _closure_parts(p, th, ps)
     cross_ru = r[..., 0] * u[..., 1] - r[..., 1] * u[..., 0]
     A = np.concatenate([u, (cross_ru / p.l3)[..., None]], axis=-1)
@@ -122,10 +116,7 @@ def platform_jacobian(p: RRR3Params, theta, pose) -> np.ndarray:
     differentiated loop closures u_i . (dC_i - dB_i) = 0. Raises SingularityError at a
     parallel singularity (Hadamard ratio of A below ``_kernels.PARALLEL_SINGULAR_TOL``)."""
     p = check_params(p)
-    (th, ps), batch = broadcast_batches(
-        {"theta": as_batch("theta", theta, (3,)), "pose": as_batch("pose", pose, (3,))},
-        [(3,), (3,)],
-    )
+    (th, ps), batch = triple_batches(theta=theta, pose=pose)
     n = len(th)
     T = np.empty((n, 21, 3))
     Td = np.empty((n, 21, 3))
@@ -153,10 +144,7 @@ def forward_kinematics(p: RRR3Params, theta, guess) -> np.ndarray:
     Raises AssemblyModeError if ``theta`` admits no assembly at all.
     """
     p = check_params(p)
-    (th, gs), batch = broadcast_batches(
-        {"theta": as_batch("theta", theta, (3,)), "guess": as_batch("guess", guess, (3,))},
-        [(3,), (3,)],
-    )
+    (th, gs), batch = triple_batches(theta=theta, guess=guess)
     out = np.empty_like(gs)
     scale = np.array([1.0, 1.0, p.l3])  # compare angles as arc lengths at the platform joints
     for k in range(len(th)):
