@@ -235,7 +235,7 @@ class Harmonic(Disturbance):
             object.__setattr__(self, name, _vec3(name, getattr(self, name), unit))
 
     def _evaluate(self, t: np.ndarray) -> np.ndarray:
-        return self.offset + self.amplitude * np.sin(self.frequency * t[..., None] + self.phase)
+        return harmonic_torque(self.amplitude, self.frequency, self.phase, self.offset, t)
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -489,12 +489,9 @@ class Batched:
                 )
         self.disturbances = tuple(ds)
         self._harmonic = None
-        if all(isinstance(d, (Harmonic, Zero)) for d in ds):
-            h = [d if isinstance(d, Harmonic) else Harmonic(0.0) for d in ds]
-            self._harmonic = tuple(
-                np.stack([getattr(d, name) for d in h])
-                for name in ("amplitude", "frequency", "phase", "offset")
-            )
+        coefficients = [harmonic_coefficients(d) for d in ds]
+        if all(c is not None for c in coefficients):
+            self._harmonic = tuple(np.stack(coefficients).transpose(1, 0, 2))  # 4 x (n, 3)
 
     def __len__(self) -> int:
         return len(self.disturbances)
@@ -505,9 +502,26 @@ class Batched:
         if t.shape != (n,):
             raise InvalidInputError(f"t must be a scalar or shape ({n},) [s], got shape {t.shape}")
         if self._harmonic is not None:
-            amplitude, frequency, phase, offset = self._harmonic
-            return offset + amplitude * np.sin(frequency * t[:, None] + phase)
+            return harmonic_torque(*self._harmonic, t)
         return np.stack([d(ti) for d, ti in zip(self.disturbances, t, strict=True)])
+
+
+def harmonic_coefficients(d: Disturbance) -> np.ndarray | None:
+    """(4, 3) rows amplitude, frequency, phase, offset of a :class:`Harmonic` (zeros for
+    :class:`Zero`, which is the harmonic with no amplitude), None for any other disturbance:
+    what a batch needs to evaluate many of them in one :func:`harmonic_torque`."""
+    if isinstance(d, Harmonic):
+        return np.stack([d.amplitude, d.frequency, d.phase, d.offset])
+    if isinstance(d, Zero):
+        return np.zeros((4, 3))
+    return None
+
+
+def harmonic_torque(amplitude, frequency, phase, offset, t) -> np.ndarray:
+    """``offset + amplitude sin(frequency t + phase)`` [Nm] with a trailing joint axis added
+    to ``t`` [s]: coefficients (3,) and t (T,) give (T, 3); coefficients shaped for
+    broadcasting against ``t[..., None]`` give the batch's shape."""
+    return offset + amplitude * np.sin(frequency * t[..., None] + phase)
 
 
 def make_disturbance(spec=None, *, name: str = "disturbance") -> Disturbance:

@@ -29,7 +29,7 @@ import numpy as np
 from controllers import AFCAILConfig, AFCConfig, PIDGains
 from rrr3_gym import _kernels as K
 from rrr3_gym.closed_loop import joint_reference
-from rrr3_gym.disturbances import Harmonic, Zero, make_disturbance
+from rrr3_gym.disturbances import harmonic_coefficients, harmonic_torque, make_disturbance
 from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
@@ -360,11 +360,9 @@ class TrackingCore:
         t = (starts[:, None] + np.arange(self._chunk)) * self.dt  # (m, L) [s]
         harmonic = self._is_harmonic[idx]
         if np.any(harmonic):
-            h = self._harmonic[idx[harmonic]]
-            amplitude, frequency, phase, offset = (h[:, q, None, :] for q in range(4))
-            # the expression of Harmonic._evaluate, over robots and times at once
-            self.dist[idx[harmonic]] = offset + amplitude * np.sin(
-                frequency * t[harmonic][..., None] + phase
+            h = self._harmonic[idx[harmonic]]  # (m, 4, 3) against t (m, L): over robots and times
+            self.dist[idx[harmonic]] = harmonic_torque(
+                *(h[:, q, None, :] for q in range(4)), t[harmonic]
             )
         for k in np.flatnonzero(~harmonic):
             i = idx[k]
@@ -392,11 +390,10 @@ class TrackingCore:
             rng = rngs[k]
             d = self.disturbance_spec.sample(rng)
             self.disturbances[i] = d
-            self._is_harmonic[i] = isinstance(d, (Harmonic, Zero))
-            if isinstance(d, Harmonic):
-                self._harmonic[i] = (d.amplitude, d.frequency, d.phase, d.offset)
-            elif isinstance(d, Zero):
-                self._harmonic[i] = 0.0
+            coefficients = harmonic_coefficients(d)
+            self._is_harmonic[i] = coefficients is not None
+            if coefficients is not None:
+                self._harmonic[i] = coefficients
             if self.kind in (CK.KIND_AFC, CK.KIND_AFCAIL):
                 if isinstance(self._initial_inertia_spec, str):  # "random": a new draw
                     if restore[i]:
