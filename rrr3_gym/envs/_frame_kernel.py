@@ -147,6 +147,9 @@ OUT_SIZE = 24
 # flags
 F_FAILED, F_REF_REFILL, F_DIST_REFILL, F_BAD_ACTION = 0, 1, 2, 3
 FLAGS_SIZE = 4
+# per-robot bits of ``due``: its reference / disturbance chunk must be refilled before the
+# next frame
+DUE_REF, DUE_DIST = 1, 2
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
@@ -355,16 +358,20 @@ def _check_actions(action, istate, flags):
 
 
 @njit(**_JIT)
-def _refill_flags(ecfg, istate, ref, dist, flags):
+def _refill_flags(ecfg, istate, ref, dist, flags, due):
+    """``due`` bits of every running robot whose next frame (steps k .. k + fs) would read
+    past its reference or disturbance chunk, and flags[F_*_REFILL] if any robot's is set."""
     fs = int(ecfg[E_FS])
     for i in range(istate.shape[0]):
+        due[i] = 0
         if istate[i, I_STATUS] != STATUS_OK:
             continue
         k = istate[i, I_STEP]
-        # the next frame reads steps k .. k + fs
         if ecfg[E_REF_PERIODIC] == 0.0 and k + fs - istate[i, I_REF_START] >= ref.shape[1]:
+            due[i] |= DUE_REF
             flags[F_REF_REFILL] = 1
         if k + fs - istate[i, I_DIST_START] >= dist.shape[1]:
+            due[i] |= DUE_DIST
             flags[F_DIST_REFILL] = 1
 
 
@@ -386,7 +393,7 @@ def _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out
 
 
 @njit(**_JIT)
-def frame_batch(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, flags):
+def frame_batch(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, flags, due):
     """One agent step for every robot whose status is OK (others are skipped). Non-finite
     actions set flags[F_BAD_ACTION] and return before anything is changed."""
     for q in range(FLAGS_SIZE):
@@ -396,12 +403,12 @@ def frame_batch(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
     n = phys.shape[0]
     flags[F_FAILED] = _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
                                    out, 0, n)  # fmt: skip
-    _refill_flags(ecfg, istate, ref, dist, flags)
+    _refill_flags(ecfg, istate, ref, dist, flags, due)
 
 
 @njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
 def frame_batch_parallel(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
-                         flags, n_chunks):  # fmt: skip
+                         flags, due, n_chunks):  # fmt: skip
     """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks of whole
     lane blocks over the numba threads (bitwise the same result per robot: robots are
     independent)."""
@@ -417,7 +424,7 @@ def frame_batch_parallel(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, 
         failed[c] = _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
                                  out, lo, hi)  # fmt: skip
     flags[F_FAILED] = failed.sum()
-    _refill_flags(ecfg, istate, ref, dist, flags)
+    _refill_flags(ecfg, istate, ref, dist, flags, due)
 
 
 @njit(**_JIT)

@@ -278,6 +278,7 @@ class TrackingCore:
         self.obs = np.zeros((n, self.obs_size))
         self.out = np.zeros((n, FK.OUT_SIZE))
         self.flags = np.zeros(FK.FLAGS_SIZE, dtype=np.int64)
+        self._due = np.zeros(n, dtype=np.int8)  # FK.DUE_* bits, written by the kernel
         self._chunk = CHUNK_FRAMES * self.frame_skip + 1
         self.dist = np.zeros((n, self._chunk, 3))
         self.disturbances: list = [None] * n  # the concrete disturbance of each robot
@@ -421,7 +422,7 @@ class TrackingCore:
         Raises InvalidInputError for non-finite actions, changing nothing."""
         args = (
             self._pk, self.ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
-            self.dist, action, self.obs, self.out, self.flags,
+            self.dist, action, self.obs, self.out, self.flags, self._due,
         )  # fmt: skip
         threads = self._choose_threads() if self._adaptive else self._use_threads
         start = time.perf_counter() if self._adaptive else 0.0
@@ -438,18 +439,10 @@ class TrackingCore:
                 f"action must be finite (Box(-1, 1, (3,)); out-of-range values are clipped), "
                 f"got {np.asarray(action).tolist()}"
             )
-        if flags[FK.F_DIST_REFILL] or flags[FK.F_REF_REFILL]:
-            running = self.istate[:, FK.I_STATUS] == K.STATUS_OK
-            k = self.istate[:, FK.I_STEP]
-            if flags[FK.F_DIST_REFILL]:
-                due = running & (
-                    k + self.frame_skip - self.istate[:, FK.I_DIST_START] >= self._chunk
-                )
-                self._fill_disturbance(np.flatnonzero(due))
-            if flags[FK.F_REF_REFILL]:
-                length = self.ref.shape[1]
-                due = running & (k + self.frame_skip - self.istate[:, FK.I_REF_START] >= length)
-                self._fill_reference(np.flatnonzero(due))
+        if flags[FK.F_DIST_REFILL]:
+            self._fill_disturbance(np.flatnonzero(self._due & FK.DUE_DIST))
+        if flags[FK.F_REF_REFILL]:
+            self._fill_reference(np.flatnonzero(self._due & FK.DUE_REF))
         return int(flags[FK.F_FAILED])
 
     def _choose_threads(self) -> bool:
