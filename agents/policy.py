@@ -41,7 +41,7 @@ RUN_FILES = {
 }
 """File names of a run folder (the part :func:`load_policy` reads)."""
 
-_APPLIED = next(slice(s, s + n) for name, s, n, _, _ in FK.OBS_FIELDS if name == "applied_torque")
+_APPLIED = FK.OBS_SLICES["applied_torque"][0]
 
 
 def startup_gate(raw_obs: np.ndarray, actions: np.ndarray) -> np.ndarray:

@@ -34,12 +34,10 @@ __all__ = ["ScriptedPolicy", "CONTROLLERS"]
 
 CONTROLLERS = ("pid", "afc", "afcail")
 
-_FIELDS = {name: (start, size, scale) for name, start, size, scale, _ in FK.OBS_FIELDS}
-
 
 def _field(obs: np.ndarray, name: str) -> np.ndarray:
-    start, size, scale = _FIELDS[name]
-    return obs[:, start : start + size] * scale
+    where, scale = FK.OBS_SLICES[name]
+    return obs[:, where] * scale
 
 
 class ScriptedPolicy:

@@ -21,8 +21,6 @@ documented in :mod:`controllers.afc` and :mod:`controllers.afcail`. ``simulate``
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,6 +30,8 @@ import numpy as np
 
 from controllers import AFC, AFCAIL, PID, AFCAILConfig
 from rrr3_gym import RRR3Params
+from rrr3_gym._cli import parse_args as parse_dataclass_args
+from rrr3_gym._cli import write_json
 from rrr3_gym.closed_loop import run_closed_loop, summarize
 from rrr3_gym.disturbances import RETRIGGER_TIME
 from rrr3_gym.trajectories import PAPER, Pulsating, Trajectory
@@ -796,15 +796,7 @@ def write_report(claims: list[dict], table: list[dict], figures: list[Path], out
         lines += [f"![{p.stem}]({p.name})" for p in figures]
     (out / "claims.md").write_text("\n".join(lines) + "\n")
     payload = {"claims": claims, "metrics": table}
-    (out / "claims.json").write_text(json.dumps(payload, indent=2, default=_json_default) + "\n")
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    raise TypeError(f"not JSON serializable: {type(value).__name__}")
+    write_json(out / "claims.json", payload)
 
 
 def main(args: Args, results: dict | None = None) -> dict:
@@ -827,21 +819,8 @@ def main(args: Args, results: dict | None = None) -> dict:
 
 
 def parse_args(argv=None) -> Args:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=Args.out, help=_field_doc("out"))
-    parser.add_argument(
-        "--no-figures", dest="figures", action="store_false", help=_field_doc("figures")
-    )
-    return Args(**vars(parser.parse_args(argv)))
-
-
-def _field_doc(name: str) -> str:
-    # The field docstrings above are the --help text (read from the source, CleanRL-style).
-    import inspect
-
-    source = inspect.getsource(Args)
-    after = source.split(f"    {name}:", 1)[1]
-    return after.split('"""')[1]
+    """Args from the command line; the field docstrings above are the --help text."""
+    return parse_dataclass_args(Args, argv, __doc__.split("\n\n")[0])
 
 
 if __name__ == "__main__":

@@ -99,6 +99,11 @@ OBS_FIELDS = (
     ("IN", 26, 3, INERTIA_SCALE, "kg m^2"),
     ("learning", 29, 1, 1.0, "-"),
 )
+OBS_SLICES = {
+    name: (slice(start, start + size), scale) for name, start, size, scale, _ in OBS_FIELDS
+}
+"""Observation field name -> (its slice of the observation, its scale): raw value =
+obs[..., slice] * scale."""
 OBS_BASE_SIZE = 23  # every mode
 OBS_PID_SIZE = 26  # + PID integral
 OBS_AFC_SIZE = 30  # + IN, learning
