@@ -241,14 +241,8 @@ def _replay(env_kwargs: dict, seed: int, actions, agent_errors) -> list[EpisodeT
     steps = max(len(a) for a in actions)
     act = np.zeros((n, 3))
     total = steps * frame_skip
-    rec = {
-        "pose": np.full((total, n, 3), np.nan),
-        "pose_d": np.full((total, n, 3), np.nan),
-        "position_error": np.full((total, n), np.nan),
-        "orientation_error": np.full((total, n), np.nan),
-        "joint_error": np.full((total, n, 3), np.nan),
-        "torque": np.full((total, n, 3), np.nan),
-    }
+    hist = np.empty((total, n, FK.OUT_SIZE))  # the core's out rows at every physics step
+    valid = np.zeros((total, n), dtype=bool)  # ... where the robot was still in its episode
     alive = np.ones(n, dtype=bool)
     for k in range(steps):
         for i in range(n):
@@ -260,17 +254,11 @@ def _replay(env_kwargs: dict, seed: int, actions, agent_errors) -> list[EpisodeT
             running = alive & (core.status == 0)
             core.step(act)
             q = k * frame_skip + s
-            out = core.out
-            ok = running & (core.status == 0)
-            rec["pose"][q, ok] = out[ok, FK.O_POSE : FK.O_POSE + 3]
-            rec["pose_d"][q, ok] = out[ok, FK.O_POSE_D : FK.O_POSE_D + 3]
-            rec["position_error"][q, ok] = out[ok, FK.O_POSITION_ERROR]
-            rec["orientation_error"][q, ok] = out[ok, FK.O_ORIENTATION_ERROR]
-            rec["joint_error"][q, ok] = out[ok, FK.O_JOINT_ERROR : FK.O_JOINT_ERROR + 3]
-            rec["torque"][q, ok] = out[ok, FK.O_TORQUE : FK.O_TORQUE + 3]
+            hist[q] = core.out
+            valid[q] = running & (core.status == 0)
         for i in np.flatnonzero(alive & (core.status == 0)):
             e_env = agent_errors[i][k]
-            e_replay = rec["position_error"][(k + 1) * frame_skip - 1, i]
+            e_replay = hist[(k + 1) * frame_skip - 1, i, FK.O_POSITION_ERROR]
             if not abs(e_env - e_replay) <= 1e-9:
                 raise RuntimeError(
                     f"replay of episode {i} (seed {seed + i}) left the episode at agent step "
@@ -279,16 +267,16 @@ def _replay(env_kwargs: dict, seed: int, actions, agent_errors) -> list[EpisodeT
     dt = core.dt
     traces = []
     for i in range(n):
-        valid = ~np.isnan(rec["position_error"][:, i])
+        out = hist[valid[:, i], i]
         traces.append(
             EpisodeTrace(
-                t=(np.arange(total) + 1)[valid] * dt,
-                pose=rec["pose"][valid, i],
-                pose_d=rec["pose_d"][valid, i],
-                position_error=rec["position_error"][valid, i],
-                orientation_error=rec["orientation_error"][valid, i],
-                joint_error=rec["joint_error"][valid, i],
-                torque=rec["torque"][valid, i],
+                t=(np.arange(total) + 1)[valid[:, i]] * dt,
+                pose=out[:, FK.O_POSE : FK.O_POSE + 3],
+                pose_d=out[:, FK.O_POSE_D : FK.O_POSE_D + 3],
+                position_error=out[:, FK.O_POSITION_ERROR],
+                orientation_error=out[:, FK.O_ORIENTATION_ERROR],
+                joint_error=out[:, FK.O_JOINT_ERROR : FK.O_JOINT_ERROR + 3],
+                torque=out[:, FK.O_TORQUE : FK.O_TORQUE + 3],
                 actions=np.array(actions[i]),
                 reward=math.nan,
             )
