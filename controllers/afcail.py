@@ -219,8 +219,16 @@ class AFCAIL(AFC):
         self._initial = self._inertia.copy()
         self._learning = np.ones(self._n, dtype=bool)
         self._updates = np.zeros(self._n, dtype=np.int64)
-        self._clear_interval(np.ones(self._n, dtype=bool))
-        self._clear_memory(np.ones(self._n, dtype=bool))
+        # interval accumulators (cleared at the end of each learning interval)
+        self._elapsed = np.zeros(self._n)  # [s] time in the current interval
+        self._sq_error = np.zeros((self._n, 3))  # sum e^2 dt [rad^2 s]
+        self._goal_peak = np.zeros(self._n)  # max goal measure in the interval
+        self._goal_sq = np.zeros(self._n)  # sum measure^2 dt
+        # memory of Eq. 13's integral and derivative terms
+        self._te_sum = np.zeros((self._n, 3))  # interval mode: sum_j TE_j [rad]
+        self._te_prev = np.zeros((self._n, 3))
+        self._has_prev = np.zeros(self._n, dtype=bool)
+        self._error_integral = np.zeros((self._n, 3))  # literal: int e dt [rad s]
 
     # --- state ------------------------------------------------------------------------------
 
@@ -253,11 +261,6 @@ class AFCAIL(AFC):
         self._clear_memory(m)
 
     def _clear_interval(self, m: np.ndarray) -> None:
-        if not hasattr(self, "_elapsed"):
-            self._elapsed = np.zeros(self._n)  # [s] time in the current interval
-            self._sq_error = np.zeros((self._n, 3))  # sum e^2 dt [rad^2 s]
-            self._goal_peak = np.zeros(self._n)  # max goal measure in the interval
-            self._goal_sq = np.zeros(self._n)  # sum measure^2 dt
         self._elapsed[m] = 0.0
         self._sq_error[m] = 0.0
         self._goal_peak[m] = 0.0
@@ -265,11 +268,6 @@ class AFCAIL(AFC):
 
     def _clear_memory(self, m: np.ndarray) -> None:
         """Integral/derivative memory of Eq. 13 (cleared when learning stops or restarts)."""
-        if not hasattr(self, "_te_sum"):
-            self._te_sum = np.zeros((self._n, 3))  # interval mode: sum_j TE_j [rad]
-            self._te_prev = np.zeros((self._n, 3))
-            self._has_prev = np.zeros(self._n, dtype=bool)
-            self._error_integral = np.zeros((self._n, 3))  # literal: int e dt [rad s]
         self._te_sum[m] = 0.0
         self._te_prev[m] = 0.0
         self._has_prev[m] = False
@@ -321,7 +319,7 @@ class AFCAIL(AFC):
         idx = np.flatnonzero(closing)
         stop, learn = idx[within], idx[~within]
         self._learning[stop] = False
-        self._clear_memory(np.isin(np.arange(self._n), stop))
+        self._clear_memory(stop)
         if learn.size:
             te_learn = te[~within]
             self._te_sum[learn] += te_learn
@@ -341,7 +339,7 @@ class AFCAIL(AFC):
         cfg = self.config
         self._error_integral += error * dt[:, None]
         learn = measure > cfg.goal
-        self._learning = learn.copy()
+        self._learning = learn
         step = cfg.phi * error + cfg.psi * self._error_integral + cfg.gamma * rate_error
         if cfg.mode == "continuous":
             step = step * dt[:, None]
