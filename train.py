@@ -169,8 +169,9 @@ def check_args(args: Args) -> None:
         args.startup_gate = False  # the gate concerns residuals on a base controller
 
 
-def main(args: Args) -> dict:
-    """Train (or resume), save the run folder, evaluate and return the comparison dict."""
+def main(args: Args, callbacks=()) -> dict:
+    """Train (or resume), save the run folder, evaluate and return the comparison dict.
+    ``callbacks``: more SB3 callbacks for ``model.learn`` (e.g. a sweep's reporter)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import CheckpointCallback
@@ -266,7 +267,7 @@ def main(args: Args) -> dict:
     if remaining > 0:
         model.learn(
             remaining,
-            callback=[eval_callback, checkpoints],
+            callback=[eval_callback, checkpoints, *callbacks],
             progress_bar=args.progress_bar,
             reset_num_timesteps=args.resume is None,
             tb_log_name="ppo",

@@ -32,22 +32,31 @@ __all__ = [
 __version__ = "0.1.0"
 
 
+TASKS = {None: "RRR3Track-v0", "pid": "RRR3TrackPID-v0", "afc": "RRR3TrackAFC-v0",
+         "afcail": "RRR3TrackAFCAIL-v0"}
+"""Registered id of each task: the torque action (``None``) and a residual on each base
+controller. Each id has fixed spaces (its controller is part of the registration)."""
+
+
 def _register_envs() -> None:
-    """``RRR3Track-v0`` (single env) with its native batched form for ``gym.make_vec``."""
+    """One id per task (:data:`TASKS`), each with its native batched form for
+    ``gym.make_vec``."""
     from gymnasium.envs.registration import register, registry
 
-    if "RRR3Track-v0" in registry:  # importlib.reload must not warn about re-registration
-        return
-    register(
-        id="RRR3Track-v0",
-        entry_point="rrr3_gym.envs.rrr3_track:RRR3TrackEnv",
-        vector_entry_point="rrr3_gym.envs.vector:RRR3TrackVectorEnv",
-        # one 5 s period of the paper's path at frame_skip = 10, dt = 1 ms
-        max_episode_steps=500,
-        # the env enforces reset-before-step itself, raising ResetNeededError (a ValueError
-        # and a gymnasium ResetNeeded) instead of the wrapper's plain ResetNeeded
-        order_enforce=False,
-    )
+    for controller, env_id in TASKS.items():
+        if env_id in registry:  # importlib.reload must not warn about re-registration
+            continue
+        register(
+            id=env_id,
+            entry_point="rrr3_gym.envs.rrr3_track:RRR3TrackEnv",
+            vector_entry_point="rrr3_gym.envs.vector:RRR3TrackVectorEnv",
+            # one 5 s period of the paper's path at frame_skip = 10, dt = 1 ms
+            max_episode_steps=500,
+            # the env enforces reset-before-step itself, raising ResetNeededError (a
+            # ValueError and a gymnasium ResetNeeded) instead of the wrapper's plain ResetNeeded
+            order_enforce=False,
+            kwargs={} if controller is None else {"controller": controller},
+        )
 
 
 _register_envs()
