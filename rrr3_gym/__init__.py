@@ -32,10 +32,23 @@ __all__ = [
 __version__ = "0.1.0"
 
 
-TASKS = {None: "RRR3Track-v0", "pid": "RRR3TrackPID-v0", "afc": "RRR3TrackAFC-v0",
-         "afcail": "RRR3TrackAFCAIL-v0"}
+TASKS = {
+    None: "RRR3Track-v0",
+    "pid": "RRR3TrackPID-v0",
+    "afc": "RRR3TrackAFC-v0",
+    "afcail": "RRR3TrackAFCAIL-v0",
+}
 """Registered id of each task: the torque action (``None``) and a residual on each base
-controller. Each id has fixed spaces (its controller is part of the registration)."""
+controller. Each id has fixed spaces: a per-base id passes ``task=<base>`` to the env, which
+then runs that controller (``controller=`` may repeat it; another value is an error).
+``RRR3Track-v0`` still takes any ``controller=`` (compatibility; its spaces then follow)."""
+
+REWARD_THRESHOLD = 462.73
+"""``spec.reward_threshold`` of every id: the best return of the paper's controllers over
+one default episode (500 steps, seed 0, the paper's disturbance), here AFC's 462.7261
+(AFCAIL 458.9119, PID 120.2116; zero residual on each base id). The reward is the same in
+every mode, so one number serves every id: an agent above it beats every controller of the
+paper. Recomputed by ``tests/test_conformance.py``."""
 
 
 def _register_envs() -> None:
@@ -43,19 +56,20 @@ def _register_envs() -> None:
     ``gym.make_vec``."""
     from gymnasium.envs.registration import register, registry
 
-    for controller, env_id in TASKS.items():
+    for base, env_id in TASKS.items():
         if env_id in registry:  # importlib.reload must not warn about re-registration
             continue
         register(
             id=env_id,
             entry_point="rrr3_gym.envs.rrr3_track:RRR3TrackEnv",
             vector_entry_point="rrr3_gym.envs.vector:RRR3TrackVectorEnv",
+            reward_threshold=REWARD_THRESHOLD,
             # one 5 s period of the paper's path at frame_skip = 10, dt = 1 ms
             max_episode_steps=500,
             # the env enforces reset-before-step itself, raising ResetNeededError (a
             # ValueError and a gymnasium ResetNeeded) instead of the wrapper's plain ResetNeeded
             order_enforce=False,
-            kwargs={} if controller is None else {"controller": controller},
+            kwargs={} if base is None else {"task": base},
         )
 
 

@@ -18,12 +18,23 @@ only updates its artists per frame; :func:`render_frame` is the one-shot form.
 
 from __future__ import annotations
 
+import os
+import sys
+import time
+
 import numpy as np
 
 from rrr3_gym.errors import InvalidInputError, RRR3Error
 from rrr3_gym.params import RRR3Params
 
-__all__ = ["Renderer", "render_frame", "HumanWindow", "DisplayUnavailableError", "default_view"]
+__all__ = [
+    "Renderer",
+    "render_frame",
+    "HumanWindow",
+    "DisplayUnavailableError",
+    "default_view",
+    "display_available",
+]
 
 _VIEW_MARGIN = 0.05  # [m] around the envelope of the elbows
 
@@ -302,12 +313,33 @@ def _non_interactive_backends() -> set[str]:
         return {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
 
 
+_NON_INTERACTIVE = {"agg", "cairo", "pdf", "pgf", "ps", "svg", "template"}
+
+
+def display_available() -> bool:
+    """Whether a ``"human"`` window can plausibly open, without importing matplotlib:
+    False when the matplotlib backend (already chosen, or ``MPLBACKEND``) is
+    non-interactive, or, on Linux and the BSDs, when neither ``DISPLAY`` nor
+    ``WAYLAND_DISPLAY`` is set. :class:`HumanWindow` makes the final check."""
+    backend = None
+    if "matplotlib" in sys.modules:
+        backend = sys.modules["matplotlib"].rcParams._get_backend_or_none()
+    backend = (backend or os.environ.get("MPLBACKEND", "")).lower()
+    if backend:
+        return backend not in _NON_INTERACTIVE
+    if sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
 class HumanWindow:
     """Shows frames in an interactive matplotlib window (``render_mode="human"``).
 
     Args:
         title: window title.
-        fps: frames per second to pace the display at (``None``: as fast as possible).
+        fps: frames per second to pace the display at, against the wall clock (a frame is
+            shown no earlier than 1 / fps after the previous one; drawing time counts);
+            ``None``: as fast as possible.
 
     Raises:
         DisplayUnavailableError: matplotlib has only a non-interactive backend (no display,
@@ -333,6 +365,7 @@ class HumanWindow:
         self.fps = fps
         self._fig = None
         self._image = None
+        self._due = 0.0  # time.perf_counter() at which the next frame may be shown
 
     def show(self, frame: np.ndarray) -> None:
         """Display a (H, W, 3) uint8 frame, (re)opening the window if it was closed."""
@@ -347,7 +380,11 @@ class HumanWindow:
         else:
             self._image.set_data(frame)
         self._fig.canvas.draw_idle()
-        plt.pause(1.0 / self.fps if self.fps else 1e-3)
+        # plt.pause runs the GUI's event loop (drawing happens there): at least 1 ms
+        now = time.perf_counter()
+        plt.pause(max(self._due - now, 1e-3))
+        if self.fps:
+            self._due = max(self._due, now) + 1.0 / self.fps
 
     def close(self) -> None:
         """Close the window (idempotent)."""

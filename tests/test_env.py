@@ -22,6 +22,7 @@ from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.disturbances import Harmonic, Sum, Zero
 from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs import rrr3_track
 from rrr3_gym.envs.core import TrackingCore, TrackingReward
 from rrr3_gym.envs.rrr3_track import RRR3TrackEnv
 from rrr3_gym.trajectories import PAPER as PAPER_PATH
@@ -51,7 +52,7 @@ def test_registered_on_import_and_by_module_prefix():
     env = gym.make("rrr3_gym:RRR3Track-v0")
     assert isinstance(env.unwrapped, RRR3TrackEnv)
     assert env.spec.max_episode_steps == 500
-    assert env.unwrapped.frame_skip * env.unwrapped.dt * 500 == pytest.approx(5.0)  # one period
+    assert env.unwrapped.dt * 500 == pytest.approx(5.0)  # one period (dt: the agent step)
 
 
 @pytest.mark.parametrize("controller", MODES)
@@ -387,7 +388,7 @@ def test_wrong_types_and_unknown_kwargs_raise_type_errors():
     with pytest.raises(TypeError, match="params must be a RRR3Params"):
         make(params="paper")
     with pytest.raises(TypeError, match="pid_gains must be a PIDGains"):
-        make(controller="pid", pid_gains={"kp": 1.0})
+        make(controller="pid", pid_gains=1.0)  # (a dict of its fields is accepted)
     with pytest.raises(TypeError, match="parallel"):
         RRR3TrackEnv(parallel=True)
 
@@ -446,7 +447,10 @@ def test_docstring_argument_defaults_match_the_code():
         if p.default is not inspect.Parameter.empty and n != "parallel"
     }
     env_sig = inspect.signature(RRR3TrackEnv.__init__).parameters
-    defaults["controller"] = env_sig["controller"].default
+    # left out, controller is the id's base (``task``), else None (the torque action)
+    assert env_sig["controller"].default is rrr3_track._NOT_GIVEN
+    defaults["controller"] = None
+    defaults["task"] = env_sig["task"].default
     defaults["render_mode"] = env_sig["render_mode"].default
     assert documented == defaults
 

@@ -2,24 +2,164 @@
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import inspect
+import json
 import numbers
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
+from controllers import AFCAILConfig, AFCConfig, PIDGains
 from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs.core import TrackingCore
+from rrr3_gym.envs.core import TrackingCore, TrackingReward
 from rrr3_gym.errors import InvalidInputError, ResetNeededError
+from rrr3_gym.params import RRR3Params
 
-__all__ = ["RRR3TrackEnv", "RENDER_SIZE"]
+__all__ = ["RRR3TrackEnv", "RRR3EnvSpec", "RENDER_SIZE", "HUMAN_FPS"]
 
 RENDER_SIZE = (480, 480)
 """(width, height) of rendered frames [pixels]."""
+HUMAN_FPS = 25.0
+"""[frames/s] target rate of the ``"human"`` window: drawing one 480 x 480 frame takes
+~30-40 ms, so the window shows every k-th agent step, k = round(agent rate / HUMAN_FPS)
+(k = 4 at 100 Hz), paced to the wall clock; ``metadata["render_fps"]`` of a human-mode env
+is the rate it shows (agent rate / k)."""
+
+_NOT_GIVEN = object()  # ``controller`` left out (a per-base id then fills in its own)
+_CONFIG_TYPES = {
+    "params": RRR3Params,
+    "pid_gains": PIDGains,
+    "afc_config": AFCConfig,
+    "afcail_config": AFCAILConfig,
+    "reward": TrackingReward,
+}
+"""Options that take a dataclass and also accept the dict of its fields (what
+``spec.to_json()`` stores; ``EnvSpec.from_json`` gives the dict back)."""
+_OPTIONS = tuple(
+    name
+    for name in inspect.signature(TrackingCore.__init__).parameters
+    if name not in ("self", "num_envs", "controller", "parallel")
+)
+"""Keyword arguments the envs pass on to :class:`TrackingCore`."""
 
 
-class RRR3TrackEnv(gym.Env):
+class _EnvConventions:
+    """What both envs share beyond the core: copies that are independent envs, and a
+    ``spec`` whose kwargs are JSON-friendly.
+
+    The whole state lives in the core's arrays and numpy generators, so a deepcopy or a
+    pickle continues bitwise as the original would. The matplotlib figure of
+    ``rgb_array`` and the window of ``human`` mode cannot travel: a copy drops them and
+    opens its own at its first frame. ``copy.copy`` is a deepcopy too: a shallow copy would
+    drive the original's core (two envs stepping one robot)."""
+
+    _spec = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        if "_window" in state:
+            state["_window"] = None
+        return state
+
+    def __copy__(self):
+        return copy.deepcopy(self)
+
+    @property
+    def spec(self):
+        """The registration this env was made from (``gym.make`` sets it), with the
+        dataclass options (``params=RRR3Params(...)``, the controllers' configs,
+        ``reward``) as dicts of their fields and arrays as lists, so that
+        ``spec.to_json()`` works and ``gym.make(EnvSpec.from_json(...))`` rebuilds the env.
+        A disturbance or trajectory given as an object or callable has no JSON form:
+        ``to_json`` then raises InvalidInputError naming it (pass it by name instead)."""
+        return self._spec
+
+    @spec.setter
+    def spec(self, value) -> None:
+        if value is not None:
+            fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value) if f.init}
+            fields["kwargs"] = {k: _jsonable(v) for k, v in value.kwargs.items()}
+            value = RRR3EnvSpec(**fields)
+        self._spec = value
+
+
+class RRR3EnvSpec(EnvSpec):
+    """Gymnasium's ``EnvSpec`` whose ``to_json`` names the kwargs that have no JSON form
+    (instead of ``json``'s bare TypeError)."""
+
+    def to_json(self) -> str:
+        bad = []
+        for key, value in self.kwargs.items():
+            try:
+                json.dumps(value)
+            except (TypeError, ValueError):
+                bad.append(key)
+        if bad:
+            raise InvalidInputError(
+                f"spec.to_json(): kwargs {bad} of {self.id} have no JSON form (objects or "
+                "callables); pass disturbance and trajectory by name, RRR3Params and the "
+                "controllers' configs as such (they are stored as dicts), arrays as arrays"
+            )
+        return super().to_json()
+
+
+def _jsonable(value):
+    if isinstance(value, RRR3Params):
+        return value.to_dict()
+    if isinstance(value, tuple(_CONFIG_TYPES.values())):
+        return json_friendly(dataclasses.asdict(value))
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
+def json_friendly(d: dict) -> dict:
+    """Tuples as lists (what a JSON round trip gives back)."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+def env_options(cls_name: str, controller, task, options: dict) -> tuple[object, dict]:
+    """The controller and the core's keyword arguments of an env ``cls_name`` made with
+    ``controller``, ``task`` (the base a per-base id fixes, or None) and ``options``.
+    Unknown keywords raise TypeError naming ``cls_name``; dicts of a dataclass option's
+    fields become the dataclass."""
+    from rrr3_gym import TASKS
+
+    unknown = sorted(set(options) - set(_OPTIONS))
+    if unknown:
+        raise TypeError(
+            f"{cls_name} got unexpected keyword argument(s) {unknown}; accepted: "
+            f"['controller', 'task', 'render_mode', {', '.join(map(repr, _OPTIONS))}]"
+        )
+    if task is not None:
+        if not isinstance(task, str) or task not in TASKS:
+            bases = [k for k in TASKS if k is not None]
+            raise InvalidInputError(f"task must be None or one of {bases}, got {task!r}")
+        if controller is _NOT_GIVEN:
+            controller = task
+        elif controller != task:
+            other = TASKS.get(controller) if isinstance(controller, (str, type(None))) else None
+            hint = f" (that task is {other})" if other else ""
+            raise InvalidInputError(
+                f"{TASKS[task]} runs controller={task!r}; got controller={controller!r}"
+                f"{hint}. RRR3Track-v0 takes any controller=."
+            )
+    elif controller is _NOT_GIVEN:
+        controller = None
+    options = dict(options)
+    for name, cls in _CONFIG_TYPES.items():
+        if isinstance(options.get(name), dict):
+            options[name] = cls(**options[name])
+    return controller, options
+
+
+class RRR3TrackEnv(_EnvConventions, gym.Env):
     """
     ## Description
 
@@ -28,18 +168,23 @@ class RRR3TrackEnv(gym.Env):
     the pulsating path of the paper, x = 0.6 - 0.1 cos(0.4 pi t), y = 0.3 - 0.1 sin(2 pi t)
     [m] at the constant orientation phi_d = -pi/2 (Eqs. 14-15, SPEC §1), under the
     disturbance torque 15 sin(t) Nm on each joint (Section 4). The robot is simulated
-    exactly (Natural Orthogonal Complement dynamics, Eqs. 5-8; RK4 at `dt` = 1 ms, the
-    pose re-solved at every stage, so the closed chain never drifts).
+    exactly (Natural Orthogonal Complement dynamics, Eqs. 5-8; RK4 at `physics_dt` = 1 ms,
+    the pose re-solved at every stage, so the closed chain never drifts).
 
-    Two kinds of task, by `controller`:
+    One registered id per task (`rrr3_gym.TASKS`), each with fixed spaces:
 
-    - `controller=None`: the action is the joint torque.
-    - `controller="pid"`, `"afc"` or `"afcail"`: the base controller of the paper (PID,
-      Section 3.1; AFC, Eqs. 9-11; AFCAIL, Eq. 13, see `controllers/`) runs at every
-      physics step and the action adds a residual torque. A zero action reproduces the base
-      controller exactly (the same loop as `rrr3_gym.closed_loop.run_closed_loop`).
+    - `RRR3Track-v0` (`controller=None`): the action is the joint torque.
+    - `RRR3TrackPID-v0`, `RRR3TrackAFC-v0`, `RRR3TrackAFCAIL-v0` (`task="pid"`, ...): the
+      base controller of the paper (PID, Section 3.1; AFC, Eqs. 9-11; AFCAIL, Eq. 13, see
+      `controllers/`) runs at every physics step and the action adds a residual torque. A
+      zero action reproduces the base controller exactly (the same loop as
+      `rrr3_gym.closed_loop.run_closed_loop`). `controller=` may repeat the id's base;
+      another value raises `InvalidInputError`. `RRR3Track-v0` still takes any
+      `controller=` (then its spaces are that task's).
 
-    One agent step is `frame_skip` physics steps (default 10, i.e. 100 Hz). Per physics
+    One agent step is `frame_skip` physics steps (default 10, i.e. 100 Hz): `env.dt` is
+    that agent step [s] (Gymnasium's convention, as MuJoCo's `timestep * frame_skip`) and
+    `env.physics_dt` the integration step [s] (the `dt=` argument). Per physics
     step k (t_k = k dt): the joint acceleration is *measured* under the torque applied in
     the previous step plus the disturbance d(t_k) (the accelerometer reading AFC uses; its
     one-sample delay breaks the algebraic loop), the base controller computes its torque
@@ -145,14 +290,15 @@ class RRR3TrackEnv(gym.Env):
 
     | argument | default | unit | meaning |
     |----------|---------|------|---------|
-    | `controller` | `None` | | `None` (torque action), `"pid"`, `"afc"` or `"afcail"` |
+    | `controller` | `None` | | `None` (torque action), `"pid"`, `"afc"` or `"afcail"`; left out: the id's `task` |
+    | `task` | `None` | | the base a per-base id fixes (its registration passes it); `controller=` must then agree |
     | `residual_scale` | `None` | Nm | residual torque per action unit (base controllers only); `None`: 10 |
     | `action_scale` | `None` | Nm | torque per action unit (`controller=None` only); `None`: 100 |
     | `frame_skip` | `10` | | physics steps per agent step |
-    | `dt` | `0.001` | s | physics step (the paper's 1 ms loop) |
+    | `dt` | `0.001` | s | physics step (the paper's 1 ms loop; `env.physics_dt`; `env.dt` is the agent step) |
     | `disturbance` | `"paper"` | Nm | a name of `rrr3_gym.disturbances.NAMES`, a `Disturbance` (a random one, e.g. `"random"` or `HarmonicRange(...)`, is sampled at each reset), or a callable `d(t) -> (3,)` (a pure function of t: it is evaluated ahead in chunks) |
     | `trajectory` | `"paper"` | | a name of `rrr3_gym.trajectories.NAMES` or an object with `pose`, `velocity`, `acceleration(t)` |
-    | `params` | `None` | | an `RRR3Params` for the simulated robot (`None`: the paper's) |
+    | `params` | `None` | | an `RRR3Params` for the simulated robot, or a dict of its fields (`None`: the paper's) |
     | `start` | `"rest"` | | `"rest"` or `"reference"` (Starting State) |
     | `reward` | `None` | | a `TrackingReward` or a dict of its fields (`None`: the defaults above) |
     | `pid_gains` | `None` | | `controllers.PIDGains` of the base controller (`None`: the paper's) |
@@ -160,9 +306,14 @@ class RRR3TrackEnv(gym.Env):
     | `afcail_config` | `None` | | `controllers.AFCAILConfig` (learning law of `"afcail"`) |
     | `initial_inertia` | `None` | kg m^2 | IN at the start: `None` (from the config), a (3,) array, or `"random"` (`"afcail"`: uniform in `afcail_config.random_range`, drawn from `np_random` at reset) |
     | `keep_learned_inertia` | `None` | | learning memory that survives episodes: `True` keeps AFCAIL's learned IN across resets (`reset(options={"reset_learning": True})` forgets it); `None`: `afcail_config.keep_learned_inertia` (False) |
-    | `render_mode` | `None` | | `None`, `"rgb_array"` or `"human"` |
+    | `render_mode` | `None` | | `None`, `"rgb_array"` (a frame per agent step, `render_fps` = 1 / dt) or `"human"` (a window showing every k-th step, `render_fps` = 1 / (k dt) ~ `HUMAN_FPS`; `metadata["render_modes"]` lists it only where a display is available) |
 
-    Unknown arguments raise `TypeError`; bad values raise a `ValueError` that says what is
+    `pid_gains`, `afc_config`, `afcail_config` and `reward` also accept a dict of their
+    fields (what `spec.to_json()` stores). Copies (`copy`, `deepcopy`, `pickle`,
+    `cloudpickle`) are independent envs that continue bitwise as the original would; a
+    copy opens its own figure or window at its first frame.
+
+    Unknown arguments raise `TypeError` (naming this class); bad values raise a `ValueError` that says what is
     accepted, and so do a controller's options in a mode that does not run it (e.g.
     `pid_gains` or `residual_scale` with `controller=None`, `action_scale` with a base
     controller). `reset(options=...)` accepts `{"reset_learning": bool}`; a seed is None or an
@@ -178,12 +329,13 @@ class RRR3TrackEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version; one id per task, `dt` the agent step (`physics_dt` the
+      integration step).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
 
-    def __init__(self, controller=None, *, render_mode=None, **options) -> None:
+    def __init__(self, controller=_NOT_GIVEN, *, task=None, render_mode=None, **options) -> None:
         """Arguments: see the class docstring; ``options`` are the keyword arguments of
         :class:`~rrr3_gym.envs.core.TrackingCore` (where the defaults live)."""
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -191,30 +343,52 @@ class RRR3TrackEnv(gym.Env):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        if "parallel" in options:
-            raise TypeError("RRR3TrackEnv got an unexpected keyword argument 'parallel'")
+        controller, options = env_options("RRR3TrackEnv", controller, task, options)
         self.core = TrackingCore(1, controller=controller, parallel=False, **options)
         core = self.core
         self.controller = core.controller
+        self.task = task
         self.frame_skip = core.frame_skip
-        self.dt = core.dt
+        self.physics_dt = core.dt
+        self.dt = core.frame_skip * core.dt  # Gymnasium's convention: the agent's step
         self.params = core.params
-        self.metadata = {**self.metadata, "render_fps": 1.0 / (core.frame_skip * core.dt)}
+        self.render_mode = render_mode
+        # every k-th agent step in a window; k = 1 (every step) for rgb_array frames
+        self._human_stride = max(1, round(1.0 / (self.dt * HUMAN_FPS)))
+        stride = self._human_stride if render_mode == "human" else 1
+        self.metadata = {
+            **self.metadata,
+            "render_modes": _render_modes(self.metadata["render_modes"]),
+            "render_fps": 1.0 / (stride * self.dt),
+        }
         self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (core.obs_size,), np.float64)
-        self.render_mode = render_mode
         self._action = np.zeros((1, 3))
-        self._out = core.out[0]
-        self._obs = core.obs[0]
         self._mask = np.ones(1, dtype=bool)
         self._done = True
         self._trace: list = []
         self._renderer = None
         self._window = None
         if render_mode == "human":
-            from rrr3_gym.rendering import HumanWindow
+            self._open_window()  # now, so that a missing display fails at construction
 
-            self._window = HumanWindow("RRR3Track-v0", fps=self.metadata["render_fps"])
+    @property
+    def _obs(self) -> np.ndarray:
+        # read through the core at every use: a view bound once would be detached from the
+        # core by a copy or a pickle (the copy would return stale values)
+        return self.core.obs[0]
+
+    @property
+    def _out(self) -> np.ndarray:
+        return self.core.out[0]
+
+    def _open_window(self) -> None:
+        from rrr3_gym.rendering import HumanWindow
+
+        self._window = HumanWindow(
+            self.spec.id if self.spec is not None else "RRR3TrackEnv",
+            fps=self.metadata["render_fps"],
+        )
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -246,7 +420,8 @@ class RRR3TrackEnv(gym.Env):
         out = self._out
         if self.render_mode is not None:
             self._trace.append(out[FK.O_POSE : FK.O_POSE + 2].copy())
-            if self.render_mode == "human":
+            steps = self.core.istate[0, FK.I_STEP] // self.frame_skip
+            if self.render_mode == "human" and (terminated or steps % self._human_stride == 0):
                 self.render()
         # truncation is the registration's TimeLimit's job
         return self._obs.copy(), float(out[FK.O_REWARD]), terminated, False, self._info()
@@ -257,7 +432,7 @@ class RRR3TrackEnv(gym.Env):
         info = {
             k: float(out[o]) if m == 1 else out[o : o + m].copy() for k, o, m in core.info_fields
         }
-        info["t"] = float(core.istate[0, FK.I_STEP]) * core.dt
+        info["t"] = float(core.istate[0, FK.I_STEP]) * self.physics_dt
         info["termination_reason"] = core.termination_reason(0)
         if core.has_inertia:
             info["IN"] = core.ctrl[0, CK.S_IN : CK.S_IN + 3].copy()
@@ -276,6 +451,8 @@ class RRR3TrackEnv(gym.Env):
             raise ResetNeededError("render() before reset(); call reset() first")
         frame = self._frame()
         if self.render_mode == "human":
+            if self._window is None:  # a copy, or after close(): a window of its own
+                self._open_window()
             self._window.show(frame)
             return None
         return frame
@@ -298,6 +475,14 @@ class RRR3TrackEnv(gym.Env):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+def _render_modes(declared) -> list:
+    """The declared render modes this machine can show: ``"human"`` only with a display
+    (so that checkers, e.g. Gymnasium's ``check_env``, skip it on a headless machine)."""
+    from rrr3_gym.rendering import display_available
+
+    return [m for m in declared if m != "human" or display_available()]
 
 
 def _check_seed(name: str, seed) -> int | None:

@@ -18,11 +18,14 @@ from rrr3_gym import _kernels as K
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.envs.rrr3_track import (
+    _NOT_GIVEN,
     _as_action,
     _check_seed,
+    _EnvConventions,
     _renderer_and_path,
     _reset_options,
     _robot_frame,
+    env_options,
 )
 from rrr3_gym.errors import InvalidInputError, ResetNeededError
 
@@ -31,12 +34,14 @@ __all__ = ["RRR3TrackVectorEnv"]
 _HOLD = -2  # istate status of a robot left out of one core step (it is being autoreset)
 
 
-class RRR3TrackVectorEnv(VectorEnv):
+class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
     """N independent ``RRR3Track-v0`` robots in one batched step (physics and base
     controllers of all robots in one numba call).
 
     Arguments are those of :class:`~rrr3_gym.envs.rrr3_track.RRR3TrackEnv` (same meaning,
-    same defaults; ``render_mode`` may be None or ``"rgb_array"``), plus:
+    same defaults, incl. ``task`` of a per-base id; ``render_mode`` may be None or
+    ``"rgb_array"``; ``dt`` is the agent step [s], ``physics_dt`` the integration step),
+    plus:
 
     - ``num_envs``: N.
     - ``max_episode_steps``: truncation after this many steps per robot (``gym.make_vec``
@@ -66,8 +71,9 @@ class RRR3TrackVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        controller=None,
+        controller=_NOT_GIVEN,
         *,
+        task=None,
         max_episode_steps=None,
         render_mode=None,
         parallel=None,
@@ -87,16 +93,19 @@ class RRR3TrackVectorEnv(VectorEnv):
             raise InvalidInputError(
                 f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}"
             )
+        controller, options = env_options("RRR3TrackVectorEnv", controller, task, options)
         self.core = core = TrackingCore(
             num_envs, controller=controller, parallel=parallel, **options
         )
         self.num_envs = n = core.num_envs
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.controller = core.controller
+        self.task = task
         self.frame_skip = core.frame_skip
-        self.dt = core.dt
+        self.physics_dt = core.dt
+        self.dt = core.frame_skip * core.dt  # Gymnasium's convention: the agent's step
         self.params = core.params
-        self.metadata = {**self.metadata, "render_fps": 1.0 / (core.frame_skip * core.dt)}
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
         self.render_mode = render_mode
         self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (core.obs_size,), np.float64)
