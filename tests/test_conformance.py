@@ -141,13 +141,13 @@ class _FakeWindow:
 def test_human_mode_shows_its_declared_rate_and_a_copy_opens_its_own_window(monkeypatch):
     monkeypatch.setattr("rrr3_gym.rendering.HumanWindow", _FakeWindow)
     env = RRR3TrackEnv("pid", render_mode="human")
-    # 100 agent steps per second; every 4th is shown: 25 frames per simulated second
-    assert env.metadata["render_fps"] == pytest.approx(25.0)
-    assert env._window.fps == pytest.approx(25.0)
+    # 100 agent steps per second; every 5th is shown: 20 frames per simulated second
+    assert env.metadata["render_fps"] == pytest.approx(20.0)
+    assert env._window.fps == pytest.approx(20.0)
     env.reset(seed=0)
     for a in _actions(20):
         env.step(a)
-    assert len(env._window.frames) == 1 + 20 // 4  # the reset's frame and every 4th step
+    assert len(env._window.frames) == 1 + 20 // 5  # the reset's frame and every 5th step
     opened = _FakeWindow.opened
     other = copy.deepcopy(env)
     assert other._window is None and _FakeWindow.opened == opened
@@ -155,6 +155,26 @@ def test_human_mode_shows_its_declared_rate_and_a_copy_opens_its_own_window(monk
     other.render()  # an explicit render opens its own window
     assert _FakeWindow.opened == opened + 1 and other._window.frames == [(480, 480, 3)]
     assert RRR3TrackEnv("pid", render_mode="rgb_array").metadata["render_fps"] == 100.0
+
+
+def test_human_window_paces_frames_to_the_wall_clock(monkeypatch):
+    """HumanWindow.show waits until 1 / fps after the previous frame (drawing time counts);
+    a late frame waits only the 1 ms the GUI needs for its events. matplotlib faked."""
+    from types import SimpleNamespace
+
+    from rrr3_gym import rendering
+
+    pauses, clock = [], iter([0.0, 0.01, 0.2])
+    monkeypatch.setattr(rendering.time, "perf_counter", lambda: next(clock))
+    window = object.__new__(rendering.HumanWindow)
+    window.fps, window._due = 20.0, 0.0
+    window._plt = SimpleNamespace(fignum_exists=lambda n: True, pause=pauses.append)
+    window._fig = SimpleNamespace(number=1, canvas=SimpleNamespace(draw_idle=lambda: None))
+    window._image = SimpleNamespace(set_data=lambda frame: None)
+    for _ in range(3):
+        window.show(np.zeros((4, 4, 3), np.uint8))
+    assert pauses == pytest.approx([1e-3, 0.04, 1e-3])
+    assert window._due == pytest.approx(0.25)
 
 
 # ---------------------------------------------------------------- copies of the vector env

@@ -24,11 +24,12 @@ __all__ = ["RRR3TrackEnv", "RRR3EnvSpec", "RENDER_SIZE", "HUMAN_FPS"]
 
 RENDER_SIZE = (480, 480)
 """(width, height) of rendered frames [pixels]."""
-HUMAN_FPS = 25.0
+HUMAN_FPS = 20.0
 """[frames/s] target rate of the ``"human"`` window: drawing one 480 x 480 frame takes
-~30-40 ms, so the window shows every k-th agent step, k = round(agent rate / HUMAN_FPS)
-(k = 4 at 100 Hz), paced to the wall clock; ``metadata["render_fps"]`` of a human-mode env
-is the rate it shows (agent rate / k)."""
+~40 ms on an idle core (the window showed 21 frames/s when it drew every step), so the
+window shows every k-th agent step, k = round(agent rate / HUMAN_FPS) (k = 5 at 100 Hz),
+paced to the wall clock; ``metadata["render_fps"]`` of a human-mode env is the rate it
+shows (agent rate / k), kept while a frame draws in under 1 / HUMAN_FPS."""
 
 _NOT_GIVEN = object()  # ``controller`` left out (a per-base id then fills in its own)
 _CONFIG_TYPES = {
