@@ -114,29 +114,29 @@ def _jsonable(value):
     if isinstance(value, RRR3Params):
         return value.to_dict()
     if isinstance(value, tuple(_CONFIG_TYPES.values())):
-        return json_friendly(dataclasses.asdict(value))
+        return _json_friendly(dataclasses.asdict(value))
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
 
 
-def json_friendly(d: dict) -> dict:
+def _json_friendly(d: dict) -> dict:
     """Tuples as lists (what a JSON round trip gives back)."""
     return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
-def env_options(cls_name: str, controller, task, options: dict) -> tuple[object, dict]:
-    """The controller and the core's keyword arguments of an env ``cls_name`` made with
-    ``controller``, ``task`` (the base a per-base id fixes, or None) and ``options``.
-    Unknown keywords raise TypeError naming ``cls_name``; dicts of a dataclass option's
-    fields become the dataclass."""
+def _env_options(cls_name: str, own: tuple, controller, task, options: dict) -> tuple[object, dict]:
+    """The controller and the core's keyword arguments of an env ``cls_name`` (whose own
+    keywords are ``own``) made with ``controller``, ``task`` (the base a per-base id fixes,
+    or None) and ``options``. Unknown keywords raise TypeError naming ``cls_name``; dicts of
+    a dataclass option's fields become the dataclass."""
     from rrr3_gym import TASKS
 
     unknown = sorted(set(options) - set(_OPTIONS))
     if unknown:
         raise TypeError(
             f"{cls_name} got unexpected keyword argument(s) {unknown}; accepted: "
-            f"['controller', 'task', 'render_mode', {', '.join(map(repr, _OPTIONS))}]"
+            f"{['controller', 'task', *own, *_OPTIONS]}"
         )
     if task is not None:
         if not isinstance(task, str) or task not in TASKS:
@@ -344,7 +344,9 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        controller, options = env_options("RRR3TrackEnv", controller, task, options)
+        controller, options = _env_options(
+            "RRR3TrackEnv", ("render_mode",), controller, task, options
+        )
         self.core = TrackingCore(1, controller=controller, parallel=False, **options)
         core = self.core
         self.controller = core.controller

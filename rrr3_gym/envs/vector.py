@@ -21,11 +21,11 @@ from rrr3_gym.envs.rrr3_track import (
     _NOT_GIVEN,
     _as_action,
     _check_seed,
+    _env_options,
     _EnvConventions,
     _renderer_and_path,
     _reset_options,
     _robot_frame,
-    env_options,
 )
 from rrr3_gym.errors import InvalidInputError, ResetNeededError
 
@@ -93,7 +93,13 @@ class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
             raise InvalidInputError(
                 f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}"
             )
-        controller, options = env_options("RRR3TrackVectorEnv", controller, task, options)
+        controller, options = _env_options(
+            "RRR3TrackVectorEnv",
+            ("num_envs", "max_episode_steps", "render_mode", "parallel"),
+            controller,
+            task,
+            options,
+        )
         self.core = core = TrackingCore(
             num_envs, controller=controller, parallel=parallel, **options
         )
