@@ -1,0 +1,327 @@
+"""Computed-torque control (inverse dynamics in joint space) on a nominal model of the robot.
+
+The law (e.g. Spong, Hutchinson & Vidyasagar, *Robot Modeling and Control*, Sec. 9.3;
+Siciliano et al., *Robotics*, Sec. 8.5.2), with the model terms of the paper's Eqs. 5-8::
+
+    v   = theta_ddot_d + K_d e_dot + K_p e,    e = wrap(theta_d - theta), e_dot = theta_dot_d - theta_dot
+    tau = M^(theta) v + C^(theta, theta_dot) theta_dot + G^(theta)                          [Nm]
+
+``M^``, ``C^``, ``G^`` are the joint-space NOC dynamics (Eqs. 5-8) of a *nominal*
+:class:`~rrr3_gym.params.RRR3Params`, evaluated at the measured joints and the measured
+platform pose (the pose picks the assembly mode of the closed chain; the env passes the
+forward kinematics of the measured joints). With the exact model (nominal = the simulated
+robot) the closed loop is ``M (theta_ddot - v) = d``: without a disturbance ``d`` every
+joint error obeys the designed linear second-order system::
+
+    e_ddot + 2 zeta omega_n e_dot + omega_n^2 e = 0,   K_p = omega_n^2,  K_d = 2 zeta omega_n
+
+decoupled, whatever the configuration. What is left is the 1 ms zero-order hold: the torque
+computed at ``t_k`` is held over ``[t_k, t_k + dt]`` while ``M`` and ``C theta_dot`` move,
+an error of order ``dt`` (``tests/test_ctc.py`` halves ``dt`` and sees it halve). A
+disturbance ``d`` is *not* rejected: it leaves ``e ~ M^-1 d / omega_n^2`` (there is no
+integral action; AFC and ADRC estimate ``d``, CTC trusts its model), and a wrong nominal
+model acts as one more disturbance, ``(M - M^) v + (C - C^) theta_dot``.
+
+Default gains (:class:`CTCConfig`): ``omega_n = 20 rad/s``, ``zeta = 1`` (critically
+damped: the fastest decay without overshoot). Why 20 rad/s: it is about twice the paper's
+PID stiffness frequency ``sqrt(K_p,PID / M_jj) = sqrt(100 / 0.95) ~ 10 rad/s`` (``M_jj``
+the diagonal of ``M`` at the start of the paper's path) and well inside the 1 ms loop
+(``omega_n dt = 0.02``: the hold's phase lag ``omega_n dt / 2`` is 0.01 rad, 1/50 of a
+radian of margin lost); in torque terms ``M_jj K_p ~ 380 Nm/rad`` and ``M_jj K_d ~ 38 Nm
+s/rad``, the PID's ``K_d = 40 Nm s/rad``. A higher ``omega_n`` tracks a disturbance
+better (``e ~ 1/omega_n^2``) at the price of larger torques and, with the realism issue's
+sensors, more noise in the torque.
+
+Layout: configuration ``[K_p, K_d, nominal.packed()]`` (offsets ``C_*``; the model at
+``C_MODEL``), per-robot state ``S_*`` (the last ``v`` and ``tau``, for diagnostics only:
+the law is memoryless).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from controllers._base import BatchedController, check_positive_finite
+from rrr3_gym._kernels import (
+    FK_MAX_JUMP,
+    STATUS_DIVERGED,
+    STATUS_OK,
+    STATUS_SINGULAR,
+    dynamics_one,
+    fk_newton,
+)
+from rrr3_gym._layout import offsets
+from rrr3_gym.envs._control_kernels import wrap
+from rrr3_gym.errors import InvalidParameterError
+from rrr3_gym.kinematics import forward_kinematics
+from rrr3_gym.params import RRR3Params
+from rrr3_gym.simulator import STATUS_ERRORS
+
+__all__ = ["CTCConfig", "CTC", "pack", "reset", "update", "update_rows"]
+
+MODEL_SIZE = RRR3Params().packed().size
+"""Length of :meth:`RRR3Params.packed` (the nominal model in the configuration vector)."""
+
+C_KP, C_KD, C_MODEL, CFG_SIZE = offsets(kp=1, kd=1, model=MODEL_SIZE)
+S_ACCEL, S_TAU, STATE_SIZE = offsets(acceleration=3, torque=3)
+
+_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+
+
+@dataclass(frozen=True)
+class CTCConfig:
+    """Gains of the computed-torque law by the designed error dynamics (module docstring)::
+
+    e_ddot + 2 zeta omega_n e_dot + omega_n^2 e = 0:  K_p = omega_n^2, K_d = 2 zeta omega_n
+    """
+
+    natural_frequency: float = 20.0
+    """omega_n [rad/s] of every joint's error dynamics (default: twice the paper's PID
+    stiffness frequency, ``omega_n dt = 0.02`` at the 1 ms loop; module docstring)."""
+    damping_ratio: float = 1.0
+    """zeta [-] of the error dynamics (default 1: critically damped, no overshoot)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self,
+            "natural_frequency",
+            check_positive_finite("natural_frequency", self.natural_frequency, "rad/s"),
+        )
+        object.__setattr__(
+            self, "damping_ratio", check_positive_finite("damping_ratio", self.damping_ratio, "-")
+        )
+
+    @property
+    def kp(self) -> float:
+        """K_p = omega_n^2 [1/s^2] (acceleration per rad of error)."""
+        return self.natural_frequency**2
+
+    @property
+    def kd(self) -> float:
+        """K_d = 2 zeta omega_n [1/s] (acceleration per rad/s of rate error)."""
+        return 2.0 * self.damping_ratio * self.natural_frequency
+
+
+def _check_nominal(nominal) -> RRR3Params:
+    if nominal is None:
+        return RRR3Params()
+    if not isinstance(nominal, RRR3Params):
+        raise InvalidParameterError(
+            f"nominal must be an RRR3Params or None (the paper's robot), "
+            f"got {type(nominal).__name__}"
+        )
+    return nominal
+
+
+def pack(config: CTCConfig, nominal: RRR3Params | None = None) -> np.ndarray:
+    """The float64 configuration vector ``[K_p, K_d, nominal.packed()]`` (``CFG_SIZE``)."""
+    if not isinstance(config, CTCConfig):
+        raise InvalidParameterError(f"config must be a CTCConfig, got {type(config).__name__}")
+    cfg = np.empty(CFG_SIZE)
+    cfg[C_KP], cfg[C_KD] = config.kp, config.kd
+    cfg[C_MODEL:] = _check_nominal(nominal).packed()
+    return cfg
+
+
+def reset(state: np.ndarray, mask: np.ndarray, config: CTCConfig) -> None:
+    """Per-episode reset of the rows in ``mask``: the diagnostics are cleared (the law
+    itself has no memory)."""
+    state[mask] = 0.0
+
+
+@njit(**_JIT)
+def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
+           theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+    """Computed torque (module docstring) of robot ``i`` -> (tau0, tau1, tau2, status).
+
+    Reads the measured ``theta`` [rad], ``theta_dot`` [rad/s], ``pose`` (x, y, phi)
+    [m, m, rad] and the reference; ``t``, ``theta_ddot``, ``tau_prev`` and
+    ``position_error`` are not used (no memory, no acceleration feedback). Status
+    ``STATUS_SINGULAR`` (zero torque) if the nominal model is singular at the pose,
+    ``STATUS_DIVERGED`` if the torque is not finite.
+    """
+    kp, kd = cfg[C_KP], cfg[C_KD]
+    th = np.empty(3)
+    thd = np.empty(3)
+    ps = np.empty(3)
+    v = np.empty(3)
+    for j in range(3):
+        th[j] = theta[j]
+        thd[j] = theta_dot[j]
+        ps[j] = pose[j]
+        v[j] = (
+            theta_ddot_d[j]
+            + kd * (theta_dot_d[j] - theta_dot[j])
+            + kp * wrap(theta_d[j] - theta[j])
+        )
+    M = np.empty((3, 3))
+    C = np.empty((3, 3))
+    G = np.empty(3)
+    J = np.empty((3, 3))
+    parallel, _ = dynamics_one(cfg[C_MODEL:], th, thd, ps, M, C, G, J)
+    if parallel == 0.0:
+        return 0.0, 0.0, 0.0, STATUS_SINGULAR
+    tau = np.empty(3)
+    status = STATUS_OK
+    for j in range(3):
+        tau[j] = G[j]
+        for k in range(3):
+            tau[j] += M[j, k] * v[k] + C[j, k] * thd[k]
+        st[i, S_ACCEL + j] = v[j]
+        st[i, S_TAU + j] = tau[j]
+        if not math.isfinite(tau[j]):
+            status = STATUS_DIVERGED
+    return tau[0], tau[1], tau[2], status
+
+
+@njit(**_JIT)
+def update_rows(cfg, st, t, th, thd, thdd, tau, pose, th_d, thd_d, thdd_d, pe, out, status):
+    """:func:`update` for every row ``i`` of the (N, 3) arrays (``t``, ``pe`` (N,)): the
+    torque into ``out`` (N, 3), the status into ``status`` (N,)."""
+    for i in range(st.shape[0]):
+        r = update(
+            cfg, st, i, t[i],
+            (th[i, 0], th[i, 1], th[i, 2]), (thd[i, 0], thd[i, 1], thd[i, 2]),
+            (thdd[i, 0], thdd[i, 1], thdd[i, 2]), (tau[i, 0], tau[i, 1], tau[i, 2]),
+            (pose[i, 0], pose[i, 1], pose[i, 2]), (th_d[i, 0], th_d[i, 1], th_d[i, 2]),
+            (thd_d[i, 0], thd_d[i, 1], thd_d[i, 2]), (thdd_d[i, 0], thdd_d[i, 1], thdd_d[i, 2]),
+            pe[i],
+        )  # fmt: skip
+        out[i, 0], out[i, 1], out[i, 2] = r[0], r[1], r[2]
+        status[i] = r[3]
+
+
+@njit(**_JIT)
+def _track_pose(pk, th, guess, pose, status):
+    """Forward kinematics of every row of ``th`` (N, 3) by Newton from the previous pose
+    ``guess`` (N, 3) (the assembly mode the robot is in) into ``pose``; status per row."""
+    for i in range(th.shape[0]):
+        status[i] = fk_newton(pk, th[i], guess[i], pose[i], FK_MAX_JUMP)
+
+
+class CTC(BatchedController):
+    """Computed-torque control (module docstring) of ``num_robots`` robots.
+
+    Args:
+        config: :class:`CTCConfig` (``omega_n = 20 rad/s``, ``zeta = 1`` by default).
+        nominal: the model ``M^, C^, G^`` (an :class:`RRR3Params`; default ``None``: the
+            paper's robot, i.e. the simulated one with default parameters; pass another to
+            study model error).
+        num_robots: ``None`` for one robot (arrays ``(3,)``), or ``N`` for a batch.
+        assembly_guess: platform pose (x, y, phi) [m, m, rad] near which the assembly mode
+            is sought on the first call after a reset when the caller passes no ``pose``
+            (default: the start of the paper's path, (0.5, 0.3, -pi/2)). The same joint
+            angles admit several platform poses (at the paper's start, a second one 10 mm
+            away with phi = 0.40 rad), so the robot's working mode must be known; later
+            calls follow the previous pose.
+
+    Calling it: ``ctc(t, theta, theta_dot, theta_ddot, tau_applied, theta_d, theta_dot_d,
+    theta_ddot_d, position_error=None, pose=None)`` -> joint torques [Nm] (the measurement
+    of :class:`controllers.PID`). ``pose`` (``(3,)`` or ``(N, 3)``) is the measured
+    platform pose; when it is ``None`` it is the forward kinematics of the measured
+    ``theta`` on the nominal geometry.
+    """
+
+    def __init__(
+        self,
+        config: CTCConfig | None = None,
+        *,
+        nominal: RRR3Params | None = None,
+        num_robots: int | None = None,
+        assembly_guess=(0.5, 0.3, -math.pi / 2),
+    ) -> None:
+        super().__init__(num_robots)
+        self.config = CTCConfig() if config is None else config
+        self.nominal = _check_nominal(nominal)
+        self._cfg = pack(self.config, self.nominal)
+        guess = np.asarray(assembly_guess, dtype=np.float64)
+        if guess.shape != (3,) or not np.all(np.isfinite(guess)):
+            raise InvalidParameterError(
+                f"assembly_guess must be a finite pose (x, y, phi) [m, m, rad], "
+                f"got {assembly_guess!r}"
+            )
+        self.assembly_guess = guess
+        self._state = np.zeros((self._n, STATE_SIZE))
+        self._pose = np.zeros((self._n, 3))  # last measured pose: the FK guess
+        self._has_pose = np.zeros(self._n, dtype=bool)
+        self._tau = np.zeros((self._n, 3))
+        self._status = np.zeros(self._n, dtype=np.int64)
+
+    def reset(self, mask=None) -> None:
+        """Start new episodes for the robots in ``mask`` (default: all)."""
+        m = self._mask(mask)
+        reset(self._state, m, self.config)
+        self._has_pose[m] = False
+
+    def _measured_pose(self, theta: np.ndarray, pose) -> np.ndarray:
+        if pose is not None:
+            ps = self._joint("pose", pose, "m, m, rad")
+        else:
+            for i in np.flatnonzero(~self._has_pose):
+                # first call of an episode: the assembly mode nearest the guess, out of all
+                self._pose[i] = forward_kinematics(self.nominal, theta[i], self.assembly_guess)
+            ps = np.empty((self._n, 3))
+            status = np.zeros(self._n, dtype=np.int64)
+            _track_pose(self._cfg[C_MODEL:], np.ascontiguousarray(theta), self._pose, ps, status)
+            self._raise(status, "forward kinematics of the measured theta")
+        self._pose[:] = ps
+        self._has_pose[:] = True
+        return ps
+
+    def _raise(self, status: np.ndarray, what: str) -> None:
+        bad = np.flatnonzero(status != STATUS_OK)
+        if bad.size:
+            i = int(bad[0])
+            raise STATUS_ERRORS[int(status[i])](
+                f"{type(self).__name__}: {what} failed for robot {i} (status {status[i]})"
+            )
+
+    def __call__(
+        self,
+        t,
+        theta,
+        theta_dot,
+        theta_ddot,
+        tau_applied,
+        theta_d,
+        theta_dot_d,
+        theta_ddot_d,
+        *,
+        position_error=None,
+        pose=None,
+    ) -> np.ndarray:
+        """Joint torques [Nm], shape :attr:`shape` (arguments as :meth:`PID.__call__`;
+        ``pose`` the measured platform pose [m, m, rad] or ``None``: forward kinematics)."""
+        t = self._per_robot("t", t, "s")
+        pe = np.full(self._n, np.nan) if position_error is None else (
+            self._per_robot("position_error", position_error, "m"))  # fmt: skip
+        th = self._joint("theta", theta, "rad")
+        args = (
+            th,
+            self._joint("theta_dot", theta_dot, "rad/s"),
+            self._joint("theta_ddot", theta_ddot, "rad/s^2"),
+            self._joint("tau_applied", tau_applied, "Nm"),
+            self._measured_pose(th, pose),
+            self._joint("theta_d", theta_d, "rad"),
+            self._joint("theta_dot_d", theta_dot_d, "rad/s"),
+            self._joint("theta_ddot_d", theta_ddot_d, "rad/s^2"),
+        )
+        update_rows(
+            self._cfg, self._state, np.ascontiguousarray(t),
+            *(np.ascontiguousarray(a) for a in args), np.ascontiguousarray(pe),
+            self._tau, self._status,
+        )  # fmt: skip
+        self._raise(self._status, "the computed torque")
+        return self._out(self._tau)
+
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        """``ctc_acceleration`` (the commanded v [rad/s^2]) and ``ctc_pose`` (the pose the
+        model was evaluated at [m, m, rad]) of the last call."""
+        return {
+            "ctc_acceleration": self._out(self._state[:, S_ACCEL : S_ACCEL + 3]),
+            "ctc_pose": self._out(self._pose),
+        }
