@@ -16,11 +16,6 @@ from controllers.afc import AFC, AFCConfig, loop_spectral_radius, proximal_link_
 from controllers.afcail import AFCAIL, AFCAILConfig
 from controllers.pid import PID, PIDGains
 
-# isort: split
-# CTC and ADRC use the compiled wrap of rrr3_gym.envs, whose core imports the configs above.
-from controllers.adrc import ADRC, ADRCConfig
-from controllers.ctc import CTC, CTCConfig
-
 __all__ = [
     "PID",
     "PIDGains",
@@ -30,8 +25,4 @@ __all__ = [
     "AFCAILConfig",
     "loop_spectral_radius",
     "proximal_link_inertia",
-    "CTC",
-    "CTCConfig",
-    "ADRC",
-    "ADRCConfig",
 ]

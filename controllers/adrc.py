@@ -47,8 +47,8 @@ time (h = 0) changes nothing. The first call after a reset initialises
 
 Stability of the whole sampled loop (plant, ESO, PD) is not the observer's alone when
 ``b0`` is wrong: :func:`loop_spectral_radius` gives it for a frozen mass matrix. With the
-defaults, for one joint with true gain ``b = r b0`` the loop is stable for ``r`` in about
-(0.15, 5) at h = 1 ms (``tests/test_adrc.py``).
+defaults, for one joint with true gain ``b = r b0`` the loop is stable for ``r`` in
+(0.17, 5.1) at h = 1 ms (``tests/test_adrc.py``).
 
 Defaults (:class:`ADRCConfig`):
 
@@ -58,8 +58,9 @@ Defaults (:class:`ADRCConfig`):
   higher tracks ``f`` faster but multiplies measurement noise by ``omega_o^3`` in ``f^``.
 - ``IN = diag M`` at the start of the paper's path, (0.97, 0.96, 0.94) kg m^2. Not AFC's
   crude 0.16 kg m^2: with it ``b/b0 = IN M^-1`` has eigenvalues 0.10-0.49 along the path,
-  at the loop's lower stability edge (about 0.15), while ``diag M`` gives 0.57-2.9, well
-  inside.
+  reaching below the lower edge (0.17) and the coupled loop's spectral radius
+  (:func:`loop_spectral_radius`) is above 1 on the path, while ``diag M`` gives 0.57-2.9
+  and a stable loop everywhere on it.
 
 Layout: configuration ``C_*`` (gains, ``b0`` per joint), per-robot state ``S_*``.
 """

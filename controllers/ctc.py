@@ -26,15 +26,17 @@ Default gains (:class:`CTCConfig`): ``omega_n = 20 rad/s``, ``zeta = 1`` (critic
 damped: the fastest decay without overshoot). Why 20 rad/s: it is about twice the paper's
 PID stiffness frequency ``sqrt(K_p,PID / M_jj) = sqrt(100 / 0.95) ~ 10 rad/s`` (``M_jj``
 the diagonal of ``M`` at the start of the paper's path) and well inside the 1 ms loop
-(``omega_n dt = 0.02``: the hold's phase lag ``omega_n dt / 2`` is 0.01 rad, 1/50 of a
-radian of margin lost); in torque terms ``M_jj K_p ~ 380 Nm/rad`` and ``M_jj K_d ~ 38 Nm
-s/rad``, the PID's ``K_d = 40 Nm s/rad``. A higher ``omega_n`` tracks a disturbance
+(``omega_n dt = 0.02``: the hold's phase lag ``omega_n dt / 2`` at ``omega_n`` is 0.01
+rad); in torque terms ``M_jj K_p ~ 380 Nm/rad`` and ``M_jj K_d ~ 38 Nm s/rad``, about
+the PID's ``K_d = 40 Nm s/rad``. A higher ``omega_n`` tracks a disturbance
 better (``e ~ 1/omega_n^2``) at the price of larger torques and, with the realism issue's
 sensors, more noise in the torque.
 
 Layout: configuration ``[K_p, K_d, nominal.packed()]`` (offsets ``C_*``; the model at
 ``C_MODEL``), per-robot state ``S_*`` (the last ``v`` and ``tau``, for diagnostics only:
-the law is memoryless).
+the law is memoryless). The model is the readable NOC form
+(:func:`rrr3_gym._kernels.dynamics_one`, which allocates its matrices): about 2.7 us per
+robot and update, against 0.15 us for ADRC.
 """
 
 from __future__ import annotations
@@ -57,7 +59,6 @@ from rrr3_gym._kernels import (
 from rrr3_gym._layout import offsets
 from rrr3_gym.envs._control_kernels import wrap
 from rrr3_gym.errors import InvalidParameterError
-from rrr3_gym.kinematics import forward_kinematics
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.simulator import STATUS_ERRORS
 
@@ -196,11 +197,12 @@ def update_rows(cfg, st, t, th, thd, thdd, tau, pose, th_d, thd_d, thdd_d, pe, o
 
 
 @njit(**_JIT)
-def _track_pose(pk, th, guess, pose, status):
-    """Forward kinematics of every row of ``th`` (N, 3) by Newton from the previous pose
-    ``guess`` (N, 3) (the assembly mode the robot is in) into ``pose``; status per row."""
+def _track_pose(pk, th, guess, max_jump, pose, status):
+    """Forward kinematics of every row of ``th`` (N, 3) by Newton's method from ``guess``
+    (N, 3) (the previous pose: the assembly mode the robot is in) into ``pose``, a converged
+    pose farther than ``max_jump[i]`` from the guess being an assembly-mode jump."""
     for i in range(th.shape[0]):
-        status[i] = fk_newton(pk, th[i], guess[i], pose[i], FK_MAX_JUMP)
+        status[i] = fk_newton(pk, th[i], guess[i], pose[i], max_jump[i])
 
 
 class CTC(BatchedController):
@@ -213,11 +215,12 @@ class CTC(BatchedController):
             study model error).
         num_robots: ``None`` for one robot (arrays ``(3,)``), or ``N`` for a batch.
         assembly_guess: platform pose (x, y, phi) [m, m, rad] near which the assembly mode
-            is sought on the first call after a reset when the caller passes no ``pose``
-            (default: the start of the paper's path, (0.5, 0.3, -pi/2)). The same joint
-            angles admit several platform poses (at the paper's start, a second one 10 mm
-            away with phi = 0.40 rad), so the robot's working mode must be known; later
-            calls follow the previous pose.
+            is sought (Newton's method from it) on the first call after a reset when the
+            caller passes no ``pose`` (default: the start of the paper's path, (0.5, 0.3,
+            -pi/2)). The same joint angles admit several platform poses (at the paper's
+            start, a second one 10 mm away with phi = 0.40 rad), so the robot's working mode
+            must be known; later calls follow the previous pose (a jump of more than
+            ``FK_MAX_JUMP`` raises AssemblyModeError).
 
     Calling it: ``ctc(t, theta, theta_dot, theta_ddot, tau_applied, theta_d, theta_dot_d,
     theta_ddot_d, position_error=None, pose=None)`` -> joint torques [Nm] (the measurement
@@ -261,12 +264,14 @@ class CTC(BatchedController):
         if pose is not None:
             ps = self._joint("pose", pose, "m, m, rad")
         else:
-            for i in np.flatnonzero(~self._has_pose):
-                # first call of an episode: the assembly mode nearest the guess, out of all
-                self._pose[i] = forward_kinematics(self.nominal, theta[i], self.assembly_guess)
+            # first call of an episode: Newton from the assembly guess, any distance away
+            first = ~self._has_pose
+            self._pose[first] = self.assembly_guess
+            max_jump = np.where(first, np.inf, FK_MAX_JUMP)
             ps = np.empty((self._n, 3))
             status = np.zeros(self._n, dtype=np.int64)
-            _track_pose(self._cfg[C_MODEL:], np.ascontiguousarray(theta), self._pose, ps, status)
+            _track_pose(self._cfg[C_MODEL:], np.ascontiguousarray(theta), self._pose, max_jump,
+                        ps, status)  # fmt: skip
             self._raise(status, "forward kinematics of the measured theta")
         self._pose[:] = ps
         self._has_pose[:] = True

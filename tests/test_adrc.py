@@ -104,7 +104,7 @@ def test_loop_spectral_radius():
     expected = max(np.abs(np.linalg.eigvals(pd)).max(), math.exp(-wo * h))
     exact = loop_spectral_radius(config, np.diag(START_INERTIA), h)
     assert exact == pytest.approx(expected, rel=1e-6)
-    # the module docstring's range of b / b0 = r on a decoupled plant: stable in (0.15, 5)
+    # the module docstring's range of b / b0 = r on a decoupled plant: stable in (0.17, 5.1)
     for r, stable in ((0.1, False), (0.2, True), (1.0, True), (4.5, True), (6.0, False)):
         rho = loop_spectral_radius(config, np.diag(START_INERTIA) / r, h)
         assert (rho < 1.0) == stable, (r, rho)
