@@ -32,7 +32,7 @@ the PID's ``K_d = 40 Nm s/rad``. A higher ``omega_n`` tracks a disturbance
 better (``e ~ 1/omega_n^2``) at the price of larger torques and, with the realism issue's
 sensors, more noise in the torque.
 
-Layout: configuration ``[K_p, K_d, nominal.packed()]`` (offsets ``C_*``; the model at
+Layout: configuration ``[K_p, K_d, model.packed()]`` (offsets ``C_*``; the model at
 ``C_MODEL``), per-robot state ``S_*`` (the last ``v`` and ``tau``, for diagnostics only:
 the law is memoryless). The model is the readable NOC form
 (:func:`rrr3_gym._kernels.dynamics_one`, which allocates its matrices): about 2.7 us per
@@ -62,7 +62,7 @@ from rrr3_gym.errors import InvalidParameterError
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.simulator import STATUS_ERRORS
 
-__all__ = ["CTCConfig", "CTC", "pack", "reset", "update", "update_rows"]
+__all__ = ["CTCConfig", "CTC", "model_of", "pack", "reset", "update", "update_rows"]
 
 MODEL_SIZE = RRR3Params().packed().size
 """Length of :meth:`RRR3Params.packed` (the nominal model in the configuration vector)."""
@@ -85,6 +85,10 @@ class CTCConfig:
     stiffness frequency, ``omega_n dt = 0.02`` at the 1 ms loop; module docstring)."""
     damping_ratio: float = 1.0
     """zeta [-] of the error dynamics (default 1: critically damped, no overshoot)."""
+    nominal: RRR3Params | None = None
+    """The model M^, C^, G^ (an :class:`RRR3Params`). ``None``: the robot the law is
+    packed for (:func:`pack`'s ``nominal``: the env's simulated robot; the paper's robot for
+    the :class:`CTC` object). Another one studies model error."""
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -95,6 +99,11 @@ class CTCConfig:
         object.__setattr__(
             self, "damping_ratio", check_positive_finite("damping_ratio", self.damping_ratio, "-")
         )
+        if self.nominal is not None and not isinstance(self.nominal, RRR3Params):
+            raise InvalidParameterError(
+                f"nominal must be an RRR3Params or None (the simulated robot), "
+                f"got {type(self.nominal).__name__}"
+            )
 
     @property
     def kp(self) -> float:
@@ -107,24 +116,29 @@ class CTCConfig:
         return 2.0 * self.damping_ratio * self.natural_frequency
 
 
-def _check_nominal(nominal) -> RRR3Params:
+def model_of(config: CTCConfig, nominal: RRR3Params | None = None) -> RRR3Params:
+    """The model the law uses: ``config.nominal`` if set, else ``nominal`` (the robot it is
+    packed for), else the paper's robot."""
+    if config.nominal is not None:
+        return config.nominal
     if nominal is None:
         return RRR3Params()
     if not isinstance(nominal, RRR3Params):
         raise InvalidParameterError(
-            f"nominal must be an RRR3Params or None (the paper's robot), "
-            f"got {type(nominal).__name__}"
+            f"nominal must be an RRR3Params or None, got {type(nominal).__name__}"
         )
     return nominal
 
 
 def pack(config: CTCConfig, nominal: RRR3Params | None = None) -> np.ndarray:
-    """The float64 configuration vector ``[K_p, K_d, nominal.packed()]`` (``CFG_SIZE``)."""
+    """The float64 configuration vector ``[K_p, K_d, model.packed()]`` (``CFG_SIZE``), the
+    model by :func:`model_of` (``nominal``: the simulated robot, used unless the config
+    names its own)."""
     if not isinstance(config, CTCConfig):
         raise InvalidParameterError(f"config must be a CTCConfig, got {type(config).__name__}")
     cfg = np.empty(CFG_SIZE)
     cfg[C_KP], cfg[C_KD] = config.kp, config.kd
-    cfg[C_MODEL:] = _check_nominal(nominal).packed()
+    cfg[C_MODEL:] = model_of(config, nominal).packed()
     return cfg
 
 
@@ -209,10 +223,8 @@ class CTC(BatchedController):
     """Computed-torque control (module docstring) of ``num_robots`` robots.
 
     Args:
-        config: :class:`CTCConfig` (``omega_n = 20 rad/s``, ``zeta = 1`` by default).
-        nominal: the model ``M^, C^, G^`` (an :class:`RRR3Params`; default ``None``: the
-            paper's robot, i.e. the simulated one with default parameters; pass another to
-            study model error).
+        config: :class:`CTCConfig` (``omega_n = 20 rad/s``, ``zeta = 1`` and the paper's
+            robot as the model by default; ``CTCConfig(nominal=...)`` for model error).
         num_robots: ``None`` for one robot (arrays ``(3,)``), or ``N`` for a batch.
         assembly_guess: platform pose (x, y, phi) [m, m, rad] near which the assembly mode
             is sought (Newton's method from it) on the first call after a reset when the
@@ -233,14 +245,13 @@ class CTC(BatchedController):
         self,
         config: CTCConfig | None = None,
         *,
-        nominal: RRR3Params | None = None,
         num_robots: int | None = None,
         assembly_guess=(0.5, 0.3, -math.pi / 2),
     ) -> None:
         super().__init__(num_robots)
         self.config = CTCConfig() if config is None else config
-        self.nominal = _check_nominal(nominal)
-        self._cfg = pack(self.config, self.nominal)
+        self._cfg = pack(self.config)
+        self.nominal = model_of(self.config)
         guess = np.asarray(assembly_guess, dtype=np.float64)
         if guess.shape != (3,) or not np.all(np.isfinite(guess)):
             raise InvalidParameterError(

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from reference_controllers import ReferenceADRC, current_eso_gain
 
+from controllers import PID
 from controllers.adrc import (
     ADRC,
     START_INERTIA,
@@ -131,6 +132,9 @@ def test_extended_state_tracks_the_total_disturbance():
     ratio = rms(error, axis=0) / rms(f[late], axis=0)
     assert np.all(ratio < 0.10), ratio
     assert np.all(rms(f[late], axis=0) > 1.0)  # a disturbance worth estimating [rad/s^2]
+    # and, cancelled, it leaves a fraction of PID's joint error on the same run
+    pid = run_closed_loop(None, PID(), duration=2.0)
+    assert rms(res["joint_error"]) < 0.1 * rms(pid["joint_error"])
 
 
 def test_bad_input():

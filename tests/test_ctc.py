@@ -32,8 +32,8 @@ def test_torque_matches_oracle(nominal):
     theta_d = theta + rng.uniform(-0.1, 0.1, (n, 3))
     theta_dot_d = rng.uniform(-1.0, 1.0, (n, 3))
     theta_ddot_d = rng.uniform(-5.0, 5.0, (n, 3))
-    config = CTCConfig(natural_frequency=15.0, damping_ratio=0.7)
-    ctc = CTC(config, nominal=nominal, num_robots=n)
+    config = CTCConfig(natural_frequency=15.0, damping_ratio=0.7, nominal=nominal)
+    ctc = CTC(config, num_robots=n)
     tau = ctc(0.0, theta, theta_dot, np.zeros((n, 3)), np.zeros((n, 3)),
               theta_d, theta_dot_d, theta_ddot_d, pose=poses)  # fmt: skip
     expected = np.array(
@@ -90,7 +90,7 @@ def test_model_error_shows():
     """A nominal platform 10 % heavier than the simulated one: the joint error is no longer
     the hold's alone (>10x the exact model's)."""
     exact = _joint_error(1e-3, CTC(), duration=1.0)
-    heavy = _joint_error(1e-3, CTC(nominal=HEAVY_PLATFORM), duration=1.0)
+    heavy = _joint_error(1e-3, CTC(CTCConfig(nominal=HEAVY_PLATFORM)), duration=1.0)
     assert heavy > 10.0 * exact, (heavy, exact)
 
 
@@ -160,7 +160,9 @@ def test_bad_input():
     with pytest.raises(InvalidParameterError, match="damping_ratio"):
         CTCConfig(damping_ratio=float("nan"))
     with pytest.raises(InvalidParameterError, match="nominal"):
-        CTC(nominal="paper")
+        CTCConfig(nominal="paper")
+    with pytest.raises(InvalidParameterError, match="config must be a CTCConfig"):
+        CTC({"natural_frequency": 20.0})
     with pytest.raises(InvalidParameterError, match="assembly_guess"):
         CTC(assembly_guess=(0.5, 0.3))
     with pytest.raises(InvalidInputError, match="pose"):
