@@ -42,7 +42,7 @@ with ``L`` placing the three poles of the estimation error ``(I - L H) Phi`` at
 Why this and not forward Euler of the continuous ESO: Euler's poles ``1 - omega_o h`` are
 only an approximation (and unstable beyond ``omega_o h = 2``); this one is exact for any
 ``omega_o h`` and costs the same. The gains are computed from each call's ``h``; a repeated
-time (h = 0) changes nothing. The first call after a reset initialises
+time (h = 0) leaves the observer as it is. The first call after a reset initialises
 ``z = (theta, theta_dot, 0)`` (the only read of the rate sensor; afterwards only ``theta``).
 
 Stability of the whole sampled loop (plant, ESO, PD) is not the observer's alone when
@@ -59,8 +59,9 @@ Defaults (:class:`ADRCConfig`):
 - ``IN = diag M`` at the start of the paper's path, (0.97, 0.96, 0.94) kg m^2. Not AFC's
   crude 0.16 kg m^2: with it ``b/b0 = IN M^-1`` has eigenvalues 0.10-0.49 along the path,
   reaching below the lower edge (0.17) and the coupled loop's spectral radius
-  (:func:`loop_spectral_radius`) is above 1 on the path, while ``diag M`` gives 0.57-2.9
-  and a stable loop everywhere on it.
+  (:func:`loop_spectral_radius`) is above 1 on the path (the paper's run ends in a
+  singularity at 2.54 s), while ``diag M`` gives 0.57-2.9 and a stable loop everywhere
+  on it.
 
 Layout: configuration ``C_*`` (gains, ``b0`` per joint), per-robot state ``S_*``.
 """

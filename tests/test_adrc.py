@@ -49,7 +49,7 @@ def test_matches_oracle_on_a_measurement_sequence():
     config = ADRCConfig(controller_bandwidth=25.0, observer_bandwidth=150.0,
                         inertia=(0.9, 0.7, 1.1))  # fmt: skip
     adrc, oracle = ADRC(config), ReferenceADRC(25.0, 150.0, (0.9, 0.7, 1.1))
-    theta = np.array([2.1, -2.05, 3.1])  # joint 3 near pi: the innovation is wrapped
+    theta = np.array([2.1, -2.05, 3.1])
     t = 0.0
     for k in range(300):
         theta_dot = rng.uniform(-1.0, 1.0, 3)
@@ -59,6 +59,8 @@ def test_matches_oracle_on_a_measurement_sequence():
         want = oracle(t, theta, theta_dot, tau, *reference)
         np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-7, err_msg=f"sample {k}")
         theta = theta + 1e-3 * theta_dot
+        if k == 150:
+            theta[2] -= 2.0 * np.pi  # a measurement on another turn: the innovation is wrapped
         t += 1e-3 if k % 50 else 2e-3  # an uneven step now and then: gains from each h
     np.testing.assert_allclose(adrc.diagnostics()["adrc_theta"], oracle.z[:, 0], rtol=1e-12)
 

@@ -30,6 +30,7 @@ def test_torque_matches_oracle(nominal):
     theta, theta_dot, poses, _ = random_states(RRR3Params(), seed=3, n=n)
     rng = np.random.default_rng(4)
     theta_d = theta + rng.uniform(-0.1, 0.1, (n, 3))
+    theta_d[0, 1] += 2.0 * np.pi  # the same reference on another turn: the error is wrapped
     theta_dot_d = rng.uniform(-1.0, 1.0, (n, 3))
     theta_ddot_d = rng.uniform(-5.0, 5.0, (n, 3))
     config = CTCConfig(natural_frequency=15.0, damping_ratio=0.7, nominal=nominal)
