@@ -1,0 +1,407 @@
+"""How much room each task's reward leaves above today's controllers (issue 13, item 5).
+
+Per registered task id, three returns (episode reward, the env's :class:`TrackingReward`,
+the same function in every mode) and RMS Cartesian position errors:
+
+- **perfect tracker**: zero tracking error at every step, so both tracking terms at their
+  maximum, ``w_p + w_o`` per agent step, minus the effort of the torque that tracks
+  exactly. Along the reference (:func:`rrr3_gym.closed_loop.joint_reference`) the NOC
+  dynamics (Eq. 5, :func:`rrr3_gym.dynamics.joint_space_dynamics`) give the joint torque
+  ``tau_ID = M(th_d) th_d'' + C(th_d, th_d') th_d' + G(th_d)``; the robot receives the
+  control torque plus the disturbance, so the control torque is ``tau_ID - d``. The env
+  holds both over each physics step ``[t_k, t_k + dt]`` (zero-order hold, ``d`` sampled at
+  ``t_k``), so the perfect tracker's held torque is ``tau_ID(t_k + dt/2) - d(t_k)``: the
+  mean of ``tau_ID`` over the step to second order in ``dt`` (sampling ``tau_ID`` at ``t_k``
+  instead is first order: driven open loop it drifts to 0.67 mm by 5 s, the midpoint to
+  2.3 um; the two returns differ by 2e-6). The return is computed from these torques
+  alone (:func:`perfect_tracker`), without the env loop, and checked against the env
+  (:func:`feed_forward_run`): the torque-action form of the task, started on the
+  reference (``start="reference"``), driven by that torque sequence as a pure
+  feed-forward at ``frame_skip=1`` (one action per physics step), its frame rewards
+  rebuilt from the reward terms in ``info``. Its errors stay at a few micrometres.
+- **best classical controller**: every scripted baseline (the names of
+  :data:`agents.evaluation.BASELINES` and :data:`agents.scripted.CONTROLLERS`), each the
+  env's built-in base controller with a zero residual in the task's options (how the
+  comparison scores them), evaluated by :func:`agents.evaluation.evaluate`.
+- **best learned policy**: of the run folders given, those acting in this task (their
+  base controller is the task's), evaluated the same way in the task's options.
+
+The perfect tracker is an upper bound of the return only for the reward's tracking part;
+with another start (the env starts at rest on a moving reference) no policy reaches it
+exactly. A random disturbance is drawn per episode (seed ``seed + i``, as the
+evaluation's episodes): the perfect tracker's return is then the mean over the same draws.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from agents.evaluation import BASELINES, ZeroResidualPolicy, evaluate
+from agents.scripted import CONTROLLERS as SCRIPTED
+from rrr3_gym.closed_loop import joint_reference
+from rrr3_gym.dynamics import joint_space_dynamics
+from rrr3_gym.errors import InvalidInputError
+
+__all__ = [
+    "TASK_IDS",
+    "baseline_names",
+    "task_kwargs",
+    "perfect_tracker_torque",
+    "perfect_tracker",
+    "feed_forward_run",
+    "headroom",
+    "headroom_markdown",
+    "ACTION_KEYS",
+]
+
+TASK_IDS = ("RRR3Track-v0", "RRR3TrackPID-v0", "RRR3TrackAFC-v0", "RRR3TrackAFCAIL-v0")
+"""The default task ids of :func:`headroom` (the ideal tasks registered today)."""
+
+PERFECT = "perfect tracker"
+"""The perfect tracker's row name."""
+
+ACTION_KEYS = ("residual_scale", "action_scale")
+"""Keys of a learned policy's env_kwargs that define its action units (carried into the
+task; every other option is the task's)."""
+
+
+def baseline_names() -> tuple[str, ...]:
+    """Every scripted baseline: :data:`agents.evaluation.BASELINES` then the other names of
+    :data:`agents.scripted.CONTROLLERS` (registration order, no repeats)."""
+    return tuple(dict.fromkeys((*BASELINES, *SCRIPTED)))
+
+
+def task_kwargs(env_id: str) -> tuple[str | None, dict]:
+    """``(base, options)`` of a registered task id: its base controller (``None``: the
+    torque action) and its other ``gym.make`` options (e.g. a realism preset), so that
+    ``{"controller": base, **options}`` makes that task through the env's keywords."""
+    import gymnasium as gym
+
+    import rrr3_gym  # noqa: F401  (registers the ids)
+
+    if not isinstance(env_id, str):
+        raise InvalidInputError(f"env_id must be a registered task id (str), got {env_id!r}")
+    try:
+        spec = gym.spec(env_id)
+    except gym.error.Error as exc:
+        raise InvalidInputError(
+            f"env_id must be a registered task id (e.g. {list(TASK_IDS)}), got {env_id!r}"
+        ) from exc
+    options = dict(spec.kwargs)
+    base = options.pop("task", None)
+    base = options.pop("controller", base)
+    return base, options
+
+
+def _episode_steps(env_id: str, max_episode_steps: int | None) -> int:
+    import gymnasium as gym
+
+    if max_episode_steps is None:
+        max_episode_steps = gym.spec(env_id).max_episode_steps
+    if (
+        isinstance(max_episode_steps, bool)
+        or not isinstance(max_episode_steps, int)
+        or max_episode_steps < 1
+    ):
+        raise InvalidInputError(
+            f"max_episode_steps must be a positive int or None (the id's), got {max_episode_steps!r}"
+        )
+    return max_episode_steps
+
+
+def perfect_tracker_torque(params, trajectory, disturbance, t: np.ndarray, dt: float) -> np.ndarray:
+    """(T, 3) control torque [Nm] of the perfect tracker over the physics steps starting at
+    ``t`` (T,) [s] of length ``dt`` [s]: ``tau_ID(t + dt/2) - d(t)``, with ``tau_ID`` the
+    inverse dynamics along the reference (Eq. 5, module docstring) and ``d`` the
+    disturbance [Nm] (a callable ``d(t) -> (T, 3)``)."""
+    mid = np.asarray(t, dtype=np.float64) + 0.5 * dt
+    pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(params, trajectory, mid)
+    M, C, G = joint_space_dynamics(params, theta_d, theta_dot_d, pose_d)
+    tau_id = np.einsum("tij,tj->ti", M, theta_ddot_d) + np.einsum("tij,tj->ti", C, theta_dot_d) + G
+    return tau_id - np.broadcast_to(disturbance(t), tau_id.shape)
+
+
+def _task_env(env_id: str, **overrides):
+    """The task's env with its registration's options, ``overrides`` on top."""
+    import gymnasium as gym
+
+    return gym.make(env_id, **overrides)
+
+
+def _return_from_torque(core, tau: np.ndarray, steps: int) -> tuple[np.ndarray, float]:
+    """Per-agent-step rewards with zero tracking error and the effort of ``tau``
+    (steps * frame_skip, 3) [Nm], and the episode return."""
+    rw = core.reward
+    effort = np.mean(np.square(tau / rw.torque_scale), axis=1)
+    effort = effort.reshape(steps, core.frame_skip).mean(axis=1)
+    rewards = rw.position_weight + rw.orientation_weight - rw.effort_weight * effort
+    return rewards, float(rewards.sum())
+
+
+def perfect_tracker(env_id: str, *, n_episodes: int = 1, seed: int = 0,
+                    max_episode_steps: int | None = None) -> dict:  # fmt: skip
+    """The perfect tracker's return in task ``env_id`` from the dynamics alone (module
+    docstring), one episode per seed ``seed + i``, ``i < n_episodes`` (the disturbance of
+    each is the env's draw from that seed). Returns ``return`` (mean), ``returns``,
+    ``rms_position_error_mm`` (0 by definition), ``peak_torque_nm`` (max over episodes),
+    ``tau`` (first episode, (steps * frame_skip, 3) [Nm]) and ``t`` [s]."""
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
+        raise InvalidInputError(f"n_episodes must be a positive int, got {n_episodes!r}")
+    steps = _episode_steps(env_id, max_episode_steps)
+    env = _task_env(env_id)
+    core = env.unwrapped.core
+    t = np.arange(steps * core.frame_skip) * core.dt
+    returns, peak, first = [], 0.0, None
+    for i in range(n_episodes):
+        env.reset(seed=seed + i)  # draws this episode's disturbance from np_random
+        tau = perfect_tracker_torque(core.params, core.trajectory, core.disturbances[0], t,
+                                     core.dt)  # fmt: skip
+        returns.append(_return_from_torque(core, tau, steps)[1])
+        peak = max(peak, float(np.max(np.abs(tau))))
+        first = tau if first is None else first
+    env.close()
+    return {
+        "return": float(np.mean(returns)),
+        "returns": returns,
+        "rms_position_error_mm": 0.0,
+        "peak_torque_nm": peak,
+        "tau": first,
+        "t": t,
+    }
+
+
+def feed_forward_run(env_id: str, tau: np.ndarray, *, seed: int = 0,
+                     max_episode_steps: int | None = None) -> dict:  # fmt: skip
+    """Drive the torque-action form of task ``env_id`` (its options, ``controller=None``)
+    with the torques ``tau`` (steps * frame_skip, 3) [Nm] as a pure feed-forward, one
+    action per physics step (``frame_skip=1``), from the reference (``start="reference"``),
+    seeded ``seed``. The episode's return at the task's ``frame_skip`` is rebuilt from the
+    reward terms in ``info``: the tracking terms at the end of each frame, the effort term
+    averaged over its physics steps (the env's definition).
+
+    Returns ``return``, ``max_position_error_m``, ``max_orientation_error_rad``,
+    ``rms_position_error_mm`` (over the physics steps), ``tracking_shortfall`` (the sum
+    over frames of ``w_p e_p / s_p + w_o |e_o| / s_o``, an upper bound on how far below a
+    zero-error return the errors put it, since 1 - exp(-x) <= x), ``effort_return`` (the
+    summed effort terms) and ``termination_reason``."""
+    steps = _episode_steps(env_id, max_episode_steps)
+    probe = _task_env(env_id)
+    frame_skip, rw = probe.unwrapped.core.frame_skip, probe.unwrapped.core.reward
+    probe.close()
+    tau = np.asarray(tau, dtype=np.float64)
+    n = steps * frame_skip
+    if tau.shape != (n, 3) or not np.all(np.isfinite(tau)):
+        raise InvalidInputError(
+            f"tau must be finite with shape ({n}, 3) (steps x frame_skip physics steps), "
+            f"got shape {tau.shape}"
+        )
+    # one action unit above the largest torque, so nothing is clipped
+    scale = 1.001 * max(float(np.max(np.abs(tau))), 1e-9)
+    env = _task_env(env_id, task=None, controller=None, start="reference", frame_skip=1,
+                    action_scale=scale, max_episode_steps=n)  # fmt: skip
+    env.reset(seed=seed)
+    terms = np.full((n, 3), np.nan)  # reward_position, reward_orientation, reward_effort
+    errors = np.full((n, 2), np.nan)  # position [m], orientation [rad]
+    reason = None
+    for k in range(n):
+        # float64 actions: the env takes them as given (no float32 rounding of the torque)
+        _, _, terminated, _, info = env.step(tau[k] / scale)
+        terms[k] = info["reward_position"], info["reward_orientation"], info["reward_effort"]
+        errors[k] = info["tracking_error"], info["orientation_error"]
+        if terminated:
+            reason = info["termination_reason"]
+            break
+    env.close()
+    terms = terms.reshape(steps, frame_skip, 3)
+    errors = errors.reshape(steps, frame_skip, 2)
+    effort = terms[:, :, 2].mean(axis=1)
+    end = errors[:, -1]
+    return {
+        "return": float(np.sum(terms[:, -1, 0] + terms[:, -1, 1] + effort)),
+        "effort_return": float(np.sum(effort)),
+        "max_position_error_m": float(np.max(errors[..., 0])),
+        "max_orientation_error_rad": float(np.max(np.abs(errors[..., 1]))),
+        "rms_position_error_mm": 1e3 * float(np.sqrt(np.mean(np.square(errors[..., 0])))),
+        "tracking_shortfall": float(
+            np.sum(
+                rw.position_weight * end[:, 0] / rw.position_scale
+                + rw.orientation_weight * np.abs(end[:, 1]) / rw.orientation_scale
+            )
+        ),
+        "termination_reason": reason,
+    }
+
+
+def _score(result) -> dict:
+    s = result.summary()
+    return {
+        "return": s["reward_mean"],
+        "return_std": s["reward_std"],
+        "rms_position_error_mm": s["rms_position_error_mm_mean"],
+        "failures": s["failures"],
+        "n_episodes": s["n_episodes"],
+    }
+
+
+def _learned_label(run, policy) -> str:
+    """``<algo> (<run folder>)``, the folder relative to the working directory if inside it."""
+    from pathlib import Path
+
+    path = Path(run).resolve()
+    try:
+        path = path.relative_to(Path.cwd())
+    except ValueError:
+        pass
+    return f"{policy.args.get('algo', 'ppo')} ({path.as_posix()})"
+
+
+def headroom(env_ids=TASK_IDS, runs=(), *, n_episodes: int = 10, seed: int = 1000,
+             check: bool = True) -> dict:  # fmt: skip
+    """headroom.json's content: per task id (``tasks``), the perfect tracker (and, with
+    ``check``, its feed-forward run in the env), every baseline of :func:`baseline_names`,
+    the learned policies of ``runs`` (run folders) acting in that task, the best of each
+    kind and the gaps; ``meta`` the settings. ``n_episodes`` seeded episodes from ``seed``
+    per policy (:func:`agents.evaluation.evaluate`)."""
+    from agents.policy import load_policy
+
+    if isinstance(env_ids, str):
+        env_ids = (env_ids,)
+    if not env_ids:
+        raise InvalidInputError("env_ids must name at least one registered task id")
+    tasks = {env_id: task_kwargs(env_id) for env_id in env_ids}
+    policies = [(run, load_policy(run)) for run in runs]
+    used = set()
+    cache: dict = {}  # the ideal ids share their options: evaluate each setting once
+
+    def score(policy, owner: str, kwargs: dict) -> dict:
+        key = json.dumps([owner, kwargs], sort_keys=True, default=str)
+        if key not in cache:
+            cache[key] = _score(evaluate(policy, kwargs, n_episodes=n_episodes, seed=seed))
+        return cache[key]
+
+    out: dict = {}
+    for env_id, (base, options) in tasks.items():
+        perfect = perfect_tracker(env_id, n_episodes=n_episodes, seed=seed)
+        entry: dict = {
+            "base": base,
+            "options": options,
+            "perfect_tracker": {
+                k: perfect[k] for k in ("return", "rms_position_error_mm", "peak_torque_nm")
+            },
+        }
+        if check:
+            entry["perfect_tracker"]["feed_forward_check"] = feed_forward_run(
+                env_id, perfect["tau"], seed=seed
+            )
+        entry["baselines"] = {
+            name: score(ZeroResidualPolicy(), "baseline", {**options, "controller": name})
+            for name in baseline_names()
+        }
+        learned = {}
+        for run, policy in policies:
+            if policy.env_kwargs.get("controller") != base:
+                continue
+            used.add(run)
+            action = {k: policy.env_kwargs[k] for k in ACTION_KEYS if k in policy.env_kwargs}
+            label = _learned_label(run, policy)
+            learned[label] = score(policy, str(run), {**options, "controller": base, **action})
+        entry["learned"] = learned
+        entry.update(_gaps(entry))
+        out[env_id] = entry
+    return {
+        "meta": {
+            "n_episodes": n_episodes,
+            "seed": seed,
+            "baselines": list(baseline_names()),
+            "runs": [str(r) for r in runs],
+            "runs_in_no_task": [str(r) for r, _ in policies if r not in used],
+            "definitions": {
+                "return": "episode reward (sum over the agent steps), mean over the episodes",
+                "rms_position_error_mm": "RMS ||(x, y) - (x_d, y_d)|| over the 1 ms samples [mm]",
+                "perfect_tracker": "zero error; effort of tau_ID(t_k + dt/2) - d(t_k) along "
+                "the reference (agents.headroom)",
+                "gap_closed": "(best learned - best classical) / (perfect - best classical)",
+            },
+        },
+        "tasks": out,
+    }
+
+
+def _best(table: dict) -> str | None:
+    """The entry with the highest mean return among those without failures (else any)."""
+    if not table:
+        return None
+    clean = [n for n, s in table.items() if s["failures"] == 0] or list(table)
+    return max(clean, key=lambda n: table[n]["return"])
+
+
+def _gaps(entry: dict) -> dict:
+    perfect = entry["perfect_tracker"]["return"]
+    classical, learned = _best(entry["baselines"]), _best(entry["learned"])
+    out: dict = {"best_classical": classical, "best_learned": learned}
+    c_return = entry["baselines"][classical]["return"]
+    out["headroom_over_classical"] = perfect - c_return
+    if learned is not None:
+        l_return = entry["learned"][learned]["return"]
+        out["headroom_over_learned"] = perfect - l_return
+        gap = perfect - c_return
+        out["gap_closed"] = (l_return - c_return) / gap if gap > 0 else math.nan
+    return out
+
+
+def _cell(s: dict | None) -> str:
+    if s is None:
+        return "— | —"
+    fail = f" ({s['failures']}/{s['n_episodes']} failed)" if s.get("failures") else ""
+    return f"{s['return']:.2f}{fail} | {s['rms_position_error_mm']:.3f}"
+
+
+def headroom_markdown(data: dict) -> str:
+    """headroom.json as Markdown: the summary per task, then every policy per task."""
+    meta = data["meta"]
+    lines = [
+        "## Headroom of the reward",
+        "",
+        f"Return (episode reward, mean over {meta['n_episodes']} seeded episodes from seed "
+        f"{meta['seed']}) and RMS position error [mm] at the 1 ms physics rate. Perfect "
+        "tracker: zero error, the effort of the inverse-dynamics torque along the reference "
+        "minus the disturbance (agents/headroom.py). Gap closed: (best learned - best "
+        "classical) / (perfect - best classical).",
+        "",
+        "| task | perfect tracker return | best classical | return | RMS pos [mm] "
+        "| best learned | return | RMS pos [mm] | gap closed |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for env_id, e in data["tasks"].items():
+        c, lr = e["best_classical"], e["best_learned"]
+        learned = e["learned"].get(lr) if lr else None
+        gap = e.get("gap_closed")
+        lines.append(
+            f"| {env_id} | {e['perfect_tracker']['return']:.2f} | {c} | {_cell(e['baselines'][c])} "
+            f"| {lr or '—'} | {_cell(learned)} | {'—' if gap is None else f'{gap:.1%}'} |"
+        )
+    for env_id, e in data["tasks"].items():
+        p = e["perfect_tracker"]
+        lines += ["", f"### {env_id}", "", "| policy | return | RMS pos [mm] |", "|---|---|---|"]
+        lines.append(f"| {PERFECT} | {p['return']:.2f} | 0 |")
+        for name, s in e["baselines"].items():
+            lines.append(f"| {name} (zero residual on the built-in base) | {_cell(s)} |")
+        for name, s in e["learned"].items():
+            lines.append(f"| {name} | {_cell(s)} |")
+        ff = p.get("feed_forward_check")
+        if ff is not None:
+            lines += [
+                "",
+                f"Feed-forward check: the perfect tracker's torque driving the env from the "
+                f"reference gives return {ff['return']:.2f} (computed {p['return']:.2f}), "
+                f"errors up to {1e6 * ff['max_position_error_m']:.2f} um and "
+                f"{1e6 * ff['max_orientation_error_rad']:.2f} urad"
+                + (f", ended early: {ff['termination_reason']}" if ff["termination_reason"]
+                   else "") + ".",
+            ]  # fmt: skip
+    if meta["runs_in_no_task"]:
+        lines += ["", f"Run folders acting in none of these tasks: {meta['runs_in_no_task']}"]
+    return "\n".join(lines) + "\n"

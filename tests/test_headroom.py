@@ -1,0 +1,121 @@
+"""agents.headroom: the perfect tracker's return from the dynamics against the env driven
+by its torque, and the table of every baseline and learned policy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import ROOT, load_script
+
+from agents.evaluation import BASELINES
+from agents.headroom import (
+    baseline_names,
+    feed_forward_run,
+    headroom,
+    headroom_markdown,
+    perfect_tracker,
+    task_kwargs,
+)
+from agents.scripted import CONTROLLERS
+from rrr3_gym import RRR3Params
+from rrr3_gym.closed_loop import joint_reference
+from rrr3_gym.dynamics import forward_dynamics
+from rrr3_gym.envs.core import TrackingReward
+from rrr3_gym.errors import InvalidInputError
+
+PRETRAINED = ROOT / "agents" / "pretrained"
+
+
+@pytest.fixture(scope="module")
+def perfect():
+    return perfect_tracker("RRR3TrackAFCAIL-v0", seed=0)
+
+
+def test_perfect_tracker_torque_is_the_inverse_dynamics_less_the_disturbance(perfect):
+    """Forward dynamics under tau + d at the mid-step reference gives the reference's
+    acceleration; d is the paper's 15 sin t on each joint."""
+    p = RRR3Params()
+    t, tau = perfect["t"], perfect["tau"]
+    assert tau.shape == (5000, 3) and t[1] - t[0] == pytest.approx(1e-3)
+    k = np.arange(0, 5000, 97)
+    mid = t[k] + 0.5e-3
+    pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(p, "paper", mid)
+    d = 15.0 * np.sin(t[k])[:, None] * np.ones(3)
+    acc = forward_dynamics(p, theta_d, theta_dot_d, tau[k] + d, pose_d)
+    np.testing.assert_allclose(acc, theta_ddot_d, rtol=1e-9, atol=1e-9)
+
+
+def test_perfect_tracker_return_two_ways(perfect):
+    """From the torques alone, and from the env driven by them from the reference: the
+    effort terms agree to round-off; the tracking terms fall short of their maximum by no
+    more than the env's (micrometre) errors allow."""
+    rw = TrackingReward()
+    effort = np.mean(np.square(perfect["tau"] / rw.torque_scale), axis=1)
+    by_hand = 500 * (rw.position_weight + rw.orientation_weight) - rw.effort_weight * np.sum(
+        effort.reshape(500, 10).mean(axis=1)
+    )
+    assert perfect["return"] == pytest.approx(by_hand, rel=1e-12)
+    assert perfect["rms_position_error_mm"] == 0.0
+    run = feed_forward_run("RRR3TrackAFCAIL-v0", perfect["tau"], seed=0)
+    assert run["termination_reason"] is None
+    assert run["max_position_error_m"] < 1e-5  # 2.3 um here; the t_k-sampled torque: 0.67 mm
+    assert run["max_orientation_error_rad"] < 2e-5
+    assert run["effort_return"] == pytest.approx(by_hand - 500.0, rel=1e-12)
+    shortfall = perfect["return"] - run["return"]
+    assert 0.0 <= shortfall <= run["tracking_shortfall"] < 0.2
+    assert perfect["peak_torque_nm"] == pytest.approx(np.max(np.abs(perfect["tau"])))
+
+
+def test_feed_forward_rejects_a_wrong_torque_shape():
+    with pytest.raises(InvalidInputError, match=r"tau must be finite with shape \(5000, 3\)"):
+        feed_forward_run("RRR3Track-v0", np.zeros((10, 3)))
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda: task_kwargs("NoSuch-v0"), "env_id must be a registered task id"),
+        (lambda: perfect_tracker("RRR3Track-v0", n_episodes=0), "n_episodes must be"),
+        (lambda: perfect_tracker("RRR3Track-v0", max_episode_steps=-1), "max_episode_steps"),
+        (lambda: headroom(()), "at least one registered task id"),
+    ],
+)
+def test_bad_input(call, match):
+    with pytest.raises(InvalidInputError, match=match):
+        call()
+
+
+def test_task_kwargs():
+    assert task_kwargs("RRR3Track-v0") == (None, {})
+    assert task_kwargs("RRR3TrackAFCAIL-v0") == ("afcail", {})
+
+
+def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
+    main = load_script("scripts/headroom.py").main
+    out = tmp_path / "headroom"
+    data = main(["--env-ids", "RRR3Track-v0", "RRR3TrackAFCAIL-v0", "--runs", str(PRETRAINED),
+                 "--episodes", "1", "--out", str(out), "--no-check"])  # fmt: skip
+    names = set(BASELINES) | set(CONTROLLERS)
+    assert set(baseline_names()) == names
+    text = out.with_suffix(".md").read_text()
+    for env_id in ("RRR3Track-v0", "RRR3TrackAFCAIL-v0"):
+        e = data["tasks"][env_id]
+        assert set(e["baselines"]) == names
+        for name in names:
+            assert f"| {name} (zero residual on the built-in base) |" in text
+        returns = {n: s["return"] for n, s in e["baselines"].items()}
+        assert e["best_classical"] == max(returns, key=returns.get) == "afc"
+        assert e["perfect_tracker"]["return"] > max(returns.values())
+    # the shipped policy is a residual on AFCAIL: it joins that task only
+    assert data["tasks"]["RRR3Track-v0"]["learned"] == {}
+    e = data["tasks"]["RRR3TrackAFCAIL-v0"]
+    (label,) = e["learned"]
+    s = e["learned"][label]
+    assert e["baselines"]["afcail"]["return"] < s["return"] < e["perfect_tracker"]["return"]
+    assert s["rms_position_error_mm"] < e["baselines"]["afcail"]["rms_position_error_mm"]
+    c = e["baselines"]["afc"]["return"]
+    assert e["gap_closed"] == pytest.approx(
+        (s["return"] - c) / (e["perfect_tracker"]["return"] - c)
+    )
+    assert headroom_markdown(data) == text
+    assert out.with_suffix(".json").is_file()
