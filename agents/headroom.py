@@ -26,10 +26,18 @@ the same function in every mode) and RMS Cartesian position errors:
 - **best learned policy**: of the run folders given, those acting in this task (their
   base controller is the task's), evaluated the same way in the task's options.
 
-The perfect tracker is an upper bound of the return only for the reward's tracking part;
-with another start (the env starts at rest on a moving reference) no policy reaches it
-exactly. A random disturbance is drawn per episode (seed ``seed + i``, as the
-evaluation's episodes): the perfect tracker's return is then the mean over the same draws.
+The perfect tracker is the reference for "how much is left", not a strict bound: every
+return is at most ``(w_p + w_o) * steps`` (500 by default), and the perfect tracker's sits
+below that by its effort term alone (0.80 on the paper's task), so a policy trading a
+little error for less torque could pass it by at most that much. No policy reaches it
+exactly either: the env starts at rest on a moving reference. A random disturbance is
+drawn per episode (seed ``seed + i``, as the evaluation's episodes): the perfect tracker's
+return is then the mean over the same draws.
+
+The torque comes from the task's robot (``params``), trajectory, disturbance and reward
+only. Plant terms an env adds beyond those (friction, a payload, actuator dynamics: the
+realism presets) are not in it; the feed-forward check then shows them as errors far
+above the micrometres of the ideal tasks, and the bound needs those terms added.
 """
 
 from __future__ import annotations

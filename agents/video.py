@@ -14,8 +14,9 @@ then stays in its last frame). The frames are scaled by ``scale`` and written wi
 ``imageio``: a GIF (Pillow) or an MP4 (ffmpeg), by the suffix of ``out``.
 
 A GIF's size grows with the frame count and area: the default (every 5th step, 20 frames
-per second of simulated time, played in real time; 0.6 scale) keeps a 5 s episode near a
-megabyte.
+per second of simulated time, played in real time; 0.6 scale, 576 x 319 pixels) writes a
+5 s episode in 101 frames and 2.2 MB (``--every 10`` about halves it); an MP4 of the same
+frames is a tenth of that.
 """
 
 from __future__ import annotations
