@@ -1,5 +1,5 @@
 """A trained policy as one object: :func:`load_policy` reads a run folder written by
-``train.py`` (or the shipped ``agents/pretrained/``).
+``train.py`` (PPO, SAC or TD3; or the shipped ``agents/pretrained/``).
 
 The object carries everything needed to act in the env it was trained for::
 
@@ -15,9 +15,10 @@ The object carries everything needed to act in the env it was trained for::
 policy was trained on normalized observations), applies the start-up gate of residual
 policies (:func:`startup_gate`) and returns actions in the env's action space.
 
-Run folder layout (:data:`RUN_FILES`): ``model.zip`` (SB3 PPO), ``vecnormalize.pkl``
-(observation statistics), ``env_kwargs.json`` (the ``gym.make`` keyword arguments),
-``args.json`` (the training arguments).
+Run folder layout (:data:`RUN_FILES`): ``model.zip`` (the SB3 model of ``args.json``'s
+``algo``: :data:`ALGOS`; ``ppo`` if absent, as in runs made before SAC and TD3),
+``vecnormalize.pkl`` (observation statistics), ``env_kwargs.json`` (the ``gym.make``
+keyword arguments), ``args.json`` (the training arguments).
 """
 
 from __future__ import annotations
@@ -27,11 +28,15 @@ import pickle
 from pathlib import Path
 
 import numpy as np
+from stable_baselines3 import PPO, SAC, TD3
 
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
 
-__all__ = ["LearnedPolicy", "load_policy", "startup_gate", "RUN_FILES"]
+__all__ = ["LearnedPolicy", "load_policy", "startup_gate", "RUN_FILES", "ALGOS"]
+
+ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
+"""The stable-baselines3 algorithms of ``train.py --algo``."""
 
 RUN_FILES = {
     "model": "model.zip",
@@ -63,10 +68,11 @@ def startup_gate(raw_obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 class LearnedPolicy:
-    """A PPO model with its observation normalization and the env it was trained for.
+    """A trained model with its observation normalization and the env it was trained for.
 
     Attributes:
-        model: the stable-baselines3 ``PPO``.
+        model: the stable-baselines3 model (``PPO``, ``SAC`` or ``TD3``).
+        algo: its :data:`ALGOS` name.
         obs_rms: ``RunningMeanStd`` of the observations (``None``: not normalized).
         clip_obs, epsilon: VecNormalize's clipping bound and epsilon.
         env_kwargs: ``gym.make("RRR3Track-v0", **env_kwargs)`` is the env it acts in.
@@ -75,8 +81,10 @@ class LearnedPolicy:
     """
 
     def __init__(self, model, obs_rms, env_kwargs: dict, *, clip_obs: float = 10.0,
-                 epsilon: float = 1e-8, args: dict | None = None, gate: bool | None = None):  # fmt: skip
+                 epsilon: float = 1e-8, args: dict | None = None, gate: bool | None = None,
+                 algo: str = "ppo"):  # fmt: skip
         self.model = model
+        self.algo = algo
         self.obs_rms = obs_rms
         self.clip_obs = float(clip_obs)
         self.epsilon = float(epsilon)
@@ -119,8 +127,6 @@ def load_policy(run_dir, *, model_file: str | None = None) -> LearnedPolicy:
         model_file: another model in it (e.g. ``"best/best_model.zip"``) instead of
             ``model.zip``; its normalization is the run's ``vecnormalize.pkl``.
     """
-    from stable_baselines3 import PPO
-
     run = Path(run_dir)
     if not run.is_dir():
         raise InvalidInputError(
@@ -133,7 +139,11 @@ def load_policy(run_dir, *, model_file: str | None = None) -> LearnedPolicy:
     env_kwargs = json.loads((run / RUN_FILES["env_kwargs"]).read_text())
     args_path = run / RUN_FILES["args"]
     args = json.loads(args_path.read_text()) if args_path.is_file() else {}
-    model = PPO.load(model_path, device="cpu")
+    algo = args.get("algo", "ppo")
+    if algo not in ALGOS:
+        raise InvalidInputError(f"run_dir {str(run_dir)!r}: args.json's algo must be in "
+                                f"{list(ALGOS)}, got {algo!r}")  # fmt: skip
+    model = ALGOS[algo].load(model_path, device="cpu")
     obs_rms, clip_obs, epsilon = None, 10.0, 1e-8
     norm_path = run / RUN_FILES["vecnormalize"]
     if norm_path.is_file():
@@ -145,5 +155,5 @@ def load_policy(run_dir, *, model_file: str | None = None) -> LearnedPolicy:
         clip_obs, epsilon = vec_normalize.clip_obs, vec_normalize.epsilon
     return LearnedPolicy(
         model, obs_rms, env_kwargs, clip_obs=clip_obs, epsilon=epsilon, args=args,
-        gate=args.get("startup_gate"),
+        gate=args.get("startup_gate"), algo=algo,
     )  # fmt: skip

@@ -1,0 +1,32 @@
+# PPO (stable-baselines3) on the rrr3-gym tasks, in rl-zoo3's format: one entry per
+# registered env id (rrr3_gym.TASKS). Read by `python train.py --algo ppo` and by rl-zoo3:
+#   python -m rl_zoo3.train --algo ppo --env RRR3TrackAFCAIL-v0 --gym-packages rrr3_gym \
+#       --conf-file hyperparams/ppo.yml
+# The residual entry is the shipped run's (agents/pretrained: `python train.py`).
+# `vec_env_wrapper` and `callback` give rl-zoo3 the start-up gate and the zero-initialized
+# residual; train.py applies both itself (its --startup-gate and --zero-init fields).
+RRR3TrackAFCAIL-v0: &residual
+  n_timesteps: !!float 1e6
+  policy: MlpPolicy
+  n_envs: 8
+  normalize: {norm_obs: true, norm_reward: true}
+  learning_rate: 0.0003
+  n_steps: 256          # per robot: a rollout is 2048 transitions
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.99           # horizon ~ 1 / (1 - gamma) = 100 agent steps = 1 s
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  # log_std_init -1.5: std 0.22 action units, 2.2 Nm of exploration at 10 Nm per unit
+  policy_kwargs: {log_std_init: -1.5, net_arch: {pi: [64, 64], vf: [64, 64]}}
+  vec_env_wrapper: agents.training.StartupGate
+  callback: agents.training.ZeroResidualInit
+RRR3TrackAFC-v0: *residual
+RRR3TrackPID-v0: *residual
+# torque action (PPO from scratch, the ablation): the same, without the start-up gate
+RRR3Track-v0:
+  <<: *residual
+  vec_env_wrapper: null
