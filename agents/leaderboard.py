@@ -1,0 +1,575 @@
+"""The leaderboard (``scripts/leaderboard.py``, ``make leaderboard``): every scripted baseline
+and every trained policy on a suite of scenarios, with the statistics of Agarwal et al.
+(2021), *Deep RL at the Edge of the Statistical Precipice* (the ``rliable`` library).
+
+**Policies.** The scripted baselines (:data:`agents.evaluation.BASELINES`, a zero residual on
+each built-in base controller: one deterministic "run" each) and the run folders of
+``train.py``, grouped into one policy per (algorithm, task, hyperparameters, budget): runs
+that differ only in their training seed are the samples of one policy.
+
+**Scenarios** (:data:`SCENARIOS`, taken by name): keyword arguments laid over each policy's
+own ``env_kwargs`` (its task), e.g. ``{"disturbance": "heldout_step"}``. The suite's default
+(:data:`DEFAULT_SUITE`) is the paper's scenario, the held-out disturbances and randomized
+episodes (``"random"``: a different ``A sin(w t + c)`` per seed). A realism preset joins as
+one more row of the table (``"realistic": {"realism": "realistic"}``).
+
+**Statistics** per policy and scenario, over its training seeds: each run's score is the
+mean over ``n_episodes`` seeded evaluation episodes (:func:`agents.evaluation.evaluate`) of
+the RMS position error [mm] (1 ms samples) and of the return; the table gives the IQM
+(interquartile mean: the mean of the middle 50 % of the runs, ``scipy.stats.trim_mean(x,
+0.25)``) and its 95 % stratified-bootstrap confidence interval (``rliable``: runs resampled
+with replacement within each scenario). Across scenarios, the *normalized score*
+``AFCAIL's RMS error / the policy's`` (> 1: better than AFCAIL) feeds the overall IQM, the
+performance profile (fraction of runs x scenarios whose score exceeds tau) and the
+probability of improvement P(X > Y) of each learned policy over each other policy. AFCAIL's
+error is measured on the policy's own task (e.g. a realistic one) in the same scenario.
+
+**Time to threshold** (per run, then the IQM over seeds): the environment steps and the
+wall-clock seconds until the run's EvalCallback log (``eval/evaluations.npz``: the mean over
+its episodes of the RMS of ``info["tracking_error"]``, 100 Hz) first reaches ``threshold x``
+AFCAIL's RMS error measured the same way (100 Hz samples, same disturbance and seeds). A run
+that never reaches it counts as infinitely slow, so the IQM is infinite ("not reached") when
+more than a quarter of the runs never reach it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.stats
+
+from agents.evaluation import BASELINES, ZeroResidualPolicy, evaluate
+from agents.policy import RUN_FILES, load_policy
+from rrr3_gym.disturbances import HELD_OUT
+from rrr3_gym.errors import InvalidInputError
+
+__all__ = [
+    "SCENARIOS",
+    "DEFAULT_SUITE",
+    "iqm",
+    "interval_estimates",
+    "time_to_threshold",
+    "find_runs",
+    "group_runs",
+    "build_leaderboard",
+    "leaderboard_markdown",
+    "write_leaderboard",
+]
+
+SCENARIOS: dict[str, dict] = {
+    "paper": {"disturbance": "paper"},
+    **{name: {"disturbance": name} for name in HELD_OUT},
+    "random": {"disturbance": "random"},
+}
+"""Scenario name -> ``gym.make`` keyword arguments laid over each policy's task."""
+
+DEFAULT_SUITE = ("paper", *HELD_OUT, "random")
+"""The scenarios of ``scripts/leaderboard.py`` by default."""
+
+REFERENCE = "afcail"
+"""The baseline of the normalized scores and of the time-to-threshold."""
+
+
+# --- statistics ---------------------------------------------------------------------------
+
+
+def iqm(values) -> float:
+    """Interquartile mean: ``scipy.stats.trim_mean(values, 0.25)`` over all entries (rliable's
+    ``aggregate_iqm``); infinite entries are allowed (they sort last)."""
+    values = np.asarray(values, dtype=float).ravel()
+    if values.size == 0:
+        return math.nan
+    with np.errstate(invalid="ignore"):
+        return float(scipy.stats.trim_mean(values, 0.25))
+
+
+def _quiet(func, *args, **kwargs):
+    """rliable through arch's bootstrap, without arch's FutureWarning on ``random_state``
+    (rliable passes a RandomState, which is what makes the intervals reproducible)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        return func(*args, **kwargs)
+
+
+def interval_estimates(scores: dict[str, np.ndarray], reps: int = 50_000, seed: int = 0,
+                       ) -> dict[str, dict]:  # fmt: skip
+    """``{name: {"iqm", "ci": [low, high]}}`` of ``{name: (runs, scenarios) scores}``: the IQM
+    over runs and scenarios, and its 95 % stratified-bootstrap percentile interval (rliable:
+    ``reps`` resamplings of the runs within each scenario)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores = {k: np.atleast_2d(np.asarray(v, dtype=float)) for k, v in scores.items()}
+    for name, s in scores.items():
+        if s.ndim != 2 or s.shape[0] < 1 or not np.all(np.isfinite(s)):
+            raise InvalidInputError(f"scores[{name!r}] must be a finite (runs, scenarios) "
+                                    f"array, got {s!r}")  # fmt: skip
+    point, ci = _quiet(
+        rly.get_interval_estimates,
+        scores,
+        lambda s: np.array([metrics.aggregate_iqm(s)]),
+        reps=reps,
+        random_state=np.random.RandomState(seed),
+    )
+    return {k: {"iqm": float(point[k][0]), "ci": [float(ci[k][0, 0]), float(ci[k][1, 0])]}
+            for k in scores}  # fmt: skip
+
+
+def time_to_threshold(curve: dict, threshold_mm: float) -> dict:
+    """The first evaluation of a run's log ``curve`` (``timesteps``, ``rms_position_error_mm``
+    (evals, episodes), ``wall_seconds``) whose mean RMS error is <= ``threshold_mm``:
+    ``{"steps", "wall_seconds"}`` (``inf`` both if never)."""
+    rms = np.mean(np.asarray(curve["rms_position_error_mm"], dtype=float), axis=1)
+    hit = np.flatnonzero(rms <= threshold_mm)
+    if hit.size == 0:
+        return {"steps": math.inf, "wall_seconds": math.inf}
+    i = int(hit[0])
+    return {"steps": float(curve["timesteps"][i]), "wall_seconds": float(curve["wall_seconds"][i])}
+
+
+# --- run folders ------------------------------------------------------------------------------
+
+
+def find_runs(paths) -> list[Path]:
+    """Run folders (holding ``model.zip`` and ``env_kwargs.json``) among ``paths``: each path
+    is a run folder or a folder searched recursively for them."""
+    found: list[Path] = []
+    for path in paths:
+        p = Path(path)
+        if not p.is_dir():
+            raise InvalidInputError(f"runs: {str(path)!r} is not a folder")
+        if _is_run(p):
+            found.append(p)
+            continue
+        found.extend(sorted(d for d in p.rglob("*") if d.is_dir() and _is_run(d)))
+    return list(dict.fromkeys(found))
+
+
+def _is_run(p: Path) -> bool:
+    return (p / RUN_FILES["model"]).is_file() and (p / RUN_FILES["env_kwargs"]).is_file()
+
+
+@dataclass
+class PolicyGroup:
+    """One leaderboard entry: a baseline, or the runs of one trained policy (its seeds)."""
+
+    label: str
+    kind: str  # "baseline" or "learned"
+    env_kwargs: dict  # the task, without the disturbance
+    runs: list[Path] = field(default_factory=list)
+    algo: str | None = None
+    args: list[dict] = field(default_factory=list)
+
+
+def _task(env_kwargs: dict) -> dict:
+    return {k: v for k, v in env_kwargs.items() if k != "disturbance"}
+
+
+def group_runs(runs) -> list[PolicyGroup]:
+    """Runs that differ only in their seed (and output folder) form one group, labelled
+    ``<algo>_residual`` (on AFCAIL), ``<algo>_residual_<base>`` or ``<algo>_scratch``."""
+    groups: dict[str, PolicyGroup] = {}
+    for run in runs:
+        args = _read_json(run / RUN_FILES["args"])
+        env_kwargs = _read_json(run / RUN_FILES["env_kwargs"])
+        algo = args.get("algo", "ppo")
+        same = {k: v for k, v in args.items() if k not in ("seed", "out", "resume", "overwrite",
+                                                             "progress_bar", "compare_runs")}  # fmt: skip
+        key = json.dumps([algo, _task(env_kwargs), same], sort_keys=True, default=str)
+        if key not in groups:
+            controller = env_kwargs.get("controller")
+            label = f"{algo}_scratch" if controller is None else f"{algo}_residual"
+            if controller not in (None, REFERENCE):
+                label += f"_{controller}"
+            taken = {g.label for g in groups.values()}
+            base, k = label, 2
+            while label in taken or label in BASELINES:
+                label, k = f"{base}_{k}", k + 1
+            groups[key] = PolicyGroup(label, "learned", _task(env_kwargs), algo=algo)
+        groups[key].runs.append(run)
+        groups[key].args.append(args)
+    return list(groups.values())
+
+
+def _read_json(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+# --- the leaderboard ---------------------------------------------------------------------------
+
+
+def _episode_stats(result) -> dict:
+    summary = result.summary()
+    reasons = Counter(e.termination_reason for e in result.episodes if e.termination_reason)
+    return {
+        "rms_position_error_mm": summary["rms_position_error_mm_mean"],
+        "reward": summary["reward_mean"],
+        "failures": summary["failures"],
+        "failure_reasons": dict(reasons),
+        "episodes": summary["n_episodes"],
+    }
+
+
+def _agent_rate_rms_mm(result) -> float:
+    """Mean over episodes of the RMS of the 100 Hz position-error samples (the EvalCallback's
+    measure: the last physics sample of each agent step)."""
+    frame_skip = int(result.env_kwargs.get("frame_skip", 10))
+    per = [1e3 * np.sqrt(np.mean(np.square(e.position_error[frame_skip - 1 :: frame_skip])))
+           for e in result.episodes]  # fmt: skip
+    return float(np.mean(per))
+
+
+def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=BASELINES,
+                      n_episodes: int = 10, seed: int = 1000, reps: int = 50_000,
+                      threshold: float = 0.5) -> dict:  # fmt: skip
+    """leaderboard.json's content (module docstring) for the run folders found in
+    ``run_paths`` and the ``baselines`` on the ``scenarios`` (names of :data:`SCENARIOS`)."""
+    unknown = [s for s in scenarios if s not in SCENARIOS]
+    if unknown or not scenarios:
+        raise InvalidInputError(
+            f"scenarios must be names of {list(SCENARIOS)}, got {unknown or scenarios}"
+        )
+    if REFERENCE not in baselines:
+        raise InvalidInputError(
+            f"baselines must include {REFERENCE!r} (the reference), got {baselines}"
+        )
+    groups = [PolicyGroup(c, "baseline", {"controller": c}) for c in baselines]
+    groups += group_runs(find_runs(run_paths))
+
+    # per run and scenario: the episodes' mean scores
+    table: dict[str, dict] = {}
+    for g in groups:
+        policies = (
+            [ZeroResidualPolicy()] if g.kind == "baseline" else [load_policy(r) for r in g.runs]
+        )
+        cells = {}
+        for s in scenarios:
+            runs = [_episode_stats(evaluate(p, {**g.env_kwargs, **SCENARIOS[s]},
+                                            n_episodes=n_episodes, seed=seed)) for p in policies]  # fmt: skip
+            cells[s] = runs
+        table[g.label] = cells
+
+    entries: dict[str, dict] = {}
+    normalized: dict[str, np.ndarray] = {}
+    references: dict[str, float] = {}  # AFCAIL's RMS error on each policy's task x scenario
+
+    def reference(task: dict, s: str) -> float:
+        task = {k: v for k, v in task.items() if k not in ("controller", "residual_scale",
+                                                            "action_scale")}  # fmt: skip
+        key = json.dumps([task, s], sort_keys=True, default=str)
+        if key not in references:
+            if not task:  # the ideal task: the baseline's own evaluation
+                references[key] = table[REFERENCE][s][0]["rms_position_error_mm"]
+            else:
+                result = evaluate(ZeroResidualPolicy(), {**task, "controller": REFERENCE,
+                                  **SCENARIOS[s]}, n_episodes=n_episodes, seed=seed)  # fmt: skip
+                references[key] = _episode_stats(result)["rms_position_error_mm"]
+        return references[key]
+
+    for g in groups:
+        cells = table[g.label]
+        ref = {s: reference(g.env_kwargs, s) for s in scenarios}
+        per_scenario = {}
+        for s in scenarios:
+            runs = cells[s]
+            rms = [r["rms_position_error_mm"] for r in runs]
+            ret = [r["reward"] for r in runs]
+            stats = interval_estimates({"rms": np.array(rms)[:, None], "ret": np.array(ret)[:, None]},
+                                       reps=reps, seed=seed)  # fmt: skip
+            reasons: Counter = Counter()
+            for r in runs:
+                reasons.update(r["failure_reasons"])
+            per_scenario[s] = {
+                "rms_position_error_mm": {**stats["rms"], "per_run": rms},
+                "reward": {**stats["ret"], "per_run": ret},
+                "failures": sum(r["failures"] for r in runs),
+                "episodes": sum(r["episodes"] for r in runs),
+                "failure_reasons": dict(reasons),
+            }
+        normalized[g.label] = np.array(
+            [[ref[s] / cells[s][i]["rms_position_error_mm"] for s in scenarios]
+             for i in range(len(cells[scenarios[0]]))]
+        )  # fmt: skip
+        entry = {
+            "kind": g.kind,
+            "algo": g.algo,
+            "env_kwargs": g.env_kwargs,
+            "runs": [str(r) for r in g.runs],
+            "seeds": [a.get("seed") for a in g.args],
+            "scenarios": per_scenario,
+            "normalized_score": {
+                **interval_estimates({"n": normalized[g.label]}, reps=reps, seed=seed)["n"],
+                "per_run": normalized[g.label].tolist(),
+            },
+        }
+        if g.kind == "learned":
+            entry["budget"] = _budget(g)
+            entry["time_to_threshold"] = _time_to_threshold(g, threshold, n_seed_default=seed)
+            entry["learning_curve"] = _learning_curve(g, reps)
+        entries[g.label] = entry
+    return {
+        "meta": {
+            "scenarios": {s: SCENARIOS[s] for s in scenarios},
+            "n_episodes": n_episodes,
+            "seed": seed,
+            "bootstrap_reps": reps,
+            "confidence": 0.95,
+            "reference": REFERENCE,
+            "threshold": threshold,
+            "normalized_score": f"{REFERENCE}'s RMS position error / the policy's (> 1: better)",
+        },
+        "policies": entries,
+        "_normalized": normalized,  # (runs, scenarios) arrays for the figures; not written
+    }
+
+
+def _budget(g: PolicyGroup) -> dict:
+    steps, seconds = [], []
+    for run, args in zip(g.runs, g.args):
+        meta = _read_json(run / "comparison.json").get("meta", {})
+        steps.append(meta.get("total_timesteps", args.get("total_timesteps")))
+        seconds.append(meta.get("train_seconds"))
+    return {"total_timesteps": steps, "train_seconds": seconds}
+
+
+def _curve(run: Path):
+    path = run / "eval" / "evaluations.npz"
+    if not path.is_file():
+        return None
+    data = dict(np.load(path))
+    return data if "rms_position_error_mm" in data else None
+
+
+def _time_to_threshold(g: PolicyGroup, threshold: float, n_seed_default: int) -> dict:
+    """Per run and IQM over the runs (module docstring); ``null`` where a run has no log."""
+    per_run, references = [], {}
+    for run, args in zip(g.runs, g.args):
+        curve = _curve(run)
+        if curve is None:
+            per_run.append(None)
+            continue
+        task = {k: v for k, v in _read_json(run / RUN_FILES["env_kwargs"]).items()
+                if k not in ("controller", "residual_scale", "action_scale")}  # fmt: skip
+        key = json.dumps(task, sort_keys=True, default=str)
+        n = int(np.shape(curve["rms_position_error_mm"])[1])
+        s = int(args.get("eval_seed", n_seed_default))
+        if (key, n, s) not in references:
+            result = evaluate(ZeroResidualPolicy(), {**task, "controller": REFERENCE},
+                              n_episodes=n, seed=s)  # fmt: skip
+            references[key, n, s] = _agent_rate_rms_mm(result)
+        reference = references[key, n, s]
+        hit = time_to_threshold(curve, threshold * reference)
+        per_run.append({**hit, "reference_rms_mm": reference})
+    logged = [r for r in per_run if r is not None]
+    out = {"per_run": per_run, "reached": sum(math.isfinite(r["steps"]) for r in logged),
+           "runs": len(logged)}  # fmt: skip
+    for key in ("steps", "wall_seconds"):
+        out[f"iqm_{key}"] = iqm([r[key] for r in logged]) if logged else math.nan
+    return out
+
+
+def _learning_curve(g: PolicyGroup, reps: int) -> dict | None:
+    """IQM over seeds (95 % bootstrap CI) of the evaluation return and RMS error at the
+    evaluation steps every run logged."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    curves = [c for c in (_curve(r) for r in g.runs) if c is not None]
+    if not curves:
+        return None
+    common = sorted(set.intersection(*(set(int(t) for t in c["timesteps"]) for c in curves)))
+    out: dict = {"timesteps": common}
+    for key, source in (("reward", "results"), ("rms_position_error_mm", "rms_position_error_mm")):
+        rows = []
+        for c in curves:
+            index = {int(t): i for i, t in enumerate(c["timesteps"])}
+            values = np.mean(np.asarray(c[source], dtype=float), axis=1)
+            rows.append([values[index[t]] for t in common])
+        scores = np.array(rows)  # (runs, evaluations)
+        point, ci = _quiet(
+            rly.get_interval_estimates,
+            {"c": scores},
+            lambda s: np.array([metrics.aggregate_iqm(s[:, t]) for t in range(s.shape[1])]),
+            reps=max(reps // 25, 200),
+            random_state=np.random.RandomState(0),
+        )
+        out[key] = {"iqm": point["c"].tolist(), "ci_low": ci["c"][0].tolist(),
+                    "ci_high": ci["c"][1].tolist()}  # fmt: skip
+    return out
+
+
+# --- output -----------------------------------------------------------------------------------
+
+
+def _fmt_interval(cell: dict, digits: int) -> str:
+    lo, hi = cell["ci"]
+    return f"{cell['iqm']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _fmt_time(value: float, unit: str) -> str:
+    return "not reached" if not math.isfinite(value) else f"{value:.0f} {unit}"
+
+
+def leaderboard_markdown(board: dict) -> str:
+    """leaderboard.md: a table per scenario, the overall normalized score, time to threshold."""
+    meta, policies = board["meta"], board["policies"]
+    lines = [
+        "# Leaderboard",
+        "",
+        f"IQM over training seeds and its 95 % stratified-bootstrap CI ({meta['bootstrap_reps']} "
+        f"resamplings, rliable); each run scored by the mean over {meta['n_episodes']} seeded "
+        f"episodes (seeds {meta['seed']}...). Baselines are deterministic: one run each.",
+        "",
+    ]
+    for s, kwargs in meta["scenarios"].items():
+        lines += [
+            f"## Scenario {s!r} ({kwargs})",
+            "",
+            "| policy | runs | RMS position error [mm] | return | failures | budget [steps] | train [s] |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for name, e in policies.items():
+            c = e["scenarios"][s]
+            fails = f"{c['failures']}/{c['episodes']}"
+            if c["failure_reasons"]:
+                fails += (
+                    " (" + ", ".join(f"{k}: {v}" for k, v in c["failure_reasons"].items()) + ")"
+                )
+            budget = e.get("budget", {})
+            steps = "/".join(str(x) for x in budget.get("total_timesteps", [])) or "-"
+            secs = "/".join(
+                "-" if x is None else f"{x:.0f}" for x in budget.get("train_seconds", [])
+            )
+            lines.append(
+                f"| {name} | {len(e['runs']) or 1} | {_fmt_interval(c['rms_position_error_mm'], 3)} "
+                f"| {_fmt_interval(c['reward'], 1)} | {fails} | {steps} | {secs or '-'} |"
+            )
+        lines.append("")
+    lines += [
+        f"## Overall: normalized score ({meta['normalized_score']}), IQM over runs x scenarios",
+        "",
+        "| policy | normalized score |",
+        "|---|---|",
+    ]
+    lines += [f"| {n} | {_fmt_interval(e['normalized_score'], 3)} |" for n, e in policies.items()]
+    lines += [
+        "",
+        f"## Time to threshold: evaluation RMS error <= {meta['threshold']} x {meta['reference']}'s "
+        "(100 Hz samples), IQM over seeds",
+        "",
+        "| policy | reached | env steps | wall-clock |",
+        "|---|---|---|---|",
+    ]
+    for name, e in policies.items():
+        t = e.get("time_to_threshold")
+        if t is None:
+            continue
+        if t["runs"] == 0:
+            lines.append(f"| {name} | - | no RMS log (eval/evaluations.npz older than it) | - |")
+            continue
+        lines.append(f"| {name} | {t['reached']}/{t['runs']} | {_fmt_time(t['iqm_steps'], 'steps')} "
+                     f"| {_fmt_time(t['iqm_wall_seconds'], 's')} |")  # fmt: skip
+    lines += ["", "Figures: performance_profile.png, probability_of_improvement.png, "
+              "learning_curves.png.", ""]  # fmt: skip
+    return "\n".join(lines)
+
+
+def _json_safe(o):
+    if isinstance(o, dict):
+        return {k: _json_safe(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_json_safe(v) for v in o]
+    if isinstance(o, float) and not math.isfinite(o):
+        return None  # JSON has no inf/nan: "not reached" / no value
+    if isinstance(o, np.generic):
+        return _json_safe(o.item())
+    return o
+
+
+def write_leaderboard(board: dict, out, *, reps: int | None = None) -> list[Path]:
+    """leaderboard.json, leaderboard.md and the figures into folder ``out``; returns the paths."""
+    from rrr3_gym._cli import write_json
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "leaderboard.json", out / "leaderboard.md"]
+    write_json(written[0], _json_safe({k: v for k, v in board.items() if not k.startswith("_")}))
+    written[1].write_text(leaderboard_markdown(board))
+    written += _figures(board, out, reps or board["meta"]["bootstrap_reps"])
+    return written
+
+
+def _figures(board: dict, out: Path, reps: int) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import library as rly
+    from rliable import metrics, plot_utils
+
+    scores = board["_normalized"]
+    paths = []
+    top = max(float(np.max(v)) for v in scores.values())
+    taus = np.linspace(0.0, max(top * 1.05, 1.5), 101)
+    profiles, cis = _quiet(rly.create_performance_profile, scores, taus, reps=max(reps // 25, 200))
+    palette = plt.get_cmap("tab10")
+    colors = {name: palette(i % 10) for i, name in enumerate(profiles)}
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=cis, ax=ax,
+                                         colors=colors,
+                                         xlabel=r"normalized score $\tau$ (AFCAIL's RMS error / policy's)",
+                                         ylabel=r"fraction with score $> \tau$")  # fmt: skip
+    ax.axvline(1.0, color="k", lw=0.8, ls="--")
+    handles = [matplotlib.lines.Line2D([0], [0], color=c, lw=2) for c in colors.values()]
+    ax.legend(handles, list(colors), fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "performance_profile.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    learned = [n for n, e in board["policies"].items() if e["kind"] == "learned"]
+    pairs = {f"{x},{y}": [scores[x], scores[y]] for x in learned for y in scores if y != x}
+    fig, ax = plt.subplots(figsize=(6, 0.5 + 0.45 * max(len(pairs), 1)))
+    if pairs:
+        probs, prob_cis = _quiet(rly.get_interval_estimates, pairs, metrics.probability_of_improvement,
+                                                     reps=max(reps // 25, 200),
+                                                     random_state=np.random.RandomState(0))  # fmt: skip
+        plot_utils.plot_probability_of_improvement(probs, prob_cis, ax=ax)
+    else:
+        ax.text(0.5, 0.5, "no learned policy", ha="center", va="center")
+        ax.set_axis_off()
+    fig.tight_layout()
+    paths.append(out / "probability_of_improvement.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    fig, (ax_rms, ax_ret) = plt.subplots(1, 2, figsize=(11, 4))
+    for name in learned:
+        curve = board["policies"][name].get("learning_curve")
+        if not curve:
+            continue
+        steps = curve["timesteps"]
+        for ax, key in ((ax_rms, "rms_position_error_mm"), (ax_ret, "reward")):
+            (line,) = ax.plot(steps, curve[key]["iqm"], "o-", ms=3, label=name)
+            ax.fill_between(steps, curve[key]["ci_low"], curve[key]["ci_high"],
+                            color=line.get_color(), alpha=0.2)  # fmt: skip
+    ax_rms.set_ylabel("evaluation RMS position error [mm] (100 Hz)")
+    ax_ret.set_ylabel("evaluation return")
+    for ax in (ax_rms, ax_ret):
+        ax.set_xlabel("environment steps")
+        ax.grid(alpha=0.3)
+        if ax.lines:
+            ax.legend(fontsize=8)
+    fig.suptitle("learning curves: IQM over seeds, 95 % bootstrap CI")
+    fig.tight_layout()
+    paths.append(out / "learning_curves.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths

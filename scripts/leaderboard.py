@@ -1,0 +1,64 @@
+"""Leaderboard: every scripted baseline and every trained policy on a suite of scenarios,
+with rliable's statistics over training seeds (agents.leaderboard).
+
+    python scripts/leaderboard.py                        # the run folders under runs/
+    python scripts/leaderboard.py runs/ppo_s* agents/pretrained --out leaderboard
+    python scripts/leaderboard.py runs --scenarios paper random --episodes 3
+
+Writes OUT/leaderboard.md, OUT/leaderboard.json, OUT/performance_profile.png,
+OUT/probability_of_improvement.png and OUT/learning_curves.png.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import tyro
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # runnable from a checkout without installing
+    sys.path.insert(0, str(ROOT))
+
+from agents.evaluation import BASELINES  # noqa: E402
+from agents.leaderboard import DEFAULT_SUITE, build_leaderboard, write_leaderboard  # noqa: E402
+from rrr3_gym._cli import parse_args  # noqa: E402
+
+
+@dataclass
+class Args:
+    runs: tyro.conf.Positional[tuple[str, ...]] = ("runs",)
+    """run folders of train.py, or folders searched recursively for them (none found: the baselines alone)"""
+    out: str = "leaderboard"
+    """folder for leaderboard.md, leaderboard.json and the figures"""
+    scenarios: tuple[str, ...] = DEFAULT_SUITE
+    """scenario names (agents.leaderboard.SCENARIOS): the paper's, the held-out disturbances, 'random' episodes"""
+    baselines: tuple[str, ...] = BASELINES
+    """scripted baselines (agents.evaluation.BASELINES; must include afcail, the reference)"""
+    episodes: int = 10
+    """seeded evaluation episodes per run and scenario (seeds seed + i)"""
+    seed: int = 1000
+    """seed of the first evaluation episode"""
+    reps: int = 50_000
+    """bootstrap resamplings of the 95 % confidence intervals (rliable)"""
+    threshold: float = 0.5
+    """time to threshold: until the evaluation RMS error is <= threshold x AFCAIL's"""
+
+
+def main(args: Args) -> dict:
+    start = time.perf_counter()
+    runs = [r for r in args.runs if Path(r).exists() or r != "runs"]  # no runs/ yet: baselines
+    board = build_leaderboard(runs, tuple(args.scenarios), baselines=tuple(args.baselines),
+                              n_episodes=args.episodes, seed=args.seed, reps=args.reps,
+                              threshold=args.threshold)  # fmt: skip
+    paths = write_leaderboard(board, args.out)
+    print((Path(args.out) / "leaderboard.md").read_text())
+    print(f"{len(board['policies'])} policies x {len(args.scenarios)} scenarios in "
+          f"{time.perf_counter() - start:.0f} s; wrote " + ", ".join(str(p) for p in paths))  # fmt: skip
+    return board
+
+
+if __name__ == "__main__":
+    main(parse_args(Args, description=__doc__.split("\n\n")[0]))

@@ -1,0 +1,131 @@
+"""agents.leaderboard / scripts/leaderboard.py: the statistics against a direct numpy
+computation, and the files written for tiny run folders made by tiny trainings."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from conftest import load_script
+
+from agents.leaderboard import (
+    build_leaderboard,
+    find_runs,
+    interval_estimates,
+    iqm,
+    time_to_threshold,
+)
+from rrr3_gym.errors import InvalidInputError
+
+train = load_script("train.py")
+leaderboard = load_script("scripts/leaderboard.py")
+
+
+def test_iqm_and_stratified_bootstrap_against_numpy():
+    rng = np.random.default_rng(3)
+    scores = rng.gamma(2.0, 1.0, size=(8, 3))  # 8 runs x 3 scenarios
+    flat = np.sort(scores.ravel())
+    by_hand = flat[6:18].mean()  # the middle 50 % of the 24 scores
+    assert iqm(scores) == pytest.approx(by_hand, rel=1e-12)
+    assert iqm([1.0, 2.0, 3.0, 100.0]) == pytest.approx(2.5)  # the outlier is trimmed
+    assert iqm([1.0, 2.0, 3.0, math.inf]) == pytest.approx(2.5)
+    assert math.isinf(iqm([1.0, math.inf, math.inf, math.inf]))
+    est = interval_estimates({"a": scores}, reps=4000, seed=0)["a"]
+    assert est["iqm"] == pytest.approx(by_hand, rel=1e-12)
+    # stratified bootstrap by hand: runs resampled with replacement within each scenario
+    boot = np.empty(4000)
+    for b in range(4000):
+        idx = rng.integers(0, 8, size=(8, 3))
+        boot[b] = np.sort(np.take_along_axis(scores, idx, axis=0).ravel())[6:18].mean()
+    low, high = np.percentile(boot, [2.5, 97.5])
+    width = high - low
+    assert est["ci"][0] == pytest.approx(low, abs=0.08 * width)
+    assert est["ci"][1] == pytest.approx(high, abs=0.08 * width)
+    assert est["ci"][0] < by_hand < est["ci"][1]
+    with pytest.raises(InvalidInputError, match="must be a finite"):
+        interval_estimates({"a": np.array([[1.0], [math.nan]])})
+
+
+def test_time_to_threshold_is_the_first_evaluation_within_it():
+    curve = {
+        "timesteps": [0, 100, 200, 300],
+        "rms_position_error_mm": [[2.2, 2.2], [1.5, 1.3], [1.0, 1.3], [0.9, 0.9]],
+        "wall_seconds": [0.5, 3.0, 6.0, 9.0],
+    }
+    assert time_to_threshold(curve, 1.15) == {"steps": 200.0, "wall_seconds": 6.0}
+    assert time_to_threshold(curve, 2.2) == {"steps": 0.0, "wall_seconds": 0.5}
+    assert time_to_threshold(curve, 0.5) == {"steps": math.inf, "wall_seconds": math.inf}
+
+
+def test_bad_inputs_are_rejected(tmp_path):
+    with pytest.raises(InvalidInputError, match="scenarios must be names of"):
+        build_leaderboard((), ("gale",))
+    with pytest.raises(InvalidInputError, match="must include 'afcail'"):
+        build_leaderboard((), ("paper",), baselines=("pid",))
+    with pytest.raises(InvalidInputError, match="is not a folder"):
+        find_runs([tmp_path / "missing"])
+
+
+TINY = dict(total_timesteps=1024, n_envs=4, eval_freq=512, checkpoint_freq=10_000,
+            eval_callback_episodes=1, eval_episodes=1, held_out=(), progress_bar=False,
+            tensorboard=False, plots=False)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def board(tmp_path_factory):
+    root = tmp_path_factory.mktemp("lb")
+    for seed in (0, 1):
+        train.main(train.Args(out=str(root / "runs" / f"ppo_s{seed}"), seed=seed, **TINY,
+                              hyperparams={"n_steps": 128, "batch_size": 128, "n_epochs": 2}))  # fmt: skip
+    train.main(train.Args(algo="sac", out=str(root / "runs" / "sac_s0"), **TINY,
+                          hyperparams={"learning_starts": 256, "buffer_size": 2000,
+                                       "policy_kwargs": "{net_arch: [32, 32]}"}))  # fmt: skip
+    args = leaderboard.Args(runs=(str(root / "runs"),), out=str(root / "board"),
+                            scenarios=("paper", "heldout_step"), episodes=1, reps=500)  # fmt: skip
+    return root, leaderboard.main(args)
+
+
+def test_leaderboard_files_and_statistics(board):
+    root, result = board
+    out = root / "board"
+    for name in ("leaderboard.md", "leaderboard.json", "performance_profile.png",
+                 "probability_of_improvement.png", "learning_curves.png"):  # fmt: skip
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    data = json.loads((out / "leaderboard.json").read_text())
+    policies = data["policies"]
+    assert set(policies) == {"pid", "afc", "afcail", "ppo_residual", "sac_residual"}
+    ppo = policies["ppo_residual"]
+    assert ppo["seeds"] == [0, 1] and len(ppo["runs"]) == 2
+    assert ppo["budget"]["total_timesteps"] == [1024, 1024]
+    for s in ("paper", "heldout_step"):
+        cell = ppo["scenarios"][s]["rms_position_error_mm"]
+        assert len(cell["per_run"]) == 2
+        # IQM of two runs trims nothing: their mean; the CI spans the two runs
+        assert cell["iqm"] == pytest.approx(np.mean(cell["per_run"]), rel=1e-12)
+        assert min(cell["per_run"]) - 1e-12 <= cell["ci"][0] <= cell["ci"][1] <= max(
+            cell["per_run"]) + 1e-12  # fmt: skip
+        assert ppo["scenarios"][s]["failures"] == 0 and ppo["scenarios"][s]["episodes"] == 2
+    # the baselines: SPEC's measured facts, and AFCAIL normalizes to exactly 1
+    paper = {n: policies[n]["scenarios"]["paper"]["rms_position_error_mm"]["iqm"] for n in policies}
+    assert paper["pid"] == pytest.approx(14.9, abs=0.1)
+    assert paper["afcail"] == pytest.approx(2.21, abs=0.02)
+    assert policies["afcail"]["normalized_score"]["iqm"] == 1.0
+    norm = np.array(ppo["normalized_score"]["per_run"])  # (runs, scenarios)
+    rms = np.array([[ppo["scenarios"][s]["rms_position_error_mm"]["per_run"][i]
+                     for s in ("paper", "heldout_step")] for i in range(2)])  # fmt: skip
+    ref = np.array([policies["afcail"]["scenarios"][s]["rms_position_error_mm"]["iqm"]
+                    for s in ("paper", "heldout_step")])  # fmt: skip
+    np.testing.assert_allclose(norm, ref / rms, rtol=1e-12)
+    # time to threshold: tiny trainings do not halve AFCAIL's error
+    ttt = ppo["time_to_threshold"]
+    assert (ttt["reached"], ttt["runs"], ttt["iqm_steps"]) == (0, 2, None)
+    assert ttt["per_run"][0]["reference_rms_mm"] == pytest.approx(2.2127, abs=1e-3)
+    curve = ppo["learning_curve"]
+    assert curve["timesteps"] == [0, 512, 1024]
+    # at step 0 both zero-initialized runs are AFCAIL alone: no spread
+    assert curve["rms_position_error_mm"]["iqm"][0] == pytest.approx(2.2127, abs=1e-3)
+    text = (out / "leaderboard.md").read_text()
+    assert "| ppo_residual | 2 |" in text and "| sac_residual | 1 |" in text
+    assert "| ppo_residual | 0/2 | not reached | not reached |" in text
