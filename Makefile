@@ -1,11 +1,13 @@
 # Two entry points for a fresh clone (see README): `make demo` and `make test`.
-# Each creates the virtual environment on first use (torch pinned to the CPU build).
+# Each creates the virtual environment on first use with everything: the package, its
+# learning stack (the [rl] extra) and the test tools ([test] includes [rl]); torch pinned
+# to the CPU build by constraints.txt.
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test train reproduce bench soak lint clean
+.PHONY: demo test train leaderboard reproduce bench soak lint clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -18,6 +20,9 @@ demo: $(STAMP)  ## the main job on its embedded default: the shipped policy vs P
 
 train: $(STAMP)  ## train the PPO residual policy on AFCAIL with the defaults (~3-4 min here)
 	$(BIN)/python train.py
+
+leaderboard: $(STAMP)  ## baselines and the run folders under runs/ x the scenario suite
+	$(BIN)/python scripts/leaderboard.py runs --out leaderboard
 
 test: $(STAMP)  ## the test suite (what CI runs)
 	$(BIN)/python -m pytest -q

@@ -93,3 +93,25 @@ def test_shipped_pretrained_policy_beats_afcail():
     ratio = ours["rms_position_error_mm_mean"] / base["rms_position_error_mm_mean"]
     assert ratio <= 0.7, f"RMS position error ratio {ratio:.3f}"
     assert ours["peak_torque_nm_mean"] <= base["peak_torque_nm_mean"] + 1e-9
+
+
+def test_the_env_installs_without_the_learning_stack_and_agents_names_the_extra():
+    """Without stable-baselines3 and torch (the [rl] extra) the simulator, controllers and
+    env work, and ``import agents`` says which extra to install."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "for m in ('stable_baselines3', 'torch', 'rliable', 'rl_zoo3'): sys.modules[m] = None\n"
+        "import gymnasium as gym, numpy as np, rrr3_gym, controllers\n"
+        "env = gym.make('RRR3TrackAFCAIL-v0'); env.reset(seed=0)\n"
+        "print(env.step(np.zeros(3, np.float32))[2])\n"
+        "try:\n    import agents\nexcept ImportError as exc:\n    print(exc)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, cwd=PRETRAINED.parents[1])  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = done.stdout.splitlines()
+    assert lines[0] == "False"  # one env step, not terminated
+    assert "agents needs the learning stack" in lines[1] and "'rl' extra" in lines[1]
