@@ -1,4 +1,4 @@
-"""Evaluate the shipped pretrained residual policy against PID, AFC and AFCAIL and print
+"""Evaluate the shipped pretrained residual policy (or any run folder: PPO, SAC, TD3) against PID, AFC and AFCAIL and print
 the comparison table (the paper's scenario and the held-out disturbances).
 
     python scripts/evaluate_pretrained.py                 # agents/pretrained, 10 episodes
@@ -42,7 +42,8 @@ def main(argv: list[str] | None = None) -> dict:
 
     start = time.perf_counter()
     policy = load_policy(args.run)
-    name = "ppo_scratch" if policy.env_kwargs.get("controller") is None else "ppo_residual"
+    kind = "scratch" if policy.env_kwargs.get("controller") is None else "residual"
+    name = f"{policy.algo}_{kind}"  # ppo_residual for the shipped policy
     learned = {name: policy, **load_runs(args.others)}
     comparison, _ = run_comparison(
         learned,
