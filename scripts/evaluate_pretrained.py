@@ -1,5 +1,6 @@
-"""Evaluate the shipped pretrained residual policy (or any run folder: PPO, SAC, TD3) against PID, AFC and AFCAIL and print
-the comparison table (the paper's scenario and the held-out disturbances).
+"""Evaluate the shipped pretrained residual policy (or any run folder: PPO, SAC, TD3)
+against PID, AFC and AFCAIL and print the comparison table (the paper's scenario and the
+held-out disturbances).
 
     python scripts/evaluate_pretrained.py                 # agents/pretrained, 10 episodes
     python scripts/evaluate_pretrained.py --run runs/ppo_residual --episodes 3
