@@ -134,6 +134,43 @@ def time_to_threshold(curve: dict, threshold_mm: float) -> dict:
     return {"steps": float(curve["timesteps"][i]), "wall_seconds": float(curve["wall_seconds"][i])}
 
 
+def perfect_tracker_return(env_kwargs: dict, episode_steps: int = 500) -> float | None:
+    """Upper bound on an episode's return in the task ``env_kwargs`` (its disturbance,
+    trajectory, robot and reward; ``None`` for a random disturbance): the tracking terms at
+    their maximum at every step (zero error from t = 0, which the robot starting at rest
+    cannot reach) minus the effort of the only torque that tracks exactly, the inverse
+    dynamics along the reference less the disturbance (Eq. 5: tau = M th_d'' + C th_d' + G -
+    d(t)), sampled at the start of each physics step; th_d from the inverse kinematics,
+    its rates by central differences (h = 1e-4 s)."""
+    from rrr3_gym import RRR3Params
+    from rrr3_gym.disturbances import make_disturbance
+    from rrr3_gym.dynamics import joint_space_dynamics
+    from rrr3_gym.envs.core import TrackingReward
+    from rrr3_gym.kinematics import inverse_kinematics
+    from rrr3_gym.trajectories import make_trajectory
+
+    disturbance = make_disturbance(env_kwargs.get("disturbance", "paper"))
+    if disturbance.is_random:
+        return None
+    reward = env_kwargs.get("reward") or TrackingReward()
+    reward = TrackingReward(**reward) if isinstance(reward, dict) else reward
+    params = env_kwargs.get("params") or RRR3Params()
+    trajectory = make_trajectory(env_kwargs.get("trajectory", "paper"))
+    frame_skip, dt = int(env_kwargs.get("frame_skip", 10)), float(env_kwargs.get("dt", 1e-3))
+    t = np.arange(episode_steps * frame_skip) * dt
+    h = 1e-4
+    theta = [inverse_kinematics(params, trajectory.pose(t + k * h)) for k in (-1, 0, 1)]
+    theta_dot = (theta[2] - theta[0]) / (2 * h)
+    theta_ddot = (theta[2] - 2 * theta[1] + theta[0]) / h**2
+    M, C, G = joint_space_dynamics(params, theta[1], theta_dot, trajectory.pose(t))
+    tau = (np.einsum("nij,nj->ni", M, theta_ddot) + np.einsum("nij,nj->ni", C, theta_dot) + G
+           - disturbance(t))  # fmt: skip
+    effort = np.mean(np.square(tau / reward.torque_scale), axis=1).reshape(episode_steps, -1)
+    per_step = (reward.position_weight + reward.orientation_weight
+                - reward.effort_weight * effort.mean(axis=1))  # fmt: skip
+    return float(per_step.sum())
+
+
 # --- run folders ------------------------------------------------------------------------------
 
 
@@ -166,6 +203,22 @@ class PolicyGroup:
     runs: list[Path] = field(default_factory=list)
     algo: str | None = None
     args: list[dict] = field(default_factory=list)
+
+
+def _registered_task(env_id: str) -> dict:
+    """A registered task's kwargs without its controller."""
+    import gymnasium as gym
+
+    import rrr3_gym  # noqa: F401
+
+    try:
+        kwargs = dict(gym.spec(env_id).kwargs)
+    except gym.error.Error as exc:
+        raise InvalidInputError(
+            f"baseline_task must be a registered task id, got {env_id!r}"
+        ) from exc
+    kwargs.pop("controller", None)
+    return kwargs
 
 
 def _task(env_kwargs: dict) -> dict:
@@ -227,10 +280,13 @@ def _agent_rate_rms_mm(result) -> float:
 
 
 def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=BASELINES,
+                      baseline_task: str = "RRR3Track-v0",
                       n_episodes: int = 10, seed: int = 1000, reps: int = 50_000,
                       threshold: float = 0.5) -> dict:  # fmt: skip
     """leaderboard.json's content (module docstring) for the run folders found in
-    ``run_paths`` and the ``baselines`` on the ``scenarios`` (names of :data:`SCENARIOS`)."""
+    ``run_paths`` and the ``baselines`` on the ``scenarios`` (names of :data:`SCENARIOS`);
+    the baselines act in the registered task ``baseline_task`` (its kwargs, the controller
+    replaced), e.g. a realistic one."""
     unknown = [s for s in scenarios if s not in SCENARIOS]
     if unknown or not scenarios:
         raise InvalidInputError(
@@ -240,7 +296,8 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=BASELI
         raise InvalidInputError(
             f"baselines must include {REFERENCE!r} (the reference), got {baselines}"
         )
-    groups = [PolicyGroup(c, "baseline", {"controller": c}) for c in baselines]
+    task = _registered_task(baseline_task)
+    groups = [PolicyGroup(c, "baseline", {"controller": c, **task}) for c in baselines]
     groups += group_runs(find_runs(run_paths))
 
     # per run and scenario: the episodes' mean scores
@@ -265,7 +322,7 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=BASELI
                                                             "action_scale")}  # fmt: skip
         key = json.dumps([task, s], sort_keys=True, default=str)
         if key not in references:
-            if not task:  # the ideal task: the baseline's own evaluation
+            if task == _registered_task(baseline_task):  # the baselines' own evaluation
                 references[key] = table[REFERENCE][s][0]["rms_position_error_mm"]
             else:
                 result = evaluate(ZeroResidualPolicy(), {**task, "controller": REFERENCE,
@@ -314,6 +371,19 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=BASELI
             entry["time_to_threshold"] = _time_to_threshold(g, threshold, n_seed_default=seed)
             entry["learning_curve"] = _learning_curve(g, reps)
         entries[g.label] = entry
+    headroom = {}
+    for s in scenarios:
+        best = {}
+        for kind in ("baseline", "learned"):
+            names = [n for n, e in entries.items() if e["kind"] == kind]
+            if names:
+                top = max(names, key=lambda n: entries[n]["scenarios"][s]["reward"]["iqm"])
+                cell = entries[top]["scenarios"][s]
+                best[kind] = {"policy": top, "reward_iqm": cell["reward"]["iqm"],
+                              "rms_position_error_mm_iqm": cell["rms_position_error_mm"]["iqm"]}  # fmt: skip
+        task = {k: v for k, v in groups[0].env_kwargs.items() if k != "controller"}
+        headroom[s] = {"perfect_tracker_return": perfect_tracker_return({**task, **SCENARIOS[s]}),
+                       **best}  # fmt: skip
     return {
         "meta": {
             "scenarios": {s: SCENARIOS[s] for s in scenarios},
@@ -326,6 +396,7 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=BASELI
             "normalized_score": f"{REFERENCE}'s RMS position error / the policy's (> 1: better)",
         },
         "policies": entries,
+        "headroom": headroom,
         "_normalized": normalized,  # (runs, scenarios) arrays for the figures; not written
     }
 
@@ -476,6 +547,22 @@ def leaderboard_markdown(board: dict) -> str:
             continue
         lines.append(f"| {name} | {t['reached']}/{t['runs']} | {_fmt_time(t['iqm_steps'], 'steps')} "
                      f"| {_fmt_time(t['iqm_wall_seconds'], 's')} |")  # fmt: skip
+    lines += [
+        "",
+        "## Headroom: return of a perfect tracker (an upper bound: zero error from t = 0, the "
+        "inverse-dynamics torque's effort), of the best baseline and of the best learned policy",
+        "",
+        "| scenario | perfect tracker | best baseline | best learned |",
+        "|---|---|---|---|",
+    ]
+    for s, h in board.get("headroom", {}).items():
+        perfect = h["perfect_tracker_return"]
+        cells = [f"{perfect:.1f}" if perfect is not None else "- (random)"]
+        for kind in ("baseline", "learned"):
+            b = h.get(kind)
+            cells.append(f"{b['policy']}: {b['reward_iqm']:.1f} ({b['rms_position_error_mm_iqm']:.3f} mm)"
+                         if b else "-")  # fmt: skip
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
     lines += ["", "Figures: performance_profile.png, probability_of_improvement.png, "
               "learning_curves.png.", ""]  # fmt: skip
     return "\n".join(lines)

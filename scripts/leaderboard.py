@@ -37,6 +37,8 @@ class Args:
     """scenario names (agents.leaderboard.SCENARIOS): the paper's, the held-out disturbances, 'random' episodes"""
     baselines: tuple[str, ...] = BASELINES
     """scripted baselines (agents.evaluation.BASELINES; must include afcail, the reference)"""
+    task: str = "RRR3Track-v0"
+    """registered task the baselines act in (its kwargs, their controller replaced), e.g. a realistic one"""
     episodes: int = 10
     """seeded evaluation episodes per run and scenario (seeds seed + i)"""
     seed: int = 1000
@@ -50,7 +52,7 @@ class Args:
 def main(args: Args) -> dict:
     start = time.perf_counter()
     runs = [r for r in args.runs if Path(r).exists() or r != "runs"]  # no runs/ yet: baselines
-    board = build_leaderboard(runs, tuple(args.scenarios), baselines=tuple(args.baselines),
+    board = build_leaderboard(runs, tuple(args.scenarios), baselines=tuple(args.baselines), baseline_task=args.task,
                               n_episodes=args.episodes, seed=args.seed, reps=args.reps,
                               threshold=args.threshold)  # fmt: skip
     paths = write_leaderboard(board, args.out)

@@ -129,3 +129,20 @@ def test_leaderboard_files_and_statistics(board):
     text = (out / "leaderboard.md").read_text()
     assert "| ppo_residual | 2 |" in text and "| sac_residual | 1 |" in text
     assert "| ppo_residual | 0/2 | not reached | not reached |" in text
+
+
+def test_perfect_tracker_bounds_every_return(board):
+    from agents.leaderboard import perfect_tracker_return
+
+    # without the effort term the bound is the tracking terms' maximum at all 500 steps
+    assert perfect_tracker_return({"reward": {"effort_weight": 0.0}}) == pytest.approx(500.0)
+    bound = perfect_tracker_return({"disturbance": "paper"})
+    # the effort of the inverse-dynamics torque: mean (tau / 100 Nm)^2 is small but > 0
+    assert 495.0 < bound < 500.0
+    assert perfect_tracker_return({"disturbance": "random"}) is None
+    _, result = board
+    head = result["headroom"]["paper"]
+    assert head["perfect_tracker_return"] == pytest.approx(bound, rel=1e-12)
+    assert head["baseline"]["policy"] == "afc"  # the best return of the three (462.7)
+    for kind in ("baseline", "learned"):
+        assert head[kind]["reward_iqm"] < bound
