@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test train leaderboard reproduce bench soak lint clean
+.PHONY: demo test train leaderboard runs gif reproduce bench soak lint clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -23,6 +23,32 @@ train: $(STAMP)  ## train the PPO residual policy on AFCAIL with the defaults (~
 
 leaderboard: $(STAMP)  ## baselines and the run folders under runs/ x the scenario suite
 	$(BIN)/python scripts/leaderboard.py runs --out leaderboard
+
+# issue 13's runs on one task (hours on 2 cores): PPO residual over PPO_SEEDS, SAC residual
+# over SAC_SEEDS, PPO and SAC from scratch at the same budget, then their leaderboard.
+# A finished run (comparison.json present) is skipped; a killed one stops the target:
+# continue it with `python train.py --resume DIR` and run `make runs` again. TRAIN_ARGS and
+# LEADERBOARD_ARGS pass more options (e.g. TRAIN_ARGS="--total-timesteps 2048" for a smoke run).
+TASK ?= RRR3TrackAFCAIL-v0
+PPO_SEEDS ?= 0 1 2 3 4
+SAC_SEEDS ?= 0 1 2
+TRAIN_ARGS ?=
+LEADERBOARD_ARGS ?=
+RUNS_DIR := runs/$(TASK)
+runs: $(STAMP)  ## multi-seed runs on TASK and their leaderboard (make runs TASK=<registered id>)
+	@set -e; \
+	train() { out=$$1; shift; \
+	  if [ -f $$out/comparison.json ]; then echo "$$out: done"; \
+	  else $(BIN)/python train.py --env-id $(TASK) --out $$out --no-progress-bar "$$@" $(TRAIN_ARGS); fi; }; \
+	for s in $(PPO_SEEDS); do train $(RUNS_DIR)/ppo_residual/seed$$s --algo ppo --seed $$s; done; \
+	for s in $(SAC_SEEDS); do train $(RUNS_DIR)/sac_residual/seed$$s --algo sac --seed $$s; done; \
+	train $(RUNS_DIR)/ppo_scratch/seed0 --algo ppo --base none; \
+	train $(RUNS_DIR)/sac_scratch/seed0 --algo sac --base none; \
+	$(BIN)/python scripts/leaderboard.py $(RUNS_DIR) --task $(TASK) --out leaderboard/$(TASK) $(LEADERBOARD_ARGS)
+
+RUN ?= agents/pretrained
+gif: $(STAMP)  ## one episode as episode.gif: the base controller alone beside RUN's residual policy
+	$(BIN)/python scripts/record_episode.py --run $(RUN) --out episode.gif
 
 test: $(STAMP)  ## the test suite (what CI runs)
 	$(BIN)/python -m pytest -q
