@@ -46,9 +46,9 @@ from __future__ import annotations
 
 import sys
 
-from agents.training import Args, main, parse_args
+from agents.training import Args, check_args, env_kwargs_of, main, parse_args
 
-__all__ = ["Args", "main"]
+__all__ = ["Args", "main", "check_args", "env_kwargs_of"]
 
 if __name__ == "__main__":
     sys.exit(0 if main(parse_args(Args, description=__doc__.split("\n\n")[0])) is not None else 1)
