@@ -225,6 +225,12 @@ def _task(env_kwargs: dict) -> dict:
     return {k: v for k, v in env_kwargs.items() if k != "disturbance"}
 
 
+_NOT_THE_POLICY = ("seed", "out", "resume", "overwrite", "progress_bar", "tensorboard", "plots",
+                   "torch_threads", "vec_env", "compare_runs", "eval_episodes", "held_out",
+                   "eval_disturbance")  # fmt: skip
+"""``args.json`` entries that do not change the trained policy (``vec_env``: same numbers)."""
+
+
 def group_runs(runs) -> list[PolicyGroup]:
     """Runs that differ only in their seed (and output folder) form one group, labelled
     ``<algo>_residual`` (on AFCAIL), ``<algo>_residual_<base>`` or ``<algo>_scratch``."""
@@ -233,8 +239,7 @@ def group_runs(runs) -> list[PolicyGroup]:
         args = _read_json(run / RUN_FILES["args"])
         env_kwargs = _read_json(run / RUN_FILES["env_kwargs"])
         algo = args.get("algo", "ppo")
-        same = {k: v for k, v in args.items() if k not in ("seed", "out", "resume", "overwrite",
-                                                             "progress_bar", "compare_runs")}  # fmt: skip
+        same = {k: v for k, v in args.items() if k not in _NOT_THE_POLICY}
         key = json.dumps([algo, _task(env_kwargs), same], sort_keys=True, default=str)
         if key not in groups:
             controller = env_kwargs.get("controller")
