@@ -171,7 +171,9 @@ def env_kwargs_of(args: Args) -> dict:
     if not str(spec.entry_point).startswith("rrr3_gym."):
         raise InvalidInputError(f"--env-id must be an rrr3_gym task, got {args.env_id!r}")
     registered = dict(spec.kwargs)
-    controller = registered.pop("controller", None)
+    # a per-base id names its controller as ``task`` (rrr3_gym.TASKS); the run folder's
+    # kwargs are for RRR3Track-v0, which takes it as ``controller``
+    controller = registered.pop("task", registered.pop("controller", None))
     if args.base != "task":
         if args.base != "none" and args.base not in _controllers():
             raise InvalidInputError(
