@@ -48,7 +48,7 @@ runs: $(STAMP)  ## multi-seed runs on TASK and their leaderboard (make runs TASK
 
 RUN ?= agents/pretrained
 gif: $(STAMP)  ## one episode as episode.gif: the base controller alone beside RUN's residual policy
-	$(BIN)/python scripts/record_episode.py --run $(RUN) --out episode.gif
+	$(BIN)/python scripts/make_video.py --env-id $(TASK) --run $(RUN) --out episode.gif
 
 test: $(STAMP)  ## the test suite (what CI runs)
 	$(BIN)/python -m pytest -q

@@ -138,15 +138,13 @@ def perfect_tracker_return(env_kwargs: dict, episode_steps: int = 500) -> float 
     """Upper bound on an episode's return in the task ``env_kwargs`` (its disturbance,
     trajectory, robot and reward; ``None`` for a random disturbance): the tracking terms at
     their maximum at every step (zero error from t = 0, which the robot starting at rest
-    cannot reach) minus the effort of the only torque that tracks exactly, the inverse
-    dynamics along the reference less the disturbance (Eq. 5: tau = M th_d'' + C th_d' + G -
-    d(t)), sampled at the start of each physics step; th_d from the inverse kinematics,
-    its rates by central differences (h = 1e-4 s)."""
+    cannot reach) minus the effort of the only torque that tracks exactly,
+    :func:`agents.headroom.perfect_tracker_torque` (the inverse dynamics along the
+    reference less the disturbance, Eq. 5)."""
+    from agents.headroom import perfect_tracker_torque
     from rrr3_gym import RRR3Params
     from rrr3_gym.disturbances import make_disturbance
-    from rrr3_gym.dynamics import joint_space_dynamics
     from rrr3_gym.envs.core import TrackingReward
-    from rrr3_gym.kinematics import inverse_kinematics
     from rrr3_gym.trajectories import make_trajectory
 
     disturbance = make_disturbance(env_kwargs.get("disturbance", "paper"))
@@ -155,16 +153,11 @@ def perfect_tracker_return(env_kwargs: dict, episode_steps: int = 500) -> float 
     reward = env_kwargs.get("reward") or TrackingReward()
     reward = TrackingReward(**reward) if isinstance(reward, dict) else reward
     params = env_kwargs.get("params") or RRR3Params()
+    params = RRR3Params(**params) if isinstance(params, dict) else params
     trajectory = make_trajectory(env_kwargs.get("trajectory", "paper"))
     frame_skip, dt = int(env_kwargs.get("frame_skip", 10)), float(env_kwargs.get("dt", 1e-3))
     t = np.arange(episode_steps * frame_skip) * dt
-    h = 1e-4
-    theta = [inverse_kinematics(params, trajectory.pose(t + k * h)) for k in (-1, 0, 1)]
-    theta_dot = (theta[2] - theta[0]) / (2 * h)
-    theta_ddot = (theta[2] - 2 * theta[1] + theta[0]) / h**2
-    M, C, G = joint_space_dynamics(params, theta[1], theta_dot, trajectory.pose(t))
-    tau = (np.einsum("nij,nj->ni", M, theta_ddot) + np.einsum("nij,nj->ni", C, theta_dot) + G
-           - disturbance(t))  # fmt: skip
+    tau = perfect_tracker_torque(params, trajectory, disturbance, t, dt)
     effort = np.mean(np.square(tau / reward.torque_scale), axis=1).reshape(episode_steps, -1)
     per_step = (reward.position_weight + reward.orientation_weight
                 - reward.effort_weight * effort.mean(axis=1))  # fmt: skip
