@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit, prange
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from rrr3_gym._layout import offsets
 
 STATUS_OK = 0
 STATUS_UNREACHABLE = 1  # IK: a leg cannot reach its platform joint
@@ -429,6 +430,20 @@ def dynamics_one(pk, th, thd, pose, M, C, G, J):
 # that LLVM turns each loop over the lanes into SIMD instructions. One robot (the public
 # scalar API) goes through the same loop body, so a robot's result does not depend on the
 # lane or the batch it is computed in (bitwise: no fast-math, no reassociation).
+NPK = 37
+"""Length of the packed parameter vector (:meth:`RRR3Params.packed`)."""
+# The plant extras of one robot, a flat row (:func:`rrr3_gym.simulator.plant_extras`):
+# friction at the motors [Nm s/rad, Nm], the tanh rate [rad/s], at the passive joints, and
+# the payload (mass [kg], inertia about its CoM [kg m^2], CoM offset in the platform frame
+# [m], pick-up time [s]).
+(X_VISCOUS, X_COULOMB, X_VSCALE, X_PVISCOUS, X_PCOULOMB, X_PMASS, X_PINERTIA, X_POFFSET,
+ X_PAT, NX) = offsets(viscous=3, coulomb=3, velocity_scale=1, passive_viscous=1,
+                      passive_coulomb=1, payload_mass=1, payload_inertia=1, payload_offset=2,
+                      payload_at=1)  # fmt: skip
+PLANT_PER_LANE = 1  # flag: each lane's parameters in rows R_PK (robots differ in a block)
+PLANT_EXTRAS = 2  # flag: friction and payload of each lane in rows R_X
+PAYLOAD_AT_TOL = 1e-9  # [s]: a step starting within this before ``at`` carries the payload
+
 LANES = 8
 """Robots per SIMD block (two AVX2 vectors of 4 doubles; measured faster than 4 and 16)."""
 
@@ -446,7 +461,12 @@ R_J0, R_B0 = 88, 97  # J and bias at the step's start (the pose predictor)
 R_NTH, R_NTHD, R_STH = 100, 103, 106  # new theta, theta_dot; a stage's theta
 R_G = 109  # FK guess (3)
 R_FDONE, R_FST, R_FIX = 112, 113, 114  # FK: lane finished, its status, trig to recompute
-N_ROWS = 115
+# Plant mode (``plant`` flags of the ``*_plant_*`` entry points): per-lane parameters and the
+# plant extras (friction, payload), rows appended after the ones above.
+R_PK = 115  # NPK rows: the packed parameter vector of each lane (PLANT_PER_LANE)
+R_X = R_PK + NPK  # NX rows: the plant extras of each lane (layout X_*, PLANT_EXTRAS)
+R_XON = R_X + NX  # 1.0 while the payload is on the platform (Payload.at), else 0.0
+N_ROWS = R_XON + 1
 LANES_WS_SIZE = N_ROWS * LANES
 
 STATUS_CLASSIFY = 99  # FK lanes: failed to converge or jumped; classified by _fk_failure
@@ -638,31 +658,38 @@ def accel_fast(pk, th, thd, pose, tau, thdd, J):
 # ``W`` at fixed offsets: rows a fixed LANES apart let LLVM prove they do not overlap and
 # vectorize (n = 1, a single robot, runs the same operations in the scalar remainder
 # loop: IEEE operations without fast-math give bitwise the same result either way).
+@njit(inline="always", **_JIT)
+def _accel_lane(c, W, r):
+    """:func:`_accel_body` of lane r with the parameters ``c`` (:func:`_consts`): reads rows
+    R_AS, R_APOSE (x, y), R_ACS, R_ATHD, R_ATAU; writes R_AOUT, R_AJ, R_APB, R_AMH, R_AST."""
+    L = LANES
+    res = _accel_body(
+        c,
+        W[(R_AS + 0) * L + r], W[(R_AS + 1) * L + r], W[(R_AS + 2) * L + r],
+        W[(R_AS + 3) * L + r], W[(R_AS + 4) * L + r], W[(R_AS + 5) * L + r],
+        W[(R_APOSE + 0) * L + r], W[(R_APOSE + 1) * L + r],
+        W[(R_ACS + 0) * L + r], W[(R_ACS + 1) * L + r],
+        W[(R_ATHD + 0) * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r],
+        W[(R_ATAU + 0) * L + r], W[(R_ATAU + 1) * L + r], W[(R_ATAU + 2) * L + r],
+    )  # fmt: skip
+    for q in range(3):
+        W[(R_AOUT + q) * L + r] = res[q]
+        W[(R_APB + q) * L + r] = res[12 + q]
+    for q in range(9):
+        W[(R_AJ + q) * L + r] = res[3 + q]
+        W[(R_AMH + q) * L + r] = res[15 + q]
+    W[R_AST * L + r] = res[24]
+
+
 @njit(**_JIT)
 def accel_lanes(pk, W, n):
-    """:func:`_accel_body` for every lane: reads rows R_AS, R_APOSE (x, y), R_ACS, R_ATHD,
-    R_ATAU; writes R_AOUT (theta_ddot), R_AJ, R_APB, R_AMH (M, h for :func:`solve_lanes`)
-    and R_AST (status)."""
+    """:func:`_accel_body` for every lane (shared parameters ``pk``; :func:`_accel_lane`
+    for the rows): writes R_AOUT (theta_ddot), R_AJ, R_APB, R_AMH (M, h for
+    :func:`solve_lanes`) and R_AST (status). :func:`accel_plant_lanes` in general."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     c = _consts(pk)
-    L = LANES
     for r in range(n):
-        res = _accel_body(
-            c,
-            W[(R_AS + 0) * L + r], W[(R_AS + 1) * L + r], W[(R_AS + 2) * L + r],
-            W[(R_AS + 3) * L + r], W[(R_AS + 4) * L + r], W[(R_AS + 5) * L + r],
-            W[(R_APOSE + 0) * L + r], W[(R_APOSE + 1) * L + r],
-            W[(R_ACS + 0) * L + r], W[(R_ACS + 1) * L + r],
-            W[(R_ATHD + 0) * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r],
-            W[(R_ATAU + 0) * L + r], W[(R_ATAU + 1) * L + r], W[(R_ATAU + 2) * L + r],
-        )  # fmt: skip
-        for q in range(3):
-            W[(R_AOUT + q) * L + r] = res[q]
-            W[(R_APB + q) * L + r] = res[12 + q]
-        for q in range(9):
-            W[(R_AJ + q) * L + r] = res[3 + q]
-            W[(R_AMH + q) * L + r] = res[15 + q]
-        W[R_AST * L + r] = res[24]
+        _accel_lane(c, W, r)
 
 
 @njit(**_JIT)
@@ -699,6 +726,51 @@ def _rotate(c, s, d):
     return c * cd - s * sd, s * cd + c * sd, not (abs(d) <= SERIES_MAX_ANGLE)
 
 
+@njit(inline="always", **_JIT)
+def _fk_lane(geo, ox0, oy0, ox1, oy1, ox2, oy2, W, r, max_jump):
+    """One Newton step of :func:`fk_plant_lanes` on lane r (parameters ``geo`` and base)."""
+    L = LANES
+    x, y, phi = W[R_APOSE * L + r], W[(R_APOSE + 1) * L + r], W[(R_APOSE + 2) * L + r]
+    cp, sp = W[R_ACS * L + r], W[(R_ACS + 1) * L + r]
+    bx0, by0 = ox0 + W[R_AS * L + r], oy0 + W[(R_AS + 1) * L + r]
+    bx1, by1 = ox1 + W[(R_AS + 2) * L + r], oy1 + W[(R_AS + 3) * L + r]
+    bx2, by2 = ox2 + W[(R_AS + 4) * L + r], oy2 + W[(R_AS + 5) * L + r]
+    dx, dy, dp, finite, det = _newton_step(geo, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2)
+    cn, sn, big = _rotate(cp, sp, dp)
+    # Newton converges quadratically: after a step below FK_STEP_TOL the error left
+    # is ~FK_STEP_TOL^2, i.e. at machine precision, so no extra residual evaluation.
+    conv = max(abs(dx), abs(dy), abs(dp)) < FK_STEP_TOL
+    xn, yn, pn = x + dx, y + dy, phi + dp
+    jump = max(
+        abs(xn - W[R_G * L + r]), abs(yn - W[(R_G + 1) * L + r]),
+        abs(pn - W[(R_G + 2) * L + r]),
+    )  # fmt: skip
+    st = STATUS_CLASSIFY if (conv and not (jump <= max_jump)) else STATUS_OK
+    if not finite:
+        st = STATUS_DIVERGED
+    elif det == 0.0:
+        st = STATUS_SINGULAR
+    done = W[R_FDONE * L + r] != 0.0
+    move = not done and st != STATUS_DIVERGED and st != STATUS_SINGULAR
+    W[R_APOSE * L + r] = xn if move else x
+    W[(R_APOSE + 1) * L + r] = yn if move else y
+    W[(R_APOSE + 2) * L + r] = pn if move else phi
+    W[R_ACS * L + r] = cn if move else cp
+    W[(R_ACS + 1) * L + r] = sn if move else sp
+    W[R_FIX * L + r] = 1.0 if (move and big) else 0.0
+    W[R_FST * L + r] = W[R_FST * L + r] if done else st
+    W[R_FDONE * L + r] = 1.0 if (done or conv or st != STATUS_OK) else 0.0
+
+
+@njit(**_JIT)
+def lane_pk(W, r):
+    """The packed parameter vector of lane r (rows R_PK) as an array (rare paths)."""
+    out = np.empty(NPK)
+    for k in range(NPK):
+        out[k] = W[(R_PK + k) * LANES + r]
+    return out
+
+
 @njit(**_JIT)
 def fk_lanes(pk, W, n, max_jump):
     """Forward kinematics of every lane by Newton's method on the loop closures
@@ -707,7 +779,13 @@ def fk_lanes(pk, W, n, max_jump):
     from R_AS. Lanes with R_FDONE = 1 are left alone. Writes the pose to R_APOSE, its
     l3 (cos, sin) phi to R_ACS (rotated along with each Newton step) and a status to
     R_FST. A converged pose farther than ``max_jump`` (m, rad) from the guess is an
-    assembly-mode jump."""
+    assembly-mode jump. Shared parameters ``pk``; :func:`fk_plant_lanes` in general."""
+    fk_plant_lanes(pk, W, n, max_jump, False)
+
+
+@njit(**_JIT)
+def fk_plant_lanes(pk, W, n, max_jump, per_lane):
+    """:func:`fk_lanes`, with each lane's own parameters (rows R_PK) if ``per_lane``."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
     l3 = pk[8]
@@ -718,43 +796,23 @@ def fk_lanes(pk, W, n, max_jump):
             W[(R_APOSE + q) * L + r] = W[(R_G + q) * L + r]
         W[R_FST * L + r] = STATUS_OK
     for _ in range(FK_MAXIT):
-        for r in range(n):
-            x, y, phi = W[R_APOSE * L + r], W[(R_APOSE + 1) * L + r], W[(R_APOSE + 2) * L + r]
-            cp, sp = W[R_ACS * L + r], W[(R_ACS + 1) * L + r]
-            bx0, by0 = ox0 + W[R_AS * L + r], oy0 + W[(R_AS + 1) * L + r]
-            bx1, by1 = ox1 + W[(R_AS + 2) * L + r], oy1 + W[(R_AS + 3) * L + r]
-            bx2, by2 = ox2 + W[(R_AS + 4) * L + r], oy2 + W[(R_AS + 5) * L + r]
-            dx, dy, dp, finite, det = _newton_step(geo, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2)
-            cn, sn, big = _rotate(cp, sp, dp)
-            # Newton converges quadratically: after a step below FK_STEP_TOL the error left
-            # is ~FK_STEP_TOL^2, i.e. at machine precision, so no extra residual evaluation.
-            conv = max(abs(dx), abs(dy), abs(dp)) < FK_STEP_TOL
-            xn, yn, pn = x + dx, y + dy, phi + dp
-            jump = max(
-                abs(xn - W[R_G * L + r]), abs(yn - W[(R_G + 1) * L + r]),
-                abs(pn - W[(R_G + 2) * L + r]),
-            )  # fmt: skip
-            st = STATUS_CLASSIFY if (conv and not (jump <= max_jump)) else STATUS_OK
-            if not finite:
-                st = STATUS_DIVERGED
-            elif det == 0.0:
-                st = STATUS_SINGULAR
-            done = W[R_FDONE * L + r] != 0.0
-            move = not done and st != STATUS_DIVERGED and st != STATUS_SINGULAR
-            W[R_APOSE * L + r] = xn if move else x
-            W[(R_APOSE + 1) * L + r] = yn if move else y
-            W[(R_APOSE + 2) * L + r] = pn if move else phi
-            W[R_ACS * L + r] = cn if move else cp
-            W[(R_ACS + 1) * L + r] = sn if move else sp
-            W[R_FIX * L + r] = 1.0 if (move and big) else 0.0
-            W[R_FST * L + r] = W[R_FST * L + r] if done else st
-            W[R_FDONE * L + r] = 1.0 if (done or conv or st != STATUS_OK) else 0.0
+        if per_lane:
+            for r in range(n):
+                P = R_PK * L + r
+                lgeo = (W[P + 7 * L] * W[P + 7 * L], W[P + 31 * L], W[P + 32 * L],
+                        W[P + 33 * L], W[P + 34 * L], W[P + 35 * L], W[P + 36 * L])  # fmt: skip
+                _fk_lane(lgeo, W[P], W[P + L], W[P + 2 * L], W[P + 3 * L], W[P + 4 * L],
+                         W[P + 5 * L], W, r, max_jump)  # fmt: skip
+        else:
+            for r in range(n):
+                _fk_lane(geo, ox0, oy0, ox1, oy1, ox2, oy2, W, r, max_jump)
         remaining = 0
         for r in range(n):
             if W[R_FIX * L + r] != 0.0:  # a large Newton step: cos and sin afresh
                 phi = W[(R_APOSE + 2) * L + r]
-                W[R_ACS * L + r] = l3 * math.cos(phi)
-                W[(R_ACS + 1) * L + r] = l3 * math.sin(phi)
+                l3r = W[(R_PK + 8) * L + r] if per_lane else l3
+                W[R_ACS * L + r] = l3r * math.cos(phi)
+                W[(R_ACS + 1) * L + r] = l3r * math.sin(phi)
             if W[R_FDONE * L + r] == 0.0:
                 remaining += 1
         if remaining == 0:
@@ -767,19 +825,31 @@ def fk_lanes(pk, W, n, max_jump):
             for q in range(3):
                 th[q] = math.atan2(W[(R_AS + 2 * q + 1) * L + r], W[(R_AS + 2 * q) * L + r])
                 guess[q] = W[(R_G + q) * L + r]
-            W[R_FST * L + r] = _fk_failure(pk, th, guess)
+            if per_lane:
+                W[R_FST * L + r] = _fk_failure(lane_pk(W, r), th, guess)
+            else:
+                W[R_FST * L + r] = _fk_failure(pk, th, guess)
             W[R_FDONE * L + r] = 1.0
 
 
 @njit(**_JIT)
 def load_lanes(pk, W, th, thd, pose, idx, n):
     """Copy robots idx[0:n] (rows of th, thd, pose (N, 3)) into lanes 0..n-1 with exact
-    l1 (cos, sin) theta and l3 (cos, sin) phi, status OK."""
+    l1 (cos, sin) theta and l3 (cos, sin) phi, status OK (shared parameters ``pk``)."""
+    load_plant_lanes(pk, W, th, thd, pose, idx, n, False)
+
+
+@njit(**_JIT)
+def load_plant_lanes(pk, W, th, thd, pose, idx, n, per_lane):
+    """:func:`load_lanes`; with ``per_lane`` the lanes' l1, l3 come from their rows R_PK
+    (filled first by :func:`load_params_lanes`)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
-    l1, l3 = pk[6], pk[8]
+    l1s, l3s = pk[6], pk[8]
     for r in range(n):
         i = idx[r]
+        l1 = W[(R_PK + 6) * L + r] if per_lane else l1s
+        l3 = W[(R_PK + 8) * L + r] if per_lane else l3s
         for q in range(3):
             W[(R_TH + q) * L + r] = th[i, q]
             W[(R_THD + q) * L + r] = thd[i, q]
@@ -789,6 +859,35 @@ def load_lanes(pk, W, th, thd, pose, idx, n):
         W[R_CS * L + r] = l3 * math.cos(pose[i, 2])
         W[(R_CS + 1) * L + r] = l3 * math.sin(pose[i, 2])
         W[R_ST * L + r] = STATUS_OK
+
+
+@njit(**_JIT)
+def load_params_lanes(pk_all, W, idx, n):
+    """Rows R_PK of lanes 0..n-1 from the per-robot parameters pk_all (N, NPK) of robots
+    idx[0:n] (for PLANT_PER_LANE)."""
+    L = LANES
+    for r in range(min(n, LANES)):
+        for k in range(NPK):
+            W[(R_PK + k) * L + r] = pk_all[idx[r], k]
+
+
+@njit(**_JIT)
+def load_extras_lanes(X, W, idx, n):
+    """Rows R_X of lanes 0..n-1 from the plant extras X (N, NX) of robots idx[0:n], the
+    payload on (R_XON = 1; :func:`payload_active` switches it by time)."""
+    L = LANES
+    for r in range(min(n, LANES)):
+        for k in range(NX):
+            W[(R_X + k) * L + r] = X[idx[r], k]
+        W[R_XON * L + r] = 1.0
+
+
+@njit(**_JIT)
+def payload_active(W, r, t):
+    """R_XON of lane r for a physics step starting at ``t`` [s]: the payload is on from its
+    pick-up time ``at`` (X_PAT) on (the plant's parameters change at that step)."""
+    L = LANES
+    W[R_XON * L + r] = 1.0 if t >= W[(R_X + X_PAT) * L + r] - PAYLOAD_AT_TOL else 0.0
 
 
 @njit(**_JIT)
@@ -803,10 +902,166 @@ def store_lanes(W, th, thd, pose, idx, n):
             pose[i, q] = W[(R_POSE + q) * L + r]
 
 
+@njit(inline="always", **_JIT)
+def _smooth_friction(viscous, coulomb, scale, w):
+    """Friction torque [Nm] at a joint turning at w [rad/s]: -viscous w - coulomb
+    tanh(w / scale) (the smooth Coulomb law of :class:`rrr3_gym.realism.Friction`)."""
+    return -viscous * w - coulomb * math.tanh(w / scale)
+
+
+@njit(**_JIT)
+def friction_lanes(W, n, src):
+    """R_ATAU = the torque in rows ``src`` plus the motor friction at the rates R_ATHD (the
+    stage's own rates: friction is re-evaluated at every RK4 stage)."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    for r in range(n):
+        vs = W[(R_X + X_VSCALE) * L + r]
+        for q in range(3):
+            W[(R_ATAU + q) * L + r] = W[(src + q) * L + r] + _smooth_friction(
+                W[(R_X + X_VISCOUS + q) * L + r], W[(R_X + X_COULOMB + q) * L + r], vs,
+                W[(R_ATHD + q) * L + r],
+            )  # fmt: skip
+
+
+@njit(inline="always", **_JIT)
+def _extras_lane(c, W, r):
+    """Lane r after :func:`accel_lanes`: adds to its (M, h) in R_AMH the payload's NOC terms
+    and the passive joints' friction, and solves again into R_AOUT / R_AST.
+
+    Payload (an 8th rigid body on the platform, mass mp, inertia Ip, CoM at P + r_c,
+    r_c = R(phi) offset): twist columns omega_j = J_phi,j, v_j = J_p,j + J_phi,j E r_c; bias
+    acceleration a_c = a_p + aphi E r_c - phid^2 r_c (a_p, aphi: the platform's at
+    theta_ddot = 0, R_APB), so M += Ip J_phi J_phi^T + mp v v^T and
+    h += J_phi Ip aphi + v . mp (a_c - g) (Eqs. 5-8 for one more body: exact for any offset).
+    Passive friction: elbow i turns at w_e = omega_d,i - thd_i, platform joint i at
+    w_p = phid - omega_d,i with omega_d,i = cross(u_i, Cdot_i - Bdot_i) / l2^2 (distal link i);
+    each is linear in thd (columns a), and its torque tau_f acts on the motors as a tau_f
+    (virtual work), so h -= sum a tau_f."""
+    (ox0, oy0, ox1, oy1, ox2, oy2, l1, l2, l3, ca0, ca1, ca2, sa0, sa1, sa2,
+     m0, m1, m2, m3, m4, m5, m6, I0, I1, I2, I3, I4, I5, I6, gx, gy) = c  # fmt: skip
+    L = LANES
+    M00, M01, M02 = W[R_AMH * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r]
+    M11, M12, M22 = W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r]
+    h0, h1, h2 = W[(R_AMH + 6) * L + r], W[(R_AMH + 7) * L + r], W[(R_AMH + 8) * L + r]
+    j00, j01, j02 = W[R_AJ * L + r], W[(R_AJ + 1) * L + r], W[(R_AJ + 2) * L + r]
+    j10, j11, j12 = W[(R_AJ + 3) * L + r], W[(R_AJ + 4) * L + r], W[(R_AJ + 5) * L + r]
+    j20, j21, j22 = W[(R_AJ + 6) * L + r], W[(R_AJ + 7) * L + r], W[(R_AJ + 8) * L + r]
+    t0, t1, t2 = W[R_ATHD * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r]
+    cp, sp = W[R_ACS * L + r], W[(R_ACS + 1) * L + r]
+    phid = j20 * t0 + j21 * t1 + j22 * t2
+    on = W[R_XON * L + r]
+    mp = on * W[(R_X + X_PMASS) * L + r]
+    Ip = on * W[(R_X + X_PINERTIA) * L + r]
+    if mp != 0.0 or Ip != 0.0:
+        ofx, ofy = W[(R_X + X_POFFSET) * L + r], W[(R_X + X_POFFSET + 1) * L + r]
+        rcx = (cp * ofx - sp * ofy) / l3
+        rcy = (sp * ofx + cp * ofy) / l3
+        vx0, vx1, vx2 = j00 - j20 * rcy, j01 - j21 * rcy, j02 - j22 * rcy
+        vy0, vy1, vy2 = j10 + j20 * rcx, j11 + j21 * rcx, j12 + j22 * rcx
+        axp, ayp, aphi = W[R_APB * L + r], W[(R_APB + 1) * L + r], W[(R_APB + 2) * L + r]
+        fx = mp * (axp - aphi * rcy - phid * phid * rcx - gx)
+        fy = mp * (ayp + aphi * rcx - phid * phid * rcy - gy)
+        fw = Ip * aphi
+        M00 += Ip * j20 * j20 + mp * (vx0 * vx0 + vy0 * vy0)
+        M01 += Ip * j20 * j21 + mp * (vx0 * vx1 + vy0 * vy1)
+        M02 += Ip * j20 * j22 + mp * (vx0 * vx2 + vy0 * vy2)
+        M11 += Ip * j21 * j21 + mp * (vx1 * vx1 + vy1 * vy1)
+        M12 += Ip * j21 * j22 + mp * (vx1 * vx2 + vy1 * vy2)
+        M22 += Ip * j22 * j22 + mp * (vx2 * vx2 + vy2 * vy2)
+        h0 += j20 * fw + vx0 * fx + vy0 * fy
+        h1 += j21 * fw + vx1 * fx + vy1 * fy
+        h2 += j22 * fw + vx2 * fx + vy2 * fy
+    pv, pc = W[(R_X + X_PVISCOUS) * L + r], W[(R_X + X_PCOULOMB) * L + r]
+    if pv != 0.0 or pc != 0.0:
+        vs = W[(R_X + X_VSCALE) * L + r]
+        x, y = W[R_APOSE * L + r], W[(R_APOSE + 1) * L + r]
+        inv_l2sq = 1.0 / (l2 * l2)
+        for i in range(3):
+            ca = ca0 if i == 0 else (ca1 if i == 1 else ca2)
+            sa = sa0 if i == 0 else (sa1 if i == 1 else sa2)
+            ox = ox0 if i == 0 else (ox1 if i == 1 else ox2)
+            oy = oy0 if i == 0 else (oy1 if i == 1 else oy2)
+            sx, sy = W[(R_AS + 2 * i) * L + r], W[(R_AS + 2 * i + 1) * L + r]
+            rx, ry = -(cp * ca - sp * sa), -(sp * ca + cp * sa)
+            ux, uy = x + rx - (ox + sx), y + ry - (oy + sy)
+            # omega_d,i columns: cross(u_i, Cdot_ij - Bdot_ij) / l2^2
+            wd0 = (ux * (j10 + j20 * rx - (sx if i == 0 else 0.0))
+                   - uy * (j00 - j20 * ry + (sy if i == 0 else 0.0))) * inv_l2sq  # fmt: skip
+            wd1 = (ux * (j11 + j21 * rx - (sx if i == 1 else 0.0))
+                   - uy * (j01 - j21 * ry + (sy if i == 1 else 0.0))) * inv_l2sq  # fmt: skip
+            wd2 = (ux * (j12 + j22 * rx - (sx if i == 2 else 0.0))
+                   - uy * (j02 - j22 * ry + (sy if i == 2 else 0.0))) * inv_l2sq  # fmt: skip
+            ae0, ae1, ae2 = wd0 - (i == 0), wd1 - (i == 1), wd2 - (i == 2)
+            ap0, ap1, ap2 = j20 - wd0, j21 - wd1, j22 - wd2
+            fe = _smooth_friction(pv, pc, vs, ae0 * t0 + ae1 * t1 + ae2 * t2)
+            fp = _smooth_friction(pv, pc, vs, ap0 * t0 + ap1 * t1 + ap2 * t2)
+            h0 -= ae0 * fe + ap0 * fp
+            h1 -= ae1 * fe + ap1 * fp
+            h2 -= ae2 * fe + ap2 * fp
+    W[R_AMH * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r] = M00, M01, M02
+    W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r] = M11, M12, M22
+    W[(R_AMH + 6) * L + r], W[(R_AMH + 7) * L + r], W[(R_AMH + 8) * L + r] = h0, h1, h2
+    o0, o1, o2, st = _solve_body(M00, M01, M02, M11, M12, M22, W[R_ATAU * L + r] - h0,
+                                 W[(R_ATAU + 1) * L + r] - h1, W[(R_ATAU + 2) * L + r] - h2)  # fmt: skip
+    W[R_AOUT * L + r], W[(R_AOUT + 1) * L + r], W[(R_AOUT + 2) * L + r] = o0, o1, o2
+    if W[R_AST * L + r] == STATUS_OK:
+        W[R_AST * L + r] = st
+
+
+@njit(inline="always", **_JIT)
+def _lane_consts(W, r):
+    """:func:`_consts` of lane r's own parameters (rows R_PK)."""
+    P = R_PK * LANES + r
+    L = LANES
+    return (
+        W[P], W[P + L], W[P + 2 * L], W[P + 3 * L], W[P + 4 * L], W[P + 5 * L],
+        W[P + 6 * L], W[P + 7 * L], W[P + 8 * L],
+        W[P + 31 * L], W[P + 32 * L], W[P + 33 * L], W[P + 34 * L], W[P + 35 * L],
+        W[P + 36 * L],
+        W[P + 12 * L], W[P + 13 * L], W[P + 14 * L], W[P + 15 * L], W[P + 16 * L],
+        W[P + 17 * L], W[P + 18 * L],
+        W[P + 19 * L], W[P + 20 * L], W[P + 21 * L], W[P + 22 * L], W[P + 23 * L],
+        W[P + 24 * L], W[P + 25 * L],
+        W[P + 26 * L], W[P + 27 * L],
+    )  # fmt: skip
+
+
+@njit(**_JIT)
+def accel_plant_lanes(pk, W, n, plant):
+    """:func:`accel_lanes` for the plant: with PLANT_PER_LANE each lane's own parameters
+    (rows R_PK), with PLANT_EXTRAS the motor friction at the rates R_ATHD added to R_ATAU
+    first (R_ATAU is consumed: the caller writes it before each call) and the payload and
+    passive friction after (:func:`_extras_lane`)."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    if plant & PLANT_EXTRAS:
+        friction_lanes(W, n, R_ATAU)
+    if plant & PLANT_PER_LANE:
+        for r in range(n):
+            _accel_lane(_lane_consts(W, r), W, r)
+    else:
+        accel_lanes(pk, W, n)
+    if plant & PLANT_EXTRAS:
+        if plant & PLANT_PER_LANE:
+            for r in range(n):
+                _extras_lane(_lane_consts(W, r), W, r)
+        else:
+            c = _consts(pk)
+            for r in range(n):
+                _extras_lane(c, W, r)
+
+
 @njit(**_JIT)
 def measure_lanes(pk, W, n):
     """:func:`accel_lanes` at each lane's committed state (R_TH.., exact trig) under the
     torque in R_ATAU: the measured acceleration, J and bias of that state."""
+    measure_plant_lanes(pk, W, n, 0)
+
+
+@njit(**_JIT)
+def measure_plant_lanes(pk, W, n, plant):
+    """:func:`measure_lanes` through :func:`accel_plant_lanes` (the true acceleration of
+    the plant, friction and payload included)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
     for r in range(n):
@@ -817,7 +1072,10 @@ def measure_lanes(pk, W, n):
             W[(R_ATHD + q) * L + r] = W[(R_THD + q) * L + r]
         W[R_ACS * L + r] = W[R_CS * L + r]
         W[(R_ACS + 1) * L + r] = W[(R_CS + 1) * L + r]
-    accel_lanes(pk, W, n)
+    if plant == 0:
+        accel_lanes(pk, W, n)
+    else:
+        accel_plant_lanes(pk, W, n, plant)
 
 
 @njit(**_JIT)
@@ -841,18 +1099,32 @@ def rk4_lanes(pk, W, n, dt, warm):
 
     Stages 2-4 track the pose by Newton from the second-order prediction pose0 +
     J0 (th - th0) + h^2 bias0 / 2 (error O(h^3): one Newton step converges); their cos and
-    sin come from the exact ones at the step's start rotated by the (small) stage angle."""
+    sin come from the exact ones at the step's start rotated by the (small) stage angle.
+    Shared parameters, no friction or payload: :func:`rk4_plant_lanes` in general."""
+    rk4_plant_lanes(pk, W, n, dt, warm, 0)
+
+
+@njit(**_JIT)
+def rk4_plant_lanes(pk, W, n, dt, warm, plant):
+    """:func:`rk4_lanes` of the plant (``plant`` flags: PLANT_PER_LANE, PLANT_EXTRAS; see
+    :func:`accel_plant_lanes`): the friction torque is recomputed at every stage from that
+    stage's rates (never held over the step). ``warm``: :func:`measure_plant_lanes` was
+    just called at this state with the same ``plant``."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
-    l1, l3 = pk[6], pk[8]
+    per_lane = (plant & PLANT_PER_LANE) != 0
+    extras = (plant & PLANT_EXTRAS) != 0
+    l1s, l3s = pk[6], pk[8]
     for r in range(n):
         for q in range(3):
             W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]  # every stage's torque
     # Stage 1 at the current state: the pose is exact, only J0, the bias and k1 are needed.
     if warm:
-        solve_lanes(W, n)
+        if extras:  # the rates of the measurement's state are still in R_ATHD
+            friction_lanes(W, n, R_TAU)
+        solve_lanes(W, n)  # (M, h) of the measurement, payload and passive friction in
     else:
-        measure_lanes(pk, W, n)
+        measure_plant_lanes(pk, W, n, plant)
     for r in range(n):
         for q in range(3):
             W[(R_K + q) * L + r] = W[(R_THD + q) * L + r]
@@ -927,18 +1199,27 @@ def rk4_lanes(pk, W, n, dt, warm):
             if final or W[R_FIX * L + r] != 0.0:
                 # The new state's cos and sin exactly (so no rounding accumulates over
                 # steps); a stage's too if its angle was too large for the series.
+                l1 = W[(R_PK + 6) * L + r] if per_lane else l1s
                 for q in range(3):
                     t = W[(R_STH + q) * L + r]
                     W[(R_AS + 2 * q) * L + r] = l1 * math.cos(t)
                     W[(R_AS + 2 * q + 1) * L + r] = l1 * math.sin(t)
                 if W[R_FIX * L + r] != 0.0:
+                    l3 = W[(R_PK + 8) * L + r] if per_lane else l3s
                     W[R_ACS * L + r] = l3 * math.cos(W[(R_G + 2) * L + r])
                     W[(R_ACS + 1) * L + r] = l3 * math.sin(W[(R_G + 2) * L + r])
-        fk_lanes(pk, W, n, FK_MAX_JUMP)
+        fk_plant_lanes(pk, W, n, FK_MAX_JUMP, per_lane)
         first_failure(W, n, R_FST)
         if final:
             break
-        accel_lanes(pk, W, n)
+        if plant == 0:
+            accel_lanes(pk, W, n)
+        else:
+            if extras:  # the stage's torque afresh: friction of this stage's rates
+                for r in range(n):
+                    for q in range(3):
+                        W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]
+            accel_plant_lanes(pk, W, n, plant)
         for r in range(n):
             for q in range(3):
                 W[(rk + 9 + q) * L + r] = W[(R_AOUT + q) * L + r]  # k_b of this stage
@@ -952,6 +1233,7 @@ def rk4_lanes(pk, W, n, dt, warm):
             for q in range(6):
                 W[(R_S + q) * L + r] = W[(R_AS + q) * L + r]
             phi = W[(R_POSE + 2) * L + r]
+            l3 = W[(R_PK + 8) * L + r] if per_lane else l3s
             W[R_CS * L + r] = l3 * math.cos(phi)
             W[(R_CS + 1) * L + r] = l3 * math.sin(phi)
 
@@ -971,19 +1253,34 @@ def next_block(live, i, hi, idx):
 
 
 @njit(**_JIT)
-def _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx):
-    """:func:`rk4_batch` for robots lo..hi-1 (a shared pk (37,)) in blocks of LANES."""
+def _rk4_range(pk, pk_all, X, plant, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W,
+               idx):  # fmt: skip
+    """:func:`rk4_plant_batch` for robots lo..hi-1 in blocks of LANES: shared parameters
+    ``pk`` (37,), or with PLANT_PER_LANE those of pk_all (N, 37); with PLANT_EXTRAS the
+    extras X (N, NX), the payload switched on at its pick-up time."""
     L = LANES
+    per_lane = (plant & PLANT_PER_LANE) != 0
+    extras = (plant & PLANT_EXTRAS) != 0
     failed = 0
     live = status == STATUS_OK
     i, n = next_block(live, lo, hi, idx)
     while n > 0:
-        load_lanes(pk, W, th, thd, pose, idx, n)
+        if per_lane:
+            load_params_lanes(pk_all, W, idx, n)
+        if extras:
+            load_extras_lanes(X, W, idx, n)
+        load_plant_lanes(pk, W, th, thd, pose, idx, n, per_lane)
         for r in range(n):
             for q in range(3):
                 W[(R_TAU + q) * L + r] = tau[idx[r], q]
         for _ in range(n_steps):
-            rk4_lanes(pk, W, n, dt, False)
+            if plant == 0:
+                rk4_lanes(pk, W, n, dt, False)
+            else:
+                if extras:
+                    for r in range(n):
+                        payload_active(W, r, t[idx[r]])
+                rk4_plant_lanes(pk, W, n, dt, False, plant)
             alive = 0
             for r in range(n):
                 if W[R_ST * L + r] == STATUS_OK:
@@ -1002,26 +1299,35 @@ def _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx):
 
 
 @njit(**_JIT)
-def _rk4_span(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi):
-    """:func:`rk4_batch` for robots lo..hi-1: in blocks of LANES with a shared pk (37,), one
-    robot per block with a per-robot pk (N, 37)."""
+def _rk4_span(pk, X, th, thd, pose, tau, dt, n_steps, status, t, lo, hi):
+    """:func:`rk4_plant_batch` for robots lo..hi-1, in blocks of LANES: a shared pk (37,),
+    or a per-robot pk (N, 37) in the lanes' rows (PLANT_PER_LANE); X (N, NX) or (0, NX)."""
     W = np.zeros(LANES_WS_SIZE)
     idx = np.zeros(LANES, dtype=np.int64)
+    plant = PLANT_EXTRAS if X.shape[0] > 0 else 0
     if pk.ndim == 1:
-        return _rk4_range(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W, idx)
-    failed = 0
-    for i in range(lo, hi):
-        failed += _rk4_range(pk[i], th, thd, pose, tau, dt, n_steps, status, t, i, i + 1, W, idx)
-    return failed
+        return _rk4_range(pk, pk.reshape((1, NPK)), X, plant, th, thd, pose, tau, dt, n_steps,
+                          status, t, lo, hi, W, idx)  # fmt: skip
+    return _rk4_range(pk[0], pk, X, plant | PLANT_PER_LANE, th, thd, pose, tau, dt, n_steps,
+                      status, t, lo, hi, W, idx)  # fmt: skip
 
 
 @njit(**_JIT)
 def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     """``n_steps`` RK4 steps of dt for N robots (arrays (N, 3)) under a torque held over
-    them; ``pk`` is (37,) shared or (N, 37) per robot (then one robot per block). Robots
-    whose status is non-zero are skipped (frozen); t (N,) advances for the others. Returns
-    the number of robots that failed during this call."""
-    return _rk4_span(pk, th, thd, pose, tau, dt, n_steps, status, t, 0, th.shape[0])
+    them; ``pk`` is (37,) shared or (N, 37) per robot (then each lane has its own rows).
+    Robots whose status is non-zero are skipped (frozen); t (N,) advances for the others.
+    Returns the number of robots that failed during this call. No friction or payload:
+    :func:`rk4_plant_batch`."""
+    return _rk4_span(pk, np.zeros((0, NX)), th, thd, pose, tau, dt, n_steps, status, t, 0,
+                     th.shape[0])  # fmt: skip
+
+
+@njit(**_JIT)
+def rk4_plant_batch(pk, X, th, thd, pose, tau, dt, n_steps, status, t):
+    """:func:`rk4_batch` of the plant with its extras X (N, NX) per robot (friction,
+    payload; layout X_*, :func:`rrr3_gym.simulator.plant_extras`), or (0, NX) for none."""
+    return _rk4_span(pk, X, th, thd, pose, tau, dt, n_steps, status, t, 0, th.shape[0])
 
 
 @njit(**_JIT)
@@ -1041,12 +1347,19 @@ def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks)
     over the numba threads (:func:`chunk_bounds`; each robot's result is bitwise the same as
     in the serial loop: robots are independent).
     ``n_chunks``: how many chunks (a few per thread). Returns the number of new failures."""
+    return rk4_plant_batch_parallel(pk, np.zeros((0, NX)), th, thd, pose, tau, dt, n_steps,
+                                    status, t, n_chunks)  # fmt: skip
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def rk4_plant_batch_parallel(pk, X, th, thd, pose, tau, dt, n_steps, status, t, n_chunks):
+    """:func:`rk4_plant_batch` split over the numba threads as :func:`rk4_batch_parallel`."""
     n = th.shape[0]
     n_chunks = max(1, min((n + LANES - 1) // LANES, n_chunks))
     failed = np.zeros(n_chunks, dtype=np.int64)
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(n, n_chunks, c)
-        failed[c] = _rk4_span(pk, th, thd, pose, tau, dt, n_steps, status, t, lo, hi)
+        failed[c] = _rk4_span(pk, X, th, thd, pose, tau, dt, n_steps, status, t, lo, hi)
     return failed.sum()
 
 
@@ -1058,6 +1371,40 @@ def accel_batch(pk, th, thd, pose, tau, thdd, status):
     for i in range(n):
         pki = pk if shared else pk[i]
         status[i] = accel_fast(pki, th[i], thd[i], pose[i], tau[i], thdd[i], J)
+
+
+@njit(**_JIT)
+def accel_plant_batch(pk, X, th, thd, pose, tau, t, thdd, status):
+    """theta_ddot (N, 3) of the plant (friction, payload X (N, NX), the payload on for
+    t >= its pick-up time) at the states (N, 3) under tau (N, 3), through the lanes
+    (:func:`measure_plant_lanes`); pk (37,) shared or (N, 37); status (N,)."""
+    W = np.zeros(LANES_WS_SIZE)
+    idx = np.zeros(LANES, dtype=np.int64)
+    N = th.shape[0]
+    L = LANES
+    live = np.ones(N, dtype=np.bool_)
+    plant = PLANT_EXTRAS if X.shape[0] > 0 else 0
+    shared = pk.reshape((-1, NPK))[0]
+    if pk.ndim == 2:
+        plant |= PLANT_PER_LANE
+    i, n = next_block(live, 0, N, idx)
+    while n > 0:
+        if pk.ndim == 2:
+            load_params_lanes(pk.reshape((-1, NPK)), W, idx, n)
+        if plant & PLANT_EXTRAS:
+            load_extras_lanes(X, W, idx, n)
+            for r in range(n):
+                payload_active(W, r, t[idx[r]])
+        load_plant_lanes(shared, W, th, thd, pose, idx, n, pk.ndim == 2)
+        for r in range(n):
+            for q in range(3):
+                W[(R_ATAU + q) * L + r] = tau[idx[r], q]
+        measure_plant_lanes(shared, W, n, plant)
+        for r in range(n):
+            for q in range(3):
+                thdd[idx[r], q] = W[(R_AOUT + q) * L + r]
+            status[idx[r]] = int(W[R_AST * L + r])
+        i, n = next_block(live, i, N, idx)
 
 
 @njit(**_JIT)

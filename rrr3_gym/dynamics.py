@@ -19,6 +19,7 @@ from rrr3_gym import _kernels as K
 from rrr3_gym._validate import check_params, triple_batches
 from rrr3_gym.errors import DivergenceError, SingularityError
 from rrr3_gym.params import RRR3Params
+from rrr3_gym.realism import plant_extras
 
 __all__ = [
     "joint_space_dynamics",
@@ -77,9 +78,16 @@ def joint_space_dynamics(p: RRR3Params, theta, theta_dot, pose):
     return M.reshape((*batch, 3, 3)), C.reshape((*batch, 3, 3)), G.reshape((*batch, 3))
 
 
-def forward_dynamics(p: RRR3Params, theta, theta_dot, tau, pose) -> np.ndarray:
+def forward_dynamics(
+    p: RRR3Params, theta, theta_dot, tau, pose, *, friction=None, payload=None
+) -> np.ndarray:
     """Joint accelerations theta_ddot (..., 3) [rad/s^2] from Eq. 5:
     theta_ddot = M^-1 (tau - C theta_dot - G), tau (..., 3) [Nm].
+
+    ``friction`` (:class:`~rrr3_gym.realism.Friction` or a dict): its torques at the
+    motors and passive joints are added (the plant of :class:`~rrr3_gym.simulator.Simulator`);
+    ``payload`` (:class:`~rrr3_gym.realism.Payload` or a dict): M and C of the loaded
+    platform (its ``at`` is ignored here: the payload is on).
 
     Raises SingularityError within the simulator's singularity thresholds
     (``_kernels.PARALLEL_SINGULAR_TOL``, ``SERIAL_SINGULAR_TOL``)."""
@@ -87,7 +95,11 @@ def forward_dynamics(p: RRR3Params, theta, theta_dot, tau, pose) -> np.ndarray:
     n = len(th)
     out = np.empty((n, 3))
     status = np.zeros(n, dtype=np.int64)
-    K.accel_batch(p.packed(), th, thd, ps, tq, out, status)
+    if friction is None and payload is None:
+        K.accel_batch(p.packed(), th, thd, ps, tq, out, status)
+    else:
+        X = np.repeat(plant_extras(friction, payload)[None], n, axis=0)
+        K.accel_plant_batch(p.packed(), X, th, thd, ps, tq, np.full(n, np.inf), out, status)
     bad = np.flatnonzero(status)
     if bad.size:
         k = int(bad[0])

@@ -78,6 +78,7 @@ from typing import Any
 
 import numpy as np
 
+from rrr3_gym import _kernels as K
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
 
@@ -92,6 +93,7 @@ __all__ = [
     "TYPICAL_RANDOMIZATION",
     "resolve",
     "steps_of",
+    "plant_extras",
 ]
 
 _INF = math.inf
@@ -632,3 +634,22 @@ def resolve(
     else:
         parts["randomize"] = Randomization.make(randomize)
     return Realism(**parts)
+
+
+def plant_extras(friction=None, payload=None) -> np.ndarray:
+    """The flat row (``_kernels.NX``,) of the plant's friction and payload that the
+    ``*_plant_*`` kernels read (layout ``_kernels.X_*``). ``friction``: a
+    :class:`~rrr3_gym.realism.Friction`, a dict of its fields or None (none); ``payload``:
+    a :class:`~rrr3_gym.realism.Payload`, a dict or None."""
+    fr, pl = Friction.make(friction), Payload.make(payload)
+    row = np.zeros(K.NX)
+    row[K.X_VISCOUS : K.X_VISCOUS + 3] = fr.viscous
+    row[K.X_COULOMB : K.X_COULOMB + 3] = fr.coulomb
+    row[K.X_VSCALE] = fr.velocity_scale
+    row[K.X_PVISCOUS] = fr.passive_viscous
+    row[K.X_PCOULOMB] = fr.passive_coulomb
+    row[K.X_PMASS] = pl.mass
+    row[K.X_PINERTIA] = pl.inertia
+    row[K.X_POFFSET : K.X_POFFSET + 2] = pl.offset
+    row[K.X_PAT] = pl.at
+    return row

@@ -27,6 +27,7 @@ from rrr3_gym.errors import (
     UnreachablePoseError,
 )
 from rrr3_gym.params import RRR3Params
+from rrr3_gym.realism import Friction, Payload, plant_extras
 
 __all__ = ["Simulator", "STATUS_ERRORS", "status_reason"]
 
@@ -63,6 +64,15 @@ class Simulator:
             ``"flag"`` records it in :attr:`status` and freezes that robot until reset.
         parallel: split the robots over numba threads (results are identical: robots are
             independent). ``None`` (default): only for batches of at least 64 robots.
+        friction: joint friction in the plant (:class:`~rrr3_gym.realism.Friction`, a dict
+            of its fields, or a sequence of ``num_robots`` of them), evaluated at every RK4
+            stage. ``None``: none.
+        payload: an extra body on the platform (:class:`~rrr3_gym.realism.Payload`, a dict,
+            or a sequence of ``num_robots``), on from its time ``at`` (since the robot's last
+            reset). ``None``: none.
+
+    Without friction and payload the step is the plain NOC RK4 (bitwise as before these
+    options existed); per-robot params run in the SIMD lanes with each lane's own rows.
 
     The torque passed to :meth:`step` is the total joint torque [Nm] (control plus
     disturbance), held constant over the step (zero-order hold).
@@ -75,6 +85,9 @@ class Simulator:
         dt: float = 1e-3,
         on_failure: str = "raise",
         parallel: bool | None = None,
+        *,
+        friction=None,
+        payload=None,
     ) -> None:
         if num_robots is not None and (
             isinstance(num_robots, bool)
@@ -122,11 +135,20 @@ class Simulator:
         if parallel not in (None, True, False):
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
         use_parallel = self.num_robots >= 64 if parallel is None else parallel
-        if use_parallel:
-            chunks = 4 * numba.get_num_threads()
-            self._rk4 = lambda *a: K.rk4_batch_parallel(*a, chunks)
+        self._extras = self._plant_extras(friction, payload)
+        if self._extras is None:
+            if use_parallel:
+                chunks = 4 * numba.get_num_threads()
+                self._rk4 = lambda *a: K.rk4_batch_parallel(*a, chunks)
+            else:
+                self._rk4 = K.rk4_batch
         else:
-            self._rk4 = K.rk4_batch
+            X = self._extras
+            if use_parallel:
+                chunks = 4 * numba.get_num_threads()
+                self._rk4 = lambda pk, *a: K.rk4_plant_batch_parallel(pk, X, *a, chunks)
+            else:
+                self._rk4 = lambda pk, *a: K.rk4_plant_batch(pk, X, *a)
         n = self.num_robots
         self._theta = np.zeros((n, 3))
         self._theta_dot = np.zeros((n, 3))
@@ -135,6 +157,25 @@ class Simulator:
         self.status = np.full(n, -1, dtype=np.int64)  # -1: not reset yet
         self._ready = False
         self._any_failed = False
+
+    def _plant_extras(self, friction, payload) -> np.ndarray | None:
+        """(N, NX) plant extras of the robots, or None when there is no friction and no
+        payload (then the plain kernels run)."""
+        rows = []
+        for name, value, cls in (("friction", friction, Friction), ("payload", payload, Payload)):
+            if value is None or isinstance(value, (cls, dict)):
+                rows.append([cls.make(value)] * self.num_robots)
+            elif isinstance(value, Sequence) and len(value) == self.num_robots:
+                rows.append([cls.make(v) for v in value])
+            else:
+                raise InvalidInputError(
+                    f"{name} must be None, a {cls.__name__}, a dict of its fields or a "
+                    f"sequence of num_robots={self.num_robots} of them, got {value!r}"
+                )
+        self.friction, self.payload = rows[0], rows[1]
+        if all(f.is_zero for f in rows[0]) and all(p.is_zero for p in rows[1]):
+            return None
+        return np.ascontiguousarray(np.stack([plant_extras(f, p) for f, p in zip(*rows)]))
 
     # ------------------------------------------------------------------ state
     def _view(self, arr):
@@ -295,7 +336,8 @@ class Simulator:
 
     def acceleration(self, tau) -> np.ndarray:
         """theta_ddot [rad/s^2] at the current state under joint torque ``tau`` [Nm]
-        (what an accelerometer measures; used by AFC, Eq. 11).
+        (what an accelerometer measures; used by AFC, Eq. 11), friction and payload of the
+        plant included.
 
         A robot whose acceleration cannot be computed (a singular configuration, a
         non-finite result) fails as in :meth:`step`: the typed error is raised, or with
@@ -305,7 +347,11 @@ class Simulator:
         tq = self._torque_arg(tau)
         out = np.zeros((self.num_robots, 3))
         status = np.zeros(self.num_robots, dtype=np.int64)
-        K.accel_batch(self._pk, self._theta, self._theta_dot, self._pose, tq, out, status)
+        if self._extras is None:
+            K.accel_batch(self._pk, self._theta, self._theta_dot, self._pose, tq, out, status)
+        else:
+            K.accel_plant_batch(self._pk, self._extras, self._theta, self._theta_dot,
+                                self._pose, tq, self._t, out, status)  # fmt: skip
         running = self.status == K.STATUS_OK
         new = running & (status != K.STATUS_OK)
         if np.any(new):

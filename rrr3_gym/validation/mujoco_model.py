@@ -124,6 +124,7 @@ def build_mjcf(
     tolerance: float = 1e-12,
     iterations: int = 100,
     refsafe: bool = True,
+    payload=None,
 ) -> str:
     """MJCF text of the 3-RRR ``p`` (see the module docstring for the tree and the closure).
 
@@ -143,9 +144,18 @@ def build_mjcf(
         MuJoCo's clamp of the time constant to >= 2 timestep (its default, kept on: a
         closure stiffer than the step can resolve is unstable).
 
+    payload : :class:`~rrr3_gym.realism.Payload`, a dict of its fields, or None
+        An extra body welded to the platform: mass, inertia about its centre of mass (z;
+        half of it about x and y, as the links), centre of mass at P + R(phi) offset (the
+        platform frame's x axis is at the absolute angle phi). Its ``at`` is not modelled
+        (the payload is on from the start).
+
     Motors: ``motor`` actuators on the three base hinges, gear 1, no control limits, so
     ``data.ctrl`` is the joint torque tau [N m]. No damping, armature, limits or contacts.
     """
+    from rrr3_gym.realism import Payload
+
+    payload = Payload.make(payload)
     if not isinstance(p, RRR3Params):
         raise InvalidInputError(f"p must be an RRR3Params, got {type(p).__name__}")
     if not (isinstance(timestep, (int, float)) and math.isfinite(timestep) and timestep > 0):
@@ -196,13 +206,21 @@ def build_mjcf(
         c_local = to_centre - l3 * np.array([math.cos(a[j]), math.sin(a[j])])
         pos = _fmt([c_local[0], c_local[1], 0.0])
         plat_sites.append(f'<site name="platform_c{j + 1}" pos="{pos}" size="0.012"/>')
+    load = ""
+    if not payload.is_zero:
+        at = to_centre + np.asarray(payload.offset)
+        i_z = payload.inertia
+        load = f"""
+          <body name="payload" pos="{_fmt([at[0], at[1], 0.0])}">
+            <inertial pos="0 0 0" mass="{payload.mass!r}" diaginertia="{_fmt([i_z / 2, i_z / 2, i_z])}"/>
+          </body>"""
     platform = f"""
         <body name="platform" pos="{l2!r} 0 0">
           <joint name="{_PLATFORM_JOINT}" type="hinge" axis="0 0 1"/>
           <inertial pos="{_fmt([to_centre[0], to_centre[1], 0.0])}" mass="{float(m[6])!r}"
                     diaginertia="{_fmt([inertia[6] / 2, inertia[6] / 2, inertia[6]])}"/>
           <site name="platform_centre" pos="{_fmt([to_centre[0], to_centre[1], 0.0])}" size="0.02"/>
-          {" ".join(plat_sites)}
+          {" ".join(plat_sites)}{load}
         </body>"""
     eq_attrs = f'solref="{_fmt(solref)}" solimp="{_fmt(solimp)}"'
     gx, gy = p.gravity
@@ -564,11 +582,13 @@ def our_trajectory(
     dt: float = 1e-3,
     pose0=PAPER_START_POSE,
     theta_dot0=(0.0, 0.0, 0.0),
+    **sim_options,
 ) -> np.ndarray:
-    """(k+1, 3) platform poses of :class:`rrr3_gym.simulator.Simulator` for the same run."""
+    """(k+1, 3) platform poses of :class:`rrr3_gym.simulator.Simulator` for the same run
+    (``sim_options``: the Simulator's keywords, e.g. ``payload=``)."""
     from rrr3_gym.simulator import Simulator
 
-    sim = Simulator(p, dt=dt)
+    sim = Simulator(p, dt=dt, **sim_options)
     sim.reset(pose=np.asarray(pose0, dtype=float), theta_dot=np.asarray(theta_dot0, dtype=float))
     poses = [sim.pose]
     for k in range(round(duration / dt)):

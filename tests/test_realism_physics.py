@@ -1,0 +1,238 @@
+"""Plant physics of rrr3_gym.realism: friction and payload in the RK4 kernels, per-robot
+parameters in the SIMD lanes.
+
+Independent checks: the work-energy balance with the passive joints' rates from the
+maximal-coordinate reference (tests/reference_dynamics.py), the payload against MuJoCo with
+the same extra body (rrr3_gym.validation.mujoco_model)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference_dynamics as ref
+
+from rrr3_gym import RRR3Params
+from rrr3_gym import _kernels as K
+from rrr3_gym.dynamics import forward_dynamics, kinetic_energy
+from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.realism import Friction, Payload, plant_extras
+from rrr3_gym.simulator import Simulator
+
+START = np.array([0.5, 0.3, -np.pi / 2])
+RATES = np.array([0.6, -0.4, 0.3])  # rad/s: the free run of the MuJoCo comparison
+
+
+def _probe(t):
+    return 2.0 * np.sin(3.0 * t + 2.0 * np.pi * np.arange(3) / 3.0) + np.array([0.3, -0.3, 0.1])
+
+
+def _run(sim, n, torque=_probe, pose=START, theta_dot=None):
+    sim.reset(pose=pose, theta_dot=theta_dot)
+    out = [np.concatenate([sim.theta, sim.theta_dot, sim.pose], axis=-1)]
+    for k in range(n):
+        sim.step(torque(k * sim.dt))
+        out.append(np.concatenate([sim.theta, sim.theta_dot, sim.pose], axis=-1))
+    return np.array(out)
+
+
+def test_zero_extras_change_nothing_bitwise():
+    """The extras path with zero friction and no payload gives the plain kernels' bits, and
+    the default Simulator runs the plain kernels."""
+    assert Simulator(friction=Friction(), payload={"mass": 0.0})._extras is None
+    rng = np.random.default_rng(0)
+    n = 11
+    poses = START + rng.uniform(-0.02, 0.02, (n, 3))
+    th0 = _ik(poses)
+    thd0 = rng.normal(0.0, 0.5, (n, 3))
+    tau = rng.normal(0.0, 2.0, (n, 3))
+    pk = RRR3Params().packed()
+    X = np.repeat(plant_extras(Friction(velocity_scale=0.3))[None], n, axis=0)
+    results = []
+    for extras in (None, X):
+        th, thd, pose = th0.copy(), thd0.copy(), poses.copy()
+        status, t = np.zeros(n, dtype=np.int64), np.zeros(n)
+        if extras is None:
+            K.rk4_batch(pk, th, thd, pose, tau, 1e-3, 50, status, t)
+        else:
+            K.rk4_plant_batch(pk, extras, th, thd, pose, tau, 1e-3, 50, status, t)
+        assert not status.any()
+        results.append(np.concatenate([th, thd, pose]))
+    assert np.array_equal(results[0], results[1])
+
+
+def _ik(pose, p=None):
+    from rrr3_gym.kinematics import inverse_kinematics
+
+    return inverse_kinematics(RRR3Params() if p is None else p, pose)
+
+
+def _randomized(n, seed=1):
+    rng = np.random.default_rng(seed)
+    p = RRR3Params()
+    return [
+        p.replace(
+            masses=p.masses * rng.uniform(0.8, 1.2, 7),
+            inertias=p.inertias * rng.uniform(0.8, 1.2, 7),
+            l1=0.4 * rng.uniform(0.99, 1.01),
+            l2=0.6 * rng.uniform(0.99, 1.01),
+            l3=0.4 * rng.uniform(0.99, 1.01),
+        )  # fmt: skip
+        for _ in range(n)
+    ]
+
+
+@pytest.mark.parametrize("extras", [False, True])
+def test_per_robot_params_in_lanes_equal_single_robots_bitwise(extras):
+    """Robots with different parameters (and friction, payload) share a SIMD block; each
+    equals the same robot simulated alone, and identical per-robot params equal shared."""
+    n = 11
+    plist = _randomized(n)
+    kw = {}
+    if extras:
+        kw = dict(
+            friction=[
+                Friction(viscous=0.1 * k, coulomb=0.2, velocity_scale=0.1, passive_viscous=0.01)
+                for k in range(n)
+            ],  # fmt: skip
+            payload=[
+                Payload(mass=0.5 * k, inertia=0.01, offset=(0.02, -0.01 * k)) for k in range(n)
+            ],  # fmt: skip
+        )
+    batch = _run(Simulator(plist, num_robots=n, **kw), 60)
+    for i in (0, 4, 10):
+        one = {k: v[i] for k, v in kw.items()}
+        alone = _run(Simulator(plist[i], **one), 60)
+        assert np.array_equal(batch[:, i], alone)
+    # per-lane rows holding the same params as a shared vector: the same bits
+    shared = _run(Simulator(RRR3Params(), num_robots=3), 40)
+    rows = _run(Simulator([RRR3Params()] * 3, num_robots=3), 40)
+    assert np.array_equal(shared, rows)
+    assert not np.array_equal(batch[:, 0], batch[:, 1])
+
+
+def _passive_rates(p, th, thd, pose):
+    """(elbow, platform-joint) relative rates (3,), (3,) [rad/s] from the maximal-coordinate
+    reference: absolute angular rates of the distal links and of the platform."""
+    _, qdot = ref.maximal_state(p, th, thd, pose)
+    distal = qdot[[11, 14, 17]]
+    return distal - thd, qdot[20] - distal
+
+
+def test_friction_work_energy_balance_over_2s():
+    """Zero input: the kinetic energy lost equals the work of friction at the motors and
+    the passive joints, -int sum tau_f w dt, to 1e-9 relative (Simpson on the 1 ms samples)."""
+    p = RRR3Params()
+    fr = Friction(viscous=(0.1, 0.15, 0.05), coulomb=(0.3, 0.2, 0.25), velocity_scale=0.5,
+                  passive_viscous=0.02, passive_coulomb=0.05)  # fmt: skip
+    sim = Simulator(p, friction=fr)
+    traj = _run(sim, 2000, torque=lambda t: np.zeros(3), theta_dot=RATES)
+    th, thd, pose = traj[:, 0:3], traj[:, 3:6], traj[:, 6:9]
+
+    def law(c, v, w):
+        return -c * w - v * np.tanh(w / fr.velocity_scale)
+
+    power = np.empty(len(traj))
+    for k in range(len(traj)):
+        we, wp = _passive_rates(p, th[k], thd[k], pose[k])
+        power[k] = (
+            np.sum(law(np.array(fr.viscous), np.array(fr.coulomb), thd[k]) * thd[k])
+            + np.sum(law(fr.passive_viscous, fr.passive_coulomb, we) * we)
+            + np.sum(law(fr.passive_viscous, fr.passive_coulomb, wp) * wp)
+        )
+    work = 1e-3 / 3.0 * (power[0] + power[-1] + 4 * power[1:-1:2].sum() + 2 * power[2:-1:2].sum())
+    energy = kinetic_energy(p, th, thd, pose)
+    delta = energy[-1] - energy[0]
+    assert delta < -0.5 * energy[0]  # friction took most of it
+    assert abs(delta - work) <= 1e-9 * abs(delta)
+    # the passive joints' share is real: without it the balance misses by far
+    motor_only = Simulator(p, friction=fr.replace(passive_viscous=0.0, passive_coulomb=0.0))
+    other = _run(motor_only, 2000, torque=lambda t: np.zeros(3), theta_dot=RATES)
+    assert (
+        abs(kinetic_energy(p, other[-1, 0:3], other[-1, 3:6], other[-1, 6:9]) - energy[-1]) > 1e-4
+    )
+
+
+def test_friction_from_rest_stays_at_rest_and_opposes_motion():
+    sim = Simulator(friction=Friction(coulomb=1.0, viscous=0.5, passive_coulomb=0.1))
+    traj = _run(sim, 50, torque=lambda t: np.zeros(3))
+    # zero rates: zero friction, so the same bits as the frictionless robot (no creep)
+    assert np.array_equal(traj, _run(Simulator(), 50, torque=lambda t: np.zeros(3)))
+    assert np.abs(traj[:, 3:6]).max() < 1e-12
+    th, pose = _ik(START), START
+    a_free = forward_dynamics(RRR3Params(), th, RATES, np.zeros(3), pose)
+    a_fric = forward_dynamics(RRR3Params(), th, RATES, np.zeros(3), pose,
+                              friction={"viscous": 0.5})  # fmt: skip
+    # viscous only at the motors: exactly the torque -0.5 theta_dot through M^-1
+    from rrr3_gym.dynamics import joint_space_dynamics
+
+    M, _, _ = joint_space_dynamics(RRR3Params(), th, RATES, pose)
+    np.testing.assert_allclose(a_fric - a_free, np.linalg.solve(M, -0.5 * RATES), atol=1e-12)
+
+
+mujoco = pytest.importorskip("mujoco")
+from rrr3_gym.validation import mujoco_model as mm  # noqa: E402
+
+PAYLOADS = [
+    Payload(mass=2.0, inertia=0.02),
+    Payload(mass=3.0, inertia=0.05, offset=(0.08, -0.05)),
+]
+
+
+@pytest.mark.parametrize("payload", PAYLOADS, ids=["centred", "offset"])
+def test_payload_accelerations_against_mujoco_rigid_limit(payload):
+    p = RRR3Params()
+    states = mm.paper_region_states(p, 12, seed=3)
+    ours = forward_dynamics(p, states["theta"], states["theta_dot"], states["tau"],
+                            states["pose"], payload=payload)  # fmt: skip
+    theirs = mm.mujoco_accelerations(p, states, closure="rigid", payload=payload)
+    assert mm.relative_errors(ours, theirs).max() < 1e-12
+    bare = forward_dynamics(p, states["theta"], states["theta_dot"], states["tau"], states["pose"])
+    assert mm.relative_errors(bare, theirs).min() > 1e-3
+
+
+@pytest.mark.parametrize("payload", PAYLOADS, ids=["centred", "offset"])
+def test_payload_driven_run_against_mujoco(payload):
+    """1 s under the probe torque with the extra body: <= 1e-8 m; the offset load is not a
+    parallel-axis inertia about P (that model misses by far more)."""
+    p = RRR3Params()
+    ours = mm.our_trajectory(p, mm.probe_torque, payload=payload)
+    run = mm.mujoco_trajectory(p, mm.probe_torque, payload=payload)
+    position, orientation = mm.max_pose_difference(run["pose"], ours)
+    assert position <= 1e-8 and orientation <= 1e-8
+    bare = mm.our_trajectory(p, mm.probe_torque)
+    assert mm.max_pose_difference(run["pose"], bare)[0] > 1e-3
+    if any(payload.offset):
+        # the shortcut: the load's mass at P plus m |offset|^2 about P
+        d2 = float(np.sum(np.square(payload.offset)))
+        shortcut = Payload(mass=payload.mass, inertia=payload.inertia + payload.mass * d2)
+        wrong = mm.our_trajectory(p, mm.probe_torque, payload=shortcut)
+        assert mm.max_pose_difference(run["pose"], wrong)[0] > 1e-5
+
+
+def test_pick_up_changes_nothing_before_it():
+    at = 0.3
+    load = Payload(mass=3.0, inertia=0.05, offset=(0.05, 0.0), at=at)
+    bare = _run(Simulator(), 600)
+    picked = _run(Simulator(payload=load), 600)
+    k = round(at / 1e-3)
+    assert np.array_equal(picked[: k + 1], bare[: k + 1])
+    assert np.abs(picked[k + 2] - bare[k + 2]).max() > 0.0
+    assert np.abs(picked[-1, 6:8] - bare[-1, 6:8]).max() > 1e-4
+    # after the pick-up the plant is the loaded one
+    sim = Simulator(payload=load)
+    sim.reset(pose=START)
+    for j in range(k + 5):
+        sim.step(_probe(j * 1e-3))
+    tau = np.array([1.0, -2.0, 0.5])
+    expect = forward_dynamics(RRR3Params(), sim.theta, sim.theta_dot, tau, sim.pose,
+                              payload=load)  # fmt: skip
+    assert np.array_equal(sim.acceleration(tau), expect)
+
+
+def test_simulator_rejects_bad_realism_arguments():
+    with pytest.raises(InvalidInputError, match="friction must be None, a Friction"):
+        Simulator(friction=0.3)
+    with pytest.raises(InvalidInputError, match="payload must be None, a Payload.*num_robots=2"):
+        Simulator(num_robots=2, payload=[Payload()] * 3)
+    with pytest.raises(InvalidInputError, match="Friction: unknown field"):
+        Simulator(friction={"viscosity": 1.0})
