@@ -20,33 +20,49 @@ Where each part lives
   compiled per-robot functions in :mod:`rrr3_gym._sensing` on a flat state row, with
   noise from the counter-based generator of :mod:`rrr3_gym._noise`.
 
-How the frame loop calls them (per physics step k, t_k = k dt, one robot row)
------------------------------------------------------------------------------
-The integration is mechanical; each numbered item is one call::
+How the frame loop calls them
+-----------------------------
+Everything below runs inside the compiled per-robot step (no per-step Python). At reset of
+robot i (Python, once per episode)::
 
-    cfg = _sensing.config_row(realism, dt)        # once per episode (per robot), Python
-    st  = zeros(_sensing.STATE_SIZE)              # per robot; _sensing.reset_state(cfg, st, tau0)
-    X   = _kernels.plant_row(params, friction, payload)   # per robot, plant extras
-    loop k:
-      1. plant state (theta_k, theta_dot_k, pose_k); the true acceleration of the state under
-         the torque applied over the last step, theta_ddot_k = measure_plant_lanes(...)
-         (one-sample delay, as today; friction included, since it is plant physics);
-      2. _sensing.sense(cfg, st, key, k, theta_k, theta_dot_k, theta_ddot_k, tau_{k-1}, meas)
-         -> meas = (theta_m, theta_dot_m, theta_ddot_m, tau_m), each d_s steps old;
-      3. controller(meas ...) -> command u_k (controllers, scripted policies and the
-         observation see ``meas`` only; reward, info errors and termination use the true
-         state; AFCAIL's stopping test uses the FK of theta_m);
-      4. tau_k = _sensing.actuate(cfg, st, u_k + residual_k)  (command latency d_a steps,
-         clip to the torque limit, first-order motor lag, clip again); tau_k is the applied
-         torque that step 2 records for AFC at the next step;
-      5. rk4_plant_lanes(pk, W, n, dt, warm, plant) with R_TAU = tau_k + disturbance(t_k)
-         (friction recomputed at each RK4 stage, the payload switched on by
-         ``_kernels.payload_active`` for steps with t_k >= at).
+    plant_i, ep_i = realism.randomize.draw(np_random, params, realism, dt)  # or params, realism
+    pk_i  = plant_i.packed()                          # (NPK,) plant parameters
+    X_i   = plant_extras(ep_i.friction, ep_i.payload) # (NX,) friction + payload
+    key_i = _noise.episode_key(np_random)             # noise key of the episode
+    cfg_i = _sensing.config_row(ep_i.sensors, ep_i.actuators, dt, key_i)
+    _sensing.reset_state(cfg_i, st_i, tau0)           # st_i: (STATE_SIZE,) zeros
+    # reference: joint_reference(params, ...) with the NOMINAL params (calibration error:
+    # the plant is plant_i, the controllers' inverse kinematics is the nominal robot)
 
-``key`` is the robot's noise key (:func:`rrr3_gym._noise.episode_key`): drawn once per
-episode from the env's ``np_random``, so robot i of a vector env equals a single env
-seeded ``seed + i``, whatever the thread split (the noise of a step is a pure function of
-(key, step, stream), never of a shared generator's position).
+Per block of lanes (``plant = PLANT_PER_LANE`` if the robots' pk differ, ``| PLANT_EXTRAS``
+unless every X is zero; ``plant = 0`` is today's kernels, bitwise)::
+
+    load_params_lanes(pk_all, W, idx, n)        # if PLANT_PER_LANE
+    load_extras_lanes(X_all, W, idx, n)         # if PLANT_EXTRAS
+    load_plant_lanes(pk, W, th, thd, pose, idx, n, per_lane)
+
+Per physics step k (t_k = k dt) of each lane r of robot i:
+
+1. ``payload_active(W, r, t_k)`` (the pick-up: the plant changes at that step); then the
+   true acceleration at the committed state under the torque applied over the last step,
+   ``R_ATAU = tau_{k-1} + d(t_k)`` -> ``measure_plant_lanes(pk, W, n, plant)`` -> R_AOUT
+   (one-sample delay, as today; friction and payload are in it: they are the plant);
+2. ``_sensing.sense(cfg_i, st_i, x, meas)`` with x = (theta_k, theta_dot_k, R_AOUT,
+   tau_{k-1}): meas = the measured (theta, theta_dot, theta_ddot, applied torque), d_s steps
+   old. Controllers, scripted policies and the observation see ``meas`` only; AFCAIL's
+   stopping test uses the FK of meas theta (``fk_newton`` from the last measured pose);
+   reward, ``info`` errors and termination use the true state (plus ``info``'s measured
+   joint error);
+3. the controller -> base torque b_k; command u_k = b_k + gain * action;
+4. ``_sensing.actuate(cfg_i, st_i, u_k, tau_k)``: command latency, torque limit, motor lag;
+   tau_k is what is applied and what step 2 records for AFC at step k + 1;
+5. ``R_TAU = tau_k + d(t_k)``; ``rk4_plant_lanes(pk, W, n, dt, warm, plant)`` (friction
+   re-evaluated at every RK4 stage from the stage's rates; ``warm`` exactly as today:
+   stage 1 reuses step 1's M and h, which include the payload and passive friction).
+
+``key_i`` comes from the env's ``np_random`` (seeded ``seed + i`` in a vector env), and the
+noise of a step is a pure function of (key, step, stream): robot i of a vector env equals a
+single env seeded ``seed + i``, bitwise, whatever the thread split.
 
 Randomization draw order
 ------------------------
