@@ -15,6 +15,16 @@ Packed layout of ``pk``::
     19:26 inertias about CoM [kg m^2]                26:28  gravity [m/s^2]
     28:31 branch (+1/-1)                              31:34, 34:37 cos a_i, sin a_i
 
+The plant (:mod:`rrr3_gym.realism`): ``*_plant_*`` entry points beside the kernels above
+(whose signatures and bits are unchanged) take ``plant`` flags: PLANT_PER_LANE, each lane
+reads its own packed parameters from rows R_PK of ``W`` (robots of different masses or
+link lengths share one SIMD block: :func:`load_params_lanes`); PLANT_EXTRAS, each lane's
+friction and payload from rows R_X (layout ``X_*``, :func:`load_extras_lanes`,
+:func:`rrr3_gym.realism.plant_extras`): the motor friction is a torque of the stage's own
+rates, added before every dynamics evaluation (:func:`friction_lanes`); the payload (an
+8th body, :func:`_payload_lane`) and the passive joints' friction (:func:`_passive_lane`)
+are added to (M, h) after it and solved again. ``plant = 0`` runs exactly today's code.
+
 Notation (SPEC §1): s_i = B_i - O_i = l1 (cos th_i, sin th_i) (proximal link),
 r_i = C_i - P = -l3 (cos(phi + a_i), sin(phi + a_i)), u_i = C_i - B_i (distal link),
 E = rotation by +90 deg, cross(a, b) = a_x b_y - a_y b_x. Twists of planar bodies are
@@ -713,6 +723,27 @@ def solve_lanes(W, n):
         W[R_AST * L + r] = st
 
 
+@njit(**_JIT)
+def resolve_lanes(W, n):
+    """:func:`solve_lanes` after (M, h) in R_AMH were changed at the same state (payload,
+    passive friction): keeps a failure status already in R_AST (e.g. the health check)."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    for r in range(n):
+        prior = W[R_AST * L + r]
+        o0, o1, o2, st = _solve_body(
+            W[(R_AMH + 0) * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r],
+            W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r],
+            W[(R_ATAU + 0) * L + r] - W[(R_AMH + 6) * L + r],
+            W[(R_ATAU + 1) * L + r] - W[(R_AMH + 7) * L + r],
+            W[(R_ATAU + 2) * L + r] - W[(R_AMH + 8) * L + r],
+        )  # fmt: skip
+        W[(R_AOUT + 0) * L + r] = o0
+        W[(R_AOUT + 1) * L + r] = o1
+        W[(R_AOUT + 2) * L + r] = o2
+        W[R_AST * L + r] = prior if prior != STATUS_OK else st
+
+
 @njit(inline="always", **_JIT)
 def _rotate(c, s, d):
     """(c, s) rotated by the angle d: c cos d - s sin d, s cos d + c sin d, with cos d and
@@ -905,8 +936,13 @@ def store_lanes(W, th, thd, pose, idx, n):
 @njit(inline="always", **_JIT)
 def _smooth_friction(viscous, coulomb, scale, w):
     """Friction torque [Nm] at a joint turning at w [rad/s]: -viscous w - coulomb
-    tanh(w / scale) (the smooth Coulomb law of :class:`rrr3_gym.realism.Friction`)."""
-    return -viscous * w - coulomb * math.tanh(w / scale)
+    tanh(w / scale) (the smooth Coulomb law of :class:`rrr3_gym.realism.Friction`), with
+    tanh(x) = -sign(x) e / (2 + e), e = expm1(-2 |x|) (within 2 ulp of tanh, and 1.7x
+    faster than libm's tanh here: this is called 3-9 times per RK4 stage)."""
+    if coulomb == 0.0:
+        return -viscous * w
+    e = math.expm1(-2.0 * abs(w / scale))
+    return -viscous * w - coulomb * math.copysign(-e / (2.0 + e), w)
 
 
 @njit(**_JIT)
@@ -925,25 +961,16 @@ def friction_lanes(W, n, src):
 
 
 @njit(inline="always", **_JIT)
-def _extras_lane(c, W, r):
-    """Lane r after :func:`accel_lanes`: adds to its (M, h) in R_AMH the payload's NOC terms
-    and the passive joints' friction, and solves again into R_AOUT / R_AST.
-
-    Payload (an 8th rigid body on the platform, mass mp, inertia Ip, CoM at P + r_c,
-    r_c = R(phi) offset): twist columns omega_j = J_phi,j, v_j = J_p,j + J_phi,j E r_c; bias
+def _payload_lane(c, W, r):
+    """Adds to lane r's (M, h) in R_AMH (left by :func:`accel_lanes`) the payload's NOC
+    terms: an 8th rigid body on the platform, mass mp, inertia Ip, CoM at P + r_c with
+    r_c = R(phi) offset. Twist columns omega_j = J_phi,j, v_j = J_p,j + J_phi,j E r_c; bias
     acceleration a_c = a_p + aphi E r_c - phid^2 r_c (a_p, aphi: the platform's at
     theta_ddot = 0, R_APB), so M += Ip J_phi J_phi^T + mp v v^T and
-    h += J_phi Ip aphi + v . mp (a_c - g) (Eqs. 5-8 for one more body: exact for any offset).
-    Passive friction: elbow i turns at w_e = omega_d,i - thd_i, platform joint i at
-    w_p = phid - omega_d,i with omega_d,i = cross(u_i, Cdot_i - Bdot_i) / l2^2 (distal link i);
-    each is linear in thd (columns a), and its torque tau_f acts on the motors as a tau_f
-    (virtual work), so h -= sum a tau_f."""
-    (ox0, oy0, ox1, oy1, ox2, oy2, l1, l2, l3, ca0, ca1, ca2, sa0, sa1, sa2,
-     m0, m1, m2, m3, m4, m5, m6, I0, I1, I2, I3, I4, I5, I6, gx, gy) = c  # fmt: skip
+    h += J_phi Ip aphi + v . mp (a_c - g) (Eqs. 5-8 for one more body: exact for any
+    offset). Off (R_XON = 0) it adds exact zeros."""
+    gx, gy, l3 = c[29], c[30], c[8]
     L = LANES
-    M00, M01, M02 = W[R_AMH * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r]
-    M11, M12, M22 = W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r]
-    h0, h1, h2 = W[(R_AMH + 6) * L + r], W[(R_AMH + 7) * L + r], W[(R_AMH + 8) * L + r]
     j00, j01, j02 = W[R_AJ * L + r], W[(R_AJ + 1) * L + r], W[(R_AJ + 2) * L + r]
     j10, j11, j12 = W[(R_AJ + 3) * L + r], W[(R_AJ + 4) * L + r], W[(R_AJ + 5) * L + r]
     j20, j21, j22 = W[(R_AJ + 6) * L + r], W[(R_AJ + 7) * L + r], W[(R_AJ + 8) * L + r]
@@ -953,60 +980,87 @@ def _extras_lane(c, W, r):
     on = W[R_XON * L + r]
     mp = on * W[(R_X + X_PMASS) * L + r]
     Ip = on * W[(R_X + X_PINERTIA) * L + r]
-    if mp != 0.0 or Ip != 0.0:
-        ofx, ofy = W[(R_X + X_POFFSET) * L + r], W[(R_X + X_POFFSET + 1) * L + r]
-        rcx = (cp * ofx - sp * ofy) / l3
-        rcy = (sp * ofx + cp * ofy) / l3
-        vx0, vx1, vx2 = j00 - j20 * rcy, j01 - j21 * rcy, j02 - j22 * rcy
-        vy0, vy1, vy2 = j10 + j20 * rcx, j11 + j21 * rcx, j12 + j22 * rcx
-        axp, ayp, aphi = W[R_APB * L + r], W[(R_APB + 1) * L + r], W[(R_APB + 2) * L + r]
-        fx = mp * (axp - aphi * rcy - phid * phid * rcx - gx)
-        fy = mp * (ayp + aphi * rcx - phid * phid * rcy - gy)
-        fw = Ip * aphi
-        M00 += Ip * j20 * j20 + mp * (vx0 * vx0 + vy0 * vy0)
-        M01 += Ip * j20 * j21 + mp * (vx0 * vx1 + vy0 * vy1)
-        M02 += Ip * j20 * j22 + mp * (vx0 * vx2 + vy0 * vy2)
-        M11 += Ip * j21 * j21 + mp * (vx1 * vx1 + vy1 * vy1)
-        M12 += Ip * j21 * j22 + mp * (vx1 * vx2 + vy1 * vy2)
-        M22 += Ip * j22 * j22 + mp * (vx2 * vx2 + vy2 * vy2)
-        h0 += j20 * fw + vx0 * fx + vy0 * fy
-        h1 += j21 * fw + vx1 * fx + vy1 * fy
-        h2 += j22 * fw + vx2 * fx + vy2 * fy
+    ofx, ofy = W[(R_X + X_POFFSET) * L + r], W[(R_X + X_POFFSET + 1) * L + r]
+    rcx = (cp * ofx - sp * ofy) / l3
+    rcy = (sp * ofx + cp * ofy) / l3
+    vx0, vx1, vx2 = j00 - j20 * rcy, j01 - j21 * rcy, j02 - j22 * rcy
+    vy0, vy1, vy2 = j10 + j20 * rcx, j11 + j21 * rcx, j12 + j22 * rcx
+    axp, ayp, aphi = W[R_APB * L + r], W[(R_APB + 1) * L + r], W[(R_APB + 2) * L + r]
+    fx = mp * (axp - aphi * rcy - phid * phid * rcx - gx)
+    fy = mp * (ayp + aphi * rcx - phid * phid * rcy - gy)
+    fw = Ip * aphi
+    W[R_AMH * L + r] += Ip * j20 * j20 + mp * (vx0 * vx0 + vy0 * vy0)
+    W[(R_AMH + 1) * L + r] += Ip * j20 * j21 + mp * (vx0 * vx1 + vy0 * vy1)
+    W[(R_AMH + 2) * L + r] += Ip * j20 * j22 + mp * (vx0 * vx2 + vy0 * vy2)
+    W[(R_AMH + 3) * L + r] += Ip * j21 * j21 + mp * (vx1 * vx1 + vy1 * vy1)
+    W[(R_AMH + 4) * L + r] += Ip * j21 * j22 + mp * (vx1 * vx2 + vy1 * vy2)
+    W[(R_AMH + 5) * L + r] += Ip * j22 * j22 + mp * (vx2 * vx2 + vy2 * vy2)
+    W[(R_AMH + 6) * L + r] += j20 * fw + vx0 * fx + vy0 * fy
+    W[(R_AMH + 7) * L + r] += j21 * fw + vx1 * fx + vy1 * fy
+    W[(R_AMH + 8) * L + r] += j22 * fw + vx2 * fx + vy2 * fy
+
+
+@njit(inline="always", **_JIT)
+def _passive_lane(c, W, r):
+    """Subtracts from lane r's h in R_AMH the generalized torque of the passive joints'
+    friction. Elbow i turns at w_e = omega_d,i - thd_i, platform joint i at
+    w_p = phid - omega_d,i, with omega_d,i = cross(u_i, Cdot_i - Bdot_i) / l2^2 the rate of
+    distal link i; each is linear in thd (columns a), so its torque tau_f acts on the
+    motors as a tau_f (virtual work): h -= sum a tau_f."""
+    (ox0, oy0, ox1, oy1, ox2, oy2, l1, l2, l3, ca0, ca1, ca2, sa0, sa1, sa2,
+     m0, m1, m2, m3, m4, m5, m6, I0, I1, I2, I3, I4, I5, I6, gx, gy) = c  # fmt: skip
+    L = LANES
+    j00, j01, j02 = W[R_AJ * L + r], W[(R_AJ + 1) * L + r], W[(R_AJ + 2) * L + r]
+    j10, j11, j12 = W[(R_AJ + 3) * L + r], W[(R_AJ + 4) * L + r], W[(R_AJ + 5) * L + r]
+    j20, j21, j22 = W[(R_AJ + 6) * L + r], W[(R_AJ + 7) * L + r], W[(R_AJ + 8) * L + r]
+    t0, t1, t2 = W[R_ATHD * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r]
+    cp, sp = W[R_ACS * L + r], W[(R_ACS + 1) * L + r]
     pv, pc = W[(R_X + X_PVISCOUS) * L + r], W[(R_X + X_PCOULOMB) * L + r]
-    if pv != 0.0 or pc != 0.0:
-        vs = W[(R_X + X_VSCALE) * L + r]
-        x, y = W[R_APOSE * L + r], W[(R_APOSE + 1) * L + r]
-        inv_l2sq = 1.0 / (l2 * l2)
-        for i in range(3):
-            ca = ca0 if i == 0 else (ca1 if i == 1 else ca2)
-            sa = sa0 if i == 0 else (sa1 if i == 1 else sa2)
-            ox = ox0 if i == 0 else (ox1 if i == 1 else ox2)
-            oy = oy0 if i == 0 else (oy1 if i == 1 else oy2)
-            sx, sy = W[(R_AS + 2 * i) * L + r], W[(R_AS + 2 * i + 1) * L + r]
-            rx, ry = -(cp * ca - sp * sa), -(sp * ca + cp * sa)
-            ux, uy = x + rx - (ox + sx), y + ry - (oy + sy)
-            # omega_d,i columns: cross(u_i, Cdot_ij - Bdot_ij) / l2^2
-            wd0 = (ux * (j10 + j20 * rx - (sx if i == 0 else 0.0))
-                   - uy * (j00 - j20 * ry + (sy if i == 0 else 0.0))) * inv_l2sq  # fmt: skip
-            wd1 = (ux * (j11 + j21 * rx - (sx if i == 1 else 0.0))
-                   - uy * (j01 - j21 * ry + (sy if i == 1 else 0.0))) * inv_l2sq  # fmt: skip
-            wd2 = (ux * (j12 + j22 * rx - (sx if i == 2 else 0.0))
-                   - uy * (j02 - j22 * ry + (sy if i == 2 else 0.0))) * inv_l2sq  # fmt: skip
-            ae0, ae1, ae2 = wd0 - (i == 0), wd1 - (i == 1), wd2 - (i == 2)
-            ap0, ap1, ap2 = j20 - wd0, j21 - wd1, j22 - wd2
-            fe = _smooth_friction(pv, pc, vs, ae0 * t0 + ae1 * t1 + ae2 * t2)
-            fp = _smooth_friction(pv, pc, vs, ap0 * t0 + ap1 * t1 + ap2 * t2)
-            h0 -= ae0 * fe + ap0 * fp
-            h1 -= ae1 * fe + ap1 * fp
-            h2 -= ae2 * fe + ap2 * fp
-    W[R_AMH * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r] = M00, M01, M02
-    W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r] = M11, M12, M22
-    W[(R_AMH + 6) * L + r], W[(R_AMH + 7) * L + r], W[(R_AMH + 8) * L + r] = h0, h1, h2
-    o0, o1, o2, st = _solve_body(M00, M01, M02, M11, M12, M22, W[R_ATAU * L + r] - h0,
-                                 W[(R_ATAU + 1) * L + r] - h1, W[(R_ATAU + 2) * L + r] - h2)  # fmt: skip
-    W[R_AOUT * L + r], W[(R_AOUT + 1) * L + r], W[(R_AOUT + 2) * L + r] = o0, o1, o2
-    if W[R_AST * L + r] == STATUS_OK:
-        W[R_AST * L + r] = st
+    vs = W[(R_X + X_VSCALE) * L + r]
+    x, y = W[R_APOSE * L + r], W[(R_APOSE + 1) * L + r]
+    inv_l2sq = 1.0 / (l2 * l2)
+    q0 = q1 = q2 = 0.0
+    for i in range(3):
+        ca = ca0 if i == 0 else (ca1 if i == 1 else ca2)
+        sa = sa0 if i == 0 else (sa1 if i == 1 else sa2)
+        ox = ox0 if i == 0 else (ox1 if i == 1 else ox2)
+        oy = oy0 if i == 0 else (oy1 if i == 1 else oy2)
+        e0, e1, e2 = (1.0 if i == 0 else 0.0), (1.0 if i == 1 else 0.0), (1.0 if i == 2 else 0.0)
+        sx, sy = W[(R_AS + 2 * i) * L + r], W[(R_AS + 2 * i + 1) * L + r]
+        rx, ry = -(cp * ca - sp * sa), -(sp * ca + cp * sa)
+        ux, uy = x + rx - (ox + sx), y + ry - (oy + sy)
+        # omega_d,i per unit thd_j: cross(u_i, Cdot_ij - Bdot_ij) / l2^2, Bdot_ij = e_j E s_i
+        wd0 = (ux * (j10 + j20 * rx - e0 * sx) - uy * (j00 - j20 * ry + e0 * sy)) * inv_l2sq
+        wd1 = (ux * (j11 + j21 * rx - e1 * sx) - uy * (j01 - j21 * ry + e1 * sy)) * inv_l2sq
+        wd2 = (ux * (j12 + j22 * rx - e2 * sx) - uy * (j02 - j22 * ry + e2 * sy)) * inv_l2sq
+        ae0, ae1, ae2 = wd0 - e0, wd1 - e1, wd2 - e2
+        ap0, ap1, ap2 = j20 - wd0, j21 - wd1, j22 - wd2
+        fe = _smooth_friction(pv, pc, vs, ae0 * t0 + ae1 * t1 + ae2 * t2)
+        fp = _smooth_friction(pv, pc, vs, ap0 * t0 + ap1 * t1 + ap2 * t2)
+        q0 += ae0 * fe + ap0 * fp
+        q1 += ae1 * fe + ap1 * fp
+        q2 += ae2 * fe + ap2 * fp
+    W[(R_AMH + 6) * L + r] -= q0
+    W[(R_AMH + 7) * L + r] -= q1
+    W[(R_AMH + 8) * L + r] -= q2
+
+
+@njit(**_JIT)
+def _extras_needed(W, n):
+    """(motor friction, payload, passive friction) present in any of lanes 0..n-1: the
+    passes that block needs (each costs a loop over the lanes, tanh calls)."""
+    L = LANES
+    motor = payload = passive = False
+    for r in range(n):
+        for q in range(3):
+            motor = motor or W[(R_X + X_VISCOUS + q) * L + r] != 0.0
+            motor = motor or W[(R_X + X_COULOMB + q) * L + r] != 0.0
+        on = W[R_XON * L + r] != 0.0
+        payload = payload or (on and (W[(R_X + X_PMASS) * L + r] != 0.0
+                                      or W[(R_X + X_PINERTIA) * L + r] != 0.0))  # fmt: skip
+        passive = passive or W[(R_X + X_PVISCOUS) * L + r] != 0.0
+        passive = passive or W[(R_X + X_PCOULOMB) * L + r] != 0.0
+    return motor, payload, passive
 
 
 @njit(inline="always", **_JIT)
@@ -1030,25 +1084,40 @@ def _lane_consts(W, r):
 @njit(**_JIT)
 def accel_plant_lanes(pk, W, n, plant):
     """:func:`accel_lanes` for the plant: with PLANT_PER_LANE each lane's own parameters
-    (rows R_PK), with PLANT_EXTRAS the motor friction at the rates R_ATHD added to R_ATAU
-    first (R_ATAU is consumed: the caller writes it before each call) and the payload and
-    passive friction after (:func:`_extras_lane`)."""
+    (rows R_PK); with PLANT_EXTRAS the motor friction at the rates R_ATHD added to R_ATAU
+    first (R_ATAU is consumed: the caller writes it before each call), then the payload
+    (:func:`_payload_lane`) and the passive joints' friction (:func:`_passive_lane`) added
+    to (M, h) and solved again. A pass no lane of the block needs is skipped."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    per_lane = (plant & PLANT_PER_LANE) != 0
+    motor = payload = passive = False
     if plant & PLANT_EXTRAS:
+        motor, payload, passive = _extras_needed(W, n)
+    if motor:
         friction_lanes(W, n, R_ATAU)
-    if plant & PLANT_PER_LANE:
+    if per_lane:
         for r in range(n):
             _accel_lane(_lane_consts(W, r), W, r)
     else:
         accel_lanes(pk, W, n)
-    if plant & PLANT_EXTRAS:
-        if plant & PLANT_PER_LANE:
+    if payload:
+        if per_lane:
             for r in range(n):
-                _extras_lane(_lane_consts(W, r), W, r)
+                _payload_lane(_lane_consts(W, r), W, r)
         else:
             c = _consts(pk)
             for r in range(n):
-                _extras_lane(c, W, r)
+                _payload_lane(c, W, r)
+    if passive:
+        if per_lane:
+            for r in range(n):
+                _passive_lane(_lane_consts(W, r), W, r)
+        else:
+            c = _consts(pk)
+            for r in range(n):
+                _passive_lane(c, W, r)
+    if payload or passive:
+        resolve_lanes(W, n)
 
 
 @njit(**_JIT)
@@ -1120,7 +1189,7 @@ def rk4_plant_lanes(pk, W, n, dt, warm, plant):
             W[(R_ATAU + q) * L + r] = W[(R_TAU + q) * L + r]  # every stage's torque
     # Stage 1 at the current state: the pose is exact, only J0, the bias and k1 are needed.
     if warm:
-        if extras:  # the rates of the measurement's state are still in R_ATHD
+        if extras and _extras_needed(W, n)[0]:  # the measured state's rates are in R_ATHD
             friction_lanes(W, n, R_TAU)
         solve_lanes(W, n)  # (M, h) of the measurement, payload and passive friction in
     else:

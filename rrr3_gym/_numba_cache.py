@@ -15,7 +15,13 @@ from pathlib import Path
 
 import numba
 
-_KERNEL_FILES = ("_kernels.py", "envs/_control_kernels.py", "envs/_frame_kernel.py")
+_KERNEL_FILES = (
+    "_kernels.py",
+    "_noise.py",
+    "_sensing.py",
+    "envs/_control_kernels.py",
+    "envs/_frame_kernel.py",
+)
 
 
 def _configure() -> None:

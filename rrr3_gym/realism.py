@@ -335,8 +335,9 @@ class Friction(_Part):
     @property
     def is_zero(self) -> bool:
         """No friction anywhere (whatever velocity_scale)."""
-        return not (any(self.viscous) or any(self.coulomb) or self.passive_viscous
-                    or self.passive_coulomb)  # fmt: skip
+        return not (
+            any(self.viscous) or any(self.coulomb) or self.passive_viscous or self.passive_coulomb
+        )
 
 
 @dataclass(frozen=True)
@@ -446,8 +447,9 @@ class Randomization(_Part):
             torque_limit=(limit,) * 3 if self.torque_limit is not None else a.torque_limit,
         )
         payload = realism.payload.replace(mass=realism.payload.mass + extra_mass)
-        episode = Realism(sensors=sensors, actuators=actuators, friction=friction,
-                          payload=payload, randomize=None)  # fmt: skip
+        episode = Realism(
+            sensors=sensors, actuators=actuators, friction=friction, payload=payload, randomize=None
+        )
         return plant, episode
 
 
@@ -502,8 +504,9 @@ _PARTS = {"sensors": Sensors, "actuators": Actuators, "friction": Friction, "pay
 def steps_of(latency: float, dt: float, name: str = "latency") -> int:
     """``latency`` [s] as a whole number of steps of ``dt`` [s]; raises
     InvalidParameterError naming ``name`` otherwise."""
-    if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and dt > 0
-            and math.isfinite(dt)):  # fmt: skip
+    if not (
+        isinstance(dt, numbers.Real) and not isinstance(dt, bool) and dt > 0 and math.isfinite(dt)
+    ):
         raise InvalidInputError(f"dt must be a positive number of seconds, got {dt!r}")
     k = latency / dt
     if abs(k - round(k)) > _STEP_TOL * max(1.0, k):
@@ -564,14 +567,15 @@ PRESETS: dict[str, Realism] = {
             latency=1e-3,
         ),
         # Direct-drive motors have no gearbox: friction ~0.5 % of peak torque (bearings,
-        # seals), viscous ~0.05 Nm s/rad; ball-bearing passive joints ~ a tenth of that.
+        # seals), viscous ~0.05 Nm s/rad. Passive joints: small ball bearings (~20 mm bore,
+        # light load) have a friction moment of ~0.01 Nm (the SKF friction model's range).
         friction=Friction(
             viscous=0.05,
             coulomb=0.5,
             velocity_scale=0.02,
-            passive_viscous=0.005,
-            passive_coulomb=0.05,
-        ),  # fmt: skip
+            passive_viscous=0.001,
+            passive_coulomb=0.01,
+        ),
     ),
     # A cheaper or worn build: 12-bit magnetic encoders (4096 counts, ~2e-4 rad of noise),
     # rates differenced from them at 1 kHz (q / (sqrt(6) dt) = 0.6 rad/s), a noisy 50 Hz
@@ -585,11 +589,15 @@ PRESETS: dict[str, Realism] = {
             accel_bias=(2.0, -2.0, 1.0),
             accel_bandwidth=50.0,
             latency=3e-3,
-        ),  # fmt: skip
+        ),
         actuators=Actuators(torque_limit=50.0, time_constant=5e-3, latency=2e-3),
         friction=Friction(
-            viscous=0.2, coulomb=2.0, velocity_scale=0.02, passive_viscous=0.02, passive_coulomb=0.2
-        ),  # fmt: skip
+            viscous=0.2,
+            coulomb=2.0,
+            velocity_scale=0.02,
+            passive_viscous=0.004,
+            passive_coulomb=0.04,
+        ),
     ),
 }
 """The named presets of ``realism=``."""
@@ -627,8 +635,12 @@ def resolve(
             f"{type(realism).__name__} {realism!r}"
         )
     parts: dict[str, Any] = {}
-    for name, value in (("sensors", sensors), ("actuators", actuators),
-                        ("friction", friction), ("payload", payload)):  # fmt: skip
+    for name, value in (
+        ("sensors", sensors),
+        ("actuators", actuators),
+        ("friction", friction),
+        ("payload", payload),
+    ):
         current = getattr(base, name)
         if value is None:
             parts[name] = current
