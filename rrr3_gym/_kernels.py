@@ -702,25 +702,32 @@ def accel_lanes(pk, W, n):
         _accel_lane(c, W, r)
 
 
+@njit(inline="always", **_JIT)
+def _solve_lane(W, r):
+    """theta_ddot = M^-1 (tau - h) of lane r into R_AOUT, from (M, h) in R_AMH and tau in
+    R_ATAU; returns the solve's status."""
+    L = LANES
+    o0, o1, o2, st = _solve_body(
+        W[(R_AMH + 0) * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r],
+        W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r],
+        W[(R_ATAU + 0) * L + r] - W[(R_AMH + 6) * L + r],
+        W[(R_ATAU + 1) * L + r] - W[(R_AMH + 7) * L + r],
+        W[(R_ATAU + 2) * L + r] - W[(R_AMH + 8) * L + r],
+    )  # fmt: skip
+    W[(R_AOUT + 0) * L + r] = o0
+    W[(R_AOUT + 1) * L + r] = o1
+    W[(R_AOUT + 2) * L + r] = o2
+    return st
+
+
 @njit(**_JIT)
 def solve_lanes(W, n):
     """theta_ddot = M^-1 (tau - h) into R_AOUT with M, h left in R_AMH by the last
     :func:`accel_lanes` and tau in R_ATAU (a second torque at the same state: one 3x3
     solve). Writes R_AST (M was positive definite there, so only divergence is new)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
-    L = LANES
     for r in range(n):
-        o0, o1, o2, st = _solve_body(
-            W[(R_AMH + 0) * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r],
-            W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r],
-            W[(R_ATAU + 0) * L + r] - W[(R_AMH + 6) * L + r],
-            W[(R_ATAU + 1) * L + r] - W[(R_AMH + 7) * L + r],
-            W[(R_ATAU + 2) * L + r] - W[(R_AMH + 8) * L + r],
-        )  # fmt: skip
-        W[(R_AOUT + 0) * L + r] = o0
-        W[(R_AOUT + 1) * L + r] = o1
-        W[(R_AOUT + 2) * L + r] = o2
-        W[R_AST * L + r] = st
+        W[R_AST * LANES + r] = _solve_lane(W, r)
 
 
 @njit(**_JIT)
@@ -728,20 +735,10 @@ def resolve_lanes(W, n):
     """:func:`solve_lanes` after (M, h) in R_AMH were changed at the same state (payload,
     passive friction): keeps a failure status already in R_AST (e.g. the health check)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
-    L = LANES
     for r in range(n):
-        prior = W[R_AST * L + r]
-        o0, o1, o2, st = _solve_body(
-            W[(R_AMH + 0) * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r],
-            W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r],
-            W[(R_ATAU + 0) * L + r] - W[(R_AMH + 6) * L + r],
-            W[(R_ATAU + 1) * L + r] - W[(R_AMH + 7) * L + r],
-            W[(R_ATAU + 2) * L + r] - W[(R_AMH + 8) * L + r],
-        )  # fmt: skip
-        W[(R_AOUT + 0) * L + r] = o0
-        W[(R_AOUT + 1) * L + r] = o1
-        W[(R_AOUT + 2) * L + r] = o2
-        W[R_AST * L + r] = prior if prior != STATUS_OK else st
+        prior = W[R_AST * LANES + r]
+        st = _solve_lane(W, r)
+        W[R_AST * LANES + r] = prior if prior != STATUS_OK else st
 
 
 @njit(inline="always", **_JIT)
