@@ -668,38 +668,40 @@ def accel_fast(pk, th, thd, pose, tau, thdd, J):
 # ``W`` at fixed offsets: rows a fixed LANES apart let LLVM prove they do not overlap and
 # vectorize (n = 1, a single robot, runs the same operations in the scalar remainder
 # loop: IEEE operations without fast-math give bitwise the same result either way).
-@njit(inline="always", **_JIT)
-def _accel_lane(c, W, r):
-    """:func:`_accel_body` of lane r with the parameters ``c`` (:func:`_consts`): reads rows
-    R_AS, R_APOSE (x, y), R_ACS, R_ATHD, R_ATAU; writes R_AOUT, R_AJ, R_APB, R_AMH, R_AST."""
-    L = LANES
-    res = _accel_body(
-        c,
-        W[(R_AS + 0) * L + r], W[(R_AS + 1) * L + r], W[(R_AS + 2) * L + r],
-        W[(R_AS + 3) * L + r], W[(R_AS + 4) * L + r], W[(R_AS + 5) * L + r],
-        W[(R_APOSE + 0) * L + r], W[(R_APOSE + 1) * L + r],
-        W[(R_ACS + 0) * L + r], W[(R_ACS + 1) * L + r],
-        W[(R_ATHD + 0) * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r],
-        W[(R_ATAU + 0) * L + r], W[(R_ATAU + 1) * L + r], W[(R_ATAU + 2) * L + r],
-    )  # fmt: skip
-    for q in range(3):
-        W[(R_AOUT + q) * L + r] = res[q]
-        W[(R_APB + q) * L + r] = res[12 + q]
-    for q in range(9):
-        W[(R_AJ + q) * L + r] = res[3 + q]
-        W[(R_AMH + q) * L + r] = res[15 + q]
-    W[R_AST * L + r] = res[24]
+@njit(**_JIT)
+def accel_lanes(pk, W, n):
+    """:func:`_accel_body` for every lane: reads rows R_AS, R_APOSE (x, y), R_ACS, R_ATHD,
+    R_ATAU; writes R_AOUT (theta_ddot), R_AJ, R_APB, R_AMH (M, h for :func:`solve_lanes`)
+    and R_AST (status). Shared parameters ``pk``; :func:`accel_plant_lanes` in general."""
+    accel_rows(pk, W, n, False)
 
 
 @njit(**_JIT)
-def accel_lanes(pk, W, n):
-    """:func:`_accel_body` for every lane (shared parameters ``pk``; :func:`_accel_lane`
-    for the rows): writes R_AOUT (theta_ddot), R_AJ, R_APB, R_AMH (M, h for
-    :func:`solve_lanes`) and R_AST (status). :func:`accel_plant_lanes` in general."""
+def accel_rows(pk, W, n, per_lane):
+    """:func:`accel_lanes` with the parameters ``pk`` of every lane, or with ``per_lane``
+    each lane's own (rows R_PK). (The condition is the same for every lane: LLVM unswitches
+    the loop, so the shared case keeps its SIMD loop.)"""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
-    c = _consts(pk)
+    cs = _consts(pk)
+    L = LANES
     for r in range(n):
-        _accel_lane(c, W, r)
+        c = _lane_consts(W, r) if per_lane else cs
+        res = _accel_body(
+            c,
+            W[(R_AS + 0) * L + r], W[(R_AS + 1) * L + r], W[(R_AS + 2) * L + r],
+            W[(R_AS + 3) * L + r], W[(R_AS + 4) * L + r], W[(R_AS + 5) * L + r],
+            W[(R_APOSE + 0) * L + r], W[(R_APOSE + 1) * L + r],
+            W[(R_ACS + 0) * L + r], W[(R_ACS + 1) * L + r],
+            W[(R_ATHD + 0) * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r],
+            W[(R_ATAU + 0) * L + r], W[(R_ATAU + 1) * L + r], W[(R_ATAU + 2) * L + r],
+        )  # fmt: skip
+        for q in range(3):
+            W[(R_AOUT + q) * L + r] = res[q]
+            W[(R_APB + q) * L + r] = res[12 + q]
+        for q in range(9):
+            W[(R_AJ + q) * L + r] = res[3 + q]
+            W[(R_AMH + q) * L + r] = res[15 + q]
+        W[R_AST * L + r] = res[24]
 
 
 @njit(inline="always", **_JIT)
@@ -755,39 +757,14 @@ def _rotate(c, s, d):
 
 
 @njit(inline="always", **_JIT)
-def _fk_lane(geo, ox0, oy0, ox1, oy1, ox2, oy2, W, r, max_jump):
-    """One Newton step of :func:`fk_plant_lanes` on lane r (parameters ``geo`` and base)."""
+def _lane_fk_consts(W, r):
+    """(:func:`_fk_consts`, base O_i) of lane r's own parameters (rows R_PK)."""
+    P = R_PK * LANES + r
     L = LANES
-    x, y, phi = W[R_APOSE * L + r], W[(R_APOSE + 1) * L + r], W[(R_APOSE + 2) * L + r]
-    cp, sp = W[R_ACS * L + r], W[(R_ACS + 1) * L + r]
-    bx0, by0 = ox0 + W[R_AS * L + r], oy0 + W[(R_AS + 1) * L + r]
-    bx1, by1 = ox1 + W[(R_AS + 2) * L + r], oy1 + W[(R_AS + 3) * L + r]
-    bx2, by2 = ox2 + W[(R_AS + 4) * L + r], oy2 + W[(R_AS + 5) * L + r]
-    dx, dy, dp, finite, det = _newton_step(geo, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2)
-    cn, sn, big = _rotate(cp, sp, dp)
-    # Newton converges quadratically: after a step below FK_STEP_TOL the error left
-    # is ~FK_STEP_TOL^2, i.e. at machine precision, so no extra residual evaluation.
-    conv = max(abs(dx), abs(dy), abs(dp)) < FK_STEP_TOL
-    xn, yn, pn = x + dx, y + dy, phi + dp
-    jump = max(
-        abs(xn - W[R_G * L + r]), abs(yn - W[(R_G + 1) * L + r]),
-        abs(pn - W[(R_G + 2) * L + r]),
-    )  # fmt: skip
-    st = STATUS_CLASSIFY if (conv and not (jump <= max_jump)) else STATUS_OK
-    if not finite:
-        st = STATUS_DIVERGED
-    elif det == 0.0:
-        st = STATUS_SINGULAR
-    done = W[R_FDONE * L + r] != 0.0
-    move = not done and st != STATUS_DIVERGED and st != STATUS_SINGULAR
-    W[R_APOSE * L + r] = xn if move else x
-    W[(R_APOSE + 1) * L + r] = yn if move else y
-    W[(R_APOSE + 2) * L + r] = pn if move else phi
-    W[R_ACS * L + r] = cn if move else cp
-    W[(R_ACS + 1) * L + r] = sn if move else sp
-    W[R_FIX * L + r] = 1.0 if (move and big) else 0.0
-    W[R_FST * L + r] = W[R_FST * L + r] if done else st
-    W[R_FDONE * L + r] = 1.0 if (done or conv or st != STATUS_OK) else 0.0
+    l2 = W[P + 7 * L]
+    geo = (l2 * l2, W[P + 31 * L], W[P + 32 * L], W[P + 33 * L], W[P + 34 * L],
+           W[P + 35 * L], W[P + 36 * L])  # fmt: skip
+    return geo, (W[P], W[P + L], W[P + 2 * L], W[P + 3 * L], W[P + 4 * L], W[P + 5 * L])
 
 
 @njit(**_JIT)
@@ -823,17 +800,41 @@ def fk_plant_lanes(pk, W, n, max_jump, per_lane):
         for q in range(3):
             W[(R_APOSE + q) * L + r] = W[(R_G + q) * L + r]
         W[R_FST * L + r] = STATUS_OK
+    shared = (geo, (ox0, oy0, ox1, oy1, ox2, oy2))
     for _ in range(FK_MAXIT):
-        if per_lane:
-            for r in range(n):
-                P = R_PK * L + r
-                lgeo = (W[P + 7 * L] * W[P + 7 * L], W[P + 31 * L], W[P + 32 * L],
-                        W[P + 33 * L], W[P + 34 * L], W[P + 35 * L], W[P + 36 * L])  # fmt: skip
-                _fk_lane(lgeo, W[P], W[P + L], W[P + 2 * L], W[P + 3 * L], W[P + 4 * L],
-                         W[P + 5 * L], W, r, max_jump)  # fmt: skip
-        else:
-            for r in range(n):
-                _fk_lane(geo, ox0, oy0, ox1, oy1, ox2, oy2, W, r, max_jump)
+        for r in range(n):
+            # the same condition for every lane: LLVM unswitches the loop
+            g, (bx, by, bx1, by1, bx2, by2) = _lane_fk_consts(W, r) if per_lane else shared
+            x, y, phi = W[R_APOSE * L + r], W[(R_APOSE + 1) * L + r], W[(R_APOSE + 2) * L + r]
+            cp, sp = W[R_ACS * L + r], W[(R_ACS + 1) * L + r]
+            bx0, by0 = bx + W[R_AS * L + r], by + W[(R_AS + 1) * L + r]
+            bx1, by1 = bx1 + W[(R_AS + 2) * L + r], by1 + W[(R_AS + 3) * L + r]
+            bx2, by2 = bx2 + W[(R_AS + 4) * L + r], by2 + W[(R_AS + 5) * L + r]
+            dx, dy, dp, finite, det = _newton_step(g, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2)
+            cn, sn, big = _rotate(cp, sp, dp)
+            # Newton converges quadratically: after a step below FK_STEP_TOL the error left
+            # is ~FK_STEP_TOL^2, i.e. at machine precision, so no extra residual evaluation.
+            conv = max(abs(dx), abs(dy), abs(dp)) < FK_STEP_TOL
+            xn, yn, pn = x + dx, y + dy, phi + dp
+            jump = max(
+                abs(xn - W[R_G * L + r]), abs(yn - W[(R_G + 1) * L + r]),
+                abs(pn - W[(R_G + 2) * L + r]),
+            )  # fmt: skip
+            st = STATUS_CLASSIFY if (conv and not (jump <= max_jump)) else STATUS_OK
+            if not finite:
+                st = STATUS_DIVERGED
+            elif det == 0.0:
+                st = STATUS_SINGULAR
+            done = W[R_FDONE * L + r] != 0.0
+            move = not done and st != STATUS_DIVERGED and st != STATUS_SINGULAR
+            W[R_APOSE * L + r] = xn if move else x
+            W[(R_APOSE + 1) * L + r] = yn if move else y
+            W[(R_APOSE + 2) * L + r] = pn if move else phi
+            W[R_ACS * L + r] = cn if move else cp
+            W[(R_ACS + 1) * L + r] = sn if move else sp
+            W[R_FIX * L + r] = 1.0 if (move and big) else 0.0
+            W[R_FST * L + r] = W[R_FST * L + r] if done else st
+            W[R_FDONE * L + r] = 1.0 if (done or conv or st != STATUS_OK) else 0.0
         remaining = 0
         for r in range(n):
             if W[R_FIX * L + r] != 0.0:  # a large Newton step: cos and sin afresh
@@ -1092,11 +1093,7 @@ def accel_plant_lanes(pk, W, n, plant):
         motor, payload, passive = _extras_needed(W, n)
     if motor:
         friction_lanes(W, n, R_ATAU)
-    if per_lane:
-        for r in range(n):
-            _accel_lane(_lane_consts(W, r), W, r)
-    else:
-        accel_lanes(pk, W, n)
+    accel_rows(pk, W, n, per_lane)
     if payload:
         if per_lane:
             for r in range(n):
