@@ -1315,6 +1315,11 @@ def next_block(live, i, hi, idx):
     return i, n
 
 
+# Constants (no allocation per call) for the plain path: no per-robot rows, no extras.
+_NO_PARAMS = np.zeros((1, NPK))
+_NO_EXTRAS = np.zeros((0, NX))
+
+
 @njit(**_JIT)
 def _rk4_range(pk, pk_all, X, plant, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W,
                idx):  # fmt: skip
@@ -1369,7 +1374,7 @@ def _rk4_span(pk, X, th, thd, pose, tau, dt, n_steps, status, t, lo, hi):
     idx = np.zeros(LANES, dtype=np.int64)
     plant = PLANT_EXTRAS if X.shape[0] > 0 else 0
     if pk.ndim == 1:
-        return _rk4_range(pk, pk.reshape((1, NPK)), X, plant, th, thd, pose, tau, dt, n_steps,
+        return _rk4_range(pk, _NO_PARAMS, X, plant, th, thd, pose, tau, dt, n_steps,
                           status, t, lo, hi, W, idx)  # fmt: skip
     return _rk4_range(pk[0], pk, X, plant | PLANT_PER_LANE, th, thd, pose, tau, dt, n_steps,
                       status, t, lo, hi, W, idx)  # fmt: skip
@@ -1382,7 +1387,7 @@ def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     Robots whose status is non-zero are skipped (frozen); t (N,) advances for the others.
     Returns the number of robots that failed during this call. No friction or payload:
     :func:`rk4_plant_batch`."""
-    return _rk4_span(pk, np.zeros((0, NX)), th, thd, pose, tau, dt, n_steps, status, t, 0,
+    return _rk4_span(pk, _NO_EXTRAS, th, thd, pose, tau, dt, n_steps, status, t, 0,
                      th.shape[0])  # fmt: skip
 
 
@@ -1404,13 +1409,13 @@ def chunk_bounds(n, n_chunks, c):
     return lo, hi
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(**_JIT)
 def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks):
     """:func:`rk4_batch` with the robots split in contiguous chunks of whole lane blocks
     over the numba threads (:func:`chunk_bounds`; each robot's result is bitwise the same as
     in the serial loop: robots are independent).
     ``n_chunks``: how many chunks (a few per thread). Returns the number of new failures."""
-    return rk4_plant_batch_parallel(pk, np.zeros((0, NX)), th, thd, pose, tau, dt, n_steps,
+    return rk4_plant_batch_parallel(pk, _NO_EXTRAS, th, thd, pose, tau, dt, n_steps,
                                     status, t, n_chunks)  # fmt: skip
 
 

@@ -136,10 +136,13 @@ class Simulator:
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
         use_parallel = self.num_robots >= 64 if parallel is None else parallel
         self._extras = self._plant_extras(friction, payload)
-        # no extras: X has no rows and the kernels run plant = 0, today's code
-        X = np.zeros((0, K.NX)) if self._extras is None else self._extras
-        if use_parallel:
-            chunks = 4 * numba.get_num_threads()
+        X = self._extras
+        chunks = 4 * numba.get_num_threads()
+        if X is None:  # today's kernels, called directly (one robot: the call is the cost)
+            self._rk4 = (
+                (lambda *a: K.rk4_batch_parallel(*a, chunks)) if use_parallel else K.rk4_batch
+            )
+        elif use_parallel:
             self._rk4 = lambda pk, *a: K.rk4_plant_batch_parallel(pk, X, *a, chunks)
         else:
             self._rk4 = lambda pk, *a: K.rk4_plant_batch(pk, X, *a)
