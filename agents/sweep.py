@@ -24,9 +24,10 @@ so that the trials Ray packs onto a node do not oversubscribe its cores.
 
 ======================  =================================================================
 ``runs/<trial>/``       the trial's run folder as ``train.py --out`` writes it (model.zip,
-                        vecnormalize.pkl, comparison.json, eval/, ...) and
+                        vecnormalize.pkl, comparison.json, eval/, ...), and
                         ``sweep_log.jsonl``: one line per attempt (start / restore) and
-                        one at the finish; the leaderboard reads these folders as they are
+                        one at the finish, ``sweep_result.json``: the final metrics; the
+                        leaderboard reads these folders as they are
 ``summary.csv``, ``.md`` one row per trial: status, the swept fields, metrics, attempts
 ``sweep.yaml``          the config the sweep started with (``--resume`` must match it)
 ``<trial dir>/``        Tune's own: result.json, progress.csv, checkpoint_*/
@@ -35,9 +36,10 @@ so that the trials Ray packs onto a node do not oversubscribe its cores.
 **Fault tolerance.** A trial whose worker dies is retried (``max_failures`` times) from its
 last checkpoint: the run folder's model, VecNormalize and evaluation log are put back and
 ``train.main`` resumes (``Args.resume``). A sweep whose driver died is resumed with
-``--resume`` (``Tuner.restore``): finished trials are not run again (a trial whose last
-checkpoint is its finished run folder re-reports it without training), the others continue
-from their last checkpoints.
+``--resume`` (``Tuner.restore``): finished trials are not run again, the others continue
+from their last checkpoints. (Tune records its state every ~10 s: a trial that finished
+just before the driver died is handed out again, finds its finished run folder or final
+checkpoint and reports it without training.)
 
 **Importing train.py on the workers.** ``train.py`` lies at the repository root, outside
 the installed packages, and Tune runs trials in the trial's own working directory. The
@@ -268,22 +270,13 @@ class SweepConfig:
     args: dict
     trials: tuple[dict, ...] | None  # the grid/list expanded; None for a search
     search: dict | None
+    swept: tuple[str, ...]  # the fields that differ between trials (they name the trials)
     raw: dict  # the parsed file (compared on --resume)
 
     @property
     def experiment_path(self) -> str:
         """``<storage_path>/<name>`` (a local absolute path or a URI)."""
         return f"{self.storage_path.rstrip('/')}/{self.name}"
-
-    @property
-    def swept(self) -> tuple[str, ...]:
-        """The fields that differ between trials (they name the trials)."""
-        if self.search is not None:
-            return tuple(self.search["space"])
-        keys: list[str] = []
-        for t in self.trials:
-            keys += [k for k in t if k not in keys]
-        return tuple(k for k in keys if len({repr(t.get(k)) for t in self.trials}) > 1)
 
 
 def _is_uri(path: str) -> bool:
@@ -397,6 +390,7 @@ def load_config(path: str | Path, *, storage_path: str | None = None,
             "space": dict(space),
             "asha": asha,
         }
+        swept = tuple(space)
     else:
         grid = raw.get("grid") or {}
         if not isinstance(grid, dict) or not all(isinstance(v, list) and v for v in grid.values()):
@@ -418,16 +412,19 @@ def load_config(path: str | Path, *, storage_path: str | None = None,
         if len({json.dumps(t, sort_keys=True, default=str) for t in trials}) < len(trials):
             raise InvalidInputError("sweep config: two trials have the same arguments (a grid value repeated?)")  # fmt: skip
         trials = tuple(trials)
+        order = dict.fromkeys([k for entry in entries for k in entry] + list(grid))
+        swept = tuple(k for k in order if len({repr(t.get(k)) for t in trials}) > 1)
     return SweepConfig(name=name, storage_path=storage, cpus_per_trial=cpus,
                        max_failures=max_failures, max_concurrent_trials=concurrent,
                        metric=metric, mode=mode, args=fixed, trials=trials, search=search,
-                       raw=raw)  # fmt: skip
+                       swept=swept, raw=raw)  # fmt: skip
 
 
 # --- one trial ------------------------------------------------------------------------------
 
 SWEEP_STATE = "sweep_result.json"
-"""File of a trial checkpoint: the metrics reported with it (``finished`` on the last)."""
+"""File of a trial checkpoint: the metrics reported with it; in the run folder once the
+trial finished (its final metrics, ``finished: true``)."""
 
 
 def _callbacks_in(callback):
@@ -439,7 +436,8 @@ def _callbacks_in(callback):
 
 class TuneReportCallback(BaseCallback):
     """Reports each evaluation of the run's ``EvalCallback`` to Ray Tune (``timesteps``,
-    ``eval_reward_mean``, ``eval_reward_std`` and ``context``), with a checkpoint once the
+    ``eval_reward_mean``, ``eval_reward_std``, ``context``, the torch and numba threads in
+    use), with a checkpoint once the
     model has trained past its start: the model and VecNormalize as SB3's
     ``CheckpointCallback`` names them (``<prefix>_<steps>_steps.zip``, what
     ``agents.training.find_checkpoint`` reads) and the run folder's ``eval/``, ``best/``
@@ -473,6 +471,8 @@ class TuneReportCallback(BaseCallback):
         return True
 
     def _report_new(self) -> None:
+        import numba
+        import torch
         from ray import tune
 
         evaluations = self._eval.evaluations_timesteps
@@ -481,7 +481,10 @@ class TuneReportCallback(BaseCallback):
         self._seen = len(evaluations)
         rewards = np.asarray(self._eval.evaluations_results[-1], dtype=float)
         metrics = {"timesteps": int(evaluations[-1]), "eval_reward_mean": float(rewards.mean()),
-                   "eval_reward_std": float(rewards.std()), **self.context}  # fmt: skip
+                   "eval_reward_std": float(rewards.std()), **self.context,
+                   # the threads training really uses (numba's are per thread: this one's)
+                   "torch_threads": torch.get_num_threads(),
+                   "numba_threads": numba.get_num_threads()}  # fmt: skip
         self.reports += 1
         if self.model.num_timesteps <= self.context["restored_from"]:
             tune.report(metrics)  # nothing trained since the start: no checkpoint to keep
@@ -575,6 +578,25 @@ def run_trial(config: dict, *, repo_root: str, experiment_path: str, cpus: int) 
     context = {"trial": name, "node_id": ray.get_runtime_context().get_node_id()}
 
     checkpoint = tune.get_checkpoint()
+    finished = _finished_state(run_dir)  # an attempt completed, the driver died unaware
+    if finished is None and checkpoint is not None:
+        with checkpoint.as_directory() as saved:
+            saved = Path(saved)
+            state = json.loads((saved / SWEEP_STATE).read_text())
+            if not state.get("finished"):
+                # the checkpoint's training state replaces what the dead attempt left
+                for sub in ("checkpoints", "eval", "best"):
+                    shutil.rmtree(run_dir / sub, ignore_errors=True)
+            run_dir.mkdir(parents=True, exist_ok=True)
+            shutil.copytree(saved, run_dir, dirs_exist_ok=True)
+        finished = state if state.get("finished") else None
+    if finished is not None:  # report the finished run again, do not train it again
+        _log_event(run_dir, "already_finished", timesteps=finished["timesteps"], **context)
+        if remote:
+            _upload(run_dir, final_dir)
+        _report_final(run_dir, finished)
+        return
+
     if checkpoint is None:
         if run_dir.exists():  # output of an attempt that died before its first checkpoint
             shutil.rmtree(run_dir)
@@ -582,25 +604,6 @@ def run_trial(config: dict, *, repo_root: str, experiment_path: str, cpus: int) 
         restored_from = 0
         events = _log_event(run_dir, "start", timesteps=0, **context)
     else:
-        with checkpoint.as_directory() as saved:
-            saved = Path(saved)
-            state = json.loads((saved / SWEEP_STATE).read_text())
-            if state.get("finished"):  # finished, but the driver died before recording it
-                if not (run_dir / "comparison.json").is_file():
-                    shutil.copytree(saved, run_dir, dirs_exist_ok=True)
-                _log_event(run_dir, "already_finished", timesteps=state["timesteps"], **context)
-                if remote:
-                    _upload(run_dir, final_dir)
-                tune.report({**state, **context})
-                return
-            for sub in (
-                "checkpoints",
-                "eval",
-                "best",
-            ):  # the checkpoint's replace the dead attempt's
-                shutil.rmtree(run_dir / sub, ignore_errors=True)
-            run_dir.mkdir(parents=True, exist_ok=True)
-            shutil.copytree(saved, run_dir, dirs_exist_ok=True)
         restored_from = int(state["timesteps"])
         events = _log_event(run_dir, "restore", timesteps=restored_from, **context)
     context["attempt"] = sum(e["event"] in ("start", "restore") for e in events)
@@ -614,14 +617,30 @@ def run_trial(config: dict, *, repo_root: str, experiment_path: str, cpus: int) 
     comparison = train.main(args, callbacks=[reporter])
 
     final = {**_final_metrics(comparison, run_dir), **context}
+    (run_dir / SWEEP_STATE).write_text(json.dumps(final))  # marks the run folder finished
     _log_event(run_dir, "finish", timesteps=final["timesteps"], **context)
     if remote:
         _upload(run_dir, final_dir)
+    _report_final(run_dir, final)
+
+
+def _finished_state(run_dir: Path) -> dict | None:
+    """The final metrics a completed attempt left in ``run_dir``, or None."""
+    path = run_dir / SWEEP_STATE
+    state = json.loads(path.read_text()) if path.is_file() else {}
+    return state if state.get("finished") else None
+
+
+def _report_final(run_dir: Path, final: dict) -> None:
+    """The last report of a trial: ``final`` with the finished run folder as its checkpoint
+    (without the periodic checkpoints and TensorBoard logs)."""
+    from ray import tune
+
+    def skip(folder, names):
+        return [n for n in names if folder == str(run_dir) and n in ("checkpoints", "tb")]
+
     with tempfile.TemporaryDirectory(prefix="checkpoint-") as tmp:
-        # the finished run folder (without the periodic checkpoints and TensorBoard logs)
-        shutil.copytree(run_dir, tmp, dirs_exist_ok=True,
-                        ignore=lambda d, names: [n for n in names if d == str(run_dir) and n in ("checkpoints", "tb")])  # fmt: skip
-        (Path(tmp) / SWEEP_STATE).write_text(json.dumps(final))
+        shutil.copytree(run_dir, tmp, dirs_exist_ok=True, ignore=skip)
         tune.report(final, checkpoint=tune.Checkpoint.from_directory(tmp))
 
 
@@ -760,7 +779,9 @@ def run_sweep(config_path: str | Path, *, address: str | None = None, resume: bo
                                run_config=tune.RunConfig(
                                    name=config.name, storage_path=config.storage_path,
                                    failure_config=tune.FailureConfig(max_failures=config.max_failures),
-                                   checkpoint_config=tune.CheckpointConfig(num_to_keep=2),
+                                   # every checkpoint is kept: with num_to_keep, a resumed
+                                   # Tune deletes again one it had deleted (and fails)
+                                   checkpoint_config=tune.CheckpointConfig(num_to_keep=None),
                                    verbose=verbose))  # fmt: skip
         results = tuner.fit()
     finally:

@@ -1,0 +1,287 @@
+"""agents.sweep / scripts/sweep.py: the config's checks, a 2-trial sweep on the embedded Ray
+and on a two-node cluster on this machine, a worker killed mid-trial, a driver killed
+mid-sweep (tiny budgets: 4 k steps, an evaluation every 1 k, one comparison episode).
+
+Ray runs on the loopback only: Ray's own switch for a local-only Ray (read when ray is
+imported) puts every node of the embedded Ray and of the test cluster on 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import yaml  # noqa: E402
+from conftest import ROOT, load_script  # noqa: E402
+
+from agents.sweep import load_config, read_log, run_sweep, trial_args  # noqa: E402
+from rrr3_gym.errors import InvalidInputError  # noqa: E402
+
+train = load_script("train.py")
+
+TINY = dict(total_timesteps=4096, n_envs=4, n_steps=128, batch_size=128, n_epochs=2,
+            eval_freq=1024, checkpoint_freq=1024, eval_callback_episodes=1, eval_episodes=1,
+            held_out=[], tensorboard=False, plots=False)  # fmt: skip
+EVALUATIONS = [0, 1024, 2048, 3072, 4096]  # EvalCallbackFromStart: at 0, then every eval_freq
+
+
+def write_config(folder: Path, name: str, **sections) -> Path:
+    config = {"name": name, "storage_path": str(folder / "store"), "cpus_per_trial": 1,
+              "args": TINY, **sections}  # fmt: skip
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(config, sort_keys=False))
+    return path
+
+
+def results_of(trial_dir: Path) -> list[dict]:
+    """Tune's result.json of a trial: one line per report."""
+    path = trial_dir / "result.json"
+    if not path.is_file():
+        return []
+    lines = path.read_text().splitlines()
+    return [json.loads(line) for line in lines if line.endswith("}")]  # a line may be half-written
+
+
+def events(run_dir: Path) -> list[str]:
+    return [e["event"] for e in read_log(run_dir)]
+
+
+def check_finished_run(run_dir: Path, seed: int) -> None:
+    """An ordinary run folder of train.py whose evaluation log covers the whole budget."""
+    for name in ("model.zip", "vecnormalize.pkl", "args.json", "env_kwargs.json",
+                 "comparison.json", "eval/evaluations.npz"):  # fmt: skip
+        assert (run_dir / name).is_file(), (run_dir, name)
+    args = json.loads((run_dir / "args.json").read_text())
+    assert args["seed"] == seed and args["total_timesteps"] == 4096
+    assert args["out"] == str(run_dir) and args["torch_threads"] == 1
+    with np.load(run_dir / "eval" / "evaluations.npz") as saved:
+        assert saved["timesteps"].tolist() == EVALUATIONS
+
+
+# --- the config (no Ray) --------------------------------------------------------------------
+
+
+def test_config_builds_train_args_generically(tmp_path):
+    path = write_config(tmp_path, "grid", grid={"seed": [0, 1], "base": ["afcail", "pid"]},
+                        args={**TINY, "learning_rate": "3e-4"})  # fmt: skip
+    config = load_config(path)
+    assert len(config.trials) == 4 and config.swept == ("seed", "base")
+    assert {(t["seed"], t["base"]) for t in config.trials} == {(0, "afcail"), (0, "pid"),
+                                                                (1, "afcail"), (1, "pid")}  # fmt: skip
+    args = trial_args(train, config.trials[3], tmp_path / "run", cpus=2)
+    # YAML's "3e-4" is a string and its lists are lists: the fields' types come back
+    expected = train.Args(**{**TINY, "held_out": (), "learning_rate": 3e-4, "seed": 1,
+                             "base": "pid", "out": str(tmp_path / "run"), "torch_threads": 2,
+                             "progress_bar": False})  # fmt: skip
+    assert args == expected
+    assert config.experiment_path == str(tmp_path / "store" / "grid")
+    listed = load_config(write_config(tmp_path, "list", trials=[{"seed": 5}, {"seed": 6, "gamma": 0.95}]))  # fmt: skip
+    assert [t["seed"] for t in listed.trials] == [5, 6] and listed.trials[1]["gamma"] == 0.95
+    assert listed.swept == ("seed", "gamma")
+
+
+@pytest.mark.parametrize(
+    "sections, match",
+    [
+        ({"grid": {"lr": [1e-3]}}, "unknown train.Args field 'lr'"),
+        ({"grid": {"out": ["x"]}}, "'out' is set by the sweep"),
+        ({"grid": {"base": ["mpc"]}}, "'base' must be one of"),
+        ({"grid": {"n_epochs": [2.5]}}, "'n_epochs' expects <class 'int'>"),
+        ({"grid": {"held_out": [["gale"]]}}, "--held-out must be in"),
+        ({"grid": {"seed": [0, 0]}}, "two trials have the same arguments"),
+        ({"grid": {"seed": [0]}, "trials": [{"seed": 1}]}, "'seed' is both in 'grid'"),
+        ({"colour": "red"}, "unknown key 'colour'"),
+        ({"cpus_per_trial": 0}, "'cpus_per_trial' must be an int >= 1"),
+        ({"args": {**TINY, "torch_threads": 2}}, "torch_threads=2 exceeds cpus_per_trial=1"),
+        ({"search": {"space": {"gamma": {"uniform": [0.99, 0.9]}}}}, "low < high"),
+        ({"search": {"space": {"gamma": {"normal": [0.9, 0.1]}}}}, "form in"),
+        ({"search": {"space": {"seed": {"uniform": [1, 9]}}}}, "use randint"),
+        ({"search": {"space": {"n_epochs": {"randint": [1, 9]}}}}, "'n_epochs' is both in 'args'"),
+        ({"search": {"space": {"net_arch": {"choice": [[64], [32]]}}}}, "choice takes scalars"),
+        ({"search": {"space": {"gamma": {"uniform": [0.9, 0.99]}}}, "grid": {"seed": [0]}},
+         "'search' excludes"),
+        ({"search": {"space": {"gamma": {"uniform": [0.9, 0.99]}}}, "metric": "reward"},
+         "reported at every evaluation"),
+        ({"search": {"space": {"gamma": {"uniform": [0.9, 0.99]}},
+                     "asha": {"grace_period": 8192}}}, "exceeds max_t 4096"),
+    ],
+)  # fmt: skip
+def test_bad_configs_are_rejected_by_name(tmp_path, sections, match):
+    with pytest.raises(InvalidInputError, match=match):
+        load_config(write_config(tmp_path, "bad", **sections))
+
+
+def test_a_search_config(tmp_path):
+    path = write_config(tmp_path, "search", search={
+        "num_samples": 3, "space": {"learning_rate": {"loguniform": ["1e-5", 1e-3]},
+                                    "seed": {"randint": [0, 100]}},
+        "asha": {"grace_period": 1024}})  # fmt: skip
+    config = load_config(path)
+    assert config.trials is None and config.swept == ("learning_rate", "seed")
+    assert config.search["asha"] == {"grace_period": 1024, "reduction_factor": 2, "max_t": 4096}
+
+
+# --- sweeps on Ray --------------------------------------------------------------------------
+
+
+def kill_when(condition, kill, timeout: float = 240.0) -> dict:
+    """A thread that calls ``kill(found)`` once ``condition()`` returns something; the dict
+    returned says what it found (``{}`` if it timed out)."""
+    state: dict = {}
+
+    def watch():
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            found = condition()
+            if found:
+                state.update(found)
+                kill(found)
+                return
+            time.sleep(0.05)
+
+    threading.Thread(target=watch, daemon=True).start()
+    return state
+
+
+def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_path):
+    # one sweep for both (Ray's start-up dominates): trial 0's worker process is killed
+    # once its first checkpoint is stored; trial 1 runs undisturbed
+    path = write_config(tmp_path, "seeds", grid={"seed": [0, 1]})
+    experiment = tmp_path / "store" / "seeds"
+
+    def checkpointed():  # trial 0's worker stored its second checkpoint (1024, 2048 steps):
+        # the driver has had the first for a while (Tune's result files reach the storage
+        # only every ~10 s; checkpoints at once)
+        stored = list((experiment / "00000_seed=0").glob("checkpoint_*/sweep_result.json"))
+        log = read_log(experiment / "runs" / "00000_seed=0")
+        return {"pid": log[0]["pid"]} if len(stored) >= 2 and log else None
+
+    killed = kill_when(checkpointed, lambda found: os.kill(found["pid"], signal.SIGKILL))
+    rows = run_sweep(path, verbose=0)
+    assert killed, "trial 0 finished before its worker could be killed"
+    assert sorted((r["trial"], r["status"], r["attempts"]) for r in rows) == [
+        ("00000_seed=0", "finished", 2), ("00001_seed=1", "finished", 1)]  # fmt: skip
+    summary = (experiment / "summary.csv").read_text().splitlines()
+    assert summary[0].startswith("trial,status,seed,timesteps,eval_reward_mean,reward")
+    assert len(summary) == 3
+    for row in rows:
+        run_dir = experiment / row["run"]
+        check_finished_run(run_dir, int(row["seed"]))
+        comparison = json.loads((run_dir / "comparison.json").read_text())
+        reports = results_of(experiment / row["trial"])
+        assert reports[-1]["reward"] == comparison["ppo_residual"]["reward_mean"] == row["reward"]
+        assert {(r["torch_threads"], r["numba_threads"]) for r in reports[:-1]} == {(1, 1)}
+
+    # the killed trial started once from scratch, was restored once by a new worker process
+    # from a checkpoint at >= 1024 steps (its learning curve continued), finished once
+    log = read_log(experiment / "runs" / "00000_seed=0")
+    assert [e["event"] for e in log] == ["start", "restore", "finish"]
+    assert log[0]["pid"] == killed["pid"] != log[1]["pid"]
+    assert log[1]["timesteps"] >= 1024
+
+    # the undisturbed trial: every evaluation reached Tune with the numbers EvalCallback
+    # wrote, then the final report
+    run_dir = experiment / "runs" / "00001_seed=1"
+    assert events(run_dir) == ["start", "finish"]
+    reports = results_of(experiment / "00001_seed=1")
+    with np.load(run_dir / "eval" / "evaluations.npz") as saved:
+        means = saved["results"].mean(axis=1).tolist()
+    assert [r["timesteps"] for r in reports] == EVALUATIONS + [4096]
+    assert [r["eval_reward_mean"] for r in reports[:-1]] == means
+    # and it is train.main itself: the same arguments outside Ray give the same policy
+    direct = train.main(train.Args(**{**TINY, "held_out": (), "seed": 1, "progress_bar": False,
+                                      "out": str(tmp_path / "direct")}))  # fmt: skip
+    swept = json.loads((run_dir / "comparison.json").read_text())
+    for key in ("reward_mean", "rms_position_error_mm_mean", "peak_torque_nm_mean"):
+        assert direct["ppo_residual"][key] == swept["ppo_residual"][key]
+    with pytest.raises(InvalidInputError, match="exists: continue it with --resume"):
+        run_sweep(path, verbose=0)
+
+
+def test_two_trial_sweep_on_a_two_node_cluster(tmp_path):
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    try:
+        worker = cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+        nodes = {cluster.head_node.node_id, worker.node_id}
+        assert {cluster.head_node.node_ip_address, worker.node_ip_address} == {"127.0.0.1"}
+        path = write_config(tmp_path, "cluster", grid={"seed": [0, 1]})
+        rows = run_sweep(path, address=cluster.address, verbose=0)
+    finally:
+        cluster.shutdown()
+    assert [r["status"] for r in rows] == ["finished", "finished"]
+    # one CPU per node and per trial: the two trials ran on the two nodes at once
+    assert {r["node_id"] for r in rows} == nodes
+    experiment = tmp_path / "store" / "cluster"
+    for row in rows:
+        check_finished_run(experiment / row["run"], int(row["seed"]))
+        assert {r["node_id"] for r in results_of(experiment / row["trial"])} == {row["node_id"]}
+
+
+def test_a_killed_driver_resumes_without_rerunning_finished_trials(tmp_path):
+    from ray.tune import ExperimentAnalysis
+
+    # a short and a long trial side by side: kill the driver (and its embedded Ray) once it
+    # has recorded the short one as finished and a checkpoint of the long one
+    path = write_config(tmp_path, "driver", trials=[
+        {"seed": 0, "total_timesteps": 2048}, {"seed": 1, "total_timesteps": 8192}])  # fmt: skip
+    experiment = tmp_path / "store" / "driver"
+    short, long = (experiment / "runs" / n for n in ("00000_seed=0_total_timesteps=2048",
+                                                     "00001_seed=1_total_timesteps=8192"))  # fmt: skip
+    # Tune's own knob: its state is saved every second (auto: every 10 s or more)
+    env = {**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "1"}
+    driver = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "sweep.py"), str(path),
+                               "--verbose", "0"], start_new_session=True, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+
+    def midway():  # what the driver saved: the short trial done, a checkpoint of the long one
+        try:
+            trials = {t.trial_id[-1]: t for t in ExperimentAnalysis(str(experiment)).trials}
+        except Exception:  # not written yet
+            return None
+        if len(trials) < 2 or trials["0"].status != "TERMINATED" or trials["1"].checkpoint is None:  # fmt: skip
+            return None
+        if "finish" in events(long):
+            return None
+        return {"timesteps": trials["1"].last_result["timesteps"]}
+
+    killed = kill_when(midway, lambda _: os.killpg(driver.pid, signal.SIGKILL))
+    driver.wait(timeout=300)
+    assert killed, "the sweep ended before its driver could be killed"
+    assert "finish" not in events(long)
+    changed = write_config(tmp_path, "driver", trials=[{"seed": 0}, {"seed": 1}])
+    with pytest.raises(InvalidInputError, match="differs from the config the sweep started with"):
+        run_sweep(changed, resume=True, verbose=0)
+    path.write_text((experiment / "sweep.yaml").read_text())
+    rows = {r["trial"]: r for r in run_sweep(path, resume=True, verbose=0)}
+    assert [r["status"] for r in rows.values()] == ["finished", "finished"]
+    assert events(short) == ["start", "finish"]  # not handed out again
+    log = read_log(long)
+    assert [e["event"] for e in log] == ["start", "restore", "finish"]
+    assert log[1]["timesteps"] >= 1024 and log[1]["pid"] != log[0]["pid"]
+    with np.load(long / "eval" / "evaluations.npz") as saved:
+        assert saved["timesteps"].tolist() == list(range(0, 8193, 1024))
+    assert json.loads((long / "args.json").read_text())["resume"] == str(long)
+
+
+def test_resume_needs_the_same_config(tmp_path):
+    path = write_config(tmp_path, "nothing", grid={"seed": [0]})
+    with pytest.raises(InvalidInputError, match="--resume: no sweep to resume"):
+        run_sweep(path, resume=True, verbose=0)
+    store = tmp_path / "store" / "nothing"
+    store.mkdir(parents=True)
+    (store / "sweep.yaml").write_text(yaml.safe_dump({"name": "nothing"}))
+    with pytest.raises(InvalidInputError, match="exists: continue it with --resume"):
+        run_sweep(path, verbose=0)
