@@ -437,8 +437,8 @@ def _callbacks_in(callback):
 class TuneReportCallback(BaseCallback):
     """Reports each evaluation of the run's ``EvalCallback`` to Ray Tune (``timesteps``,
     ``eval_reward_mean``, ``eval_reward_std``, ``context``, the torch and numba threads in
-    use), with a checkpoint once the
-    model has trained past its start: the model and VecNormalize as SB3's
+    use), but the one at the ``budget`` (it goes with the final report), each with a
+    checkpoint once the model has trained past its start: the model and VecNormalize as SB3's
     ``CheckpointCallback`` names them (``<prefix>_<steps>_steps.zip``, what
     ``agents.training.find_checkpoint`` reads) and the run folder's ``eval/``, ``best/``
     and :data:`SWEEP_LOG`, so a retried trial continues its learning curve and best model.
@@ -446,9 +446,11 @@ class TuneReportCallback(BaseCallback):
     The EvalCallback is found in the callback list SB3 hands to its callbacks (whatever the
     algorithm), so this works with any ``train.main`` that evaluates with one."""
 
-    def __init__(self, run_dir, *, context: dict, prefix: str = "ppo", resumed: bool = False):
+    def __init__(self, run_dir, *, context: dict, budget: int, prefix: str = "ppo",
+                 resumed: bool = False):  # fmt: skip
         super().__init__()
         self.run_dir = Path(run_dir)
+        self.budget = budget
         self.context = dict(context)
         self.prefix = prefix
         self.resumed = resumed
@@ -479,6 +481,10 @@ class TuneReportCallback(BaseCallback):
         if len(evaluations) <= self._seen:
             return
         self._seen = len(evaluations)
+        if evaluations[-1] >= self.budget:
+            # the last evaluation goes with the final report: reported now, ASHA would stop
+            # the trial at its budget (max_t) before its comparison is evaluated
+            return
         rewards = np.asarray(self._eval.evaluations_results[-1], dtype=float)
         metrics = {"timesteps": int(evaluations[-1]), "eval_reward_mean": float(rewards.mean()),
                    "eval_reward_std": float(rewards.std()), **self.context,
@@ -613,7 +619,8 @@ def run_trial(config: dict, *, repo_root: str, experiment_path: str, cpus: int) 
     if checkpoint is not None:
         args = dataclasses.replace(args, resume=str(run_dir))
     prefix = str(getattr(args, "algo", "ppo"))
-    reporter = TuneReportCallback(run_dir, context=context, prefix=prefix, resumed=checkpoint is not None)  # fmt: skip
+    reporter = TuneReportCallback(run_dir, context=context, budget=args.total_timesteps,
+                                  prefix=prefix, resumed=checkpoint is not None)  # fmt: skip
     comparison = train.main(args, callbacks=[reporter])
 
     final = {**_final_metrics(comparison, run_dir), **context}
@@ -696,7 +703,8 @@ SUMMARY_COLUMNS = ("trial", "status", "timesteps", *EVAL_METRICS[:1], *FINAL_MET
 def summary_rows(results, config: SweepConfig) -> list[dict]:
     """One row per trial of a Tune ``ResultGrid``: ``status`` is ``finished``, ``error``
     (its retries exhausted) or ``stopped`` (by ASHA, before its budget), then the swept
-    fields and the last reported metrics, best first by ``config.metric``."""
+    fields and the last reported metrics; finished trials first, best first by
+    ``config.metric``."""
     rows = []
     for result in results:
         metrics = result.metrics or {}
@@ -711,7 +719,12 @@ def summary_rows(results, config: SweepConfig) -> list[dict]:
                    run=f"runs/{trial}" if status == "finished" else "")  # fmt: skip
         rows.append(row)
     sign = -1.0 if config.mode == "max" else 1.0
-    return sorted(rows, key=lambda r: (r[config.metric] is None, sign * (r[config.metric] or 0.0)))  # fmt: skip
+
+    def rank(row):  # finished trials first, each group best first
+        value = row[config.metric]
+        return row["status"] != "finished", value is None, sign * (value or 0.0)
+
+    return sorted(rows, key=rank)
 
 
 def _tables(rows: list[dict]) -> tuple[str, str]:

@@ -196,8 +196,9 @@ def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_
     reports = results_of(experiment / "00001_seed=1")
     with np.load(run_dir / "eval" / "evaluations.npz") as saved:
         means = saved["results"].mean(axis=1).tolist()
-    assert [r["timesteps"] for r in reports] == EVALUATIONS + [4096]
-    assert [r["eval_reward_mean"] for r in reports[:-1]] == means
+    # (the last evaluation, at the budget, with the final report)
+    assert [r["timesteps"] for r in reports] == EVALUATIONS
+    assert [r["eval_reward_mean"] for r in reports] == means
     # and it is train.main itself: the same arguments outside Ray give the same policy
     direct = train.main(train.Args(**{**TINY, "held_out": (), "seed": 1, "progress_bar": False,
                                       "out": str(tmp_path / "direct")}))  # fmt: skip
@@ -206,6 +207,25 @@ def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_
         assert direct["ppo_residual"][key] == swept["ppo_residual"][key]
     with pytest.raises(InvalidInputError, match="exists: continue it with --resume"):
         run_sweep(path, verbose=0)
+
+
+def test_a_search_with_optuna_and_asha(tmp_path):
+    path = write_config(tmp_path, "search", args={**TINY, "total_timesteps": 3072}, search={
+        "num_samples": 2, "seed": 0, "space": {"learning_rate": {"loguniform": [1.0e-5, 1.0e-3]}},
+        "asha": {"grace_period": 1024}})  # fmt: skip
+    rows = run_sweep(path, verbose=0)
+    experiment = tmp_path / "store" / "search"
+    assert len(rows) == 2 and len({r["learning_rate"] for r in rows}) == 2
+    assert rows[0]["status"] == "finished"  # ASHA passes the first trial at each rung
+    for row in rows:
+        assert 1e-5 <= float(row["learning_rate"]) <= 1e-3
+        params = json.loads((experiment / row["trial"] / "params.json").read_text())["args"]
+        assert params["learning_rate"] == pytest.approx(float(row["learning_rate"]), rel=1e-3)
+        if row["status"] == "finished":
+            assert row["timesteps"] == 3072 and (experiment / row["run"] / "model.zip").is_file()
+        else:  # stopped at a rung (1024, 2048 env steps), no comparison
+            assert row["status"] == "stopped" and row["timesteps"] in (1024, 2048)
+            assert row["reward"] is None and row["run"] == ""
 
 
 def test_two_trial_sweep_on_a_two_node_cluster(tmp_path):
