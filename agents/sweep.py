@@ -62,6 +62,7 @@ import json
 import math
 import os
 import re
+import resource
 import shutil
 import sys
 import tempfile
@@ -552,6 +553,10 @@ def _final_metrics(comparison: dict, run_dir: Path) -> dict:
         "rms_position_error_mm": float(entry["rms_position_error_mm_mean"]),
         "ratio_rms_position_error_vs_afcail": float(meta["ratio_rms_position_error_vs_afcail"]),
         "finished": True,
+        # the cost of the trial's last attempt: train.main's wall-clock, and the CPU time
+        # of its worker process (start-up and imports included) [s]
+        "wall_s": float(meta["total_seconds"]),
+        "cpu_s": round(sum(resource.getrusage(resource.RUSAGE_SELF)[:2]), 1),
     }
 
 
@@ -697,9 +702,6 @@ def _write_text(target: str, text: str) -> None:
         f.write(text.encode())
 
 
-SUMMARY_COLUMNS = ("trial", "status", "timesteps", *EVAL_METRICS[:1], *FINAL_METRICS, "attempts", "node_id", "run")  # fmt: skip
-
-
 def summary_rows(results, config: SweepConfig) -> list[dict]:
     """One row per trial of a Tune ``ResultGrid``: ``status`` is ``finished``, ``error``
     (its retries exhausted) or ``stopped`` (by ASHA, before its budget), then the swept
@@ -715,7 +717,8 @@ def summary_rows(results, config: SweepConfig) -> list[dict]:
         row.update({k: _short(fields.get(k)) for k in config.swept})
         row.update({"timesteps": metrics.get("timesteps"), "eval_reward_mean": metrics.get("eval_reward_mean")})  # fmt: skip
         row.update({k: metrics.get(k) for k in FINAL_METRICS})
-        row.update(attempts=metrics.get("attempt"), node_id=metrics.get("node_id"),
+        row.update(wall_s=metrics.get("wall_s"), cpu_s=metrics.get("cpu_s"),
+                   attempts=metrics.get("attempt"), node_id=metrics.get("node_id"),
                    run=f"runs/{trial}" if status == "finished" else "")  # fmt: skip
         rows.append(row)
     sign = -1.0 if config.mode == "max" else 1.0

@@ -121,6 +121,13 @@ def test_bad_configs_are_rejected_by_name(tmp_path, sections, match):
         load_config(write_config(tmp_path, "bad", **sections))
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
+def test_the_shipped_configs_load(path):
+    config = load_config(path)
+    expected = {"ppo_seeds.yaml": 8, "bases_seeds.yaml": 12, "ppo_search.yaml": None}
+    assert (None if config.trials is None else len(config.trials)) == expected[path.name]
+
+
 def test_a_search_config(tmp_path):
     path = write_config(tmp_path, "search", search={
         "num_samples": 3, "space": {"learning_rate": {"loguniform": ["1e-5", 1e-3]},
