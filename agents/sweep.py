@@ -66,6 +66,7 @@ import resource
 import shutil
 import sys
 import tempfile
+import types
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -132,15 +133,11 @@ def import_train(repo_root: str | Path | None = None):
     )
 
 
-def _field_hints(args_cls) -> dict[str, object]:
-    return typing.get_type_hints(args_cls)
-
-
 def _coerce(key: str, hint, value, where: str):
     """``value`` as the type of field ``key`` (YAML reads ``3e-4`` as a string and lists for
     tuples), or an InvalidInputError naming the key."""
     origin = typing.get_origin(hint)
-    if origin in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+    if origin in (typing.Union, types.UnionType):
         options = [a for a in typing.get_args(hint) if a is not type(None)]
         if value is None and len(options) < len(typing.get_args(hint)):
             return None
@@ -152,26 +149,20 @@ def _coerce(key: str, hint, value, where: str):
         if not isinstance(value, (bool, np.bool_)):
             raise bad
         return bool(value)
-    if hint is int:
+    if hint in (int, float):
+        number = value
         if isinstance(value, str):
             try:
-                value = float(value)
+                number = float(value)
             except ValueError:
                 raise bad from None
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        if isinstance(number, (bool, np.bool_)) or not isinstance(number, (int, float, np.number)):
             raise bad
-        if float(value) != math.floor(float(value)):
+        if hint is float:
+            return float(number)
+        if float(number) != math.floor(float(number)):
             raise bad
-        return int(value)
-    if hint is float:
-        if isinstance(value, str):
-            try:
-                return float(value)
-            except ValueError:
-                raise bad from None
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
-            raise bad
-        return float(value)
+        return int(number)
     if hint is str:
         if not isinstance(value, str):
             raise bad
@@ -198,7 +189,7 @@ def _check_fields(args_cls, fields: dict, where: str) -> dict:
     key that is not a field of ``train.Args`` or is set by the sweep itself)."""
     if not isinstance(fields, dict):
         raise InvalidInputError(f"sweep config {where}: expected a mapping of train.Args fields, got {fields!r}")  # fmt: skip
-    hints = _field_hints(args_cls)
+    hints = typing.get_type_hints(args_cls)
     out = {}
     for key, value in fields.items():
         _check_key(hints, key, where)
@@ -367,7 +358,7 @@ def load_config(path: str | Path, *, storage_path: str | None = None,
         space = search.get("space")
         if not isinstance(space, dict) or not space:
             raise InvalidInputError("sweep config search: 'space' must map train.Args fields to ranges")  # fmt: skip
-        hints = _field_hints(train.Args)
+        hints = typing.get_type_hints(train.Args)
         for key in space:
             _check_key(hints, key, "search.space")
             if key in fixed:
@@ -758,11 +749,12 @@ def run_sweep(config_path: str | Path, *, address: str | None = None, resume: bo
     initialized in this process is used as it is (and left running)."""
     import yaml
 
-    config = load_config(config_path, storage_path=storage_path)
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no usage report to the internet
     if address is None:
-        # Ray's switch for a local-only Ray: every process on 127.0.0.1 (read at import)
+        # Ray's switch for a local-only Ray: every process on 127.0.0.1 (read when ray is
+        # first imported, so before load_config, whose search spaces import ray.tune)
         os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    config = load_config(config_path, storage_path=storage_path)
     import ray
     from ray import tune
 
@@ -815,9 +807,7 @@ def _param_space(config: SweepConfig) -> dict:
 
     if config.search is None:
         return {"args": tune.grid_search(list(config.trials))}
-    import train
-
-    hints = _field_hints(train.Args)
+    hints = typing.get_type_hints(import_train().Args)
     space = {k: _space_domain(k, hints[k], spec) for k, spec in config.search["space"].items()}
     return {"args": {**config.args, **space}}
 
