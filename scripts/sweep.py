@@ -7,7 +7,7 @@
 
 Every finished trial is a run folder <storage>/<name>/runs/<trial>/ (as train.py --out
 writes it); the sweep's table is <storage>/<name>/summary.md (and .csv). Exit status 1 if
-a trial did not finish (its retries exhausted, or stopped early by ASHA: see the table).
+a trial failed (its retries exhausted); trials that ASHA stopped early are no failure.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = run_sweep(args.config, address=args.address, resume=args.resume,
                      storage_path=args.storage_path, verbose=args.verbose)  # fmt: skip
     print(_tables(rows)[1])
-    return 0 if rows and all(r["status"] == "finished" for r in rows) else 1
+    return 0 if rows and all(r["status"] != "error" for r in rows) else 1
 
 
 if __name__ == "__main__":
