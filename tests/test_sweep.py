@@ -128,6 +128,14 @@ def test_the_shipped_configs_load(path):
     assert (None if config.trials is None else len(config.trials)) == expected[path.name]
 
 
+def test_the_script_names_a_bad_config(tmp_path):
+    script = load_script("scripts/sweep.py")
+    with pytest.raises(InvalidInputError, match="unknown train.Args field 'lr'"):
+        script.main([str(write_config(tmp_path, "bad", grid={"lr": [1e-3]}))])
+    with pytest.raises(InvalidInputError, match="sweep config: no file"):
+        script.main([str(tmp_path / "missing.yaml")])
+
+
 def test_a_search_config(tmp_path):
     path = write_config(tmp_path, "search", search={
         "num_samples": 3, "space": {"learning_rate": {"loguniform": ["1e-5", 1e-3]},
