@@ -311,6 +311,30 @@ def test_a_killed_driver_resumes_without_rerunning_finished_trials(tmp_path):
     assert json.loads((long / "args.json").read_text())["resume"] == str(long)
 
 
+def test_a_trial_finished_after_tunes_last_save_is_not_trained_again(tmp_path):
+    # Tune saves its state at the start only (TUNE_GLOBAL_CHECKPOINT_S: an hour); the driver
+    # dies once the short trial finished: the resumed sweep hands it out again, and the trial
+    # finds its finished run folder and reports it instead of training
+    path = write_config(tmp_path, "stale", trials=[
+        {"seed": 0, "total_timesteps": 1024}, {"seed": 1, "total_timesteps": 4096}])  # fmt: skip
+    short = tmp_path / "store" / "stale" / "runs" / "00000_seed=0_total_timesteps=1024"
+    env = {**os.environ, "TUNE_GLOBAL_CHECKPOINT_S": "3600"}
+    driver = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "sweep.py"), str(path),
+                               "--verbose", "0"], start_new_session=True, env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    killed = kill_when(lambda: (short / "sweep_result.json").is_file() and {"done": True},
+                       lambda _: os.killpg(driver.pid, signal.SIGKILL))  # fmt: skip
+    driver.wait(timeout=300)
+    assert killed, "the sweep ended before its driver could be killed"
+    before = json.loads((short / "sweep_result.json").read_text())
+    rows = {r["trial"]: r for r in run_sweep(path, resume=True, verbose=0)}
+    assert [r["status"] for r in rows.values()] == ["finished", "finished"]
+    assert events(short) == ["start", "finish", "already_finished"]
+    assert rows[short.name]["reward"] == before["reward"] and rows[short.name]["attempts"] == 1
+    check = json.loads((short / "comparison.json").read_text())["meta"]["total_timesteps"]
+    assert check == 1024
+
+
 def test_resume_needs_the_same_config(tmp_path):
     path = write_config(tmp_path, "nothing", grid={"seed": [0]})
     with pytest.raises(InvalidInputError, match="--resume: no sweep to resume"):
