@@ -378,7 +378,7 @@ def load_config(path: str | Path, *, storage_path: str | None = None,
                 raise InvalidInputError(f"sweep config search.asha: grace_period {asha['grace_period']} exceeds max_t {asha['max_t']}")  # fmt: skip
         search = {
             "num_samples": _positive_int(search, "num_samples", 8),
-            "seed": search.get("seed", 0),
+            "seed": _positive_int(search, "seed", 0, minimum=0),
             "space": dict(space),
             "asha": asha,
         }

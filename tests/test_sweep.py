@@ -105,6 +105,8 @@ def test_config_builds_train_args_generically(tmp_path):
         ({"args": {**TINY, "torch_threads": 2}}, "torch_threads=2 exceeds cpus_per_trial=1"),
         ({"search": {"space": {"gamma": {"uniform": [0.99, 0.9]}}}}, "low < high"),
         ({"search": {"space": {"gamma": {"normal": [0.9, 0.1]}}}}, "form in"),
+        ({"search": {"space": {"gamma": {"uniform": [0.9, 0.99]}}, "seed": "x"}},
+         "'seed' must be an int >= 0"),
         ({"search": {"space": {"seed": {"uniform": [1, 9]}}}}, "use randint"),
         ({"search": {"space": {"n_epochs": {"randint": [1, 9]}}}}, "'n_epochs' is both in 'args'"),
         ({"search": {"space": {"net_arch": {"choice": [[64], [32]]}}}}, "choice takes scalars"),
