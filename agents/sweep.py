@@ -8,8 +8,13 @@ ranges; embedded on this machine by default, on any Ray cluster by address.
 
 **A trial** is one ``train.main(train.Args(**fields), callbacks=[TuneReportCallback])`` call
 in the Ray worker's process (not the command line in a subprocess). ``Args`` is built from
-the config's keys generically (any field of ``train.Args``: ``seed``, ``base``, ``algo``,
-``env_id``, ... as that dataclass has them); an unknown key is an error naming it.
+the config's keys generically: a field of ``train.Args`` (``seed``, ``base``, ``algo``,
+``env_id``, ``total_timesteps``, ... as that dataclass has them) is that field; any other
+key is a hyperparameter of the trial's algorithm (``learning_rate``, ``gamma``,
+``n_epochs``, ...: an entry of ``hyperparams/<algo>.yml``) and goes into ``Args.hyperparams``,
+overriding the file's value. Every trial is judged before Ray starts as ``train.main``
+judges it (``check_args``, the task, ``agents.training.resolve_hyperparams``): a key that
+is neither a field nor a hyperparameter of the trial's algorithm is an error naming it.
 :class:`TuneReportCallback` reports each of the EvalCallback's evaluations to Tune
 (``eval_reward_mean`` ...) with a checkpoint (model + VecNormalize + the run folder's
 evaluation log and best model); the last report carries the comparison's metrics
@@ -185,35 +190,44 @@ def _coerce(key: str, hint, value, where: str):
 
 
 def _check_fields(args_cls, fields: dict, where: str) -> dict:
-    """``fields`` with known keys and values of the fields' types (an error names the first
-    key that is not a field of ``train.Args`` or is set by the sweep itself)."""
+    """``fields`` with the ``train.Args`` fields' values of the fields' types; the other keys
+    are the algorithm's hyperparameters, kept as given (judged with the trial's algorithm:
+    :func:`_judged`). An error names a key the sweep sets itself."""
     if not isinstance(fields, dict):
-        raise InvalidInputError(f"sweep config {where}: expected a mapping of train.Args fields, got {fields!r}")  # fmt: skip
+        raise InvalidInputError(f"sweep config {where}: expected a mapping of train.Args fields and hyperparameters, got {fields!r}")  # fmt: skip
     hints = typing.get_type_hints(args_cls)
     out = {}
     for key, value in fields.items():
-        _check_key(hints, key, where)
-        out[key] = _coerce(key, hints[key], value, where)
+        _check_key(key, where)
+        out[key] = _coerce(key, hints[key], value, where) if key in hints else value
     return out
 
 
-def _check_key(hints: dict, key: str, where: str) -> None:
+def _check_key(key, where: str) -> None:
+    if not isinstance(key, str):
+        raise InvalidInputError(f"sweep config {where}: keys must be names, got {key!r}")
     if key in MANAGED_FIELDS:
         raise InvalidInputError(f"sweep config {where}: {key!r} is set by the sweep, not the config")  # fmt: skip
-    if key not in hints:
-        raise InvalidInputError(
-            f"sweep config {where}: unknown train.Args field {key!r} (fields: "
-            f"{', '.join(sorted(hints))})"
-        )
 
 
 def trial_args(train_module, fields: dict, run_dir: str | Path, cpus: int = 1):
-    """``train.Args`` of one trial: ``fields`` (train.Args field names), the run folder
-    ``out=run_dir``, no progress bar and ``torch_threads=cpus`` unless given (a trial must
-    not use more threads than the CPUs it reserved)."""
+    """``train.Args`` of one trial: ``fields`` (``train.Args`` fields; any other key is a
+    hyperparameter of the algorithm and goes into ``Args.hyperparams``, with those the
+    config gives there), the run folder ``out=run_dir``, no progress bar and
+    ``torch_threads=cpus`` unless given (a trial must not use more threads than the CPUs it
+    reserved)."""
     args_cls = train_module.Args
     names = {f.name for f in dataclasses.fields(args_cls)}
     fields = _check_fields(args_cls, dict(fields), "trial")
+    hyperparams = {k: fields.pop(k) for k in list(fields) if k not in names}
+    given = fields.get("hyperparams", {})
+    if not isinstance(given, dict):
+        raise InvalidInputError(f"sweep config: 'hyperparams' must be a mapping, got {given!r}")  # fmt: skip
+    twice = sorted(set(given) & set(hyperparams))
+    if twice:
+        raise InvalidInputError(f"sweep config: {twice[0]!r} is both a key of its own and in 'hyperparams'")  # fmt: skip
+    if hyperparams:
+        fields["hyperparams"] = {**given, **hyperparams}
     if "torch_threads" in names:
         threads = fields.setdefault("torch_threads", cpus)
         if threads > cpus:
@@ -223,6 +237,26 @@ def trial_args(train_module, fields: dict, run_dir: str | Path, cpus: int = 1):
     if "progress_bar" in names:
         fields.setdefault("progress_bar", False)
     return dataclasses.replace(args_cls(), **fields, out=str(run_dir))
+
+
+def _judged(train_module, fields: dict, cpus: int, where: str):
+    """``(args, hyperparameters, total_timesteps)`` of a trial's ``fields``, judged as
+    ``train.main`` judges them before it trains (``check_args``, the task, and
+    ``agents.training.resolve_hyperparams``: a hyperparameter the trial's algorithm does not
+    take is an error naming it), before Ray starts."""
+    from agents.training import env_kwargs_of, resolve_hyperparams
+
+    args = trial_args(train_module, fields, "unused", cpus)
+    try:
+        train_module.check_args(copy.deepcopy(args))
+        env_kwargs_of(args)
+        hp, total_timesteps, _ = resolve_hyperparams(args)
+    except InvalidInputError as exc:
+        raise InvalidInputError(
+            f"sweep config {where} (algo {args.algo!r}; a key that is not a train.Args field is "
+            f"one of its hyperparameters): {exc}"
+        ) from exc
+    return args, hp, total_timesteps
 
 
 # --- the config ---------------------------------------------------------------------------
@@ -239,7 +273,7 @@ class SweepConfig:
         max_concurrent_trials: 4   # optional cap (default: as many as the CPUs allow)
         metric: eval_reward_mean   # ranks the summary; the search's objective
         mode: max
-        args: {total_timesteps: 200000}    # train.Args fields shared by every trial
+        args: {total_timesteps: 200000}    # train.Args fields / hyperparameters of every trial
         grid: {seed: [0, 1, 2, 3], base: [afcail, pid]}   # every combination
         trials: [{learning_rate: 3.0e-4}, {learning_rate: 1.0e-4, n_epochs: 5}]
         # or, instead of grid/trials:
@@ -247,9 +281,16 @@ class SweepConfig:
                  space: {learning_rate: {loguniform: [1.0e-5, 1.0e-3]}},
                  asha: {grace_period: 20000, reduction_factor: 2}}   # in env steps
 
-    ``grid`` and ``trials`` combine as a product (each list entry with each grid point);
-    a search samples ``num_samples`` trials with Optuna's TPE sampler, ASHA stopping the
-    weakest at ``grace_period * reduction_factor^k`` env steps (``max_t``: the budget).
+    Keys that are not ``train.Args`` fields are hyperparameters of the algorithm (they may
+    also be given as ``hyperparams: {...}``, the field). A grid over ``algo`` takes the
+    hyperparameters that every algorithm in it takes; per-algorithm ones go in ``trials``
+    (``[{algo: ppo, n_epochs: 5}, {algo: sac, learning_starts: 1000}]``). Entries of the
+    file's ``policy_kwargs`` are not keys of their own: a ``policy_kwargs`` value replaces
+    the file's mapping. ``grid`` and ``trials`` combine as a product (each list entry with
+    each grid point); a search samples ``num_samples`` trials with Optuna's TPE sampler,
+    ASHA stopping the weakest at ``grace_period * reduction_factor^k`` env steps
+    (``max_t``: the budget; a search's ``space`` is judged at its lower bounds and at every
+    choice before Ray starts).
     """
 
     name: str
@@ -310,6 +351,15 @@ def _space_domain(key: str, hint, spec):
     return {"uniform": tune.uniform, "loguniform": tune.loguniform, "randint": tune.randint}[form](low, high)  # fmt: skip
 
 
+def _space_values(key: str, hint, spec) -> list:
+    """Values a search range of :func:`_space_domain` (checked) can give: every choice, or
+    the lower bound."""
+    form, values = next(iter(spec.items()))
+    if form == "choice":
+        return [_coerce(key, hint, v, f"search.space.{key}") for v in values]
+    return [_coerce(key, int if form == "randint" else float, values[0], f"search.space.{key}")]
+
+
 def load_config(path: str | Path, *, storage_path: str | None = None,
                 repo_root: str | Path | None = None) -> SweepConfig:  # fmt: skip
     """Read and check the sweep config at ``path`` (:class:`SweepConfig`). ``storage_path``
@@ -357,14 +407,22 @@ def load_config(path: str | Path, *, storage_path: str | None = None,
             raise InvalidInputError(f"sweep config: a search's 'metric' must be reported at every evaluation: one of {list(EVAL_METRICS)}, got {metric!r}")  # fmt: skip
         space = search.get("space")
         if not isinstance(space, dict) or not space:
-            raise InvalidInputError("sweep config search: 'space' must map train.Args fields to ranges")  # fmt: skip
+            raise InvalidInputError("sweep config search: 'space' must map train.Args fields or hyperparameters to ranges")  # fmt: skip
+        _, hp, budget = _judged(train, fixed, cpus, "args")
         hints = typing.get_type_hints(train.Args)
+        types = {}
         for key in space:
-            _check_key(hints, key, "search.space")
+            _check_key(key, "search.space")
             if key in fixed:
                 raise InvalidInputError(f"sweep config: {key!r} is both in 'args' and in search.space")  # fmt: skip
-            _space_domain(key, hints[key], space[key])  # checks the range
-        budget = trial_args(train, fixed, "unused", cpus).total_timesteps
+            # a hyperparameter's type: that of its value in the file (int or float), if any
+            default = type(hp.get(key))
+            types[key] = hints.get(key, default if default in (int, float) else None)
+            _space_domain(key, types[key], space[key])  # checks the range
+        # every choice of every key, each other key at its lower bound, judged as a trial
+        options = [_space_values(key, types[key], space[key]) for key in space]
+        for i, values in enumerate(itertools.product(*options)):
+            _judged(train, {**fixed, **dict(zip(space, values))}, cpus, f"search.space (point {i}: {dict(zip(space, values))})")  # fmt: skip
         asha = search.get("asha")
         if asha is not None:
             if not isinstance(asha, dict) or sorted(set(asha) - set(ASHA_KEYS)):
@@ -380,6 +438,7 @@ def load_config(path: str | Path, *, storage_path: str | None = None,
             "num_samples": _positive_int(search, "num_samples", 8),
             "seed": _positive_int(search, "seed", 0, minimum=0),
             "space": dict(space),
+            "types": types,
             "asha": asha,
         }
         swept = tuple(space)
@@ -397,9 +456,7 @@ def load_config(path: str | Path, *, storage_path: str | None = None,
             if overlap:
                 raise InvalidInputError(f"sweep config: {sorted(overlap)[0]!r} is both in 'grid' and in trials[{i % len(entries)}]")  # fmt: skip
             fields = {**fixed, **_check_fields(train.Args, {**entry, **point}, f"trial {i}")}
-            check = getattr(train, "check_args", None)
-            if check is not None:  # every trial's arguments judged before Ray starts
-                check(copy.deepcopy(trial_args(train, fields, "unused", cpus)))
+            _judged(train, fields, cpus, f"trial {i}")  # every trial judged before Ray starts
             trials.append(fields)
         if len({json.dumps(t, sort_keys=True, default=str) for t in trials}) < len(trials):
             raise InvalidInputError("sweep config: two trials have the same arguments (a grid value repeated?)")  # fmt: skip
@@ -430,15 +487,16 @@ class TuneReportCallback(BaseCallback):
     """Reports each evaluation of the run's ``EvalCallback`` to Ray Tune (``timesteps``,
     ``eval_reward_mean``, ``eval_reward_std``, ``context``, the torch and numba threads in
     use), but the one at the ``budget`` (it goes with the final report), each with a
-    checkpoint once the model has trained past its start: the model and VecNormalize as SB3's
-    ``CheckpointCallback`` names them (``<prefix>_<steps>_steps.zip``, what
-    ``agents.training.find_checkpoint`` reads) and the run folder's ``eval/``, ``best/``
+    checkpoint once the model has trained past its start: the model, VecNormalize and (SAC,
+    TD3) replay buffer as SB3's ``CheckpointCallback`` names them
+    (``<prefix>_<steps>_steps.zip``, what ``agents.training.find_checkpoint`` and
+    ``train.main``'s resume read) and the run folder's ``eval/``, ``best/``
     and :data:`SWEEP_LOG`, so a retried trial continues its learning curve and best model.
 
     The EvalCallback is found in the callback list SB3 hands to its callbacks (whatever the
     algorithm), so this works with any ``train.main`` that evaluates with one."""
 
-    def __init__(self, run_dir, *, context: dict, budget: int, prefix: str = "ppo",
+    def __init__(self, run_dir, *, context: dict, budget: int, prefix: str,
                  resumed: bool = False):  # fmt: skip
         super().__init__()
         self.run_dir = Path(run_dir)
@@ -451,6 +509,8 @@ class TuneReportCallback(BaseCallback):
         self._seen = 0
 
     def _on_training_start(self) -> None:
+        if not self.resumed:  # train.main has made the new run folder
+            _log_event(self.run_dir, "start", timesteps=0, **self.context)
         found = [c for c in _callbacks_in(self.locals.get("callback")) if isinstance(c, EvalCallback)]  # fmt: skip
         if not found:
             raise RuntimeError("TuneReportCallback: train.main passed no EvalCallback to learn()")
@@ -498,6 +558,8 @@ class TuneReportCallback(BaseCallback):
         vec_normalize = self.model.get_vec_normalize_env()
         if vec_normalize is not None:
             vec_normalize.save(str(folder / "checkpoints" / f"{self.prefix}_vecnormalize_{steps}_steps.pkl"))  # fmt: skip
+        if hasattr(self.model, "replay_buffer"):  # SAC, TD3: resumed with their experience
+            self.model.save_replay_buffer(folder / "checkpoints" / f"{self.prefix}_replay_buffer_{steps}_steps.pkl")  # fmt: skip
         for sub in ("eval", "best"):
             if (self.run_dir / sub).is_dir():
                 shutil.copytree(self.run_dir / sub, folder / sub)
@@ -536,7 +598,7 @@ def _last_evaluation(run_dir: Path) -> dict:
 def _final_metrics(comparison: dict, run_dir: Path) -> dict:
     """:data:`FINAL_METRICS` of the trained policy in ``comparison`` (train.main's)."""
     meta = comparison["meta"]
-    entry = comparison[meta.get("trained", meta.get("reference"))]
+    entry = comparison[meta["trained"]]  # <algo>_residual or <algo>_scratch
     return {
         **_last_evaluation(run_dir),
         "timesteps": int(meta["total_timesteps"]),
@@ -569,6 +631,8 @@ def run_trial(config: dict, *, repo_root: str, experiment_path: str, cpus: int) 
     import torch
     from ray import tune
 
+    from agents.training import resolve_hyperparams
+
     train = import_train(repo_root)
     # numba's thread count is per thread: set in the trial's own thread, which runs train.main
     numba.set_num_threads(min(cpus, numba.config.NUMBA_NUM_THREADS))
@@ -600,23 +664,23 @@ def run_trial(config: dict, *, repo_root: str, experiment_path: str, cpus: int) 
         return
 
     if checkpoint is None:
-        if run_dir.exists():  # output of an attempt that died before its first checkpoint
-            shutil.rmtree(run_dir)
-        run_dir.mkdir(parents=True)
-        restored_from = 0
-        events = _log_event(run_dir, "start", timesteps=0, **context)
+        # train.main makes the run folder (it refuses one that holds anything): the output
+        # of an attempt that died before its first checkpoint goes, and the reporter logs
+        # the start once training started in the new folder
+        shutil.rmtree(run_dir, ignore_errors=True)
+        context.update(attempt=1, restored_from=0)
     else:
         restored_from = int(state["timesteps"])
         events = _log_event(run_dir, "restore", timesteps=restored_from, **context)
-    context["attempt"] = sum(e["event"] in ("start", "restore") for e in events)
-    context["restored_from"] = restored_from
+        context["attempt"] = sum(e["event"] in ("start", "restore") for e in events)
+        context["restored_from"] = restored_from
 
     args = trial_args(train, config["args"], run_dir, cpus)
-    if checkpoint is not None:
+    if checkpoint is not None:  # the checkpoint is back in the run folder: resume it there
         args = dataclasses.replace(args, resume=str(run_dir))
-    prefix = str(getattr(args, "algo", "ppo"))
-    reporter = TuneReportCallback(run_dir, context=context, budget=args.total_timesteps,
-                                  prefix=prefix, resumed=checkpoint is not None)  # fmt: skip
+    _, budget, _ = resolve_hyperparams(args)
+    reporter = TuneReportCallback(run_dir, context=context, budget=budget, prefix=args.algo,
+                                  resumed=checkpoint is not None)  # fmt: skip
     comparison = train.main(args, callbacks=[reporter])
 
     final = {**_final_metrics(comparison, run_dir), **context}
@@ -807,8 +871,8 @@ def _param_space(config: SweepConfig) -> dict:
 
     if config.search is None:
         return {"args": tune.grid_search(list(config.trials))}
-    hints = typing.get_type_hints(import_train().Args)
-    space = {k: _space_domain(k, hints[k], spec) for k, spec in config.search["space"].items()}
+    types = config.search["types"]
+    space = {k: _space_domain(k, types[k], spec) for k, spec in config.search["space"].items()}
     return {"args": {**config.args, **space}}
 
 

@@ -55,6 +55,7 @@ __all__ = [
     "main",
     "env_kwargs_of",
     "load_hyperparams",
+    "resolve_hyperparams",
     "parse_args",
     "StartupGate",
     "make_training_env",
@@ -267,6 +268,22 @@ def _algorithm_kwargs(algo: str, hp: dict, n_actions: int) -> dict:
                                     f"{noise!r}")  # fmt: skip
         kwargs["action_noise"] = kinds[noise](mean=np.zeros(n_actions), sigma=sigma)
     return kwargs
+
+
+def resolve_hyperparams(args: Args) -> tuple[dict, int, int]:
+    """``(hyperparameters, total_timesteps, n_envs)`` of ``args``: the ``--env-id`` entry of
+    the file with ``--hyperparams`` applied, checked as the algorithm takes it (unknown keys
+    rejected by name, ``normalize``, ``noise_type``), and the budget and robot count (the
+    fields, else the entry's ``n_timesteps`` / ``n_envs``). What :func:`main` trains with;
+    public for callers that judge arguments before anything runs (``agents.sweep``)."""
+    hp = load_hyperparams(args.algo, args.env_id, args.hyperparams_file, args.hyperparams)
+    _algorithm_kwargs(args.algo, hp, n_actions=3)
+    _normalize_kwargs(hp)
+    total_timesteps = int(args.total_timesteps or hp.get("n_timesteps", 0))
+    n_envs = int(args.n_envs or hp.get("n_envs", 1))
+    if total_timesteps < 1:
+        raise InvalidInputError("--total-timesteps: not given and no n_timesteps in the file")
+    return hp, total_timesteps, n_envs
 
 
 def check_args(args: Args) -> None:
@@ -646,11 +663,7 @@ def main(args: Args, callbacks=()) -> dict:
     scratch = env_kwargs["controller"] is None
     name = f"{args.algo}_{'scratch' if scratch else 'residual'}"
     gate = args.startup_gate and not scratch  # the gate concerns residuals on a base
-    hp = load_hyperparams(args.algo, args.env_id, args.hyperparams_file, args.hyperparams)
-    total_timesteps = int(args.total_timesteps or hp.get("n_timesteps", 0))
-    n_envs = int(args.n_envs or hp.get("n_envs", 1))
-    if total_timesteps < 1:
-        raise InvalidInputError("--total-timesteps: not given and no n_timesteps in the file")
+    hp, total_timesteps, n_envs = resolve_hyperparams(args)
     out = _run_folder(args, name)
     if args.resume is not None:
         _check_resumable(out, args.algo, env_kwargs)

@@ -4,8 +4,9 @@ Ray): wall-clock, CPU utilisation, and the k-machine estimate (README "Sweeps").
     python scripts/sweep_benchmark.py                          # 8 seeds x 200 k steps (long)
     python scripts/sweep_benchmark.py --seeds 4 --timesteps 20000 --out runs/sweep_bench
 
-Both sides run train.main with the same train.Args (the defaults, ``--timesteps``, one
-torch and one numba thread per run, as a trial with ``cpus_per_trial: 1``): the sequential
+Both sides run train.main with the same train.Args (``algo="ppo"`` with
+hyperparams/ppo.yml, the defaults otherwise, ``--timesteps``, one torch and one numba
+thread per run, as a trial with ``cpus_per_trial: 1``): the sequential
 side in this process, the sweep side as ``--seeds`` trials of a grid. CPU utilisation is
 CPU time / (wall-clock x cores): of the runs themselves (this process for the sequential
 side, the trials' worker processes for the sweep) and, for context, of the whole machine
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> dict:
     if out.exists():
         raise SystemExit(f"--out {str(out)!r} exists: give a new folder")
     cores = os.cpu_count()
-    fields = {"total_timesteps": args.timesteps}
+    fields = {"algo": "ppo", "total_timesteps": args.timesteps}
     report: dict = {"seeds": args.seeds, "timesteps": args.timesteps, "cores": cores}
 
     if not args.skip_sequential:

@@ -1,6 +1,6 @@
 # Every base controller under the PPO residual (and PPO from scratch), 3 seeds each:
-# 12 trials. Any train.Args field can be a grid axis or a list entry: once train.py has
-# --algo and --env-id, add e.g. `algo: [ppo, sac, td3]` or `env_id: [RRR3TrackAFCAIL-v0]`.
+# 12 trials. Any train.Args field (e.g. `algo: [ppo, sac, td3]`, `env_id: [RRR3TrackPID-v0]`)
+# or hyperparameter of the algorithm (e.g. `gamma: [0.95, 0.99]`) can be a grid axis.
 #   python scripts/sweep.py sweeps/bases_seeds.yaml
 name: bases_seeds
 storage_path: runs/sweeps

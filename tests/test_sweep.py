@@ -25,13 +25,16 @@ import yaml  # noqa: E402
 from conftest import ROOT, load_script  # noqa: E402
 
 from agents.sweep import load_config, read_log, run_sweep, trial_args  # noqa: E402
+from agents.training import resolve_hyperparams  # noqa: E402
 from rrr3_gym.errors import InvalidInputError  # noqa: E402
 
 train = load_script("train.py")
 
-TINY = dict(total_timesteps=4096, n_envs=4, n_steps=128, batch_size=128, n_epochs=2,
-            eval_freq=1024, checkpoint_freq=1024, eval_callback_episodes=1, eval_episodes=1,
-            held_out=[], tensorboard=False, plots=False)  # fmt: skip
+TINY_FIELDS = dict(total_timesteps=4096, n_envs=4, eval_freq=1024, checkpoint_freq=1024,
+                   eval_callback_episodes=1, eval_episodes=1, held_out=[], tensorboard=False,
+                   plots=False)  # fmt: skip
+TINY_PPO = dict(n_steps=128, batch_size=128, n_epochs=2)  # hyperparameters (hyperparams/ppo.yml)
+TINY = {**TINY_FIELDS, **TINY_PPO}  # a sweep config's args: fields and hyperparameters alike
 EVALUATIONS = [0, 1024, 2048, 3072, 4096]  # EvalCallbackFromStart: at 0, then every eval_freq
 
 
@@ -73,30 +76,51 @@ def check_finished_run(run_dir: Path, seed: int) -> None:
 
 def test_config_builds_train_args_generically(tmp_path):
     path = write_config(tmp_path, "grid", grid={"seed": [0, 1], "base": ["afcail", "pid"]},
-                        args={**TINY, "learning_rate": "3e-4"})  # fmt: skip
+                        args={**TINY, "learning_rate": "3e-4", "eval_seed": "7"})  # fmt: skip
     config = load_config(path)
     assert len(config.trials) == 4 and config.swept == ("seed", "base")
     assert {(t["seed"], t["base"]) for t in config.trials} == {(0, "afcail"), (0, "pid"),
                                                                 (1, "afcail"), (1, "pid")}  # fmt: skip
     args = trial_args(train, config.trials[3], tmp_path / "run", cpus=2)
-    # YAML's "3e-4" is a string and its lists are lists: the fields' types come back
-    expected = train.Args(**{**TINY, "held_out": (), "learning_rate": 3e-4, "seed": 1,
-                             "base": "pid", "out": str(tmp_path / "run"), "torch_threads": 2,
-                             "progress_bar": False})  # fmt: skip
+    # train.Args fields get their types back (YAML's lists are lists); the other keys are
+    # PPO's hyperparameters, given to train.Args as hyperparams (in YAML, as the file's)
+    expected = train.Args(**{**TINY_FIELDS, "held_out": (), "seed": 1, "base": "pid",
+                             "eval_seed": 7, "out": str(tmp_path / "run"), "torch_threads": 2,
+                             "progress_bar": False},
+                          hyperparams={**TINY_PPO, "learning_rate": "3e-4"})  # fmt: skip
     assert args == expected
+    hp, budget, n_envs = resolve_hyperparams(args)
+    assert (hp["learning_rate"], hp["n_steps"], hp["gamma"], budget, n_envs) == (3e-4, 128, 0.99, 4096, 4)  # fmt: skip
     assert config.experiment_path == str(tmp_path / "store" / "grid")
     listed = load_config(write_config(tmp_path, "list", trials=[{"seed": 5}, {"seed": 6, "gamma": 0.95}]))  # fmt: skip
     assert [t["seed"] for t in listed.trials] == [5, 6] and listed.trials[1]["gamma"] == 0.95
     assert listed.swept == ("seed", "gamma")
+    assert trial_args(train, listed.trials[1], "x").hyperparams == {**TINY_PPO, "gamma": 0.95}
+    # a grid over the algorithm: each trial's hyperparameters are judged with its own
+    # algorithm, so a PPO-only key is named for the SAC trial; one for both algorithms is fine
+    common = {**TINY_FIELDS, "batch_size": 64, "hyperparams": {"learning_rate": 1e-4}}
+    algos = load_config(write_config(tmp_path, "algos", args=common, grid={"algo": ["ppo", "sac"]}))  # fmt: skip
+    assert [trial_args(train, t, "x").hyperparams for t in algos.trials] == [
+        {"learning_rate": 1e-4, "batch_size": 64}] * 2  # fmt: skip
+    with pytest.raises(InvalidInputError, match=r"trial 1 \(algo 'sac'.*\['n_epochs'\] are not arguments of SAC"):  # fmt: skip
+        load_config(write_config(tmp_path, "algos", args=TINY, grid={"algo": ["ppo", "sac"]}))
+    # per-algorithm hyperparameters: a list of trials
+    per_algo = load_config(write_config(tmp_path, "algos", args=TINY_FIELDS, trials=[
+        {"algo": "ppo", "n_steps": 128}, {"algo": "sac", "learning_starts": 100}]))  # fmt: skip
+    assert per_algo.swept == ("algo", "n_steps", "learning_starts")
 
 
 @pytest.mark.parametrize(
     "sections, match",
     [
-        ({"grid": {"lr": [1e-3]}}, "unknown train.Args field 'lr'"),
+        ({"grid": {"lr": [1e-3]}}, r"hyperparameters \['lr'\] are not arguments of PPO"),
         ({"grid": {"out": ["x"]}}, "'out' is set by the sweep"),
-        ({"grid": {"base": ["mpc"]}}, "'base' must be one of"),
-        ({"grid": {"n_epochs": [2.5]}}, "'n_epochs' expects <class 'int'>"),
+        ({"grid": {"base": ["mpc"]}}, "--base must be 'task', 'none' or one of"),
+        ({"grid": {"algo": ["dqn"]}}, "'algo' must be one of"),
+        ({"grid": {"seed": [2.5]}}, "'seed' expects <class 'int'>"),
+        ({"grid": {"normalize": ["sometimes"]}}, "hyperparameter normalize must be"),
+        ({"args": {**TINY, "hyperparams": {"n_steps": 64}}}, "'n_steps' is both a key of its own"),
+        ({"args": {**TINY, "hyperparams": "n_steps 64"}}, "'hyperparams' must be a mapping"),
         ({"grid": {"held_out": [["gale"]]}}, "--held-out must be in"),
         ({"grid": {"seed": [0, 0]}}, "two trials have the same arguments"),
         ({"grid": {"seed": [0]}, "trials": [{"seed": 1}]}, "'seed' is both in 'grid'"),
@@ -108,8 +132,12 @@ def test_config_builds_train_args_generically(tmp_path):
         ({"search": {"space": {"gamma": {"uniform": [0.9, 0.99]}}, "seed": "x"}},
          "'seed' must be an int >= 0"),
         ({"search": {"space": {"seed": {"uniform": [1, 9]}}}}, "use randint"),
+        ({"search": {"space": {"gamma": {"randint": [0, 1]}}}}, "use uniform/loguniform"),
+        ({"search": {"space": {"lr": {"uniform": [0.1, 0.2]}}}}, r"\['lr'\] are not arguments"),
+        ({"search": {"space": {"algo": {"choice": ["ppo", "sac"]}}}},
+         r"point 1: \{'algo': 'sac'\}.*\['n_epochs'\] are not arguments of SAC"),
         ({"search": {"space": {"n_epochs": {"randint": [1, 9]}}}}, "'n_epochs' is both in 'args'"),
-        ({"search": {"space": {"net_arch": {"choice": [[64], [32]]}}}}, "choice takes scalars"),
+        ({"search": {"space": {"policy_kwargs": {"choice": [{"net_arch": [64]}, {}]}}}}, "choice takes scalars"),
         ({"search": {"space": {"gamma": {"uniform": [0.9, 0.99]}}}, "grid": {"seed": [0]}},
          "'search' excludes"),
         ({"search": {"space": {"gamma": {"uniform": [0.9, 0.99]}}}, "metric": "reward"},
@@ -132,7 +160,7 @@ def test_the_shipped_configs_load(path):
 
 def test_the_script_names_a_bad_config(tmp_path):
     script = load_script("scripts/sweep.py")
-    with pytest.raises(InvalidInputError, match="unknown train.Args field 'lr'"):
+    with pytest.raises(InvalidInputError, match=r"hyperparameters \['lr'\] are not arguments"):
         script.main([str(write_config(tmp_path, "bad", grid={"lr": [1e-3]}))])
     with pytest.raises(InvalidInputError, match="sweep config: no file"):
         script.main([str(tmp_path / "missing.yaml")])
@@ -170,22 +198,32 @@ def kill_when(condition, kill, timeout: float = 240.0) -> dict:
     return state
 
 
+def sweep_with_a_worker_killed(path: Path, trial: str) -> tuple[list[dict], int]:
+    """Run the sweep of ``path`` and SIGKILL the worker process of ``trial`` once it stored
+    its second checkpoint (1024, 2048 steps): the driver has had the first for a while
+    (Tune's result files reach the storage only every ~10 s; checkpoints at once). Returns
+    the summary rows and the killed process id."""
+    config = yaml.safe_load(path.read_text())
+    experiment = Path(config["storage_path"]) / config["name"]
+
+    def checkpointed():
+        stored = list((experiment / trial).glob("checkpoint_*/sweep_result.json"))
+        log = read_log(experiment / "runs" / trial)
+        return {"pid": log[0]["pid"]} if len(stored) >= 2 and log else None
+
+    killed = kill_when(checkpointed, lambda found: os.kill(found["pid"], signal.SIGKILL))
+    rows = run_sweep(path, verbose=0)
+    assert killed, f"{trial} finished before its worker could be killed"
+    return rows, killed["pid"]
+
+
 def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_path):
     # one sweep for both (Ray's start-up dominates): trial 0's worker process is killed
     # once its first checkpoint is stored; trial 1 runs undisturbed
     path = write_config(tmp_path, "seeds", grid={"seed": [0, 1]})
     experiment = tmp_path / "store" / "seeds"
 
-    def checkpointed():  # trial 0's worker stored its second checkpoint (1024, 2048 steps):
-        # the driver has had the first for a while (Tune's result files reach the storage
-        # only every ~10 s; checkpoints at once)
-        stored = list((experiment / "00000_seed=0").glob("checkpoint_*/sweep_result.json"))
-        log = read_log(experiment / "runs" / "00000_seed=0")
-        return {"pid": log[0]["pid"]} if len(stored) >= 2 and log else None
-
-    killed = kill_when(checkpointed, lambda found: os.kill(found["pid"], signal.SIGKILL))
-    rows = run_sweep(path, verbose=0)
-    assert killed, "trial 0 finished before its worker could be killed"
+    rows, killed = sweep_with_a_worker_killed(path, "00000_seed=0")
     assert sorted((r["trial"], r["status"], r["attempts"]) for r in rows) == [
         ("00000_seed=0", "finished", 2), ("00001_seed=1", "finished", 1)]  # fmt: skip
     summary = (experiment / "summary.csv").read_text().splitlines()
@@ -203,7 +241,7 @@ def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_
     # from a checkpoint at >= 1024 steps (its learning curve continued), finished once
     log = read_log(experiment / "runs" / "00000_seed=0")
     assert [e["event"] for e in log] == ["start", "restore", "finish"]
-    assert log[0]["pid"] == killed["pid"] != log[1]["pid"]
+    assert log[0]["pid"] == killed != log[1]["pid"]
     assert log[1]["timesteps"] >= 1024
 
     # the undisturbed trial: every evaluation reached Tune with the numbers EvalCallback
@@ -217,8 +255,9 @@ def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_
     assert [r["timesteps"] for r in reports] == EVALUATIONS
     assert [r["eval_reward_mean"] for r in reports] == means
     # and it is train.main itself: the same arguments outside Ray give the same policy
-    direct = train.main(train.Args(**{**TINY, "held_out": (), "seed": 1, "progress_bar": False,
-                                      "out": str(tmp_path / "direct")}))  # fmt: skip
+    direct = train.main(train.Args(**{**TINY_FIELDS, "held_out": (), "seed": 1,
+                                      "progress_bar": False, "out": str(tmp_path / "direct")},
+                                   hyperparams=TINY_PPO))  # fmt: skip
     swept = json.loads((run_dir / "comparison.json").read_text())
     for key in ("reward_mean", "rms_position_error_mm_mean", "peak_torque_nm_mean"):
         assert direct["ppo_residual"][key] == swept["ppo_residual"][key]
@@ -243,6 +282,58 @@ def test_a_search_with_optuna_and_asha(tmp_path):
         else:  # stopped at a rung (1024, 2048 env steps), no comparison
             assert row["status"] == "stopped" and row["timesteps"] in (1024, 2048)
             assert row["reward"] is None and row["run"] == ""
+
+
+def test_a_grid_over_the_algorithm_with_the_sac_worker_killed(tmp_path):
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    # PPO and SAC side by side: each trains with its own file's hyperparameters
+    # (hyperparams/<algo>.yml) and the sweep's learning_rate and batch_size, both of which
+    # either algorithm takes (a key only one takes belongs in a list of trials); the SAC
+    # trial's worker is killed once its second checkpoint is stored (1024, 2048 steps)
+    args = {**TINY_FIELDS, "total_timesteps": 3072, "checkpoint_freq": 3072,
+            "learning_rate": 1e-4, "batch_size": 64}  # fmt: skip
+    path = write_config(tmp_path, "algos", args=args, grid={"algo": ["ppo", "sac"]})
+    experiment = tmp_path / "store" / "algos"
+
+    rows, killed = sweep_with_a_worker_killed(path, "00001_algo=sac")
+    assert sorted((r["trial"], r["status"], r["attempts"]) for r in rows) == [
+        ("00000_algo=ppo", "finished", 1), ("00001_algo=sac", "finished", 2)]  # fmt: skip
+    curves = {}
+    for row in rows:
+        run_dir = experiment / row["run"]
+        saved = json.loads((run_dir / "args.json").read_text())
+        hp = saved["resolved_hyperparams"]
+        assert saved["algo"] == row["algo"]
+        assert (hp["learning_rate"], hp["batch_size"]) == (1e-4, 64)
+        comparison = json.loads((run_dir / "comparison.json").read_text())
+        trained = f"{row['algo']}_residual"
+        assert comparison["meta"]["trained"] == trained
+        assert row["reward"] == comparison[trained]["reward_mean"]
+        assert {f.name.split("_")[0] for f in (run_dir / "checkpoints").iterdir()} == {row["algo"]}
+        with np.load(run_dir / "eval" / "evaluations.npz") as evaluations:
+            assert evaluations["timesteps"].tolist() == [0, 1024, 2048, 3072]
+            curves[row["algo"]] = evaluations["results"].mean(axis=1).tolist()
+    # SAC is still in its warm-up (learning_starts 5000 in hyperparams/sac.yml): no update,
+    # its zeroed actor adds no torque, so every evaluation is the first one, AFCAIL alone
+    # (the comparison's model is then the initial policy: it tracks exactly as AFCAIL);
+    # PPO updates after its first rollout of 4 x 256 steps (the evaluation at 1024 comes
+    # at the rollout's last step, before the update; the later ones after it)
+    assert curves["sac"] == [curves["sac"][0]] * 4
+    assert curves["ppo"][0] == curves["ppo"][1] == curves["sac"][0] != curves["ppo"][2]
+    sac = json.loads((experiment / "runs" / "00001_algo=sac" / "comparison.json").read_text())
+    assert sac["sac_residual"]["rms_position_error_mm_mean"] == sac["afcail"]["rms_position_error_mm_mean"]  # fmt: skip
+    # the SAC trial was restored by a new worker from a checkpoint that holds its replay
+    # buffer: 4 robots x (steps / 4 - 1) vector steps (SB3 calls the callbacks of a vector
+    # step before it stores its transitions, so the checkpoint's own step is not in it, as
+    # with SB3's CheckpointCallback)
+    log = read_log(experiment / "runs" / "00001_algo=sac")
+    assert [e["event"] for e in log] == ["start", "restore", "finish"]
+    restored = log[1]["timesteps"]
+    assert log[0]["pid"] == killed != log[1]["pid"] and restored in (1024, 2048)
+    (buffer_file,) = experiment.glob(f"00001_algo=sac/checkpoint_*/checkpoints/sac_replay_buffer_{restored}_steps.pkl")  # fmt: skip
+    buffer = load_from_pkl(buffer_file)
+    assert (buffer.n_envs, buffer.pos, buffer.full) == (4, restored // 4 - 1, False)
 
 
 def test_two_trial_sweep_on_a_two_node_cluster(tmp_path):
