@@ -13,8 +13,9 @@ the config's keys generically: a field of ``train.Args`` (``seed``, ``base``, ``
 key is a hyperparameter of the trial's algorithm (``learning_rate``, ``gamma``,
 ``n_epochs``, ...: an entry of ``hyperparams/<algo>.yml``) and goes into ``Args.hyperparams``,
 overriding the file's value. Every trial is judged before Ray starts as ``train.main``
-judges it (``check_args``, the task, ``agents.training.resolve_hyperparams``): a key that
-is neither a field nor a hyperparameter of the trial's algorithm is an error naming it.
+judges it (``check_args``, the task, ``agents.training.resolve_hyperparams`` and
+``check_hyperparams``): a key that is neither a field nor a hyperparameter of the trial's
+algorithm is an error naming it.
 :class:`TuneReportCallback` reports each of the EvalCallback's evaluations to Tune
 (``eval_reward_mean`` ...) with a checkpoint (model + VecNormalize + the run folder's
 evaluation log and best model); the last report carries the comparison's metrics
@@ -242,15 +243,16 @@ def trial_args(train_module, fields: dict, run_dir: str | Path, cpus: int = 1):
 def _judged(train_module, fields: dict, cpus: int, where: str):
     """``(args, hyperparameters, total_timesteps)`` of a trial's ``fields``, judged as
     ``train.main`` judges them before it trains (``check_args``, the task, and
-    ``agents.training.resolve_hyperparams``: a hyperparameter the trial's algorithm does not
+    ``agents.training.check_hyperparams``: a hyperparameter the trial's algorithm does not
     take is an error naming it), before Ray starts."""
-    from agents.training import env_kwargs_of, resolve_hyperparams
+    from agents.training import check_hyperparams, env_kwargs_of, resolve_hyperparams
 
     args = trial_args(train_module, fields, "unused", cpus)
     try:
         train_module.check_args(copy.deepcopy(args))
         env_kwargs_of(args)
         hp, total_timesteps, _ = resolve_hyperparams(args)
+        check_hyperparams(args.algo, hp)
     except InvalidInputError as exc:
         raise InvalidInputError(
             f"sweep config {where} (algo {args.algo!r}; a key that is not a train.Args field is "

@@ -56,6 +56,7 @@ __all__ = [
     "env_kwargs_of",
     "load_hyperparams",
     "resolve_hyperparams",
+    "check_hyperparams",
     "parse_args",
     "StartupGate",
     "make_training_env",
@@ -272,18 +273,22 @@ def _algorithm_kwargs(algo: str, hp: dict, n_actions: int) -> dict:
 
 def resolve_hyperparams(args: Args) -> tuple[dict, int, int]:
     """``(hyperparameters, total_timesteps, n_envs)`` of ``args``: the ``--env-id`` entry of
-    the file with ``--hyperparams`` applied, checked as the algorithm takes it (unknown keys
-    rejected by name, ``normalize``, ``noise_type``), and the budget and robot count (the
-    fields, else the entry's ``n_timesteps`` / ``n_envs``). What :func:`main` trains with;
-    public for callers that judge arguments before anything runs (``agents.sweep``)."""
+    the file with ``--hyperparams`` applied, and the budget and robot count (the fields,
+    else the entry's ``n_timesteps`` / ``n_envs``): what :func:`main` trains with."""
     hp = load_hyperparams(args.algo, args.env_id, args.hyperparams_file, args.hyperparams)
-    _algorithm_kwargs(args.algo, hp, n_actions=3)
-    _normalize_kwargs(hp)
     total_timesteps = int(args.total_timesteps or hp.get("n_timesteps", 0))
     n_envs = int(args.n_envs or hp.get("n_envs", 1))
     if total_timesteps < 1:
         raise InvalidInputError("--total-timesteps: not given and no n_timesteps in the file")
     return hp, total_timesteps, n_envs
+
+
+def check_hyperparams(algo: str, hp: dict) -> None:
+    """Judge the hyperparameters ``hp`` of ``algo`` as :func:`main` does before it trains
+    (unknown keys rejected by name, ``normalize``, ``noise_type``): for callers that judge
+    arguments before anything runs (``agents.sweep``)."""
+    _algorithm_kwargs(algo, hp, n_actions=3)
+    _normalize_kwargs(hp)
 
 
 def check_args(args: Args) -> None:
