@@ -6,8 +6,8 @@ Ray): wall-clock, CPU utilisation, and the k-machine estimate (README "Sweeps").
 
 Both sides run train.main with the same train.Args (``algo="ppo"`` with
 hyperparams/ppo.yml, the defaults otherwise, ``--timesteps``, one torch and one numba
-thread per run, as a trial with ``cpus_per_trial: 1``): the sequential
-side in this process, the sweep side as ``--seeds`` trials of a grid. CPU utilisation is
+thread per run, as a trial with ``cpus_per_trial: 1``): the sequential side in this
+process, the sweep side as ``--seeds`` trials of a grid. CPU utilisation is
 CPU time / (wall-clock x cores): of the runs themselves (this process for the sequential
 side, the trials' worker processes for the sweep) and, for context, of the whole machine
 (/proc/stat: other users' load included).

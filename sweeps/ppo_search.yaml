@@ -1,8 +1,7 @@
 # A hyperparameter search: Optuna's TPE sampler proposes 16 PPO configurations (the keys of
 # space are PPO's hyperparameters, entries of hyperparams/ppo.yml: the sampled values
-# override the file's), ASHA stops
-# the weaker half at 25 k, 50 k and 100 k env steps (grace_period x reduction_factor^k);
-# the rest train for the full 200 k. The metric must be one reported at every evaluation.
+# override the file's), ASHA stops the weaker half at 25 k, 50 k and 100 k env steps
+# (grace_period x reduction_factor^k); the rest train for the full 200 k. The metric must be one reported at every evaluation.
 #   python scripts/sweep.py sweeps/ppo_search.yaml
 name: ppo_search
 storage_path: runs/sweeps

@@ -1,5 +1,6 @@
 # 8 PPO seeds of the residual policy on AFCAIL, 200 k env steps each (train.py's defaults
-# and hyperparams/ppo.yml otherwise): the sweep scripts/sweep_benchmark.py measures against 8 runs in a row.
+# and hyperparams/ppo.yml otherwise): the sweep scripts/sweep_benchmark.py measures
+# against 8 runs in a row.
 #   python scripts/sweep.py sweeps/ppo_seeds.yaml
 name: ppo_seeds
 storage_path: runs/sweeps     # a shared folder or a bucket URI on a cluster (--storage-path)
