@@ -8,6 +8,7 @@ by the assertions.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -148,6 +149,16 @@ def test_main_writes_the_figures_and_the_claims(results, tmp_path):
     assert len(payload["claims"]) == len(out["claims"]) and payload["metrics"]
     text = (tmp_path / "claims.md").read_text()
     assert "| C10a |" in text and "does not hold" in text and "![fig18_torques]" in text
+
+
+CLAIMS_SHA256 = "1b024c077c1dea26423bd296cfe4fc6fa5d04e03224327de9e2a0b1c13310e20"
+"""claims.json of ``scripts/reproduce.py`` (recorded before issue 12's refactor): bitwise."""
+
+
+def test_claims_json_is_bitwise_unchanged(results, tmp_path):
+    reproduce.main(reproduce.Args(out=tmp_path, figures=False), results=results)
+    digest = hashlib.sha256((tmp_path / "claims.json").read_bytes()).hexdigest()
+    assert digest == CLAIMS_SHA256
 
 
 def test_parse_args_reads_the_out_folder_and_the_figures_switch():
