@@ -1,7 +1,10 @@
-"""PID, AFC and AFCAIL controllers (batched, model-only).
+"""PID, AFC and AFCAIL controllers (batched, model-only), and the controller registry.
 
-Small stateful objects in the shape of stable-baselines3's ``ActionNoise``: ``reset(mask)``
-for per-episode state and a call on one measurement returning joint torques [Nm]::
+Each law is one module (:mod:`controllers.pid`, :mod:`controllers.afc`,
+:mod:`controllers.afcail`): its equations, its configuration, its compiled per-robot update
+and the batched object, a thin stateful wrapper around that update in the shape of
+stable-baselines3's ``ActionNoise``: ``reset(mask)`` for per-episode state and a call on
+one measurement returning joint torques [Nm]::
 
     tau = controller(t, theta, theta_dot, theta_ddot, tau_applied,
                      theta_d, theta_dot_d, theta_ddot_d, position_error=...)
@@ -9,14 +12,28 @@ for per-episode state and a call on one measurement returning joint torques [Nm]
 Every array is ``(3,)`` for one robot or ``(N, 3)`` for ``num_robots=N`` (state per robot).
 Gains and learning parameters are frozen dataclasses whose defaults are the paper's values
 (Section 4). :mod:`controllers.afc` documents how the AFC algebraic loop is broken,
-:mod:`controllers.afcail` how Eq. 13 is discretized.
+:mod:`controllers.afcail` how Eq. 13 is discretized. The contract of a controller and of a
+compiled law is in :mod:`controllers._base`; :func:`controllers.registry.register` makes a
+law module the env's ``controller=<name>``.
 """
 
+from controllers import afc as _afc_law
+from controllers import afcail as _afcail_law
+from controllers import pid as _pid_law
+from controllers import registry
+from controllers._base import CompiledController, Controller
 from controllers.afc import AFC, AFCConfig, loop_spectral_radius, proximal_link_inertia
 from controllers.afcail import AFCAIL, AFCAILConfig
 from controllers.pid import PID, PIDGains
 
+registry.register("pid", _pid_law)
+registry.register("afc", _afc_law)
+registry.register("afcail", _afcail_law)
+
 __all__ = [
+    "Controller",
+    "CompiledController",
+    "registry",
     "PID",
     "PIDGains",
     "AFC",

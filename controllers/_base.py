@@ -1,21 +1,38 @@
-"""Shared machinery of the batched controllers: shapes, validation, per-robot reset masks.
+"""The controller contract and the machinery shared by the batched controllers.
 
-Every controller works on ``num_robots`` robots at once (``None``: one robot, arrays of
-shape ``(3,)``; an int ``N``: arrays of shape ``(N, 3)``, a ``(3,)`` input is broadcast to
-every robot). State is kept per robot, so one object drives a batch of environments and
-``reset(mask)`` restarts only some of them (vector-env autoreset).
+**The contract** (:class:`Controller`, an abstract base in the manner of stable-baselines3's
+``ActionNoise``): an object with ``num_robots`` (``None``: one robot, arrays of shape
+``(3,)``; an int ``N``: arrays ``(N, 3)``, a ``(3,)`` input broadcast to every robot),
+``reset(mask=None)`` (per-episode state of the robots in ``mask``), ``diagnostics()`` (a
+dict of internal signals) and the call on one measurement::
+
+    tau = controller(t, theta, theta_dot, theta_ddot, tau_applied, theta_d, theta_dot_d,
+                     theta_ddot_d, position_error=..., pose=...)      # joint torques [Nm]
+
+Any object honouring it runs in :func:`rrr3_gym.closed_loop.run_closed_loop`.
+
+**A compiled law** (what ``controllers/pid.py``, ``afc.py``, ``afcail.py`` are, and what
+:func:`controllers.registry.register` takes): one module with a frozen config dataclass,
+the per-robot state layout (``rrr3_gym._layout.offsets``), ``pack(config, nominal)``,
+``reset(state, mask, config)`` and the compiled per-robot ``update``
+(:data:`controllers.registry.UPDATE_SIGNATURE`: scalars, 3-tuples of float64 and a row
+index, returning three torques [Nm] and a ``rrr3_gym._kernels`` status code). The env's
+frame kernel calls that update; the batched object is :class:`CompiledController`, a thin
+wrapper that owns the state array, validates the inputs and calls the same update (one
+compiled batch loop, :func:`controllers.registry.update_batch`). So the object API, the
+closed-loop runner and the env compute the same torques by one code path.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+from abc import ABC, abstractmethod
 
 import numpy as np
 
-from rrr3_gym.errors import InvalidInputError, InvalidParameterError
-
-# A (3,) per-joint value or an (N, 3) per-robot one; a scalar time or an (N,) per-robot one.
+from rrr3_gym._kernels import STATUS_OK
+from rrr3_gym.errors import DivergenceError, InvalidInputError, InvalidParameterError
 
 
 def check_positive_finite(name: str, value, unit: str, *, allow_zero: bool = False) -> float:
@@ -55,8 +72,31 @@ def check_joint_triple(name: str, value, unit: str) -> tuple[float, float, float
     return tuple(out)
 
 
-class BatchedController:
-    """Base class: shape handling for ``num_robots`` robots (see the module docstring)."""
+class Controller(ABC):
+    """The controller contract (module docstring). Subclass it (or just honour it) to bring
+    a controller of your own to :func:`rrr3_gym.closed_loop.run_closed_loop`."""
+
+    num_robots: int | None = None
+
+    @abstractmethod
+    def __call__(self, t, theta, theta_dot, theta_ddot, tau, theta_d, theta_dot_d,
+                 theta_ddot_d, *, position_error=None, pose=None) -> np.ndarray:  # fmt: skip
+        """Joint torques [Nm] for the measurement at time ``t`` [s]: joint angles [rad],
+        rates [rad/s], measured acceleration under ``tau`` [rad/s^2], the torque applied
+        during the previous sample ``tau`` [Nm], the joint reference (angles, rates,
+        accelerations), the Cartesian position error [m] and the measured pose (x, y, phi)."""
+
+    @abstractmethod
+    def reset(self, mask=None) -> None:
+        """Per-episode reset of the robots in ``mask`` (default: all)."""
+
+    def diagnostics(self) -> dict:
+        """Internal signals to record (none by default)."""
+        return {}
+
+
+class BatchedController(Controller):
+    """Shape handling for ``num_robots`` robots (see the module docstring)."""
 
     def __init__(self, num_robots: int | None) -> None:
         if num_robots is not None and (
@@ -149,3 +189,95 @@ class BatchedController:
 
     def _reset_time(self, mask: np.ndarray) -> None:
         self._t_prev[mask] = np.nan
+
+
+class CompiledController(BatchedController):
+    """The batched object of a compiled law (module docstring): owns the (n, STATE_SIZE)
+    state and the packed configuration, validates each measurement, then calls the law's
+    ``update`` for every robot. Subclasses set :attr:`law` (the law module) and build
+    ``self._cfg`` / ``self._config`` before calling :meth:`_init_state`."""
+
+    law = None
+    """The law module (``controllers.pid`` ...)."""
+
+    def _init_state(self) -> None:
+        from controllers.registry import token_of
+
+        self._token = token_of(self.law)
+        self._state = np.zeros((self._n, int(self.law.STATE_SIZE)))
+        self._torque = np.zeros((self._n, 3))
+        self._status = np.zeros(self._n, dtype=np.int64)
+
+    def reset(self, mask=None) -> None:
+        """Per-episode reset of the robots in ``mask`` (default: all)."""
+        m = self._mask(mask)
+        self.law.reset(self._state, m, self._config)
+        self._reset_time(m)
+
+    def __call__(
+        self,
+        t,
+        theta,
+        theta_dot,
+        theta_ddot,
+        tau,
+        theta_d,
+        theta_dot_d,
+        theta_ddot_d,
+        *,
+        position_error=None,
+        pose=None,
+    ) -> np.ndarray:
+        """Joint torques [Nm], shape :attr:`shape`, for the measurement at time ``t`` [s].
+
+        Args (each ``(3,)``, or ``(N, 3)`` for a batch; ``t`` a number or ``(N,)``):
+            theta, theta_dot: joint angles [rad] and rates [rad/s].
+            theta_ddot: joint accelerations measured under ``tau`` [rad/s^2].
+            tau: the torque applied during the previous sample [Nm] (zeros at first).
+            theta_d, theta_dot_d, theta_ddot_d: joint reference [rad, rad/s, rad/s^2].
+            position_error: Cartesian position error [m] (``()`` or ``(N,)``), required by
+                laws that use it (:attr:`needs_position_error`); else ignored (NaN is passed).
+            pose: the measured platform pose (x [m], y [m], phi [rad]), for laws that use
+                it; zeros if not given.
+        """
+        args = [
+            self._joint("theta", theta, "rad"),
+            self._joint("theta_dot", theta_dot, "rad/s"),
+            self._joint("theta_ddot", theta_ddot, "rad/s^2"),
+            self._joint("tau", tau, "Nm"),
+            np.zeros((self._n, 3)) if pose is None else self._joint("pose", pose, "m, m, rad"),
+            self._joint("theta_d", theta_d, "rad"),
+            self._joint("theta_dot_d", theta_dot_d, "rad/s"),
+            self._joint("theta_ddot_d", theta_ddot_d, "rad/s^2"),
+        ]
+        pe = self._position_error(position_error)
+        times = self._per_robot("t", t, "s")
+        self._time_step(times)
+        from controllers.registry import update_batch
+
+        update_batch(
+            self._token, self._cfg, self._state, np.ascontiguousarray(times),
+            *(np.ascontiguousarray(a) for a in args), pe, self._torque, self._status,
+        )  # fmt: skip
+        if np.any(self._status != STATUS_OK):
+            bad = int(np.argmax(self._status != STATUS_OK))
+            raise DivergenceError(
+                f"the state of {type(self).__name__} became non-finite for robot {bad}; the "
+                f"law diverged: {self.diagnostics()}"
+            )
+        return self._out(self._torque)
+
+    needs_position_error = False
+    """True: ``position_error`` is required (AFCAIL's stopping criterion)."""
+
+    def _position_error(self, position_error) -> np.ndarray:
+        if position_error is None:
+            if self.needs_position_error:
+                raise InvalidInputError(self._position_error_help)
+            return np.full(self._n, np.nan)
+        pe = self._per_robot("position_error", position_error, "m")
+        if np.any(pe < 0.0):
+            raise InvalidInputError(f"position_error must be >= 0 [m], got {pe.tolist()}")
+        return np.ascontiguousarray(pe)
+
+    _position_error_help = "position_error is required: the Cartesian position error [m]"

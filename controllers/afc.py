@@ -27,21 +27,34 @@ Choices the paper leaves open, made here and kept visible:
   about its motor axis, ``I_1 + m_1 (l_1/2)^2 = 0.04 + 3 * 0.2^2 = 0.16 kg m^2``, ignoring
   the closed chain (:func:`proximal_link_inertia`). The paper took its constant IN "from
   previous research" and does not print it.
+
+The law once (:mod:`controllers._base`): its configuration is the inner PID's gains and
+:class:`AFCConfig` (``pack((gains, config))``); the state row is PID's followed by IN, its
+initial value and the last estimated disturbance (``S_*``); :func:`update` is compiled and
+called by the env's frame kernel and by the batched :class:`AFC`.
 """
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from controllers._base import check_joint_triple
-from controllers.pid import PID, Measurement, PIDGains
+import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from controllers import pid as _pid
+from controllers._base import CompiledController, check_joint_triple
+from controllers.pid import PIDGains, pid_terms
+from rrr3_gym._kernels import STATUS_OK
+from rrr3_gym._layout import offsets
 from rrr3_gym._validate import as_batch, broadcast_batches
+from rrr3_gym.envs._control_kernels import JIT
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
 
-__all__ = ["AFCConfig", "AFC", "proximal_link_inertia", "loop_spectral_radius"]
+__all__ = ["AFCConfig", "AFC", "proximal_link_inertia", "loop_spectral_radius", "pack",
+           "reset", "update", "afc_torque"]  # fmt: skip
 
 
 def proximal_link_inertia(params) -> np.ndarray:
@@ -92,7 +105,103 @@ def loop_spectral_radius(inertia, mass_matrix) -> np.ndarray:
     return np.max(np.abs(np.linalg.eigvals(loop)), axis=-1).reshape(batch)[()]
 
 
-class AFC(PID):
+# --- layouts ------------------------------------------------------------------------------------
+CFG_SIZE = _pid.CFG_SIZE
+"""Configuration: the PID gains (``controllers.pid.C_*``)."""
+S_PID, S_IN, S_IN0, S_DISTURBANCE, S_LEARNING, STATE_SIZE = offsets(
+    pid=_pid.STATE_SIZE,  # the PID's row (controllers.pid.S_*)
+    inertia=3,  # current IN [kg m^2]
+    initial_inertia=3,  # IN at a reset [kg m^2]
+    disturbance=3,  # last estimated disturbance tau_d* [Nm]
+    learning=1,  # always 0 (AFC does not learn; AFCAIL's flag sits here too)
+)
+assert S_PID == 0  # pid_terms works on the start of the row
+
+INERTIA_SCALE = 1.0
+"""[kg m^2] scale of IN in the env's observation."""
+OBSERVATION = _pid.OBSERVATION + (
+    ("IN", S_IN, 3, INERTIA_SCALE, "kg m^2"),
+    ("learning", S_LEARNING, 1, 1.0, "-"),
+)
+ENV_OPTIONS = {"pid_gains": PIDGains, "afc_config": AFCConfig}
+"""The env keywords of this law's configuration (:func:`env_config`)."""
+
+
+def env_config(pid_gains: PIDGains, afc_config: AFCConfig):
+    """The ``config`` of :func:`pack` and :func:`reset` from the env's keywords."""
+    return (pid_gains, afc_config)
+
+
+def initial_inertia(config) -> tuple[float, float, float]:
+    """IN at a reset [kg m^2] from the env's config (the env writes it to ``S_IN0``)."""
+    return config[1].inertia
+
+
+def pack(config, nominal=None) -> np.ndarray:
+    """The configuration vector of ``config = (PIDGains, AFCConfig)``: the PID's (IN is
+    per-robot state, ``S_IN0``, set by the caller)."""
+    return _pid.pack(config[0])
+
+
+def reset(state: np.ndarray, mask: np.ndarray, config=None) -> None:
+    """Per-episode reset of the rows in ``mask``: the PID's, IN back to its initial value
+    (``S_IN0``), the estimated disturbance cleared."""
+    _pid.reset(state, mask)
+    state[mask, S_IN : S_IN + 3] = state[mask, S_IN0 : S_IN0 + 3]
+    state[mask, S_DISTURBANCE : S_DISTURBANCE + 3] = 0.0
+    state[mask, S_LEARNING] = 0.0
+
+
+@njit(**JIT)
+def afc_torque(st, i, u, theta_ddot, tau_prev):
+    """Eq. 11 with the one-sample delay: ``tau_PID + tau_applied,prev - IN theta_ddot``
+    [Nm] with robot i's current IN; the estimate tau_d* is kept in the row."""
+    d0 = tau_prev[0] - st[i, S_IN + 0] * theta_ddot[0]
+    d1 = tau_prev[1] - st[i, S_IN + 1] * theta_ddot[1]
+    d2 = tau_prev[2] - st[i, S_IN + 2] * theta_ddot[2]
+    st[i, S_DISTURBANCE + 0] = d0
+    st[i, S_DISTURBANCE + 1] = d1
+    st[i, S_DISTURBANCE + 2] = d2
+    return u[0] + d0, u[1] + d1, u[2] + d2
+
+
+@njit(**JIT)
+def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
+           theta_ddot_d, position_error):  # fmt: skip
+    """The AFC torque of robot i at time t [s] (module docstring; the contract's update)."""
+    u, _, _, _ = pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d)
+    o0, o1, o2 = afc_torque(st, i, u, theta_ddot, tau_prev)
+    return o0, o1, o2, STATUS_OK
+
+
+class InertiaController(CompiledController):
+    """What AFC and AFCAIL share as objects: IN per robot (``inertia=`` overrides the
+    config's), its diagnostics."""
+
+    def _set_initial_inertia(self, value) -> None:
+        arr = np.array(self._joint("inertia", value, "kg m^2"))
+        if np.any(arr <= 0.0):
+            raise InvalidInputError(f"inertia must be > 0 [kg m^2], got {arr.tolist()}")
+        self._state[:, S_IN0 : S_IN0 + 3] = arr
+        self._state[:, S_IN : S_IN + 3] = arr
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Current diagonal of IN [kg m^2], shape :attr:`shape`."""
+        return self._out(self._state[:, S_IN : S_IN + 3])
+
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        """PID signals plus ``IN`` [kg m^2] and ``estimated_disturbance`` tau_d* [Nm]."""
+        st = self._state
+        return {
+            "tau_pid": self._out(st[:, _pid.S_TAU_PID : _pid.S_TAU_PID + 3]),
+            "pid_integral": self._out(st[:, _pid.S_INTEGRAL : _pid.S_INTEGRAL + 3]),
+            "IN": self._out(st[:, S_IN : S_IN + 3]),
+            "estimated_disturbance": self._out(st[:, S_DISTURBANCE : S_DISTURBANCE + 3]),
+        }
+
+
+class AFC(InertiaController):
     """PID + Active Force Control with a constant estimated inertia (Eqs. 9-11, Fig. 4).
 
     ``afc(t, theta, theta_dot, theta_ddot, tau, theta_d, theta_dot_d, theta_ddot_d)`` ->
@@ -109,6 +218,8 @@ class AFC(PID):
             [kg m^2].
     """
 
+    law = None  # set below (this module)
+
     def __init__(
         self,
         gains: PIDGains | None = None,
@@ -117,38 +228,18 @@ class AFC(PID):
         num_robots: int | None = None,
         inertia=None,
     ) -> None:
-        super().__init__(gains, num_robots=num_robots)
-        if config is None:
-            config = AFCConfig()
+        super().__init__(num_robots)
+        gains = PIDGains() if gains is None else gains
+        if not isinstance(gains, PIDGains):
+            raise TypeError(f"gains must be a PIDGains, got {type(gains).__name__}")
+        config = AFCConfig() if config is None else config
         if not isinstance(config, AFCConfig):
             raise TypeError(f"config must be an AFCConfig, got {type(config).__name__}")
-        self.config = config
-        self._inertia = self._initial_inertia(config.inertia if inertia is None else inertia)
-        self._disturbance = np.zeros((self._n, 3))
+        self.gains, self.config = gains, config
+        self._config = (gains, config)
+        self._cfg = pack(self._config)
+        self._init_state()
+        self._set_initial_inertia(config.inertia if inertia is None else inertia)
 
-    def _initial_inertia(self, value) -> np.ndarray:
-        arr = np.array(self._joint("inertia", value, "kg m^2"))
-        if np.any(arr <= 0.0):
-            raise InvalidInputError(f"inertia must be > 0 [kg m^2], got {arr.tolist()}")
-        return arr
 
-    @property
-    def inertia(self) -> np.ndarray:
-        """Current diagonal of IN [kg m^2], shape :attr:`shape`."""
-        return self._out(self._inertia)
-
-    def reset(self, mask=None) -> None:
-        super().reset(mask)
-        self._disturbance[self._mask(mask)] = 0.0
-
-    def _command(self, m: Measurement) -> np.ndarray:
-        tau_pid = super()._command(m)
-        self._disturbance = m.tau - self._inertia * m.theta_ddot  # Eq. 11, one-sample delay
-        return tau_pid + self._disturbance
-
-    def diagnostics(self) -> dict[str, np.ndarray]:
-        """PID signals plus ``IN`` [kg m^2] and ``estimated_disturbance`` tau_d* [Nm]."""
-        out = super().diagnostics()
-        out["IN"] = self._out(self._inertia)
-        out["estimated_disturbance"] = self._out(self._disturbance)
-        return out
+AFC.law = sys.modules[__name__]

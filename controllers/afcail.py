@@ -48,27 +48,36 @@ at 0.24-4.4 s), 0.5 s and longer learn too slowly to stop within 5 s; an RMS goa
 stops on quiet intervals of the path and ends with 1.3 mm RMS error, hence the peak.
 
 IN over time is :attr:`AFCAIL.inertia`, whether it is learning :attr:`AFCAIL.learning`.
+
+The law once (:mod:`controllers._base`): configuration ``pack((gains, config))`` (``C_*``),
+the state row AFC's followed by the interval accumulators and the learning memory (``S_*``),
+the compiled :func:`update` called by the env's frame kernel and by the batched
+:class:`AFCAIL`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import numbers
+import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from controllers._base import (
-    BatchedController,
-    check_choice,
-    check_joint_triple,
-    check_positive_finite,
-)
-from controllers.afc import AFC
-from controllers.pid import Measurement, PIDGains
-from rrr3_gym.errors import DivergenceError, InvalidInputError, InvalidParameterError
+import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from controllers import afc as _afc
+from controllers import pid as _pid
+from controllers._base import check_choice, check_joint_triple, check_positive_finite
+from controllers.afc import InertiaController, afc_torque
+from controllers.pid import PIDGains, pid_terms
+from rrr3_gym._kernels import STATUS_DIVERGED, STATUS_OK
+from rrr3_gym._layout import offsets
+from rrr3_gym._validate import check_seed
+from rrr3_gym.envs._control_kernels import JIT
+from rrr3_gym.errors import InvalidParameterError
 
-__all__ = ["AFCAILConfig", "AFCAIL"]
+__all__ = ["AFCAILConfig", "AFCAIL", "pack", "reset", "update", "restore_inertia"]
 
 MODES = ("interval", "literal", "continuous")
 GOAL_MEASURES = ("position", "joint")
@@ -165,7 +174,225 @@ def _range(name: str, value) -> tuple[float, float]:
     return (lo, hi)
 
 
-class AFCAIL(AFC):
+# --- layouts ------------------------------------------------------------------------------------
+(C_PID, C_PHI, C_PSI, C_GAMMA, C_GOAL, C_MODE, C_INTERVAL, C_DESCENT, C_GOAL_MEASURE,
+ C_GOAL_STATISTIC, C_JOINT_GOAL, C_HAS_BOUNDS, C_LO, C_HI, CFG_SIZE) = offsets(
+    pid=_pid.CFG_SIZE,  # PIDGains (controllers.pid.C_*)
+    phi=1, psi=1, gamma=1,  # Eq. 13 learning gains
+    goal=1,  # [m]
+    mode=1,  # index in MODES
+    interval=1,  # [s]
+    descent=1,  # 1: IN moves down by the update (interval mode)
+    goal_measure=1,  # index in GOAL_MEASURES
+    goal_statistic=1,  # index in GOAL_STATISTICS
+    joint_goal=1,  # [rad]
+    has_bounds=1, lo=1, hi=1,  # projection of IN [kg m^2]
+)  # fmt: skip
+(S_AFC, S_UPDATES, S_ELAPSED, S_SQ_ERROR, S_GOAL_PEAK, S_GOAL_SQ, S_TE_SUM, S_TE_PREV,
+ S_HAS_PREV, S_ERR_INT, STATE_SIZE) = offsets(
+    afc=_afc.STATE_SIZE,  # AFC's row (controllers.afc.S_*: PID, IN, initial IN, tau_d*, learning)
+    updates=1,  # number of IN updates since construction
+    elapsed=1,  # [s] time in the current learning interval
+    sq_error=3,  # sum e^2 dt [rad^2 s]
+    goal_peak=1,  # max goal measure in the interval
+    goal_sq=1,  # sum measure^2 dt
+    te_sum=3,  # sum_j TE_j [rad]
+    te_prev=3,  # TE_{k-1} [rad]
+    has_prev=1,  # 1 when TE_{k-1} exists in this learning phase
+    err_int=3,  # literal/continuous: int e dt [rad s]
+)  # fmt: skip
+assert S_AFC == 0 and C_PID == 0  # AFC's and PID's helpers work on the start of the rows
+S_IN, S_IN0, S_LEARNING = _afc.S_IN, _afc.S_IN0, _afc.S_LEARNING
+
+OBSERVATION = _afc.OBSERVATION
+ENV_OPTIONS = {"pid_gains": PIDGains, "afcail_config": AFCAILConfig}
+"""The env keywords of this law's configuration (:func:`env_config`)."""
+
+
+def env_config(pid_gains: PIDGains, afcail_config: AFCAILConfig):
+    """The ``config`` of :func:`pack` and :func:`reset` from the env's keywords."""
+    return (pid_gains, afcail_config)
+
+
+LEARNS = True
+"""IN is learned: the env accepts ``keep_learned_inertia`` and ``initial_inertia="random"``."""
+
+
+def initial_inertia(config) -> tuple[float, float, float]:
+    """IN at a reset [kg m^2] from the env's config (the env writes it to ``S_IN0``)."""
+    return config[1].initial_inertia
+
+
+def random_range(config) -> tuple[float, float]:
+    """[kg m^2] range of ``initial_inertia="random"``."""
+    return config[1].random_range
+
+
+def keeps_learned_inertia(config) -> bool:
+    return config[1].keep_learned_inertia
+
+
+def with_keep_learned_inertia(config, value: bool):
+    """``config`` with ``keep_learned_inertia`` replaced (the env's keyword)."""
+    return (config[0], config[1].replace(keep_learned_inertia=value))
+
+
+def pack(config, nominal=None) -> np.ndarray:
+    """The configuration vector (``C_*``) of ``config = (PIDGains, AFCAILConfig)``."""
+    gains, c = config
+    cfg = np.zeros(CFG_SIZE)
+    cfg[C_PID : C_PID + _pid.CFG_SIZE] = _pid.pack(gains)
+    cfg[C_PHI], cfg[C_PSI], cfg[C_GAMMA] = c.phi, c.psi, c.gamma
+    cfg[C_GOAL] = c.goal
+    cfg[C_MODE] = MODES.index(c.mode)
+    cfg[C_INTERVAL] = c.interval
+    cfg[C_DESCENT] = 1.0 if c.descent else 0.0
+    cfg[C_GOAL_MEASURE] = GOAL_MEASURES.index(c.goal_measure)
+    cfg[C_GOAL_STATISTIC] = GOAL_STATISTICS.index(c.goal_statistic)
+    cfg[C_JOINT_GOAL] = c.joint_goal
+    if c.inertia_bounds is not None:
+        cfg[C_HAS_BOUNDS] = 1.0
+        cfg[C_LO], cfg[C_HI] = c.inertia_bounds
+    return cfg
+
+
+def reset(state: np.ndarray, mask: np.ndarray, config) -> None:
+    """Per-episode reset of the rows in ``mask``: AFC's (PID integral and clock, tau_d*),
+    interval accumulators and learning memory cleared, ``learning = 1``; IN back to its
+    initial value (``S_IN0``) unless ``config[1].keep_learned_inertia``. The update counter
+    is kept (it counts since construction)."""
+    keep = state[mask, S_IN : S_IN + 3].copy()
+    updates = state[mask, S_UPDATES].copy()
+    _afc.reset(state, mask)
+    state[mask, S_AFC + _afc.STATE_SIZE : STATE_SIZE] = 0.0
+    state[mask, S_UPDATES] = updates
+    if config[1].keep_learned_inertia:
+        state[mask, S_IN : S_IN + 3] = keep
+    state[mask, S_LEARNING] = 1.0
+
+
+def restore_inertia(state: np.ndarray, mask: np.ndarray) -> None:
+    """Forget the learned IN of the rows in ``mask``: back to ``S_IN0``, memory cleared."""
+    state[mask, S_IN : S_IN + 3] = state[mask, S_IN0 : S_IN0 + 3]
+    state[mask, S_TE_SUM : S_TE_SUM + 3] = 0.0
+    state[mask, S_TE_PREV : S_TE_PREV + 3] = 0.0
+    state[mask, S_HAS_PREV] = 0.0
+    state[mask, S_ERR_INT : S_ERR_INT + 3] = 0.0
+
+
+@njit(**JIT)
+def _clear_memory(st, i):
+    for j in range(3):
+        st[i, S_TE_SUM + j] = 0.0
+        st[i, S_TE_PREV + j] = 0.0
+        st[i, S_ERR_INT + j] = 0.0
+    st[i, S_HAS_PREV] = 0.0
+
+
+@njit(**JIT)
+def _project(cfg, st, i):
+    """Clip IN to the bounds; STATUS_DIVERGED if it became non-finite."""
+    if cfg[C_HAS_BOUNDS] != 0.0:
+        lo, hi = cfg[C_LO], cfg[C_HI]
+        for j in range(3):
+            v = st[i, S_IN + j]
+            # np.clip semantics: min(max(v, lo), hi), NaN stays NaN
+            if v < lo:
+                v = lo
+            if v > hi:
+                v = hi
+            st[i, S_IN + j] = v
+    for j in range(3):
+        if not math.isfinite(st[i, S_IN + j]):
+            return STATUS_DIVERGED
+    return STATUS_OK
+
+
+@njit(**JIT)
+def _learn_interval(cfg, st, i, dt, e, measure):
+    """Eq. 13 over learning intervals (``mode="interval"``, module docstring)."""
+    st[i, S_ELAPSED] += dt
+    st[i, S_SQ_ERROR + 0] += e[0] * e[0] * dt
+    st[i, S_SQ_ERROR + 1] += e[1] * e[1] * dt
+    st[i, S_SQ_ERROR + 2] += e[2] * e[2] * dt
+    m = measure if dt > 0.0 else 0.0
+    if m > st[i, S_GOAL_PEAK]:
+        st[i, S_GOAL_PEAK] = m
+    st[i, S_GOAL_SQ] += measure * measure * dt
+    if not (st[i, S_ELAPSED] >= cfg[C_INTERVAL] * (1.0 - 1e-9)):
+        return STATUS_OK
+    elapsed = st[i, S_ELAPSED]
+    if cfg[C_GOAL_STATISTIC] == 0.0:
+        stat = st[i, S_GOAL_PEAK]
+    else:
+        stat = math.sqrt(st[i, S_GOAL_SQ] / elapsed)
+    status = STATUS_OK
+    if stat <= cfg[C_GOAL]:
+        st[i, S_LEARNING] = 0.0
+        _clear_memory(st, i)
+    else:
+        for j in range(3):
+            te = math.sqrt(st[i, S_SQ_ERROR + j] / elapsed)  # TE_k [rad]
+            st[i, S_TE_SUM + j] += te
+            derivative = te - st[i, S_TE_PREV + j] if st[i, S_HAS_PREV] != 0.0 else 0.0
+            step = cfg[C_PHI] * te + cfg[C_PSI] * st[i, S_TE_SUM + j] + cfg[C_GAMMA] * derivative
+            if cfg[C_DESCENT] != 0.0:
+                st[i, S_IN + j] += -step
+            else:
+                st[i, S_IN + j] += step
+            st[i, S_TE_PREV + j] = te
+        st[i, S_HAS_PREV] = 1.0
+        st[i, S_LEARNING] = 1.0
+        st[i, S_UPDATES] += 1.0
+        status = _project(cfg, st, i)
+    st[i, S_ELAPSED] = 0.0
+    for j in range(3):
+        st[i, S_SQ_ERROR + j] = 0.0
+    st[i, S_GOAL_PEAK] = 0.0
+    st[i, S_GOAL_SQ] = 0.0
+    return status
+
+
+@njit(**JIT)
+def _learn_per_sample(cfg, st, i, dt, e, r, measure):
+    """``mode="literal"`` (Eq. 13 at every call, e = joint error, r = rate error) and
+    ``"continuous"`` (its rate x dt)."""
+    for j in range(3):
+        st[i, S_ERR_INT + j] += e[j] * dt
+    learn = measure > cfg[C_GOAL]
+    st[i, S_LEARNING] = 1.0 if learn else 0.0
+    # the first call after a reset has dt = 0: not a learning step in either mode
+    if not (learn and dt > 0.0):
+        return STATUS_OK
+    for j in range(3):
+        step = cfg[C_PHI] * e[j] + cfg[C_PSI] * st[i, S_ERR_INT + j] + cfg[C_GAMMA] * r[j]
+        if cfg[C_MODE] == 2.0:
+            step = step * dt
+        st[i, S_IN + j] += step
+    st[i, S_UPDATES] += 1.0
+    return _project(cfg, st, i)
+
+
+@njit(**JIT)
+def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
+           theta_ddot_d, position_error):  # fmt: skip
+    """Learn (Eq. 13) from the error at this sample, then the AFC torque with the updated
+    IN [Nm] (module docstring; the contract's update). STATUS_DIVERGED when the learned IN
+    became non-finite."""
+    u, e, r, dt = pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d)
+    if cfg[C_GOAL_MEASURE] == 1.0:
+        measure = max(abs(e[0]), abs(e[1]), abs(e[2])) / cfg[C_JOINT_GOAL] * cfg[C_GOAL]
+    else:
+        measure = position_error
+    if cfg[C_MODE] == 0.0:
+        status = _learn_interval(cfg, st, i, dt, e, measure)
+    else:
+        status = _learn_per_sample(cfg, st, i, dt, e, r, measure)
+    o0, o1, o2 = afc_torque(st, i, u, theta_ddot, tau_prev)
+    return o0, o1, o2, status
+
+
+class AFCAIL(InertiaController):
     """AFC whose IN is learned by Eq. 13 with a stopping criterion (module docstring).
 
     Args:
@@ -181,6 +408,13 @@ class AFCAIL(AFC):
     ``config.goal_measure == "position"``: the measured Cartesian position error at ``t``.
     """
 
+    law = None  # set below (this module)
+    _position_error_help = (
+        "position_error is required with goal_measure='position': pass the measured "
+        "Cartesian position error [m] (shape () or (N,)), or use "
+        "AFCAILConfig(goal_measure='joint')"
+    )
+
     def __init__(
         self,
         gains: PIDGains | None = None,
@@ -194,174 +428,54 @@ class AFCAIL(AFC):
             config = AFCAILConfig()
         if not isinstance(config, AFCAILConfig):
             raise TypeError(f"config must be an AFCAILConfig, got {type(config).__name__}")
-        # validated before the draw below uses them
-        n = BatchedController(num_robots)._n
+        super().__init__(num_robots)
+        gains = PIDGains() if gains is None else gains
+        if not isinstance(gains, PIDGains):
+            raise TypeError(f"gains must be a PIDGains, got {type(gains).__name__}")
         if isinstance(initial_inertia, str):
             if initial_inertia != "random":
                 raise InvalidParameterError(
                     "initial_inertia must be an array [kg m^2], None or 'random', "
                     f"got {initial_inertia!r}"
                 )
-            if seed is not None and (
-                isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0
-            ):
-                raise InvalidParameterError(f"seed must be None or an int >= 0, got {seed!r}")
+            seed = check_seed("seed", seed)
             rng = np.random.default_rng(seed)
-            initial_inertia = rng.uniform(*config.random_range, size=(n, 3))
+            initial_inertia = rng.uniform(*config.random_range, size=(self._n, 3))
             if num_robots is None:
                 initial_inertia = initial_inertia[0]
         elif seed is not None:
             raise InvalidParameterError("seed is only used with initial_inertia='random'")
-        initial = config.initial_inertia if initial_inertia is None else initial_inertia
-        super().__init__(gains, num_robots=num_robots, inertia=initial)
-        self.config = config
-        self.initial_inertia = self._out(self._inertia)
-        self._initial = self._inertia.copy()
-        self._learning = np.ones(self._n, dtype=bool)
-        self._updates = np.zeros(self._n, dtype=np.int64)
-        # interval accumulators (cleared at the end of each learning interval)
-        self._elapsed = np.zeros(self._n)  # [s] time in the current interval
-        self._sq_error = np.zeros((self._n, 3))  # sum e^2 dt [rad^2 s]
-        self._goal_peak = np.zeros(self._n)  # max goal measure in the interval
-        self._goal_sq = np.zeros(self._n)  # sum measure^2 dt
-        # memory of Eq. 13's integral and derivative terms
-        self._te_sum = np.zeros((self._n, 3))  # interval mode: sum_j TE_j [rad]
-        self._te_prev = np.zeros((self._n, 3))
-        self._has_prev = np.zeros(self._n, dtype=bool)
-        self._error_integral = np.zeros((self._n, 3))  # literal: int e dt [rad s]
-
-    # --- state ------------------------------------------------------------------------------
+        self.gains, self.config = gains, config
+        self.needs_position_error = config.goal_measure == "position"
+        self._config = (gains, config)
+        self._cfg = pack(self._config)
+        self._init_state()
+        self._set_initial_inertia(
+            config.initial_inertia if initial_inertia is None else initial_inertia
+        )
+        self._state[:, S_LEARNING] = 1.0
+        self.initial_inertia = self.inertia
 
     @property
     def learning(self):
         """Whether IN is being learned (per robot; a bool for one robot)."""
-        return self._out_robot(self._learning)
+        return self._out_robot(self._state[:, S_LEARNING] != 0.0)
 
     @property
     def updates(self):
         """Number of IN updates since construction (interval mode: learning intervals k)."""
-        return self._out_robot(self._updates)
-
-    def reset(self, mask=None) -> None:
-        """Per-episode reset of the robots in ``mask``: PID integral, interval accumulators,
-        learning memory, ``learning = True``; IN back to its initial value unless
-        ``config.keep_learned_inertia``."""
-        super().reset(mask)
-        m = self._mask(mask)
-        if not self.config.keep_learned_inertia:
-            self._inertia[m] = self._initial[m]
-        self._learning[m] = True
-        self._clear_interval(m)
-        self._clear_memory(m)
+        return self._out_robot(self._state[:, S_UPDATES].astype(np.int64))
 
     def reset_learning(self, mask=None) -> None:
         """Forget the learned IN of the robots in ``mask``: back to the initial values."""
-        m = self._mask(mask)
-        self._inertia[m] = self._initial[m]
-        self._clear_memory(m)
-
-    def _clear_interval(self, m: np.ndarray) -> None:
-        self._elapsed[m] = 0.0
-        self._sq_error[m] = 0.0
-        self._goal_peak[m] = 0.0
-        self._goal_sq[m] = 0.0
-
-    def _clear_memory(self, m: np.ndarray) -> None:
-        """Integral/derivative memory of Eq. 13 (cleared when learning stops or restarts)."""
-        self._te_sum[m] = 0.0
-        self._te_prev[m] = 0.0
-        self._has_prev[m] = False
-        self._error_integral[m] = 0.0
-
-    # --- the call ---------------------------------------------------------------------------
-
-    def _command(self, m: Measurement) -> np.ndarray:
-        """Learn (Eq. 13) from the error at this sample, then the AFC torque with the
-        updated IN [Nm]."""
-        measure = self._goal_measure(m.error, m.position_error)
-        if self.config.mode == "interval":
-            self._learn_interval(m.dt, m.error, measure)
-        else:
-            self._learn_per_sample(m.dt, m.error, m.rate_error, measure)
-        return super()._command(m)
-
-    def _goal_measure(self, error: np.ndarray, position_error) -> np.ndarray:
-        """(n,) error compared with the goal, in the goal's unit (m, or rad)."""
-        if self.config.goal_measure == "joint":
-            return np.max(np.abs(error), axis=1) / self.config.joint_goal * self.config.goal
-        if position_error is None:
-            raise InvalidInputError(
-                "position_error is required with goal_measure='position': pass the measured "
-                "Cartesian position error [m] (shape () or (N,)), or use "
-                "AFCAILConfig(goal_measure='joint')"
-            )
-        pe = self._per_robot("position_error", position_error, "m")
-        if np.any(pe < 0.0):
-            raise InvalidInputError(f"position_error must be >= 0 [m], got {pe.tolist()}")
-        return pe
-
-    def _learn_interval(self, dt: np.ndarray, error: np.ndarray, measure: np.ndarray) -> None:
-        cfg = self.config
-        self._elapsed += dt
-        self._sq_error += error**2 * dt[:, None]
-        self._goal_peak = np.maximum(self._goal_peak, np.where(dt > 0.0, measure, 0.0))
-        self._goal_sq += measure**2 * dt
-        closing = self._elapsed >= cfg.interval * (1.0 - 1e-9)
-        if not np.any(closing):
-            return
-        elapsed = self._elapsed[closing]
-        te = np.sqrt(self._sq_error[closing] / elapsed[:, None])  # TE_k [rad]
-        if cfg.goal_statistic == "peak":
-            stat = self._goal_peak[closing]
-        else:
-            stat = np.sqrt(self._goal_sq[closing] / elapsed)
-        within = stat <= cfg.goal
-        idx = np.flatnonzero(closing)
-        stop, learn = idx[within], idx[~within]
-        self._learning[stop] = False
-        self._clear_memory(stop)
-        if learn.size:
-            te_learn = te[~within]
-            self._te_sum[learn] += te_learn
-            derivative = np.where(self._has_prev[learn, None], te_learn - self._te_prev[learn], 0.0)
-            step = cfg.phi * te_learn + cfg.psi * self._te_sum[learn] + cfg.gamma * derivative
-            self._inertia[learn] += -step if cfg.descent else step
-            self._te_prev[learn] = te_learn
-            self._has_prev[learn] = True
-            self._learning[learn] = True
-            self._updates[learn] += 1
-            self._project(learn)
-        self._clear_interval(closing)
-
-    def _learn_per_sample(self, dt, error, rate_error, measure) -> None:
-        """``mode="literal"``: IN += phi e + psi int e dt + Gamma de/dt at every call (Eq. 13
-        as printed, k = sample); ``"continuous"``: the same rate times dt."""
-        cfg = self.config
-        self._error_integral += error * dt[:, None]
-        learn = measure > cfg.goal
-        self._learning = learn
-        step = cfg.phi * error + cfg.psi * self._error_integral + cfg.gamma * rate_error
-        if cfg.mode == "continuous":
-            step = step * dt[:, None]
-        # The first call after a reset has dt = 0; it is not a learning step in either mode.
-        active = learn & (dt > 0.0)
-        self._inertia[active] += step[active]
-        self._updates[active] += 1
-        self._project(np.flatnonzero(active))
-
-    def _project(self, idx: np.ndarray) -> None:
-        if self.config.inertia_bounds is not None and idx.size:
-            lo, hi = self.config.inertia_bounds
-            self._inertia[idx] = np.clip(self._inertia[idx], lo, hi)
-        if not np.all(np.isfinite(self._inertia[idx])):
-            raise DivergenceError(
-                "the learned IN became non-finite; the learning law diverged "
-                f"(mode={self.config.mode!r}): IN = {self._inertia[idx].tolist()}"
-            )
+        restore_inertia(self._state, self._mask(mask))
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """AFC signals plus ``learning`` (bool) and ``learning_updates`` (count)."""
         out = super().diagnostics()
-        out["learning"] = self._out_robot(self._learning)
-        out["learning_updates"] = self._out_robot(self._updates)
+        out["learning"] = self.learning
+        out["learning_updates"] = self.updates
         return out
+
+
+AFCAIL.law = sys.modules[__name__]

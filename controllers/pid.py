@@ -1,35 +1,36 @@
-"""Independent joint PID (paper, Section 3.1 and Fig. 3; gains of Section 4)."""
+"""Independent joint PID (paper, Section 3.1 and Fig. 3; gains of Section 4).
+
+The law, per joint, on ``e = theta_d - theta`` wrapped to [-pi, pi) (a reference from
+inverse kinematics lives in (-pi, pi], a motor angle is continuous)::
+
+    tau_PID = Kp e + Ki int_0^t e dt + Kd (theta_dot_d - theta_dot)      [Nm]
+
+The derivative uses the measured velocity error (no differentiation of a sampled signal);
+the integral is the rectangle rule over the times of successive calls, ``I += e dt`` with
+``dt`` the time since the previous call (0 on the first call after a reset: nothing is
+added then).
+
+This module is the law once (the contract of :mod:`controllers._base`): :class:`PIDGains`,
+the state layout ``S_*``, :func:`pack`, :func:`reset`, the compiled :func:`update` (used by
+the env's frame kernel and by the batched :class:`PID`), and :func:`pid_terms`, the part
+AFC and AFCAIL build on.
+"""
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
-from controllers._base import BatchedController, check_positive_finite
-from rrr3_gym.closed_loop import wrap_angle
+import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from controllers._base import CompiledController, check_positive_finite
+from rrr3_gym._kernels import STATUS_OK
+from rrr3_gym._layout import offsets
+from rrr3_gym.envs._control_kernels import JIT, wrap
 
-__all__ = ["PIDGains", "PID", "Measurement"]
-
-
-class Measurement(NamedTuple):
-    """One validated sample, every array (n, 3) per robot (see :meth:`PID.__call__`)."""
-
-    dt: np.ndarray
-    """(n,) time since the robot's previous sample [s] (0 on the first after a reset)."""
-    error: np.ndarray
-    """theta_d - theta, wrapped to [-pi, pi) [rad]."""
-    rate_error: np.ndarray
-    """theta_dot_d - theta_dot [rad/s]."""
-    theta_ddot: np.ndarray
-    """measured joint acceleration [rad/s^2]."""
-    tau: np.ndarray
-    """torque applied during the previous sample [Nm]."""
-    theta_ddot_d: np.ndarray
-    """reference joint acceleration [rad/s^2]."""
-    position_error: object
-    """as given by the caller (None, a number or (n,)) [m]."""
+__all__ = ["PIDGains", "PID", "pack", "reset", "update", "pid_terms"]
 
 
 @dataclass(frozen=True)
@@ -50,14 +51,70 @@ class PIDGains:
             )
 
 
-class PID(BatchedController):
-    """Joint-space PID on ``e = theta_d - theta`` (wrapped to [-pi, pi))::
+# --- layouts ------------------------------------------------------------------------------------
+C_KP, C_KI, C_KD, CFG_SIZE = offsets(kp=1, ki=1, kd=1)
+"""Configuration: the gains [Nm/rad, Nm/(rad s), Nm s/rad]."""
+S_INTEGRAL, S_T_PREV, S_HAS_T, S_TAU_PID, STATE_SIZE = offsets(
+    integral=3,  # int e dt [rad s]
+    t_prev=1,  # time of the previous call [s]
+    has_t=1,  # 1 once called since the last reset
+    tau_pid=3,  # last PID torque [Nm]
+)
 
-        tau_PID = Kp e + Ki int_0^t e dt + Kd (theta_dot_d - theta_dot)      [Nm]
+INTEGRAL_SCALE = 0.01
+"""[rad s] scale of the integral in the env's observation."""
+OBSERVATION = (("pid_integral", S_INTEGRAL, 3, INTEGRAL_SCALE, "rad s"),)
+"""The env's observation entries of this law (after the 23 base entries)."""
+ENV_OPTIONS = {"pid_gains": PIDGains}
+"""The env keyword of this law's configuration."""
 
-    The derivative uses the measured velocity error (no differentiation of a sampled signal);
-    the integral is the rectangle rule over the times of successive calls (nothing is added on
-    the first call after a reset).
+
+def pack(config: PIDGains, nominal=None) -> np.ndarray:
+    """The configuration vector (``C_*``) of ``config``; PID needs no model (``nominal``)."""
+    cfg = np.zeros(CFG_SIZE)
+    cfg[C_KP], cfg[C_KI], cfg[C_KD] = config.kp, config.ki, config.kd
+    return cfg
+
+
+def reset(state: np.ndarray, mask: np.ndarray, config=None) -> None:
+    """Per-episode reset of the rows in ``mask``: integral, clock and last torque cleared."""
+    state[mask, :STATE_SIZE] = 0.0
+
+
+@njit(**JIT)
+def pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d):
+    """Advance robot i's clock and integral; returns ``(u, e, r, dt)``: the PID torque u
+    [Nm], the wrapped joint error e [rad], the rate error r [rad/s] (3-tuples) and the time
+    since the previous call dt [s]. Used at the start of every state row (S_* offsets)."""
+    dt = t - st[i, S_T_PREV] if st[i, S_HAS_T] != 0.0 else 0.0
+    st[i, S_T_PREV] = t
+    st[i, S_HAS_T] = 1.0
+    e = (wrap(theta_d[0] - theta[0]), wrap(theta_d[1] - theta[1]), wrap(theta_d[2] - theta[2]))
+    r = (theta_dot_d[0] - theta_dot[0], theta_dot_d[1] - theta_dot[1],
+         theta_dot_d[2] - theta_dot[2])  # fmt: skip
+    st[i, S_INTEGRAL + 0] += e[0] * dt
+    st[i, S_INTEGRAL + 1] += e[1] * dt
+    st[i, S_INTEGRAL + 2] += e[2] * dt
+    kp, ki, kd = cfg[C_KP], cfg[C_KI], cfg[C_KD]
+    u0 = kp * e[0] + ki * st[i, S_INTEGRAL + 0] + kd * r[0]
+    u1 = kp * e[1] + ki * st[i, S_INTEGRAL + 1] + kd * r[1]
+    u2 = kp * e[2] + ki * st[i, S_INTEGRAL + 2] + kd * r[2]
+    st[i, S_TAU_PID + 0] = u0
+    st[i, S_TAU_PID + 1] = u1
+    st[i, S_TAU_PID + 2] = u2
+    return (u0, u1, u2), e, r, dt
+
+
+@njit(**JIT)
+def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
+           theta_ddot_d, position_error):  # fmt: skip
+    """The PID torque of robot i at time t [s] (module docstring; the contract's update)."""
+    u, _, _, _ = pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d)
+    return u[0], u[1], u[2], STATUS_OK
+
+
+class PID(CompiledController):
+    """Joint-space PID (module docstring), batched.
 
     Args:
         gains: :class:`PIDGains` (paper's values by default).
@@ -65,11 +122,12 @@ class PID(BatchedController):
             (``(N, 3)``; ``(3,)`` inputs are broadcast).
 
     Calling it: ``pid(t, theta, theta_dot, theta_ddot, tau, theta_d, theta_dot_d,
-    theta_ddot_d)`` -> joint torques [Nm]. Every controller of this package takes the same
-    measurement (time [s], joint angles [rad], rates [rad/s], measured acceleration
-    [rad/s^2], last applied torque [Nm], and the joint reference); PID ignores the measured
-    acceleration, the applied torque and the reference acceleration.
+    theta_ddot_d)`` -> joint torques [Nm] (:meth:`CompiledController.__call__`). Every
+    controller of this package takes the same measurement; PID ignores the measured
+    acceleration, the applied torque, the reference acceleration and the pose.
     """
+
+    law = None  # set below (this module)
 
     def __init__(self, gains: PIDGains | None = None, *, num_robots: int | None = None) -> None:
         super().__init__(num_robots)
@@ -78,61 +136,16 @@ class PID(BatchedController):
         if not isinstance(gains, PIDGains):
             raise TypeError(f"gains must be a PIDGains, got {type(gains).__name__}")
         self.gains = gains
-        self._integral = np.zeros((self._n, 3))  # int e dt [rad s]
-        self._tau = np.zeros((self._n, 3))
-
-    def reset(self, mask=None) -> None:
-        """Clear the integral of the robots in ``mask`` (default: all)."""
-        m = self._mask(mask)
-        self._integral[m] = 0.0
-        self._tau[m] = 0.0
-        self._reset_time(m)
-
-    def __call__(
-        self,
-        t,
-        theta,
-        theta_dot,
-        theta_ddot,
-        tau,
-        theta_d,
-        theta_dot_d,
-        theta_ddot_d,
-        *,
-        position_error=None,
-    ) -> np.ndarray:
-        """Joint torques [Nm], shape :attr:`shape`, for the measurement at time ``t`` [s].
-
-        Args (each ``(3,)``, or ``(N, 3)`` for a batch; ``t`` a number or ``(N,)``):
-            theta, theta_dot: joint angles [rad] and rates [rad/s].
-            theta_ddot: joint accelerations measured under ``tau`` [rad/s^2].
-            tau: the torque applied during the previous sample [Nm] (zeros at first).
-            theta_d, theta_dot_d, theta_ddot_d: joint reference [rad, rad/s, rad/s^2].
-            position_error: Cartesian position error [m] (``()`` or ``(N,)``), used by
-                AFCAIL's stopping criterion; accepted and ignored by PID and AFC.
-        """
-        error = self._joint("theta_d", theta_d, "rad") - self._joint("theta", theta, "rad")
-        m = Measurement(
-            dt=self._time_step(t),
-            # A reference from inverse kinematics lives in (-pi, pi], a motor angle is
-            # continuous: the error is wrapped to [-pi, pi).
-            error=wrap_angle(error),
-            rate_error=self._joint("theta_dot_d", theta_dot_d, "rad/s")
-            - self._joint("theta_dot", theta_dot, "rad/s"),
-            theta_ddot=self._joint("theta_ddot", theta_ddot, "rad/s^2"),
-            tau=self._joint("tau", tau, "Nm"),
-            theta_ddot_d=self._joint("theta_ddot_d", theta_ddot_d, "rad/s^2"),
-            position_error=position_error,
-        )
-        return self._out(self._command(m))
-
-    def _command(self, m: Measurement) -> np.ndarray:
-        """tau_PID (n, 3) [Nm]; advances the integral."""
-        self._integral += m.error * m.dt[:, None]
-        g = self.gains
-        self._tau = g.kp * m.error + g.ki * self._integral + g.kd * m.rate_error
-        return self._tau
+        self._config = gains
+        self._cfg = pack(gains)
+        self._init_state()
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """Internal signals to record: ``tau_pid`` [Nm] and ``pid_integral`` [rad s]."""
-        return {"tau_pid": self._out(self._tau), "pid_integral": self._out(self._integral)}
+        return {
+            "tau_pid": self._out(self._state[:, S_TAU_PID : S_TAU_PID + 3]),
+            "pid_integral": self._out(self._state[:, S_INTEGRAL : S_INTEGRAL + 3]),
+        }
+
+
+PID.law = sys.modules[__name__]

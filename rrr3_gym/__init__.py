@@ -32,31 +32,47 @@ __all__ = [
 __version__ = "0.1.0"
 
 
-TASKS = {None: "RRR3Track-v0", "pid": "RRR3TrackPID-v0", "afc": "RRR3TrackAFC-v0",
-         "afcail": "RRR3TrackAFCAIL-v0"}
-"""Registered id of each task: the torque action (``None``) and a residual on each base
-controller. Each id has fixed spaces (its controller is part of the registration)."""
+TASKS: dict = {}
+"""Registered gym id of each task: the torque action (``None``: ``RRR3Track-v0``) and a
+residual on each registered base controller (``"afcail"`` -> ``RRR3TrackAFCAIL-v0``),
+generated from :mod:`controllers.registry` (a law registered later gets its id then). Each
+id has fixed spaces (its controller is part of the registration)."""
 
 
-def _register_envs() -> None:
-    """One id per task (:data:`TASKS`), each with its native batched form for
+def task_id(controller: str | None) -> str:
+    """The gym id of ``controller``'s task: ``RRR3Track<NAME>-v0`` (``RRR3Track-v0`` for
+    None)."""
+    return "RRR3Track-v0" if controller is None else f"RRR3Track{controller.upper()}-v0"
+
+
+def _register_task(controller: str | None) -> None:
+    """Register ``controller``'s id (:data:`TASKS`), with its native batched form for
     ``gym.make_vec``."""
     from gymnasium.envs.registration import register, registry
 
-    for controller, env_id in TASKS.items():
-        if env_id in registry:  # importlib.reload must not warn about re-registration
-            continue
-        register(
-            id=env_id,
-            entry_point="rrr3_gym.envs.rrr3_track:RRR3TrackEnv",
-            vector_entry_point="rrr3_gym.envs.vector:RRR3TrackVectorEnv",
-            # one 5 s period of the paper's path at frame_skip = 10, dt = 1 ms
-            max_episode_steps=500,
-            # the env enforces reset-before-step itself, raising ResetNeededError (a
-            # ValueError and a gymnasium ResetNeeded) instead of the wrapper's plain ResetNeeded
-            order_enforce=False,
-            kwargs={} if controller is None else {"controller": controller},
-        )
+    env_id = task_id(controller)
+    TASKS[controller] = env_id
+    if env_id in registry:  # importlib.reload must not warn about re-registration
+        return
+    register(
+        id=env_id,
+        entry_point="rrr3_gym.envs.rrr3_track:RRR3TrackEnv",
+        vector_entry_point="rrr3_gym.envs.vector:RRR3TrackVectorEnv",
+        # one 5 s period of the paper's path at frame_skip = 10, dt = 1 ms
+        max_episode_steps=500,
+        # the env enforces reset-before-step itself, raising ResetNeededError (a
+        # ValueError and a gymnasium ResetNeeded) instead of the wrapper's plain ResetNeeded
+        order_enforce=False,
+        kwargs={} if controller is None else {"controller": controller},
+    )
+
+
+def _register_envs() -> None:
+    """One id per task: the torque action, then every registered law (now and later)."""
+    from controllers import registry
+
+    _register_task(None)
+    registry.on_register(_register_task)
 
 
 _register_envs()

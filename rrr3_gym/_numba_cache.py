@@ -16,15 +16,22 @@ from pathlib import Path
 import numba
 
 _KERNEL_FILES = ("_kernels.py", "envs/_control_kernels.py", "envs/_frame_kernel.py")
+"""Kernel files of this package; every ``controllers/*.py`` (the compiled laws and their
+dispatch) is hashed too (:func:`kernel_files`)."""
+
+
+def kernel_files() -> list[Path]:
+    here = Path(__file__).resolve().parent
+    laws = sorted((here.parent / "controllers").glob("*.py"))
+    return [here / name for name in _KERNEL_FILES] + laws
 
 
 def _configure() -> None:
     if os.environ.get("NUMBA_CACHE_DIR"):
         return
-    here = Path(__file__).resolve().parent
     digest = hashlib.sha1()
-    for name in _KERNEL_FILES:
-        digest.update((here / name).read_bytes())
+    for path in kernel_files():
+        digest.update(path.read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     numba.config.CACHE_DIR = str(base / "rrr3_gym" / f"numba-{digest.hexdigest()[:16]}")
 

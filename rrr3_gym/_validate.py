@@ -3,6 +3,8 @@ expected shape, so every entry point reports bad input the same way."""
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
@@ -66,3 +68,37 @@ def triple_batches(**named):
         {name: as_batch(name, value, (3,)) for name, value in named.items()},
         [(3,)] * len(named),
     )
+
+
+# --- scalars: the one policy (bool is not a number; numpy scalars are) ---------------------------
+
+
+def is_real(value) -> bool:
+    """A real number (int, float, numpy scalar), not a bool."""
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Real)
+
+
+def is_int(value) -> bool:
+    """An integer (int, numpy integer), not a bool."""
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Integral)
+
+
+def check_int(name: str, value, lo: int | None = None, hi: int | None = None, *,
+              error=InvalidInputError, what: str = "") -> int:  # fmt: skip
+    """``value`` as an int in [lo, hi], or ``error`` naming ``name`` and the range."""
+    if not is_int(value) or (lo is not None and value < lo) or (hi is not None and value > hi):
+        bounds = (
+            f" >= {lo}" if hi is None and lo is not None
+            else f" in [{lo}, {hi}]" if hi is not None else ""
+        )  # fmt: skip
+        raise error(f"{name} must be an int{bounds}{what}, got {value!r}")
+    return int(value)
+
+
+def check_seed(name: str, value, *, error=InvalidParameterError) -> int | None:
+    """A seed: None or an int >= 0."""
+    if value is None:
+        return None
+    if not is_int(value) or value < 0:
+        raise error(f"{name} must be None or an int >= 0, got {value!r}")
+    return int(value)

@@ -473,6 +473,8 @@ def test_bad_input_raises_a_named_value_or_type_error(entry, call, error, match)
 # Public names without a case, and why.
 EXEMPT = {
     "closed_loop.wrap_angle": "an elementwise numpy helper: NaN in, NaN out, like np.mod",
+    "controllers.Controller": "an abstract base (the contract); its subclasses are audited",
+    "controllers.CompiledController": "the base of PID/AFC/AFCAIL, audited through them",
 }
 MODULES = {
     "kinematics": KIN,

@@ -1,16 +1,20 @@
-"""The compiled controller updates (rrr3_gym.envs._control_kernels) equal the readable
-controller objects (controllers/): same measurement sequence -> same torques, IN, learning
+"""The compiled control laws (controllers/: the per-robot updates the env's frame kernel
+calls, driven here through the batched objects) equal the numpy reference implementations
+(tests/oracle_controllers.py): same measurement sequence -> same torques, IN, learning
 flags, update counts and PID signals to 1e-12, for every configuration option, with resets
 of some robots in between (per-episode state cleared, learned IN kept or restored)."""
 
 from __future__ import annotations
 
 import numpy as np
+import oracle_controllers as oracle
 import pytest
 
-from controllers import AFC, AFCAIL, PID, AFCAILConfig, AFCConfig, PIDGains
-from rrr3_gym._kernels import STATUS_OK
-from rrr3_gym.envs import _control_kernels as CK
+from controllers import AFCAIL, AFCAILConfig, AFCConfig, PIDGains
+from controllers import afcail as afcail_law
+from controllers.registry import token_of, update_batch
+from rrr3_gym._kernels import STATUS_DIVERGED, STATUS_OK
+from rrr3_gym.errors import DivergenceError
 
 N = 5
 DT = 1e-3
@@ -41,63 +45,47 @@ def _inputs(seed: int):
 RESET_AT = {250: np.array([True, False, True, False, False]), 500: np.ones(N, dtype=bool)}
 
 
-def _run_both(kind: str, obj, seed: int, keep: bool = False):
-    """Drive the object and the kernel with the same inputs; resets at RESET_AT."""
+def _run_both(kind: str, make, seed: int):
+    """Drive the compiled law's object and the oracle (both built by ``make(module)``) with
+    the same inputs; resets at RESET_AT."""
     theta, theta_dot, theta_ddot, tau, theta_d, theta_dot_d, pe = _inputs(seed)
-    kernel_kind = CK.KINDS[kind]
-    cfg = CK.pack_config(obj.gains, obj.config if kind == "afcail" else None)
-    state = np.zeros((N, CK.STATE_SIZE))
-    initial = (
-        np.array(obj._inertia, dtype=np.float64) if kind in ("afc", "afcail") else np.zeros((N, 3))
-    )
-    CK.reset_state(state, np.ones(N, dtype=bool), initial, np.ones(N, dtype=bool))
+    obj, ref = make(__import__("controllers")), make(oracle)
     obj.reset()
-    out = np.zeros((N, 3))
-    status = np.zeros(N, dtype=np.int64)
+    ref.reset()
     seen_stop = seen_learn = False
     step0 = np.zeros(N, dtype=np.int64)  # step of each robot's last reset
     for k in range(STEPS):
         if k in RESET_AT:
             mask = RESET_AT[k]
             obj.reset(mask)
-            restore = mask & (not keep)
-            CK.reset_state(state, mask, initial, restore)
+            ref.reset(mask)
             step0[mask] = k
         t = (k - step0) * DT
-        want = obj(
-            t, theta[k], theta_dot[k], theta_ddot[k], tau[k], theta_d[k], theta_dot_d[k],
-            np.zeros((N, 3)), position_error=pe[k],
-        )  # fmt: skip
-        CK.control_batch(
-            kernel_kind, cfg, state, t, theta[k], theta_dot[k], theta_ddot[k], tau[k],
-            theta_d[k], theta_dot_d[k], pe[k], out, status,
-        )  # fmt: skip
-        assert np.all(status == STATUS_OK)
-        np.testing.assert_allclose(out, want, rtol=0, atol=1e-12, err_msg=f"torque at step {k}")
-        diag = obj.diagnostics()
-        np.testing.assert_allclose(state[:, CK.S_TAU_PID : CK.S_TAU_PID + 3], diag["tau_pid"],
-                                   rtol=0, atol=1e-12)  # fmt: skip
-        np.testing.assert_allclose(state[:, CK.S_INTEGRAL : CK.S_INTEGRAL + 3],
-                                   diag["pid_integral"], rtol=0, atol=1e-15)  # fmt: skip
-        if kind in ("afc", "afcail"):
-            np.testing.assert_allclose(state[:, CK.S_IN : CK.S_IN + 3], diag["IN"], rtol=0,
-                                       atol=1e-12, err_msg=f"IN at step {k}")  # fmt: skip
+        args = (t, theta[k], theta_dot[k], theta_ddot[k], tau[k], theta_d[k], theta_dot_d[k],
+                np.zeros((N, 3)))  # fmt: skip
+        got = obj(*args, position_error=pe[k])
+        want = ref(*args, position_error=pe[k])
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12, err_msg=f"torque at step {k}")
+        diag, want_diag = obj.diagnostics(), ref.diagnostics()
+        assert set(diag) == set(want_diag)
+        for key in diag:
+            np.testing.assert_allclose(diag[key], want_diag[key], rtol=0, atol=1e-12,
+                                       err_msg=f"{key} at step {k}")  # fmt: skip
         if kind == "afcail":
-            learning = state[:, CK.S_LEARNING] != 0.0
-            np.testing.assert_array_equal(learning, diag["learning"], err_msg=f"step {k}")
-            np.testing.assert_array_equal(state[:, CK.S_UPDATES], diag["learning_updates"])
+            learning = np.asarray(diag["learning"])
             seen_stop |= bool(np.any(~learning))
             seen_learn |= bool(np.any(learning[1:]))
-    return state, seen_stop, seen_learn
+    return obj, seen_stop, seen_learn
 
 
-def test_pid_kernel_equals_object():
-    _run_both("pid", PID(PIDGains(kp=90.0, ki=25.0, kd=35.0), num_robots=N), seed=1)
+def test_pid_law_equals_oracle():
+    gains = PIDGains(kp=90.0, ki=25.0, kd=35.0)
+    _run_both("pid", lambda m: m.PID(gains, num_robots=N), seed=1)
 
 
-def test_afc_kernel_equals_object():
+def test_afc_law_equals_oracle():
     inertia = np.array([[0.16, 0.2, 0.1]] * N) * (1 + 0.1 * np.arange(N))[:, None]
-    _run_both("afc", AFC(config=AFCConfig(), num_robots=N, inertia=inertia), seed=2)
+    _run_both("afc", lambda m: m.AFC(config=AFCConfig(), num_robots=N, inertia=inertia), seed=2)
 
 
 AFCAIL_CONFIGS = {
@@ -112,34 +100,42 @@ AFCAIL_CONFIGS = {
 
 
 @pytest.mark.parametrize("name", sorted(AFCAIL_CONFIGS))
-def test_afcail_kernel_equals_object(name):
+def test_afcail_law_equals_oracle(name):
     cfg = AFCAIL_CONFIGS[name]
-    obj = AFCAIL(config=cfg, num_robots=N, initial_inertia="random", seed=3)
-    state, seen_stop, seen_learn = _run_both("afcail", obj, seed=4)
+    obj, seen_stop, seen_learn = _run_both(
+        "afcail",
+        lambda m: m.AFCAIL(config=cfg, num_robots=N, initial_inertia="random", seed=3),
+        seed=4,
+    )
     # the inputs exercise both branches of the stopping criterion
     assert seen_stop and seen_learn
-    assert np.any(state[:, CK.S_UPDATES] > 0)
+    assert np.any(obj.updates > 0)
 
 
-def test_afcail_kernel_keeps_learned_inertia():
+def test_afcail_law_keeps_learned_inertia():
     cfg = AFCAILConfig(keep_learned_inertia=True)
-    obj = AFCAIL(config=cfg, num_robots=N)
-    state, _, _ = _run_both("afcail", obj, seed=5, keep=True)
+    obj, _, _ = _run_both("afcail", lambda m: m.AFCAIL(config=cfg, num_robots=N), seed=5)
     # learned IN survived the resets: it is no longer the initial one
-    assert not np.allclose(state[:, CK.S_IN : CK.S_IN + 3], cfg.initial_inertia)
+    assert not np.allclose(obj.inertia, cfg.initial_inertia)
 
 
-def test_kernel_flags_divergence_of_learned_inertia():
-    """A non-finite IN is a physics failure (STATUS_DIVERGED), as the object's
-    DivergenceError."""
-    cfg = CK.pack_config(PIDGains(), AFCAILConfig.literal())
-    state = np.zeros((1, CK.STATE_SIZE))
-    CK.reset_state(state, np.ones(1, bool), np.ones((1, 3)), np.ones(1, bool))
-    state[0, CK.S_IN] = np.inf
+def test_law_flags_divergence_of_learned_inertia():
+    """A non-finite IN is a physics failure (STATUS_DIVERGED) in the compiled law, and the
+    object's DivergenceError."""
+    obj = AFCAIL(config=AFCAILConfig.literal(), num_robots=1)
+    cfg = afcail_law.pack((obj.gains, obj.config))
+    state = np.zeros((1, afcail_law.STATE_SIZE))
+    state[0, afcail_law.S_IN : afcail_law.S_IN + 3] = [np.inf, 1.0, 1.0]
     out = np.zeros((1, 3))
     status = np.zeros(1, dtype=np.int64)
     z = np.zeros((1, 3))
+    codes = []
     for k in range(2):
-        CK.control_batch(CK.KIND_AFCAIL, cfg, state, np.array([k * DT]), z, z, z, z, z + 0.1,
-                         z, np.array([0.01]), out, status)  # fmt: skip
-    assert status[0] == CK.STATUS_DIVERGED
+        update_batch(token_of(afcail_law), cfg, state, np.array([k * DT]), z, z, z, z, z,
+                     z + 0.1, z, z, np.array([0.01]), out, status)  # fmt: skip
+        codes.append(int(status[0]))
+    assert codes == [STATUS_OK, STATUS_DIVERGED]
+    with pytest.raises(DivergenceError, match="non-finite"):
+        obj._state[0, afcail_law.S_IN] = np.inf
+        obj(0.0, z, z, z, z, z + 0.1, z, z, position_error=0.01)
+        obj(DT, z, z, z, z, z + 0.1, z, z, position_error=0.01)

@@ -18,6 +18,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
 from controllers import AFC, AFCAIL, PID, AFCAILConfig, PIDGains
+from controllers import registry as law_registry
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.disturbances import Harmonic, Sum, Zero
@@ -357,8 +358,14 @@ def test_initial_inertia_given_or_random():
         ({"start": "random"}, r"start must be one of \['rest', 'reference'\]"),
         ({"reward": {"position_weight": -1.0}}, "reward.position_weight must be finite and >= 0"),
         ({"reward": {"position_scale": 0.0}}, "reward.position_scale must be finite and > 0"),
-        ({"controller": "pid", "initial_inertia": [1, 1, 1]}, "only used with controller 'afc'"),
-        ({"controller": "afc", "initial_inertia": "random"}, "'random' \\(controller 'afcail'\\)"),
+        (
+            {"controller": "pid", "initial_inertia": [1, 1, 1]},
+            r"only used with controller in \['afc', 'afcail'\]",
+        ),
+        (
+            {"controller": "afc", "initial_inertia": "random"},
+            r"'random' \(controller in \['afcail'\]\)",
+        ),
         ({"controller": "afcail", "initial_inertia": [1, -1, 1]}, "3 positive finite values"),
         ({"controller": "afcail", "keep_learned_inertia": "yes"}, "must be True, False or None"),
         (
@@ -447,6 +454,8 @@ def test_docstring_argument_defaults_match_the_code():
     }
     env_sig = inspect.signature(RRR3TrackEnv.__init__).parameters
     defaults["controller"] = env_sig["controller"].default
+    for name in ("pid", "afc", "afcail"):  # the documented laws' keywords (None: default)
+        defaults.update({key: None for key in law_registry.get(name).options})
     defaults["render_mode"] = env_sig["render_mode"].default
     assert documented == defaults
 

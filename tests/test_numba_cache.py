@@ -12,19 +12,23 @@ import rrr3_gym.envs._frame_kernel  # noqa: F401  (imports all kernel modules)
 
 def test_cache_folder_is_keyed_by_all_kernel_sources(monkeypatch, tmp_path):
     root = Path(nc.__file__).resolve().parent
-    digest = hashlib.sha1(b"".join((root / f).read_bytes() for f in nc._KERNEL_FILES))
+    laws = sorted((root.parent / "controllers").glob("*.py"))
+    files = [root / f for f in nc._KERNEL_FILES] + laws
+    digest = hashlib.sha1(b"".join(p.read_bytes() for p in files))
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(numba.config, "CACHE_DIR", "")
     nc._configure()
     assert numba.config.CACHE_DIR == str(tmp_path / "rrr3_gym" / f"numba-{digest.hexdigest()[:16]}")
-    # every file that holds cache=True kernels is in the key
+    # every file that holds cache=True kernels (or the laws' JIT options) is in the key
     kernel_files = {
-        p.relative_to(root).as_posix()
-        for p in root.rglob("*.py")
-        if "cache=True" in p.read_text() and p.name != "_numba_cache.py"
+        p.resolve()
+        for p in [*root.rglob("*.py"), *laws]
+        if ("cache=True" in p.read_text() or "@njit(**JIT)" in p.read_text())
+        and p.name != "_numba_cache.py"
     }
-    assert kernel_files == set(nc._KERNEL_FILES)
+    assert kernel_files <= set(nc.kernel_files())
+    assert (root.parent / "controllers" / "afcail.py").resolve() in kernel_files
 
 
 def test_a_user_cache_dir_is_left_alone(monkeypatch):

@@ -1,6 +1,16 @@
 """Gymnasium environments: ``RRR3Track-v0`` (:class:`RRR3TrackEnv`) and its native batched
-form (:class:`RRR3TrackVectorEnv`), both on one :class:`TrackingCore`."""
+form (:class:`RRR3TrackVectorEnv`), both on one :class:`TrackingCore`.
 
-from rrr3_gym.envs.core import TrackingCore, TrackingReward
+The names are imported on first use, so that importing a kernel module of this package
+(e.g. the control laws' shared ``_control_kernels``) does not import the env core, which
+imports the laws."""
 
 __all__ = ["TrackingCore", "TrackingReward"]
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        from rrr3_gym.envs import core
+
+        return getattr(core, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -22,14 +22,20 @@ Arrays (rows = robots):
 
 - ``phys`` (N, PHYS_SIZE): theta, theta_dot, pose, last applied control torque, measured
   acceleration, platform Jacobian J (offsets ``P_*``);
-- ``ctrl`` (N, STATE_SIZE): controller state (:mod:`rrr3_gym.envs._control_kernels`);
+- ``ctrl`` (N, STATE_SIZE): the base controller's state rows; ``law`` the token of its
+  compiled law (:mod:`controllers.registry`: every kernel taking it is compiled once per
+  law, the law's ``update`` called directly) and ``ccfg`` its packed configuration;
 - ``istate`` (N, 4) int64: status (``STATUS_*``), physics step k since reset, start step of
   the reference chunk, start step of the disturbance chunk;
-- ``ref`` (R, L, 12): per physics step pose_d, theta_d, theta_dot_d, pose_rate_d; R = 1 for
+- ``ref`` (R, L, REF_SIZE): per physics step pose_d, theta_d, theta_dot_d, pose_rate_d,
+  theta_ddot_d (offsets ``REF_*``); R = 1 for
   one shared periodic table (indexed k mod L), R = N for per-robot chunks starting at
   ``istate[:, 2]``;
 - ``dist`` (N, Ld, 3): disturbance torques [Nm] per physics step from ``istate[:, 3]``;
-- ``obs`` (N, obs_dim) and ``out`` (N, OUT_SIZE) (offsets ``O_*``) are written.
+- ``obs`` (N, obs_dim) (:data:`OBS_FIELDS`; the law's entries after the base ones, as
+  mapped by ``ecfg``) and ``out`` (N, OUT_SIZE) (offsets ``O_*``) are written.
+
+Every layout is declared once with :func:`rrr3_gym._layout.offsets`.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ import numpy as np
 from numba import njit, prange
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from controllers.registry import call_law
 from rrr3_gym._kernels import (
     LANES,
     LANES_WS_SIZE,
@@ -61,16 +68,8 @@ from rrr3_gym._kernels import (
     rk4_lanes,
     store_lanes,
 )
-from rrr3_gym.envs._control_kernels import (
-    KIND_AFC,
-    KIND_AFCAIL,
-    KIND_NONE,
-    S_IN,
-    S_INTEGRAL,
-    S_LEARNING,
-    control_one,
-    wrap,
-)
+from rrr3_gym._layout import fields, offsets
+from rrr3_gym.envs._control_kernels import JIT, wrap
 
 # --- observation scales (documented in the env's docstring; tests hold them equal) --------
 JOINT_ERROR_SCALE = 0.01  # [rad]
@@ -81,82 +80,106 @@ POSE_RATE_ERROR_SCALE = 0.1  # [m/s] for xdot, ydot; [rad/s] for phidot
 JOINT_RATE_SCALE = 1.0  # [rad/s]
 ACCELERATION_SCALE = 10.0  # [rad/s^2]
 TORQUE_SCALE = 50.0  # [Nm]
-INTEGRAL_SCALE = 0.01  # [rad s]
-INERTIA_SCALE = 1.0  # [kg m^2]
 
-# Observation slices: (name, start, size, scale, unit)
-OBS_FIELDS = (
-    ("joint_error", 0, 3, JOINT_ERROR_SCALE, "rad"),
-    ("joint_rate_error", 3, 3, JOINT_RATE_ERROR_SCALE, "rad/s"),
-    ("position_error_xy", 6, 2, POSITION_ERROR_SCALE, "m"),
-    ("orientation_error", 8, 1, ORIENTATION_ERROR_SCALE, "rad"),
-    ("pose_rate_error", 9, 3, POSE_RATE_ERROR_SCALE, "m/s, m/s, rad/s"),
-    ("phase", 12, 2, 1.0, "-"),
-    ("reference_joint_rate", 14, 3, JOINT_RATE_SCALE, "rad/s"),
-    ("measured_acceleration", 17, 3, ACCELERATION_SCALE, "rad/s^2"),
-    ("applied_torque", 20, 3, TORQUE_SCALE, "Nm"),
-    ("pid_integral", 23, 3, INTEGRAL_SCALE, "rad s"),
-    ("IN", 26, 3, INERTIA_SCALE, "kg m^2"),
-    ("learning", 29, 1, 1.0, "-"),
+# --- observation: the base entries of every mode (name, size, scale, unit) ------------------
+_OBS_BASE = (
+    ("joint_error", 3, JOINT_ERROR_SCALE, "rad"),
+    ("joint_rate_error", 3, JOINT_RATE_ERROR_SCALE, "rad/s"),
+    ("position_error_xy", 2, POSITION_ERROR_SCALE, "m"),
+    ("orientation_error", 1, ORIENTATION_ERROR_SCALE, "rad"),
+    ("pose_rate_error", 3, POSE_RATE_ERROR_SCALE, "m/s, m/s, rad/s"),
+    ("phase", 2, 1.0, "-"),
+    ("reference_joint_rate", 3, JOINT_RATE_SCALE, "rad/s"),
+    ("measured_acceleration", 3, ACCELERATION_SCALE, "rad/s^2"),
+    ("applied_torque", 3, TORQUE_SCALE, "Nm"),
 )
+(OB_JOINT_ERROR, OB_JOINT_RATE_ERROR, OB_POSITION_ERROR, OB_ORIENTATION_ERROR,
+ OB_POSE_RATE_ERROR, OB_PHASE, OB_REF_JOINT_RATE, OB_ACCELERATION, OB_TORQUE,
+ OBS_BASE_SIZE) = offsets(**{name: size for name, size, _, _ in _OBS_BASE})  # fmt: skip
+
+
+def obs_fields(law_observation=()) -> tuple[tuple[str, int, int, float, str], ...]:
+    """(name, start, size, scale, unit) of every observation entry: the base ones, then the
+    law's ``OBSERVATION`` rows (name, state offset, size, scale, unit)."""
+    rows = tuple((name, size, scale, unit) for name, size, scale, unit in _OBS_BASE) + tuple(
+        (name, size, scale, unit) for name, _, size, scale, unit in law_observation
+    )
+    layout = fields(**{name: size for name, size, _, _ in rows})
+    return tuple(
+        (name, start, size, scale, unit)
+        for (name, start, size), (_, _, scale, unit) in zip(layout, rows, strict=True)
+    )
+
+
+def _paper_law_observation():
+    from controllers import afcail
+
+    return afcail.OBSERVATION
+
+
+OBS_FIELDS = obs_fields(_paper_law_observation())
+"""Observation slices (name, start, size, scale, unit) with AFC's / AFCAIL's base
+controller (the largest observation; PID's ends after ``pid_integral``, the torque
+action's after ``applied_torque``): raw value = obs[..., start:start + size] * scale."""
 OBS_SLICES = {
     name: (slice(start, start + size), scale) for name, start, size, scale, _ in OBS_FIELDS
 }
-"""Observation field name -> (its slice of the observation, its scale): raw value =
-obs[..., slice] * scale."""
-OBS_BASE_SIZE = 23  # every mode
-OBS_PID_SIZE = 26  # + PID integral
-OBS_AFC_SIZE = 30  # + IN, learning
-
-
-def obs_size(kind: int) -> int:
-    if kind == KIND_NONE:
-        return OBS_BASE_SIZE
-    if kind in (KIND_AFC, KIND_AFCAIL):
-        return OBS_AFC_SIZE
-    return OBS_PID_SIZE
-
+"""Observation field name -> (its slice of the observation, its scale)."""
 
 # --- phys layout ---------------------------------------------------------------------------
-P_TH, P_THD, P_POSE, P_TAU, P_THDD, P_J = 0, 3, 6, 9, 12, 15
-PHYS_SIZE = 24
+P_TH, P_THD, P_POSE, P_TAU, P_THDD, P_J, PHYS_SIZE = offsets(
+    theta=3, theta_dot=3, pose=3, tau=3, theta_ddot=3, jacobian=9
+)
 
 # --- istate layout -------------------------------------------------------------------------
-I_STATUS, I_STEP, I_REF_START, I_DIST_START = 0, 1, 2, 3
-ISTATE_SIZE = 4
+I_STATUS, I_STEP, I_REF_START, I_DIST_START, ISTATE_SIZE = offsets(
+    status=1, step=1, ref_start=1, dist_start=1
+)
+
+# --- reference rows ------------------------------------------------------------------------
+REF_POSE, REF_THETA, REF_THETA_DOT, REF_POSE_RATE, REF_THETA_DDOT, REF_SIZE = offsets(
+    pose=3, theta=3, theta_dot=3, pose_rate=3, theta_ddot=3
+)
 
 # --- env configuration vector --------------------------------------------------------------
-E_KIND = 0  # controller kind
-E_FS = 1  # frame_skip
-E_DT = 2  # physics step [s]
-E_GAIN = 3  # Nm per action unit (residual_scale or action_scale)
-E_W_POS, E_W_ORI, E_W_EFF = 4, 5, 6  # reward weights
-E_S_POS, E_S_ORI, E_S_TAU = 7, 8, 9  # reward scales [m], [rad], [Nm]
-E_PHASE_PERIOD = 10  # [s]
-E_REF_PERIODIC = 11  # 1: ref is one table indexed k mod L
-ECFG_SIZE = 12
+(E_FS, E_DT, E_GAIN, E_W_POS, E_W_ORI, E_W_EFF, E_S_POS, E_S_ORI, E_S_TAU, E_PHASE_PERIOD,
+ E_REF_PERIODIC, E_OBS_COUNT, E_OBS_MAP) = offsets(
+    frame_skip=1,
+    dt=1,  # physics step [s]
+    gain=1,  # Nm per action unit (residual_scale or action_scale)
+    w_pos=1, w_ori=1, w_eff=1,  # reward weights
+    s_pos=1, s_ori=1, s_tau=1,  # reward scales [m], [rad], [Nm]
+    phase_period=1,  # [s]
+    ref_periodic=1,  # 1: ref is one table indexed k mod L
+    obs_count=1,  # number of law observation entries
+)  # fmt: skip
+"""ecfg[E_OBS_MAP + 2 q], ecfg[E_OBS_MAP + 2 q + 1]: state offset (-1: 0) and scale of the
+law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2 count."""
 
 # --- out layout ----------------------------------------------------------------------------
-O_POSITION_ERROR = 0  # [m]
-O_ORIENTATION_ERROR = 1  # [rad]
-O_JOINT_ERROR = 2  # (3) [rad]
-O_TORQUE = 5  # (3) control torque of the last physics step [Nm]
-O_BASE_TORQUE = 8  # (3) base controller torque of the last physics step [Nm]
-O_DISTURBANCE = 11  # (3) disturbance at the end of the step [Nm]
-O_REWARD = 14
-O_R_POS, O_R_ORI, O_R_EFF = 15, 16, 17  # reward terms (their sum is the reward)
-O_POSE = 18  # (3) platform pose at the end of the step
-O_POSE_D = 21  # (3) desired pose at the end of the step
-OUT_SIZE = 24
+(O_POSITION_ERROR, O_ORIENTATION_ERROR, O_JOINT_ERROR, O_TORQUE, O_BASE_TORQUE, O_DISTURBANCE,
+ O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_POSE, O_POSE_D, OUT_SIZE) = offsets(
+    position_error=1,  # [m]
+    orientation_error=1,  # [rad]
+    joint_error=3,  # [rad]
+    torque=3,  # control torque of the last physics step [Nm]
+    base_torque=3,  # base controller torque of the last physics step [Nm]
+    disturbance=3,  # disturbance at the end of the step [Nm]
+    reward=1,
+    r_pos=1, r_ori=1, r_eff=1,  # reward terms (their sum is the reward)
+    pose=3,  # platform pose at the end of the step
+    pose_d=3,  # desired pose at the end of the step
+)  # fmt: skip
 
 # flags
-F_FAILED, F_REF_REFILL, F_DIST_REFILL, F_BAD_ACTION = 0, 1, 2, 3
-FLAGS_SIZE = 4
+F_FAILED, F_REF_REFILL, F_DIST_REFILL, F_BAD_ACTION, FLAGS_SIZE = offsets(
+    failed=1, ref_refill=1, dist_refill=1, bad_action=1
+)
 # per-robot bits of ``due``: its reference / disturbance chunk must be refilled before the
 # next frame
 DUE_REF, DUE_DIST = 1, 2
 
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+_JIT = JIT
 
 
 @njit(**_JIT)
@@ -172,7 +195,6 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
     """The observation and the error entries of ``out`` at the current state, after the
     measurement (step 2) of status ``st`` wrote its theta_ddot and J into ``phys_i`` (on
     failure the measured acceleration is reported as 0)."""
-    kind = int(ecfg[E_KIND])
     k = istate_i[I_STEP]
     row = 0 if ref.shape[0] == 1 else i
     r = ref[row, _ref_index(ecfg, istate_i[I_REF_START], ref.shape[1], k)]
@@ -191,39 +213,38 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
             for b in range(3):
                 v += phys_i[P_J + 3 * a + b] * phys_i[P_THD + b]
         else:
-            v = r[9 + a]  # J unknown (singular state): the reference's rate, error 0
-        obs_i[9 + a] = (v - r[9 + a]) / POSE_RATE_ERROR_SCALE
+            v = r[REF_POSE_RATE + a]  # J unknown (singular state): the reference's rate, error 0
+        obs_i[OB_POSE_RATE_ERROR + a] = (v - r[REF_POSE_RATE + a]) / POSE_RATE_ERROR_SCALE
     x, y, phi = phys_i[P_POSE], phys_i[P_POSE + 1], phys_i[P_POSE + 2]
-    ex = x - r[0]
-    ey = y - r[1]
-    eo = wrap(phi - r[2])
+    ex = x - r[REF_POSE]
+    ey = y - r[REF_POSE + 1]
+    eo = wrap(phi - r[REF_POSE + 2])
     out_i[O_POSITION_ERROR] = math.sqrt(ex * ex + ey * ey)
     out_i[O_ORIENTATION_ERROR] = eo
     for j in range(3):
         out_i[O_POSE + j] = phys_i[P_POSE + j]
-        out_i[O_POSE_D + j] = r[j]
+        out_i[O_POSE_D + j] = r[REF_POSE + j]
     for j in range(3):
-        je = wrap(r[3 + j] - phys_i[P_TH + j])
+        je = wrap(r[REF_THETA + j] - phys_i[P_TH + j])
         out_i[O_JOINT_ERROR + j] = je
-        obs_i[0 + j] = je / JOINT_ERROR_SCALE
-        obs_i[3 + j] = (r[6 + j] - phys_i[P_THD + j]) / JOINT_RATE_ERROR_SCALE
-        obs_i[14 + j] = r[6 + j] / JOINT_RATE_SCALE
-        obs_i[17 + j] = phys_i[P_THDD + j] / ACCELERATION_SCALE
-        obs_i[20 + j] = phys_i[P_TAU + j] / TORQUE_SCALE
-    obs_i[6] = ex / POSITION_ERROR_SCALE
-    obs_i[7] = ey / POSITION_ERROR_SCALE
-    obs_i[8] = eo / ORIENTATION_ERROR_SCALE
+        obs_i[OB_JOINT_ERROR + j] = je / JOINT_ERROR_SCALE
+        obs_i[OB_JOINT_RATE_ERROR + j] = (
+            r[REF_THETA_DOT + j] - phys_i[P_THD + j]
+        ) / JOINT_RATE_ERROR_SCALE
+        obs_i[OB_REF_JOINT_RATE + j] = r[REF_THETA_DOT + j] / JOINT_RATE_SCALE
+        obs_i[OB_ACCELERATION + j] = phys_i[P_THDD + j] / ACCELERATION_SCALE
+        obs_i[OB_TORQUE + j] = phys_i[P_TAU + j] / TORQUE_SCALE
+    obs_i[OB_POSITION_ERROR] = ex / POSITION_ERROR_SCALE
+    obs_i[OB_POSITION_ERROR + 1] = ey / POSITION_ERROR_SCALE
+    obs_i[OB_ORIENTATION_ERROR] = eo / ORIENTATION_ERROR_SCALE
     period = ecfg[E_PHASE_PERIOD]
     angle = 2.0 * math.pi * ((k * ecfg[E_DT]) % period) / period
-    obs_i[12] = math.cos(angle)
-    obs_i[13] = math.sin(angle)
-    if kind != KIND_NONE:
-        for j in range(3):
-            obs_i[23 + j] = ctrl_i[S_INTEGRAL + j] / INTEGRAL_SCALE
-    if kind == KIND_AFC or kind == KIND_AFCAIL:
-        for j in range(3):
-            obs_i[26 + j] = ctrl_i[S_IN + j] / INERTIA_SCALE
-        obs_i[29] = ctrl_i[S_LEARNING]
+    obs_i[OB_PHASE] = math.cos(angle)
+    obs_i[OB_PHASE + 1] = math.sin(angle)
+    for q in range(int(ecfg[E_OBS_COUNT])):
+        src = int(ecfg[E_OBS_MAP + 2 * q])
+        value = ctrl_i[src] if src >= 0 else 0.0
+        obs_i[OBS_BASE_SIZE + q] = value / ecfg[E_OBS_MAP + 2 * q + 1]
 
 
 @njit(**_JIT)
@@ -259,14 +280,13 @@ def _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W)
 
 
 @njit(**_JIT)
-def _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, idx, n,
+def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, idx, n,
                  W, lane):  # fmt: skip
     """One agent step (the loop of the module docstring) of the robots idx[0:n], all in one
     block of lanes; returns how many failed. ``lane`` (LANES, 10): per lane the clipped
     action (0:3), base torque (3:6), command (6:9) and effort (9). Scalars and indices in
     the loop, no array views (numba reference-counts every view)."""
     L = LANES
-    kind = int(ecfg[E_KIND])
     fs = int(ecfg[E_FS])
     dt = ecfg[E_DT]
     gain = ecfg[E_GAIN]
@@ -290,25 +310,27 @@ def _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out
             i = idx[r]
             k = istate[i, I_STEP]
             kd = k - istate[i, I_DIST_START]
-            b0 = b1 = b2 = 0.0
-            if kind != KIND_NONE:
-                row = 0 if ref.shape[0] == 1 else i
-                kr = _ref_index(ecfg, istate[i, I_REF_START], ref_len, k)
-                ex = W[R_POSE * L + r] - ref[row, kr, 0]
-                ey = W[(R_POSE + 1) * L + r] - ref[row, kr, 1]
-                b0, b1, b2, st = control_one(
-                    kind, ccfg, ctrl, i, k * dt,
-                    W[R_TH * L + r], W[(R_TH + 1) * L + r], W[(R_TH + 2) * L + r],
-                    W[R_THD * L + r], W[(R_THD + 1) * L + r], W[(R_THD + 2) * L + r],
-                    phys[i, P_THDD], phys[i, P_THDD + 1], phys[i, P_THDD + 2],
-                    phys[i, P_TAU], phys[i, P_TAU + 1], phys[i, P_TAU + 2],
-                    ref[row, kr, 3], ref[row, kr, 4], ref[row, kr, 5],
-                    ref[row, kr, 6], ref[row, kr, 7], ref[row, kr, 8],
-                    math.sqrt(ex * ex + ey * ey),
-                )  # fmt: skip
-                if st != STATUS_OK:
-                    W[R_ST * L + r] = st
-                    continue
+            row = 0 if ref.shape[0] == 1 else i
+            kr = _ref_index(ecfg, istate[i, I_REF_START], ref_len, k)
+            ex = W[R_POSE * L + r] - ref[row, kr, REF_POSE]
+            ey = W[(R_POSE + 1) * L + r] - ref[row, kr, REF_POSE + 1]
+            b0, b1, b2, st = call_law(
+                law, ccfg, ctrl, i, k * dt,
+                (W[R_TH * L + r], W[(R_TH + 1) * L + r], W[(R_TH + 2) * L + r]),
+                (W[R_THD * L + r], W[(R_THD + 1) * L + r], W[(R_THD + 2) * L + r]),
+                (phys[i, P_THDD], phys[i, P_THDD + 1], phys[i, P_THDD + 2]),
+                (phys[i, P_TAU], phys[i, P_TAU + 1], phys[i, P_TAU + 2]),
+                (W[R_POSE * L + r], W[(R_POSE + 1) * L + r], W[(R_POSE + 2) * L + r]),
+                (ref[row, kr, REF_THETA], ref[row, kr, REF_THETA + 1], ref[row, kr, REF_THETA + 2]),
+                (ref[row, kr, REF_THETA_DOT], ref[row, kr, REF_THETA_DOT + 1],
+                 ref[row, kr, REF_THETA_DOT + 2]),
+                (ref[row, kr, REF_THETA_DDOT], ref[row, kr, REF_THETA_DDOT + 1],
+                 ref[row, kr, REF_THETA_DDOT + 2]),
+                math.sqrt(ex * ex + ey * ey),
+            )  # fmt: skip
+            if st != STATUS_OK:
+                W[R_ST * L + r] = st
+                continue
             lane[r, 3], lane[r, 4], lane[r, 5] = b0, b1, b2
             for j in range(3):
                 c = lane[r, 3 + j] + gain * lane[r, j]
@@ -381,7 +403,7 @@ def _refill_flags(ecfg, istate, ref, dist, flags, due):
 
 
 @njit(**_JIT)
-def _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, lo, hi):
+def _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, lo, hi):
     """:func:`_frame_block` for the running robots among lo..hi-1, LANES at a time; returns
     the number of robots that failed."""
     W = np.zeros(LANES_WS_SIZE)
@@ -391,14 +413,14 @@ def _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out
     failed = 0
     i, n = next_block(live, lo, hi, idx)
     while n > 0:
-        failed += _frame_block(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
+        failed += _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
                                out, idx, n, W, lane)  # fmt: skip
         i, n = next_block(live, i, hi, idx)
     return failed
 
 
 @njit(**_JIT)
-def frame_batch(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, flags, due):
+def frame_batch(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, flags, due):
     """One agent step for every robot whose status is OK (others are skipped). Non-finite
     actions set flags[F_BAD_ACTION] and return before anything is changed."""
     for q in range(FLAGS_SIZE):
@@ -406,13 +428,13 @@ def frame_batch(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
     if not _check_actions(action, istate, flags):
         return
     n = phys.shape[0]
-    flags[F_FAILED] = _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
+    flags[F_FAILED] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
                                    out, 0, n)  # fmt: skip
     _refill_flags(ecfg, istate, ref, dist, flags, due)
 
 
 @njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
-def frame_batch_parallel(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
+def frame_batch_parallel(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
                          flags, due, n_chunks):  # fmt: skip
     """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks of whole
     lane blocks over the numba threads (bitwise the same result per robot: robots are
@@ -426,7 +448,7 @@ def frame_batch_parallel(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, 
     failed = np.zeros(n_chunks, dtype=np.int64)
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(n, n_chunks, c)
-        failed[c] = _frame_range(pk, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
+        failed[c] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
                                  out, lo, hi)  # fmt: skip
     flags[F_FAILED] = failed.sum()
     _refill_flags(ecfg, istate, ref, dist, flags, due)

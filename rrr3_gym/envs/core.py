@@ -26,20 +26,26 @@ from dataclasses import dataclass, fields
 import numba
 import numpy as np
 
-from controllers import AFCAILConfig, AFCConfig, PIDGains
+from controllers import registry as law_registry
+from controllers import torque as _torque_law  # noqa: E402  (the law of controller=None)
 from rrr3_gym import _kernels as K
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.disturbances import harmonic_coefficients, harmonic_torque, make_disturbance
-from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.simulator import status_reason
 from rrr3_gym.trajectories import make_trajectory
 
-__all__ = ["TrackingCore", "TrackingReward", "CONTROLLERS", "STARTS", "CHUNK_FRAMES"]
+__all__ = ["TrackingCore", "TrackingReward", "controllers", "STARTS", "CHUNK_FRAMES"]
 
-CONTROLLERS = (None, "pid", "afc", "afcail")
+
+def controllers() -> tuple:
+    """Accepted values of ``controller``: None and every registered law name
+    (:mod:`controllers.registry`)."""
+    return (None, *law_registry.names())
+
+
 INFO_FIELDS = (
     ("tracking_error", FK.O_POSITION_ERROR, 1),
     ("orientation_error", FK.O_ORIENTATION_ERROR, 1),
@@ -52,7 +58,6 @@ INFO_FIELDS = (
 )
 """Info entries read from the kernel's ``out`` rows: (key, offset, size), size 1 a scalar;
 with a base controller also ``base_torque`` (:attr:`TrackingCore.info_fields`)."""
-"""Accepted values of ``controller``."""
 STARTS = ("rest", "reference")
 """Accepted values of ``start``."""
 DEFAULT_RESIDUAL_SCALE = 10.0
@@ -162,18 +167,17 @@ class TrackingCore:
         params=None,
         start="rest",
         reward=None,
-        pid_gains=None,
-        afc_config=None,
-        afcail_config=None,
         initial_inertia=None,
         keep_learned_inertia=None,
         parallel=None,
+        **law_options,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
             raise InvalidInputError(f"num_envs must be a positive int, got {num_envs!r}")
         self.num_envs = n = int(num_envs)
-        self.controller = _choice("controller", controller, CONTROLLERS)
-        self.kind = CK.KINDS[controller]
+        self.controller = _choice("controller", controller, controllers())
+        self.law = None if controller is None else law_registry.get(controller)
+        base = self.law is not None
         # None: the default; an explicit value for the other mode is an error (below)
         self.residual_scale = _positive(
             "residual_scale",
@@ -200,47 +204,43 @@ class TrackingCore:
             reward = TrackingReward(**reward)
         self.reward = _typed("reward", reward, TrackingReward, TrackingReward())
         # no silent options: a controller's parameters are an error for the other modes
+        names = law_registry.names()
+        inertia_laws = [m for m in names if law_registry.get(m).has_inertia]
+        learning_laws = [m for m in inertia_laws if law_registry.get(m).learns]
         for name, value, modes in (
-            ("residual_scale", residual_scale, ("pid", "afc", "afcail")),
+            ("residual_scale", residual_scale, names),
             ("action_scale", action_scale, (None,)),
-            ("pid_gains", pid_gains, ("pid", "afc", "afcail")),
-            ("afc_config", afc_config, ("afc",)),
-            ("afcail_config", afcail_config, ("afcail",)),
-            ("keep_learned_inertia", keep_learned_inertia, ("afcail",)),
+            ("keep_learned_inertia", keep_learned_inertia, learning_laws),
         ):
             if value is not None and controller not in modes:
                 raise InvalidInputError(
                     f"{name} is only used with controller in {list(modes)}, got "
                     f"controller={controller!r}"
                 )
-        self.pid_gains = _typed("pid_gains", pid_gains, PIDGains, PIDGains())
-        self.afc_config = _typed("afc_config", afc_config, AFCConfig, AFCConfig())
-        self.afcail_config = _typed("afcail_config", afcail_config, AFCAILConfig, AFCAILConfig())
+        self.law_config = self._law_config(law_options)
         if keep_learned_inertia is not None:
             if not isinstance(keep_learned_inertia, bool):
                 raise InvalidInputError(
                     f"keep_learned_inertia must be True, False or None, got {keep_learned_inertia!r}"
                 )
-            self.afcail_config = self.afcail_config.replace(
-                keep_learned_inertia=keep_learned_inertia
+            self.law_config = self.law.module.with_keep_learned_inertia(
+                self.law_config, keep_learned_inertia
             )
-        self.keep_learned_inertia = (
-            self.controller == "afcail" and self.afcail_config.keep_learned_inertia
+        self.has_inertia = base and self.law.has_inertia  # info: IN, learning
+        self.learns = self.has_inertia and self.law.learns
+        self.keep_learned_inertia = self.learns and self.law.module.keeps_learned_inertia(
+            self.law_config
         )
         # None, a (3,) array or "random" (checked); None means the config's default
-        self._initial_inertia_spec = self._check_initial_inertia(initial_inertia)
-        if self._initial_inertia_spec is None and self.controller == "afc":
-            self._initial_inertia_spec = np.asarray(self.afc_config.inertia, dtype=np.float64)
-        elif self._initial_inertia_spec is None and self.controller == "afcail":
+        self._initial_inertia_spec = self._check_initial_inertia(initial_inertia, inertia_laws,
+                                                                 learning_laws)  # fmt: skip
+        if self._initial_inertia_spec is None and self.has_inertia:
             self._initial_inertia_spec = np.asarray(
-                self.afcail_config.initial_inertia, dtype=np.float64
+                self.law.module.initial_inertia(self.law_config), dtype=np.float64
             )
         if parallel not in (None, True, False):
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
-        self.info_fields = INFO_FIELDS + (
-            (("base_torque", FK.O_BASE_TORQUE, 3),) if self.kind != CK.KIND_NONE else ()
-        )
-        self.has_inertia = self.kind in (CK.KIND_AFC, CK.KIND_AFCAIL)  # info: IN, learning
+        self.info_fields = INFO_FIELDS + ((("base_torque", FK.O_BASE_TORQUE, 3),) if base else ())
         self._adaptive = parallel is None and n >= PARALLEL_MIN_ENVS
         self._use_threads = bool(parallel)
         self._steps_done = 0
@@ -252,27 +252,29 @@ class TrackingCore:
         self._pk = self.params.packed()
         self._setup_reference()
 
-        self.ecfg = np.zeros(FK.ECFG_SIZE)
-        self.ecfg[FK.E_KIND] = self.kind
-        self.ecfg[FK.E_FS] = self.frame_skip
-        self.ecfg[FK.E_DT] = self.dt
-        self.ecfg[FK.E_GAIN] = self.residual_scale if self.kind else self.action_scale
+        law_module = self.law.module if base else _torque_law
+        self._token = law_registry.token_of(law_module)
+        observation = self.law.observation if base else ()
+        self.obs_fields = FK.obs_fields(observation)
+        self.obs_size = FK.OBS_BASE_SIZE + sum(size for _, _, size, _, _ in observation)
         rw = self.reward
-        self.ecfg[FK.E_W_POS] = rw.position_weight
-        self.ecfg[FK.E_W_ORI] = rw.orientation_weight
-        self.ecfg[FK.E_W_EFF] = rw.effort_weight
-        self.ecfg[FK.E_S_POS] = rw.position_scale
-        self.ecfg[FK.E_S_ORI] = rw.orientation_scale
-        self.ecfg[FK.E_S_TAU] = rw.torque_scale
-        self.ecfg[FK.E_PHASE_PERIOD] = self.phase_period
-        self.ecfg[FK.E_REF_PERIODIC] = 1.0 if self.periodic_table else 0.0
-        self.ccfg = CK.pack_config(
-            self.pid_gains, self.afcail_config if self.controller == "afcail" else None
-        )
+        self.ecfg = np.array(
+            [
+                self.frame_skip, self.dt, self.residual_scale if base else self.action_scale,
+                rw.position_weight, rw.orientation_weight, rw.effort_weight,
+                rw.position_scale, rw.orientation_scale, rw.torque_scale,
+                self.phase_period, 1.0 if self.periodic_table else 0.0,
+                self.obs_size - FK.OBS_BASE_SIZE,
+                *(v for _, src, size, scale, _ in observation
+                  for q in range(size) for v in (src + q if src >= 0 else -1, scale)),
+            ],
+            dtype=np.float64,
+        )  # fmt: skip
+        self.ccfg = self.law.pack(self.law_config, self.params) if base else _torque_law.pack()
+        self._law_module = law_module
 
-        self.obs_size = FK.obs_size(self.kind)
         self.phys = np.zeros((n, FK.PHYS_SIZE))
-        self.ctrl = np.zeros((n, CK.STATE_SIZE))
+        self.ctrl = np.zeros((n, int(law_module.STATE_SIZE)))
         self.istate = np.zeros((n, FK.ISTATE_SIZE), dtype=np.int64)
         self.istate[:, FK.I_STATUS] = -1  # not reset yet
         self.obs = np.zeros((n, self.obs_size))
@@ -288,20 +290,42 @@ class TrackingCore:
         self.ever_reset = np.zeros(n, dtype=bool)
 
     # ------------------------------------------------------------------ construction
-    def _check_initial_inertia(self, value):
+    def _law_config(self, options: dict):
+        """The law's config from its env keywords (``ENV_OPTIONS``; None -> the default);
+        a keyword of another law is an error, an unknown one a TypeError."""
+        own = self.law.options if self.law is not None else {}
+        for key, value in options.items():
+            if key in own:
+                continue
+            users = [m for m in law_registry.names() if key in law_registry.get(m).options]
+            if not users:
+                raise TypeError(f"unexpected keyword argument {key!r}")
+            if value is not None:
+                raise InvalidInputError(
+                    f"{key} is only used with controller in {users}, got "
+                    f"controller={self.controller!r}"
+                )
+        if self.law is None:
+            return None
+        values = {
+            key: _typed(key, options.get(key), cls, None) or cls() for key, cls in own.items()
+        }
+        return self.law.env_config(**values)
+
+    def _check_initial_inertia(self, value, inertia_laws, learning_laws):
         if value is None:
             return None
         if isinstance(value, str):
-            if value != "random" or self.controller != "afcail":
+            if value != "random" or self.controller not in learning_laws:
                 raise InvalidInputError(
-                    "initial_inertia must be None, a (3,) array [kg m^2] (controller 'afc' or "
-                    f"'afcail'), or 'random' (controller 'afcail'), got {value!r} with "
-                    f"controller={self.controller!r}"
+                    f"initial_inertia must be None, a (3,) array [kg m^2] (controller in "
+                    f"{inertia_laws}), or 'random' (controller in {learning_laws}), got "
+                    f"{value!r} with controller={self.controller!r}"
                 )
             return "random"
-        if self.controller not in ("afc", "afcail"):
+        if self.controller not in inertia_laws:
             raise InvalidInputError(
-                f"initial_inertia is only used with controller 'afc' or 'afcail', got "
+                f"initial_inertia is only used with controller in {inertia_laws}, got "
                 f"controller={self.controller!r}"
             )
         try:
@@ -329,28 +353,33 @@ class TrackingCore:
             length = int(round(steps))
             self.ref = self._reference_rows(np.arange(length) * dt)[None]
         else:
-            self.ref = np.zeros((self.num_envs, CHUNK_FRAMES * self.frame_skip + 1, 12))
+            self.ref = np.zeros((self.num_envs, CHUNK_FRAMES * self.frame_skip + 1, FK.REF_SIZE))
         # the start state (the same for every robot): at the reference pose at t = 0,
         # polished to machine precision as Simulator.reset does
         r0 = self._reference_rows(np.zeros(1))[0]
+        theta0 = r0[FK.REF_THETA : FK.REF_THETA + 3]
+        pose0 = r0[FK.REF_POSE : FK.REF_POSE + 3]
         pose = np.empty(3)
-        code = K.fk_newton(self._pk, r0[3:6].copy(), r0[0:3].copy(), pose, 1e-6)
+        code = K.fk_newton(self._pk, theta0.copy(), pose0.copy(), pose, 1e-6)
         if code != K.STATUS_OK:
             raise InvalidInputError(
-                f"trajectory: the start pose {r0[0:3].tolist()} cannot be assembled with "
-                f"theta {r0[3:6].tolist()} ({status_reason(code)})"
+                f"trajectory: the start pose {pose0.tolist()} cannot be assembled with "
+                f"theta {theta0.tolist()} ({status_reason(code)})"
             )
         self._start = np.zeros(FK.PHYS_SIZE)
-        self._start[FK.P_TH : FK.P_TH + 3] = r0[3:6]
+        self._start[FK.P_TH : FK.P_TH + 3] = theta0
         self._start[FK.P_POSE : FK.P_POSE + 3] = pose
         if self.start == "reference":
-            self._start[FK.P_THD : FK.P_THD + 3] = r0[6:9]
+            self._start[FK.P_THD : FK.P_THD + 3] = r0[FK.REF_THETA_DOT : FK.REF_THETA_DOT + 3]
 
     def _reference_rows(self, t: np.ndarray) -> np.ndarray:
-        """(T, 12): pose_d, theta_d, theta_dot_d, pose_rate_d at the times t [s]."""
-        pose_d, theta_d, theta_dot_d, _ = joint_reference(self.params, self.trajectory, t)
+        """(T, REF_SIZE): pose_d, theta_d, theta_dot_d, pose_rate_d, theta_ddot_d at the
+        times t [s] (``FK.REF_*``)."""
+        pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(
+            self.params, self.trajectory, t
+        )
         rate_d = self.trajectory.velocity(t)
-        return np.concatenate([pose_d, theta_d, theta_dot_d, rate_d], axis=-1)
+        return np.concatenate([pose_d, theta_d, theta_dot_d, rate_d, theta_ddot_d], axis=-1)
 
     # ------------------------------------------------------------------ chunks
     def _fill_disturbance(self, idx: np.ndarray) -> None:
@@ -376,7 +405,7 @@ class TrackingCore:
         starts = self.istate[idx, FK.I_STEP]
         length = self.ref.shape[1]
         t = (starts[:, None] + np.arange(length)) * self.dt
-        self.ref[idx] = self._reference_rows(t.ravel()).reshape(len(idx), length, 12)
+        self.ref[idx] = self._reference_rows(t.ravel()).reshape(len(idx), length, FK.REF_SIZE)
         self.istate[idx, FK.I_REF_START] = starts
 
     # ------------------------------------------------------------------ episodes
@@ -395,17 +424,18 @@ class TrackingCore:
             self._is_harmonic[i] = coefficients is not None
             if coefficients is not None:
                 self._harmonic[i] = coefficients
-            if self.kind in (CK.KIND_AFC, CK.KIND_AFCAIL):
+            if self.has_inertia:
                 if isinstance(self._initial_inertia_spec, str):  # "random": a new draw
                     if restore[i]:
-                        lo, hi = self.afcail_config.random_range
+                        lo, hi = self.law.module.random_range(self.law_config)
                         self.initial_inertia[i] = rng.uniform(lo, hi, size=3)
                 else:
                     self.initial_inertia[i] = self._initial_inertia_spec
-        CK.reset_state(
-            self.ctrl, mask, self.initial_inertia, restore,
-            learning=1.0 if self.kind == CK.KIND_AFCAIL else 0.0,  # only AFCAIL learns
-        )  # fmt: skip
+        if self.has_inertia:
+            m = self.law.module
+            self.ctrl[mask, m.S_IN0 : m.S_IN0 + 3] = self.initial_inertia[mask]
+            self.ctrl[restore, m.S_IN : m.S_IN + 3] = self.initial_inertia[restore]
+        self._law_module.reset(self.ctrl, mask, self.law_config)
         self.phys[idx] = self._start
         self.istate[idx] = 0
         self.ever_reset[idx] = True
@@ -421,7 +451,7 @@ class TrackingCore:
         [-1, 1] in the kernel). Returns the number of robots that failed in this step.
         Raises InvalidInputError for non-finite actions, changing nothing."""
         args = (
-            self._pk, self.ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
+            self._pk, self._token, self.ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
             self.dist, action, self.obs, self.out, self.flags, self._due,
         )  # fmt: skip
         threads = self._choose_threads() if self._adaptive else self._use_threads
@@ -481,12 +511,13 @@ class TrackingCore:
 
     @property
     def inertia(self) -> np.ndarray:
-        """(N, 3) current IN [kg m^2]."""
-        return self.ctrl[:, CK.S_IN : CK.S_IN + 3]
+        """(N, 3) current IN [kg m^2] (laws with an estimated inertia)."""
+        m = self.law.module
+        return self.ctrl[:, m.S_IN : m.S_IN + 3]
 
     @property
     def learning(self) -> np.ndarray:
         """(N,) bool: IN is being learned (AFCAIL; always False for AFC)."""
-        if self.kind != CK.KIND_AFCAIL:
+        if not self.learns:
             return np.zeros(self.num_envs, dtype=bool)
-        return self.ctrl[:, CK.S_LEARNING] != 0.0
+        return self.ctrl[:, self.law.module.S_LEARNING] != 0.0

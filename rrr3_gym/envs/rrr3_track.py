@@ -8,7 +8,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.errors import InvalidInputError, ResetNeededError
@@ -260,8 +259,8 @@ class RRR3TrackEnv(gym.Env):
         info["t"] = float(core.istate[0, FK.I_STEP]) * core.dt
         info["termination_reason"] = core.termination_reason(0)
         if core.has_inertia:
-            info["IN"] = core.ctrl[0, CK.S_IN : CK.S_IN + 3].copy()
-            info["learning"] = bool(core.ctrl[0, CK.S_LEARNING] != 0.0)
+            info["IN"] = core.inertia[0].copy()
+            info["learning"] = bool(core.learning[0])
         return info
 
     # ------------------------------------------------------------------ rendering

@@ -1,0 +1,295 @@
+"""The controller registry: a compiled control law is one module plus one :func:`register`.
+
+A law module (``controllers/pid.py`` is the smallest example; the contract in full is in
+:mod:`controllers._base`) exports
+
+- ``STATE_SIZE``: floats of per-robot state (declared with :func:`rrr3_gym._layout.offsets`);
+- ``pack(config, nominal) -> np.ndarray``: the float64 configuration vector;
+- ``reset(state, mask, config) -> None``: per-episode reset of the rows in ``mask``;
+- ``update``: the compiled per-robot update (:data:`UPDATE_SIGNATURE`);
+
+and optionally
+
+- ``ENV_OPTIONS``: ``{env keyword: config class}`` the env accepts for this law (default
+  ``{"<name>_config": <the module's one frozen config dataclass>}``), and
+  ``env_config(**options)`` turning those keyword values (``None`` -> the class's default)
+  into the ``config`` given to ``pack`` / ``reset`` (default: the one option's value);
+- ``OBSERVATION``: rows ``(name, state offset or -1 for 0, size, scale, unit)`` appended to
+  the env's observation after its 23 base entries (default: none);
+- ``S_IN``, ``S_IN0``, ``S_LEARNING`` and ``initial_inertia(config)``: offsets of an
+  estimated inertia IN (3), its initial value (3) and a learning flag, and IN at a reset,
+  for laws with an estimated inertia (AFC's ``IN``: the env reports them in ``info``,
+  accepts ``initial_inertia`` and writes ``S_IN0`` before the law's ``reset``); a law that
+  learns IN also sets ``LEARNS = True`` and exports ``random_range(config)``,
+  ``keeps_learned_inertia(config)`` and ``with_keep_learned_inertia(config, value)``
+  (the env's ``initial_inertia="random"`` and ``keep_learned_inertia``).
+
+How the env's frame kernel reaches a registered law: each law gets a token (:class:`Law`)
+whose numba type (:class:`LawType`) names the law and a digest of its module's source;
+:func:`call_law` is overloaded on that type to call the law's ``update``. A kernel that
+takes the token is therefore compiled once per law, with the law's update inlined as any
+direct call, and cached on disk like any other kernel (the token's type is the same in
+every process; a change of the law's file changes the type, hence a fresh compile).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import inspect
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+from numba.core import types
+from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
+
+from rrr3_gym.errors import InvalidInputError, InvalidParameterError
+
+__all__ = [
+    "register",
+    "on_register",
+    "get",
+    "names",
+    "token_of",
+    "LawSpec",
+    "Law",
+    "call_law",
+    "update_batch",
+]
+
+UPDATE_SIGNATURE = (
+    "update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, "
+    "theta_dot_d, theta_ddot_d, position_error) -> (tau0, tau1, tau2, status)"
+)
+"""The compiled update of a law (see :mod:`controllers._base`)."""
+
+_REQUIRED = ("STATE_SIZE", "pack", "reset", "update")
+
+
+class LawType(types.Dummy):
+    """numba type of a :class:`Law` token: one per law (name + source digest)."""
+
+    def __init__(self, law: str, digest: str) -> None:
+        self.law = law
+        self.digest = digest
+        super().__init__(name=f"Law({law}:{digest})")
+
+
+class Law:
+    """The token the kernels are specialized on (its numba type is :class:`LawType`)."""
+
+    def __init__(self, name: str, digest: str) -> None:
+        self.name = name
+        self.digest = digest
+
+    def __repr__(self) -> str:
+        return f"Law({self.name!r})"
+
+
+@typeof_impl.register(Law)
+def _typeof_law(val, c):
+    return LawType(val.name, val.digest)
+
+
+register_model(LawType)(models.OpaqueModel)
+
+
+@unbox(LawType)
+def _unbox_law(typ, obj, c):
+    return NativeValue(c.context.get_dummy_value())
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    """A registered control law (:func:`register`)."""
+
+    name: str
+    module: object
+    token: Law
+    options: dict
+    """env keyword -> config class (``ENV_OPTIONS``)."""
+    env_config: object
+    """``env_config(**options) -> config`` (options with ``None`` replaced by defaults)."""
+    observation: tuple = ()
+    """``OBSERVATION`` rows (name, state offset or -1, size, scale, unit)."""
+    has_inertia: bool = False
+    """The law has an estimated inertia IN (``S_IN``, ``S_IN0``, ``S_LEARNING``)."""
+    learns: bool = False
+    """The law learns IN (``LEARNS``)."""
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def state_size(self) -> int:
+        return int(self.module.STATE_SIZE)
+
+    def pack(self, config, nominal) -> np.ndarray:
+        cfg = np.ascontiguousarray(self.module.pack(config, nominal), dtype=np.float64)
+        if cfg.ndim != 1 or cfg.size == 0:
+            raise InvalidParameterError(
+                f"{self.name}.pack must return a non-empty 1-D float array, got shape {cfg.shape}"
+            )
+        return cfg
+
+    def reset(self, state: np.ndarray, mask: np.ndarray, config) -> None:
+        self.module.reset(state, mask, config)
+
+
+_LAWS: dict[str, LawSpec] = {}
+
+
+def _source_digest(module) -> str:
+    try:
+        source = inspect.getsource(module)
+    except (OSError, TypeError):
+        source = repr(sorted(vars(module)))
+    return hashlib.sha1(source.encode()).hexdigest()[:12]
+
+
+_TOKENS: dict[str, Law] = {}
+
+
+def token_of(module) -> Law:
+    """The kernel token of a law module (one per module: its import name and the digest of
+    its source)."""
+    name = module.__name__
+    token = _TOKENS.get(name)
+    if token is None or token_module(token) is not module:
+        token = _TOKENS[name] = Law(name, _source_digest(module))
+        token.module = module
+    return token
+
+
+def token_module(token: Law):
+    return getattr(token, "module", None)
+
+
+def _config_class(name: str, module):
+    """The module's one frozen dataclass defined in it (its config)."""
+    found = [
+        v for v in vars(module).values()
+        if isinstance(v, type) and dataclasses.is_dataclass(v)
+        and v.__module__ == module.__name__ and v.__dataclass_params__.frozen
+    ]  # fmt: skip
+    if len(found) != 1:
+        raise InvalidParameterError(
+            f"law {name!r}: give ENV_OPTIONS in its module (found {len(found)} frozen config "
+            f"dataclasses: {[c.__name__ for c in found]})"
+        )
+    return found[0]
+
+
+def register(name: str, module) -> LawSpec:
+    """Register the law ``module`` (module docstring; or the module of a :class:`LawSpec`)
+    as ``controller=name`` of the env and the gym id ``RRR3Track<NAME>-v0``.
+
+    Re-registering a name replaces it (an ``importlib.reload`` of the module)."""
+    if not isinstance(name, str) or not name.isidentifier() or name != name.lower():
+        raise InvalidParameterError(f"name must be a lower-case identifier, got {name!r}")
+    if isinstance(module, LawSpec):
+        module = module.module
+    missing = [a for a in _REQUIRED if not hasattr(module, a)]
+    if missing:
+        raise InvalidParameterError(
+            f"law module {getattr(module, '__name__', module)!r} lacks {missing} "
+            f"(a law exports {list(_REQUIRED)}; the update is {UPDATE_SIGNATURE})"
+        )
+    options = getattr(module, "ENV_OPTIONS", None)
+    if options is None:
+        options = {f"{name}_config": _config_class(name, module)}
+    options = dict(options)
+    env_config = getattr(module, "env_config", None)
+    if env_config is None:
+        if len(options) != 1:
+            raise InvalidParameterError(
+                f"law {name!r}: several ENV_OPTIONS {list(options)} need env_config(**options)"
+            )
+        (key,) = options
+
+        def env_config(**values):
+            return values[key]
+
+    has_inertia = all(
+        hasattr(module, a) for a in ("S_IN", "S_IN0", "S_LEARNING", "initial_inertia")
+    )
+    spec = LawSpec(
+        name=name, module=module, token=token_of(module), options=options,
+        env_config=env_config, observation=tuple(getattr(module, "OBSERVATION", ())),
+        has_inertia=has_inertia, learns=has_inertia and bool(getattr(module, "LEARNS", False)),
+    )  # fmt: skip
+    _LAWS[name] = spec
+    for listener in _LISTENERS:
+        listener(name)
+    return spec
+
+
+_LISTENERS: list = []
+
+
+def on_register(listener) -> None:
+    """Call ``listener(name)`` for every registered law name, now and at each later
+    :func:`register` (``rrr3_gym`` registers a gym id per law this way)."""
+    _LISTENERS.append(listener)
+    for name in names():
+        listener(name)
+
+
+def get(name: str) -> LawSpec:
+    """The registered law ``name`` (InvalidInputError naming the registered ones)."""
+    if not isinstance(name, str) or name not in _LAWS:
+        raise InvalidInputError(f"controller must be None or one of {names()}, got {name!r}")
+    return _LAWS[name]
+
+
+def names() -> list[str]:
+    """The registered law names, in registration order."""
+    return list(_LAWS)
+
+
+# --- the compiled dispatch ---------------------------------------------------------------------
+
+
+def call_law(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
+             theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+    """In compiled code: the ``update`` of the law whose token is ``law``."""
+    raise NotImplementedError("call_law is only callable from numba-compiled code")
+
+
+@overload(call_law, jit_options=dict(cache=True, nogil=True, fastmath=False, error_model="numpy"))
+def _overload_call_law(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
+                       theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+    if not isinstance(law, LawType):
+        return None
+    update = _update_of(law)
+
+    def impl(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
+             theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+        return update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
+                      theta_dot_d, theta_ddot_d, position_error)  # fmt: skip
+
+    return impl
+
+
+def _update_of(law: LawType):
+    module = importlib.import_module(law.law)
+    if token_of(module).digest != law.digest:
+        raise InvalidInputError(f"the source of law module {law.law!r} changed since {law}")
+    return module.update
+
+
+@njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+def update_batch(law, cfg, st, t, th, thd, thdd, tau, pose, th_d, thd_d, thdd_d, pe, out, status):
+    """The law's update for every robot i (arrays (N, 3); t and pe (N,)): torques into
+    ``out`` (N, 3), status codes into ``status`` (N,). The batched objects' one loop."""
+    for i in range(th.shape[0]):
+        o0, o1, o2, code = call_law(
+            law, cfg, st, i, t[i],
+            (th[i, 0], th[i, 1], th[i, 2]), (thd[i, 0], thd[i, 1], thd[i, 2]),
+            (thdd[i, 0], thdd[i, 1], thdd[i, 2]), (tau[i, 0], tau[i, 1], tau[i, 2]),
+            (pose[i, 0], pose[i, 1], pose[i, 2]), (th_d[i, 0], th_d[i, 1], th_d[i, 2]),
+            (thd_d[i, 0], thd_d[i, 1], thd_d[i, 2]), (thdd_d[i, 0], thdd_d[i, 1], thdd_d[i, 2]),
+            pe[i],
+        )  # fmt: skip
+        out[i, 0], out[i, 1], out[i, 2] = o0, o1, o2
+        status[i] = code
