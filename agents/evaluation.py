@@ -13,11 +13,10 @@ is what a residual policy must beat.
 
 Errors and torques at the physics rate. The env reports the errors at the end of each agent
 step (100 Hz) and the torque of the last physics step only; the peak torque of AFC's
-start-up transient lies between those samples. So after the episodes, their actions are
-replayed on a :class:`~rrr3_gym.envs.core.TrackingCore` with ``frame_skip=1`` (each action
-held for ``frame_skip`` physics steps, the same disturbance draw from the same seed): the
-same trajectory, recorded at every 1 ms step. :func:`evaluate` checks the replay against
-the episode (position error at every agent step to 1e-9 m) and raises if they differ.
+start-up transient lies between those samples. So the episodes are recorded at every 1 ms
+physics step by the env's core itself (:meth:`~rrr3_gym.envs.core.TrackingCore.start_recording`:
+the frame kernel writes one row per robot and physics step), and :func:`evaluate` checks
+the rows against the episode (position error at the end of every agent step to 1e-9 m).
 
 Metrics per episode (:data:`METRICS`), then their mean and standard deviation over the
 episodes: the episode reward [-]; RMS and peak Cartesian position error [mm]; RMS
@@ -32,13 +31,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from gymnasium.utils import seeding
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from agents.sb3_vec_env import DEFAULT_MAX_EPISODE_STEPS, make_sb3_vec_env
+from controllers import registry
+from rrr3_gym.closed_loop import summarize
 from rrr3_gym.disturbances import HELD_OUT
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
@@ -48,6 +47,7 @@ __all__ = [
     "evaluate",
     "METRICS",
     "BASELINES",
+    "baselines",
     "HELD_OUT_SET",
     "comparison_markdown",
     "load_runs",
@@ -65,8 +65,15 @@ HELD_OUT_SET = (*HELD_OUT, "random")
 :data:`rrr3_gym.disturbances.HELD_OUT` and ``"random"`` (a different ``A sin(w t + c)``,
 ``A ~ U(0, 30) Nm``, ``w ~ U(0.5, 2) rad/s``, drawn per seed)."""
 
+
+def baselines() -> tuple[str, ...]:
+    """The controllers compared as built-in base controllers with a zero residual: every
+    registered law (:mod:`controllers.registry`), the paper's PID, AFC, AFCAIL first."""
+    return tuple(registry.names())
+
+
 BASELINES = ("pid", "afc", "afcail")
-"""The paper's controllers, compared as built-in base controllers with a zero residual."""
+"""The paper's controllers (the first :func:`baselines`)."""
 
 METRICS = {
     "reward": "episode reward (sum over the 500 agent steps) [-]",
@@ -120,21 +127,26 @@ class EpisodeTrace:
     """None, or the physics failure that ended the episode."""
 
     def metrics(self) -> dict[str, float]:
-        """The :data:`METRICS` of this episode."""
-
-        def rms(x) -> float:
-            return float(np.sqrt(np.mean(np.square(x)))) if np.size(x) else math.nan
-
+        """The :data:`METRICS` of this episode: :func:`rrr3_gym.closed_loop.summarize` of
+        the recorded samples (the same statistics as the reproduction's), in the units of
+        the key names."""
+        if self.t.size == 0:  # failed in its first physics step
+            return {"reward": float(self.reward), **dict.fromkeys(list(METRICS)[1:], math.nan)}
+        run = {
+            "t": self.t, "position_error": self.position_error, "joint_error": self.joint_error,
+            "orientation_error": self.orientation_error, "tau": self.torque,
+        }  # fmt: skip
+        whole = summarize(run)
+        late = self.t >= STARTUP - 1e-12
+        after = float(summarize(run, STARTUP)["peak_torque"]) if np.any(late) else 0.0
         return {
             "reward": float(self.reward),
-            "rms_position_error_mm": 1e3 * rms(self.position_error),
-            "peak_position_error_mm": 1e3 * float(np.max(self.position_error, initial=0.0)),
-            "rms_orientation_error_rad": rms(self.orientation_error),
-            "rms_joint_error_rad": rms(self.joint_error),
-            "peak_torque_nm": float(np.max(np.abs(self.torque), initial=0.0)),
-            "peak_torque_after_startup_nm": float(
-                np.max(np.abs(self.torque[self.t >= STARTUP - 1e-12]), initial=0.0)
-            ),
+            "rms_position_error_mm": 1e3 * float(whole["rms_position_error"]),
+            "peak_position_error_mm": 1e3 * float(whole["peak_position_error"]),
+            "rms_orientation_error_rad": float(whole["rms_orientation_error"]),
+            "rms_joint_error_rad": float(whole["rms_joint_error"]),
+            "peak_torque_nm": float(whole["peak_torque"]),
+            "peak_torque_after_startup_nm": after,
         }
 
 
@@ -212,6 +224,8 @@ def evaluate(
         if local_vars["done"]:
             episode_reward[i] = float(info["episode"]["r"])  # what evaluate_policy records
 
+    core = venv.vector_env.core
+    core.start_recording()
     evaluate_policy(
         policy,
         venv,
@@ -219,8 +233,9 @@ def evaluate(
         deterministic=True,
         callback=record,
     )
+    rows = core.take_records()
     venv.close()
-    traces = _replay(env_kwargs, seed, actions, agent_errors)
+    traces = _traces(rows, core, seed, actions, agent_errors)
     result = PolicyEvaluation(env_kwargs=env_kwargs, seed=seed)
     for i, trace in enumerate(traces):
         trace.reward = episode_reward[i]
@@ -229,54 +244,35 @@ def evaluate(
     return result
 
 
-def _replay(env_kwargs: dict, seed: int, actions, agent_errors) -> list[EpisodeTrace]:
-    """The episodes again on a frame_skip=1 core, every physics step recorded."""
-    n = len(actions)
-    kwargs = dict(env_kwargs)
-    frame_skip = int(kwargs.pop("frame_skip", 10))
-    kwargs.pop("render_mode", None)
-    core = TrackingCore(n, frame_skip=1, **kwargs)
-    # the env draws an episode's randomness from np_random seeded with seed + i
-    core.reset(np.ones(n, dtype=bool), [seeding.np_random(seed + i)[0] for i in range(n)])
-    steps = max(len(a) for a in actions)
-    act = np.zeros((n, 3))
-    total = steps * frame_skip
-    hist = np.empty((total, n, FK.OUT_SIZE))  # the core's out rows at every physics step
-    valid = np.zeros((total, n), dtype=bool)  # ... where the robot was still in its episode
-    alive = np.ones(n, dtype=bool)
-    for k in range(steps):
-        for i in range(n):
-            if k < len(actions[i]):
-                act[i] = actions[i][k]
-            else:
-                alive[i] = False
-        for s in range(frame_skip):
-            running = alive & (core.status == 0)
-            core.step(act)
-            q = k * frame_skip + s
-            hist[q] = core.out
-            valid[q] = running & (core.status == 0)
-        for i in np.flatnonzero(alive & (core.status == 0)):
-            e_env = agent_errors[i][k]
-            e_replay = hist[(k + 1) * frame_skip - 1, i, FK.O_POSITION_ERROR]
-            if not abs(e_env - e_replay) <= 1e-9:
-                raise RuntimeError(
-                    f"replay of episode {i} (seed {seed + i}) left the episode at agent step "
-                    f"{k}: position error {e_replay!r} m vs {e_env!r} m in the env"
-                )
-    dt = core.dt
+def _traces(rows: np.ndarray, core, seed: int, actions, agent_errors) -> list[EpisodeTrace]:
+    """Each robot's first episode from the core's physics-rate rows (rows of the steps the
+    robot ran and survived: the state after each physics step and that step's torque)."""
+    fs, dt = core.frame_skip, core.dt
     traces = []
-    for i in range(n):
-        out = hist[valid[:, i], i]
+    for i in range(len(actions)):
+        steps = len(actions[i])
+        r = rows[: steps * fs, i]
+        for k in range(steps):  # the recording is the episode the env reported
+            q = (k + 1) * fs - 1
+            if r[q, FK.REC_NEXT_OK] == 0.0:
+                break
+            e_env, e_rec = agent_errors[i][k], r[q, FK.REC_NEXT_POSITION_ERROR]
+            if not abs(e_env - e_rec) <= 1e-9:
+                raise RuntimeError(
+                    f"recording of episode {i} (seed {seed + i}) left the episode at agent "
+                    f"step {k}: position error {e_rec!r} m vs {e_env!r} m in the env"
+                )
+        valid = r[:, FK.REC_NEXT_OK] != 0.0
+        out = r[valid]
         traces.append(
             EpisodeTrace(
-                t=(np.arange(total) + 1)[valid[:, i]] * dt,
-                pose=out[:, FK.O_POSE : FK.O_POSE + 3],
-                pose_d=out[:, FK.O_POSE_D : FK.O_POSE_D + 3],
-                position_error=out[:, FK.O_POSITION_ERROR],
-                orientation_error=out[:, FK.O_ORIENTATION_ERROR],
-                joint_error=out[:, FK.O_JOINT_ERROR : FK.O_JOINT_ERROR + 3],
-                torque=out[:, FK.O_TORQUE : FK.O_TORQUE + 3],
+                t=(np.arange(len(r)) + 1)[valid] * dt,
+                pose=out[:, FK.REC_NEXT_POSE : FK.REC_NEXT_POSE + 3],
+                pose_d=out[:, FK.REC_NEXT_POSE_D : FK.REC_NEXT_POSE_D + 3],
+                position_error=out[:, FK.REC_NEXT_POSITION_ERROR],
+                orientation_error=out[:, FK.REC_NEXT_ORIENTATION_ERROR],
+                joint_error=out[:, FK.REC_NEXT_JOINT_ERROR : FK.REC_NEXT_JOINT_ERROR + 3],
+                torque=out[:, FK.REC_TORQUE : FK.REC_TORQUE + 3],
                 actions=np.array(actions[i]),
                 reward=math.nan,
             )
@@ -428,10 +424,10 @@ def load_runs(runs) -> dict:
 
 def policy_entries(learned: dict | None = None) -> dict[str, tuple[object, dict]]:
     """``{name: (policy, env_kwargs without the disturbance)}``: the paper's controllers
-    (:data:`BASELINES`, zero residual on the built-in base) and the ``learned`` policies
+    (:func:`baselines`, zero residual on the built-in base) and the ``learned`` policies
     ``{name: policy with .env_kwargs}`` (e.g. :func:`agents.load_policy` results)."""
     entries: dict[str, tuple[object, dict]] = {
-        c: (ZeroResidualPolicy(), {"controller": c}) for c in BASELINES
+        c: (ZeroResidualPolicy(), {"controller": c}) for c in baselines()
     }
     for name, policy in (learned or {}).items():
         kwargs = {k: v for k, v in policy.env_kwargs.items() if k != "disturbance"}

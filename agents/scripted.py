@@ -1,4 +1,5 @@
-"""The paper's controllers (PID, AFC, AFCAIL) as policies of the torque-action env.
+"""The registered controllers (PID, AFC, AFCAIL and any law of :mod:`controllers.registry`)
+as policies of the torque-action env.
 
 A :class:`ScriptedPolicy` has stable-baselines3's ``predict(obs, state, episode_start,
 deterministic)``, so ``stable_baselines3.common.evaluation.evaluate_policy`` scores it in
@@ -26,13 +27,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers import AFC, AFCAIL, PID, AFCAILConfig, AFCConfig, PIDGains
+from controllers import registry
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
 
-__all__ = ["ScriptedPolicy", "CONTROLLERS"]
+__all__ = ["ScriptedPolicy", "controllers"]
 
-CONTROLLERS = ("pid", "afc", "afcail")
+
+def controllers() -> tuple[str, ...]:
+    """The controllers a scripted policy can run: every registered law."""
+    return tuple(registry.names())
 
 
 def _field(obs: np.ndarray, name: str) -> np.ndarray:
@@ -44,12 +48,12 @@ class ScriptedPolicy:
     """A controller of :mod:`controllers` acting in the torque-action ``RRR3Track-v0``.
 
     Args:
-        controller: ``"pid"``, ``"afc"`` or ``"afcail"``.
+        controller: a registered law's name (``"pid"``, ``"afc"``, ``"afcail"``, ...).
         env: the env it will act in (a ``gym.make`` result, its ``unwrapped``, or the
             native vector env), with ``controller=None``; its ``frame_skip``, ``dt`` and
             ``action_scale`` set the policy's clock and the torque-to-action scaling.
-        pid_gains, afc_config, afcail_config: the controller's parameters (None: the
-            paper's, as in the env).
+        **options: the controller's parameters, the env's keywords for it (``pid_gains``,
+            ``afc_config``, ``afcail_config``, ...; None: the paper's, as in the env).
         initial_inertia: IN at the start of each episode [kg m^2], (3,) (AFC, AFCAIL).
 
     ``predict`` accepts one observation ``(obs_dim,)`` or a batch ``(n_envs, obs_dim)``;
@@ -57,20 +61,11 @@ class ScriptedPolicy:
     env's controller and clock (SB3's ``evaluate_policy`` passes it).
     """
 
-    def __init__(
-        self,
-        controller: str,
-        env,
-        *,
-        pid_gains: PIDGains | None = None,
-        afc_config: AFCConfig | None = None,
-        afcail_config: AFCAILConfig | None = None,
-        initial_inertia=None,
-    ) -> None:
-        if controller not in CONTROLLERS:
-            raise InvalidInputError(
-                f"controller must be one of {list(CONTROLLERS)}, got {controller!r}"
-            )
+    def __init__(self, controller: str, env, *, initial_inertia=None, **options) -> None:
+        names = controllers()
+        if controller not in names:
+            raise InvalidInputError(f"controller must be one of {list(names)}, got {controller!r}")
+        spec = registry.get(controller)
         core = getattr(getattr(env, "unwrapped", env), "core", None)
         if core is None:
             raise InvalidInputError(
@@ -82,22 +77,28 @@ class ScriptedPolicy:
                 f"already runs the base controller {core.controller!r}"
             )
         # no silent options: each is checked here, not at the first predict
-        for name, value, cls, users in (
-            ("pid_gains", pid_gains, PIDGains, CONTROLLERS),
-            ("afc_config", afc_config, AFCConfig, ("afc",)),
-            ("afcail_config", afcail_config, AFCAILConfig, ("afcail",)),
-            ("initial_inertia", initial_inertia, object, ("afc", "afcail")),
-        ):
-            if value is None:
-                continue
-            if controller not in users:
+        inertia_laws = [m for m in names if registry.get(m).has_inertia]
+        for name, value in (*options.items(), ("initial_inertia", initial_inertia)):
+            users = (
+                inertia_laws if name == "initial_inertia"
+                else [m for m in names if name in registry.get(m).options]
+            )  # fmt: skip
+            if not users:
+                raise TypeError(f"unexpected keyword argument {name!r}")
+            if value is not None and controller not in users:
                 raise InvalidInputError(
-                    f"{name} is only used by {list(users)}, got controller={controller!r}"
+                    f"{name} is only used by {users}, got controller={controller!r}"
                 )
-            if not isinstance(value, cls):
+        values = {}
+        for name, cls in spec.options.items():
+            value = options.get(name)
+            if value is not None and not isinstance(value, cls):
                 raise TypeError(
                     f"{name} must be a {cls.__name__} or None, got {type(value).__name__}"
                 )
+            values[name] = cls() if value is None else value
+        config = spec.env_config(**values)
+        inertia = None
         if initial_inertia is not None:
             try:
                 inertia = np.asarray(initial_inertia, dtype=np.float64)
@@ -118,13 +119,12 @@ class ScriptedPolicy:
         self.dt = core.dt
         self.action_scale = core.action_scale
         self.period = core.frame_skip * core.dt  # [s] between calls
-        self._make = {
-            "pid": lambda n: PID(pid_gains, num_robots=n),
-            "afc": lambda n: AFC(pid_gains, afc_config, num_robots=n, inertia=initial_inertia),
-            "afcail": lambda n: AFCAIL(
-                pid_gains, afcail_config, num_robots=n, initial_inertia=initial_inertia
-            ),
-        }[controller]
+        if initial_inertia is not None:
+            self._make = lambda n: spec.make_controller(
+                config, num_robots=n, initial_inertia=inertia
+            )
+        else:
+            self._make = lambda n: spec.make_controller(config, num_robots=n)
         self._ctrl = None
         self._steps = None
         self.saturated = 0

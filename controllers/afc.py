@@ -243,3 +243,8 @@ class AFC(InertiaController):
 
 
 AFC.law = sys.modules[__name__]
+
+
+def make_controller(config, *, num_robots=None, initial_inertia=None):
+    """The batched :class:`AFC` of the env's ``config = (PIDGains, AFCConfig)``."""
+    return AFC(config[0], config[1], num_robots=num_robots, inertia=initial_inertia)

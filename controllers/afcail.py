@@ -479,3 +479,8 @@ class AFCAIL(InertiaController):
 
 
 AFCAIL.law = sys.modules[__name__]
+
+
+def make_controller(config, *, num_robots=None, initial_inertia=None):
+    """The batched :class:`AFCAIL` of the env's ``config = (PIDGains, AFCAILConfig)``."""
+    return AFCAIL(config[0], config[1], num_robots=num_robots, initial_inertia=initial_inertia)

@@ -14,6 +14,9 @@ and optionally
   ``{"<name>_config": <the module's one frozen config dataclass>}``), and
   ``env_config(**options)`` turning those keyword values (``None`` -> the class's default)
   into the ``config`` given to ``pack`` / ``reset`` (default: the one option's value);
+- ``make_controller(config, *, num_robots, **kwargs)``: the batched object (default: the
+  module's one ``CompiledController`` class called as ``cls(config, num_robots=...)``),
+  used by ``agents.scripted``;
 - ``OBSERVATION``: rows ``(name, state offset or -1 for 0, size, scale, unit)`` appended to
   the env's observation after its 23 base entries (default: none);
 - ``S_IN``, ``S_IN0``, ``S_LEARNING`` and ``initial_inertia(config)``: offsets of an
@@ -38,6 +41,7 @@ import dataclasses
 import hashlib
 import importlib
 import inspect
+import sys
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -135,6 +139,28 @@ class LawSpec:
     def reset(self, state: np.ndarray, mask: np.ndarray, config) -> None:
         self.module.reset(state, mask, config)
 
+    def make_controller(self, config, *, num_robots=None, **kwargs):
+        """The law's batched object for ``config`` (the env's, :attr:`env_config`):
+        the module's ``make_controller(config, num_robots=..., **kwargs)``, else its one
+        :class:`controllers.CompiledController` class called as ``cls(config,
+        num_robots=...)``."""
+        make = getattr(self.module, "make_controller", None)
+        if make is not None:
+            return make(config, num_robots=num_robots, **kwargs)
+        from controllers._base import CompiledController
+
+        found = [
+            v for v in vars(self.module).values()
+            if isinstance(v, type) and issubclass(v, CompiledController)
+            and v.__module__ == self.module.__name__
+        ]  # fmt: skip
+        if len(found) != 1:
+            raise InvalidParameterError(
+                f"law {self.name!r}: give make_controller(config, num_robots=...) in its "
+                f"module (found {len(found)} CompiledController classes)"
+            )
+        return found[0](config, num_robots=num_robots, **kwargs)
+
 
 _LAWS: dict[str, LawSpec] = {}
 
@@ -225,6 +251,15 @@ def register(name: str, module) -> LawSpec:
 
 
 _LISTENERS: list = []
+
+
+def unregister(name: str) -> None:
+    """Remove the law ``name`` (and its entry of ``rrr3_gym.TASKS``; the gym id stays)."""
+    get(name)
+    del _LAWS[name]
+    tasks = getattr(sys.modules.get("rrr3_gym"), "TASKS", None)
+    if tasks is not None:
+        tasks.pop(name, None)
 
 
 def on_register(listener) -> None:

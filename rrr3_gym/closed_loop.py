@@ -1,7 +1,11 @@
-"""A small batched closed-loop runner: robot + joint controller + disturbance over time.
+"""The batched closed-loop runner: robot + joint controller + disturbance over time.
 
 Used by the reproduction of the paper's figures (``scripts/reproduce.py``), by the tests and
-by the environment. One sample per physics step ``dt`` (the paper's 1 ms loop):
+by the environment. It drives the env's compiled core (:class:`rrr3_gym.envs.core.TrackingCore`
+with ``frame_skip=1``, one physics step per control step, every sample recorded): the loop is
+written once, in the frame kernel, and a controller of :mod:`controllers` runs there as its
+compiled law on its own state (any other object honouring the controller contract is called
+from Python at each step). One sample per physics step ``dt`` (the paper's 1 ms loop):
 
 1. read the state at ``t_k`` (theta, theta_dot, pose) and the disturbance ``d(t_k)``;
 2. *measure* the joint acceleration under the torque applied in the previous step,
@@ -25,11 +29,11 @@ import numbers
 
 import numpy as np
 
-from rrr3_gym.disturbances import make_disturbance
-from rrr3_gym.errors import InvalidInputError, PhysicsError, UnreachablePoseError
+from rrr3_gym import _kernels as K
+from rrr3_gym.errors import InvalidInputError, UnreachablePoseError
 from rrr3_gym.kinematics import inverse_kinematics, leg_points
 from rrr3_gym.params import RRR3Params
-from rrr3_gym.simulator import Simulator
+from rrr3_gym.simulator import STATUS_ERRORS
 from rrr3_gym.trajectories import make_trajectory
 
 __all__ = ["joint_reference", "run_closed_loop", "summarize", "wrap_angle"]
@@ -106,18 +110,19 @@ def run_closed_loop(
 
     Args:
         params: the robot (``None``: the paper's ``RRR3Params()``).
-        controller: a controller of :mod:`controllers` (or any object with ``reset()``,
-            ``num_robots`` and the same call); it is reset first. Its ``num_robots`` sets the
-            batch: ``None`` -> arrays ``(T, 3)``, ``N`` -> ``(T, N, 3)``.
+        controller: a controller of :mod:`controllers` (or any object honouring
+            :class:`controllers.Controller`: ``reset(mask)``, ``num_robots`` and the call); it
+            is reset first. Its ``num_robots`` sets the batch: ``None`` -> arrays ``(T, 3)``,
+            ``N`` -> ``(T, N, 3)``.
         trajectory: a name, a Trajectory, or an object with pose/velocity/acceleration(t).
-        disturbance: a name, a Disturbance, or a callable ``d(t)`` returning ``(3,)`` (the
-            same on every robot) or ``(N, 3)`` joint torques [Nm].
+        disturbance: a name, a Disturbance, or a callable ``d(t)`` returning ``(3,)`` joint
+            torques [Nm] (the same on every robot).
         duration: simulated time [s]; samples at ``t_k = k dt``, ``k = 0 .. duration/dt``.
         dt: physics and control step [s].
         start: ``"rest"`` (at the trajectory's start pose, at rest, SPEC §1) or
             ``"reference"`` (same pose, moving at the reference joint rates).
-        on_failure: ``"raise"`` a PhysicsError of the simulator (or of the controller), or
-            ``"truncate"``: stop there, keep the samples so far and describe the failure in
+        on_failure: ``"raise"`` the PhysicsError of the first failure, or ``"truncate"``:
+            stop there, keep the samples so far and describe the failure in
             ``result["failure"]``.
 
     Returns:
@@ -129,13 +134,15 @@ def run_closed_loop(
         ``diagnostics()`` (e.g. ``IN``, ``learning``); and ``failure`` (None, or a dict with
         ``t``, ``reason``, ``message``).
     """
+    from rrr3_gym.envs import _frame_kernel as FK
+    from rrr3_gym.envs.core import TrackingCore
+
     params = RRR3Params() if params is None else params
     if not isinstance(params, RRR3Params):
         raise InvalidInputError(
             f"params must be an RRR3Params or None, got {type(params).__name__}"
         )
     traj = make_trajectory(trajectory)
-    dist = disturbance if callable(disturbance) else make_disturbance(disturbance)
     if not (callable(controller) and callable(getattr(controller, "reset", None))):
         raise InvalidInputError(
             "controller must be a controller of `controllers` (PID, AFC, AFCAIL) or an object "
@@ -148,66 +155,47 @@ def run_closed_loop(
     if on_failure not in ("raise", "truncate"):
         raise InvalidInputError(f"on_failure must be 'raise' or 'truncate', got {on_failure!r}")
     num_robots = getattr(controller, "num_robots", None)
-    sim = Simulator(params, num_robots=num_robots, dt=dt)
     n = 1 if num_robots is None else num_robots
+    if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and 0 < dt <= 0.01):
+        raise InvalidInputError(f"dt must be a step in seconds in (0, 0.01], got {dt!r}")
     steps = int(round(duration / dt))
     times = np.arange(steps + 1) * dt
     pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(params, traj, times)
-    sim.reset(
-        theta=theta_d[0],
-        pose=pose_d[0],
-        theta_dot=theta_dot_d[0] if start == "reference" else None,
-    )
-    controller.reset()
-
-    shape = (3,) if num_robots is None else (n, 3)
-    tau = np.zeros(shape)
-    rec: dict[str, list] = {
-        k: [] for k in ("theta", "theta_dot", "theta_ddot", "pose", "tau", "disturbance")
-    }
+    core = TrackingCore(
+        n, controller=controller, frame_skip=1, dt=dt, disturbance=disturbance,
+        trajectory=traj, params=params, start=start, parallel=False, reference_steps=steps,
+    )  # fmt: skip
+    # deterministic disturbances draw nothing; a random one draws from a fixed seed
+    core.reset(np.ones(n, dtype=bool), [np.random.default_rng(0) for _ in range(n)])
+    core.start_recording()
+    action = np.zeros((n, 3))
     diag: dict[str, list] = {}
-    failure = None
-    for k, t in enumerate(times):
-        try:
-            d = _disturbance_value(dist, t, shape)
-            theta, theta_dot, pose = sim.theta, sim.theta_dot, sim.pose
-            theta_ddot = sim.acceleration(tau + d)
-            position_error = np.linalg.norm(pose[..., :2] - pose_d[k, :2], axis=-1)
-            tau_new = controller(
-                t,
-                theta,
-                theta_dot,
-                theta_ddot,
-                tau,
-                theta_d[k],
-                theta_dot_d[k],
-                theta_ddot_d[k],
-                position_error=position_error,
-            )
-        except PhysicsError as exc:
-            if on_failure == "raise":
-                raise
-            failure = {"t": float(t), "reason": exc.reason, "message": str(exc)}
-            break
-        for key, value in zip(rec, (theta, theta_dot, theta_ddot, pose, tau_new, d), strict=True):
-            rec[key].append(value)
-        if hasattr(controller, "diagnostics"):
+    has_diag = hasattr(controller, "diagnostics")
+    for _k in range(steps + 1):
+        core.step(action)  # the last one only for the controller's call at the last sample
+        if has_diag:
             for key, value in controller.diagnostics().items():
                 diag.setdefault(key, []).append(value)
-        if k == steps:
+        if np.any(core.status != 0):
             break
-        tau = np.asarray(tau_new, dtype=np.float64)
-        try:
-            sim.step(tau + d)
-        except PhysicsError as exc:
-            if on_failure == "raise":
-                raise
-            failure = {"t": float(t + dt), "reason": exc.reason, "message": str(exc)}
-            break
+    rows = core.take_records()
+    count, failure = _first_failure(core, rows, steps, dt, num_robots is not None)
+    if failure is not None and on_failure == "raise":
+        raise failure.pop("error")
+    if failure is not None:
+        failure.pop("error")
+    rows = rows[:count]
+    batch = (slice(None), 0) if num_robots is None else (slice(None), slice(None))
 
-    count = len(rec["theta"])
-    out = {key: np.array(values) for key, values in rec.items()}
-    out.update({key: np.array(values) for key, values in diag.items()})
+    def field(start: int, size: int = 3) -> np.ndarray:
+        return np.ascontiguousarray(rows[(*batch, slice(start, start + size))])
+
+    out = {
+        "theta": field(FK.REC_THETA), "theta_dot": field(FK.REC_THETA_DOT),
+        "theta_ddot": field(FK.REC_THETA_DDOT), "pose": field(FK.REC_POSE),
+        "tau": field(FK.REC_BASE_TORQUE), "disturbance": field(FK.REC_DISTURBANCE),
+    }  # fmt: skip
+    out.update({key: np.array(values[:count]) for key, values in diag.items()})
     out["t"] = times[:count]
     batch = (slice(None),) if num_robots is None else (slice(None), None)
     out["pose_d"] = pose_d[:count][batch]
@@ -224,20 +212,43 @@ def run_closed_loop(
     return out
 
 
-def _disturbance_value(dist, t: float, shape: tuple[int, ...]) -> np.ndarray:
-    """``dist(t)`` [Nm] checked to be finite and (3,) or ``shape`` (a raw callable of the
-    user is not wrapped by make_disturbance, so that it may return one row per robot)."""
-    value = dist(t)
-    expected = "(3,)" if shape == (3,) else f"(3,) or {shape}"
-    try:
-        d = np.broadcast_to(np.asarray(value, dtype=np.float64), shape)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"disturbance returned {value!r} at t={t}; expected {expected} joint torques [Nm]"
-        ) from exc
-    if not np.all(np.isfinite(d)):
-        raise InvalidInputError(f"disturbance returned non-finite {d.tolist()} at t={t}")
-    return d
+_FAILURE_WORDS = {
+    K.STATUS_SINGULAR: f"the configuration is singular (Jacobian measure below "
+    f"{K.PARALLEL_SINGULAR_TOL:g})",
+    K.STATUS_ASSEMBLY: "forward kinematics left the tracked assembly mode",
+    K.STATUS_DIVERGED: f"the joint rates diverged (> {K.MAX_JOINT_RATE:g} rad/s or non-finite)",
+    K.STATUS_UNREACHABLE: "a leg cannot reach its platform joint",
+}
+"""The words of :class:`rrr3_gym.simulator.Simulator`'s failures (the same messages)."""
+
+
+def _first_failure(core, rows, steps: int, dt: float, batched: bool):
+    """(samples kept, failure dict with its ``error``, or None) of a recorded run: the
+    first sample that was not taken (a failed measurement or control law at t_k), or the
+    first failed step to t_{k+1} (the step after the last sample does not count)."""
+    from rrr3_gym.envs import _frame_kernel as FK
+
+    pre = rows[:, :, FK.REC_PRE_OK] != 0.0
+    nxt = rows[:, :, FK.REC_NEXT_OK] != 0.0
+    for k in range(min(len(rows), steps + 1)):
+        if not pre[k].all():
+            bad, t_fail, count = int(np.argmin(pre[k])), k * dt, k
+        elif k < steps and not nxt[k].all():
+            bad, t_fail, count = int(np.argmin(nxt[k])), (k + 1) * dt, k + 1
+        else:
+            continue
+        code = int(core.status[bad])
+        where = f"robot {bad} " if batched else ""
+        phys = core.phys[bad]
+        t_state = float(core.istate[bad, FK.I_STEP]) * dt  # its last good state
+        message = (
+            f"{where}at t={t_state:.4f} s, theta={phys[FK.P_TH : FK.P_TH + 3].tolist()}, "
+            f"pose={phys[FK.P_POSE : FK.P_POSE + 3].tolist()}: " + _FAILURE_WORDS[code]
+        )
+        error = STATUS_ERRORS[code](message)
+        return count, {"t": float(t_fail), "reason": error.reason, "message": message,
+                       "error": error}  # fmt: skip
+    return len(rows), None
 
 
 _SUMMARY_KEYS = ("t", "position_error", "orientation_error", "joint_error", "tau")
@@ -250,7 +261,10 @@ def summarize(result: dict, t_from: float = 0.0, t_to: float | None = None) -> d
     Keys: ``rms_position_error``, ``peak_position_error`` [m]; ``rms_orientation_error``,
     ``peak_orientation_error`` [rad]; ``rms_joint_error`` (rad, RMS over time and the three
     joints), ``rms_joint_error_per_joint``, ``peak_joint_error_per_joint`` [rad];
-    ``peak_torque_per_joint``, ``rms_torque_per_joint`` [Nm]; ``duration`` [s] covered.
+    ``peak_torque_per_joint``, ``rms_torque_per_joint``, ``peak_torque`` (over the
+    joints) [Nm]; ``duration`` [s] covered. ``result`` is a :func:`run_closed_loop` result
+    or any dict with its keys ``t``, ``position_error``, ``orientation_error``,
+    ``joint_error``, ``tau`` (e.g. an evaluated episode, ``agents.evaluation``).
     """
     if not isinstance(result, dict) or not all(k in result for k in _SUMMARY_KEYS):
         raise InvalidInputError(
@@ -280,5 +294,6 @@ def summarize(result: dict, t_from: float = 0.0, t_to: float | None = None) -> d
         "peak_joint_error_per_joint": np.max(np.abs(je), axis=0),
         "peak_torque_per_joint": np.max(np.abs(tau), axis=0),
         "rms_torque_per_joint": rms(tau),
+        "peak_torque": np.max(np.abs(tau), axis=(0, -1)),
         "duration": float(t[sel][-1] - t[sel][0]),
     }

@@ -250,11 +250,11 @@ CASES = [
          InvalidInputError, r"controller must be a controller .*got 'pid'", "controller name"),
     case("closed_loop.run_closed_loop",
          lambda: CL.run_closed_loop(None, PID(), disturbance=lambda t: [1.0, 2.0], duration=0.01),
-         InvalidInputError, r"disturbance returned \[1.0, 2.0\] at t=0.0; expected \(3,\) joint "
-         r"torques \[Nm\]", "disturbance callable of shape (2,)"),
+         InvalidInputError, r"disturbance: callable .* returned shape \(2,\) at t=0.0; expected "
+         r"\(3,\) joint torques \[Nm\]", "disturbance callable of shape (2,)"),
     case("closed_loop.run_closed_loop",
          lambda: CL.run_closed_loop(None, PID(), disturbance=lambda t: NAN3, duration=0.01),
-         InvalidInputError, r"disturbance returned non-finite \[0.0, nan, 0.0\] at t=0.0",
+         InvalidInputError, r"disturbance: callable .* returned non-finite \[0.0, nan, 0.0\] at t=0.0",
          "disturbance callable returning nan"),
     case("closed_loop.run_closed_loop",
          lambda: CL.run_closed_loop(None, PID(), trajectory=TR.Circle(radius=2.0), duration=0.01),
@@ -262,7 +262,7 @@ CASES = [
          r"robot: pose \[2.6, 0.3, .*\] is unreachable", "unreachable trajectory"),
     case("closed_loop.run_closed_loop",
          lambda: CL.run_closed_loop(None, PID(), duration=0.01, dt=np.nan),
-         InvalidInputError, r"dt must be a step in seconds in \(0, 0.1\], got nan", "nan dt"),
+         InvalidInputError, r"dt must be a step in seconds in \(0, 0.01\], got nan", "nan dt"),
     case("closed_loop.run_closed_loop", lambda: CL.run_closed_loop(None, PID(), duration=np.inf),
          InvalidInputError, r"duration must be a positive number of seconds, got inf",
          "inf duration"),
@@ -475,6 +475,7 @@ EXEMPT = {
     "closed_loop.wrap_angle": "an elementwise numpy helper: NaN in, NaN out, like np.mod",
     "controllers.Controller": "an abstract base (the contract); its subclasses are audited",
     "controllers.CompiledController": "the base of PID/AFC/AFCAIL, audited through them",
+    "agents.controllers": "takes no argument (the registered law names)",
 }
 MODULES = {
     "kinematics": KIN,

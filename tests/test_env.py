@@ -103,7 +103,7 @@ def test_spaces_and_info_keys(controller):
 @pytest.mark.parametrize("controller, obj", [("pid", PID()), ("afc", AFC()), ("afcail", AFCAIL())])
 def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj):
     """controller=<base> with a zero action is rrr3_gym.closed_loop with the controller
-    objects: the same joint trajectory (to round-off) and the same base torques."""
+    objects, and the objects called directly: bitwise the same joint trajectory and torques."""
     steps = 150  # 1.5 s: 15 AFCAIL learning intervals
     env = make(controller=controller)
     env.reset(seed=0)
@@ -115,11 +115,22 @@ def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj):
         torque.append(info["base_torque"])
         learned.append(info.get("IN", np.zeros(3)))
     ref = run_closed_loop(None, obj, duration=steps * 0.01)
-    # env step j ends at physics sample 10 (j + 1); its last torque is sample 10 j + 9's
-    np.testing.assert_allclose(theta, ref["theta"][10::10], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(torque, ref["tau"][9::10], rtol=0, atol=1e-9)
+    # env step j ends at physics sample 10 (j + 1); its last torque is sample 10 j + 9's.
+    # One code path (the frame kernel calling the law's compiled update): bitwise equal.
+    np.testing.assert_array_equal(theta, ref["theta"][10::10])
+    np.testing.assert_array_equal(torque, ref["tau"][9::10])
     if controller != "pid":
-        np.testing.assert_allclose(learned, ref["IN"][9::10], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(learned, ref["IN"][9::10])
+    # and the object called directly on the recorded measurements gives the same torques
+    obj.reset()
+    direct = [
+        obj(ref["t"][k], ref["theta"][k], ref["theta_dot"][k], ref["theta_ddot"][k],
+            ref["tau"][k - 1] + 0.0 if k else np.zeros(3), ref["theta_d"][k],
+            ref["theta_dot_d"][k], ref["theta_ddot_d"][k],
+            position_error=ref["position_error"][k])
+        for k in range(40)
+    ]  # fmt: skip
+    np.testing.assert_array_equal(direct, ref["tau"][:40])
 
 
 def test_paper_task_in_numbers():
@@ -450,7 +461,7 @@ def test_docstring_argument_defaults_match_the_code():
     defaults = {
         n: p.default
         for n, p in inspect.signature(TrackingCore.__init__).parameters.items()
-        if p.default is not inspect.Parameter.empty and n != "parallel"
+        if p.default is not inspect.Parameter.empty and n not in ("parallel", "reference_steps")
     }
     env_sig = inspect.signature(RRR3TrackEnv.__init__).parameters
     defaults["controller"] = env_sig["controller"].default

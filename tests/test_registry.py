@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 
 import rrr3_gym
-from controllers import PIDGains, registry
+from controllers import PID, Controller, PIDGains, registry
 from controllers.registry import token_of, update_batch
+from rrr3_gym.closed_loop import run_closed_loop, wrap_angle
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,16 +25,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def example():
-    return registry.register("pexample", law_example)
+    yield registry.register("pexample", law_example)
+    registry.unregister("pexample")  # the other tests see the built-in laws only
 
 
 def test_registered_names_are_the_env_controllers_and_the_gym_ids():
     assert registry.names()[:3] == ["pid", "afc", "afcail"]
-    assert rrr3_gym.TASKS == {
+    assert {k: rrr3_gym.TASKS[k] for k in (None, "pid", "afc", "afcail")} == {
         None: "RRR3Track-v0", "pid": "RRR3TrackPID-v0", "afc": "RRR3TrackAFC-v0",
-        "afcail": "RRR3TrackAFCAIL-v0", **({"pexample": "RRR3TrackPEXAMPLE-v0"}
-                                          if "pexample" in registry.names() else {}),
+        "afcail": "RRR3TrackAFCAIL-v0",
     }  # fmt: skip
+    assert list(rrr3_gym.TASKS) == [None, *registry.names()]  # one id per registered law
+    assert all(rrr3_gym.TASKS[k] in gym.registry for k in rrr3_gym.TASKS)
     assert rrr3_gym.task_id("ctc") == "RRR3TrackCTC-v0"
     assert rrr3_gym.task_id("adrc") == "RRR3TrackADRC-v0"
 
@@ -126,3 +129,49 @@ def test_kernels_are_cached_per_law_and_nothing_compiles_after_the_first_step():
         assert first[name][0] == first[name][1] and second[name][0] == second[name][1]
     assert first["hits"] + first["misses"] == 2  # one specialization per law
     assert second["hits"] == 2 and second["misses"] == 0  # both loaded from the cache
+
+
+class PythonProportional(Controller):
+    """A user's controller in plain numpy (the contract, no numba): tau = kp wrap(e)."""
+
+    def __init__(self, kp: float, num_robots=None) -> None:
+        self.kp, self.num_robots, self.calls = kp, num_robots, 0
+
+    def reset(self, mask=None) -> None:
+        self.calls = 0
+
+    def __call__(self, t, theta, theta_dot, theta_ddot, tau, theta_d, theta_dot_d,
+                 theta_ddot_d, *, position_error=None, pose=None):  # fmt: skip
+        self.calls += 1
+        return self.kp * wrap_angle(np.asarray(theta_d) - np.asarray(theta))
+
+
+def test_a_python_controller_runs_as_the_envs_base_and_matches_the_compiled_law(example):
+    """controller=<object> runs at Python speed (one call per physics step) and gives the
+    compiled law's trajectory (to round-off: the torque is formed in numpy)."""
+    obj = PythonProportional(80.0)
+    env = gym.make("RRR3Track-v0", controller=obj)
+    compiled = gym.make(
+        "RRR3TrackPEXAMPLE-v0", pexample_config=law_example.ProportionalConfig(kp=80.0)
+    )
+    obs, _ = env.reset(seed=2)
+    want, _ = compiled.reset(seed=2)
+    np.testing.assert_array_equal(obs, want[:23])
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        a = rng.uniform(-1, 1, 3)
+        obs, r, term, _, info = env.step(a)
+        want, r_want, _, _, info_want = compiled.step(a)
+        assert not term
+        np.testing.assert_allclose(obs, want[:23], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(info["base_torque"], info_want["base_torque"], atol=1e-9)
+        assert r == pytest.approx(r_want, abs=1e-12)
+    assert obj.calls == 20 * 10  # once per physics step
+    # the closed-loop runner takes it too, and equals PID with ki = kd = 0 there
+    a = run_closed_loop(None, PythonProportional(80.0), duration=0.2)
+    b = run_closed_loop(None, PID(PIDGains(kp=80.0, ki=0.0, kd=0.0)), duration=0.2)
+    np.testing.assert_allclose(a["theta"], b["theta"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a["tau"], b["tau"], rtol=0, atol=1e-9)
+    with pytest.raises(InvalidInputError, match="num_robots must be 4"):
+        gym.make_vec("RRR3Track-v0", num_envs=4, vectorization_mode="vector_entry_point",
+                     controller=PythonProportional(1.0))  # fmt: skip

@@ -171,6 +171,28 @@ law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2
     pose_d=3,  # desired pose at the end of the step
 )  # fmt: skip
 
+# --- physics-rate record rows (``rec`` (frame_skip, N, REC_SIZE), optional) --------------------
+(REC_STEP, REC_THETA, REC_THETA_DOT, REC_POSE, REC_THETA_DDOT, REC_DISTURBANCE, REC_TORQUE,
+ REC_BASE_TORQUE, REC_POSITION_ERROR, REC_PRE_OK, REC_NEXT_POSE, REC_NEXT_POSITION_ERROR,
+ REC_NEXT_ORIENTATION_ERROR, REC_NEXT_JOINT_ERROR, REC_NEXT_POSE_D, REC_NEXT_OK, REC_SIZE) = offsets(
+    step=1,  # physics step k of the sample (t_k = k dt)
+    theta=3, theta_dot=3, pose=3,  # the state at t_k [rad, rad/s, (m, m, rad)]
+    theta_ddot=3,  # measured at t_k under tau_{k-1} + d(t_k) [rad/s^2]
+    disturbance=3,  # d(t_k) [Nm]
+    torque=3,  # control torque tau_k (base + action) [Nm]
+    base_torque=3,  # the base controller's part [Nm]
+    position_error=1,  # ||(x, y) - (x_d, y_d)|| at t_k, as given to the law [m]
+    pre_ok=1,  # 1: the sample at t_k was taken (the fields above are valid)
+    next_pose=3,  # the state at t_{k+1} after the step: pose
+    next_position_error=1,  # [m]
+    next_orientation_error=1,  # phi - phi_d [rad]
+    next_joint_error=3,  # theta_d - theta [rad]
+    next_pose_d=3,  # desired pose at t_{k+1}
+    next_ok=1,  # 1: the step to t_{k+1} and the measurement there succeeded
+)  # fmt: skip
+"""One row per robot and physics step of a frame, written when ``rec.shape[0] > 0`` (the
+caller zeroes it before each call; a robot's rows stop at its failure)."""
+
 # flags
 F_FAILED, F_REF_REFILL, F_DIST_REFILL, F_BAD_ACTION, FLAGS_SIZE = offsets(
     failed=1, ref_refill=1, dist_refill=1, bad_action=1
@@ -280,8 +302,8 @@ def _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W)
 
 
 @njit(**_JIT)
-def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, idx, n,
-                 W, lane):  # fmt: skip
+def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, rec, idx,
+                 n, W, lane):  # fmt: skip
     """One agent step (the loop of the module docstring) of the robots idx[0:n], all in one
     block of lanes; returns how many failed. ``lane`` (LANES, 10): per lane the clipped
     action (0:3), base torque (3:6), command (6:9) and effort (9). Scalars and indices in
@@ -292,6 +314,7 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
     gain = ecfg[E_GAIN]
     s_tau = ecfg[E_S_TAU]
     ref_len = ref.shape[1]
+    record = rec.shape[0] > 0
     load_lanes(pk, W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
                phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
     for r in range(n):
@@ -304,6 +327,8 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
             # Then stage 1 of RK4 (same state) reuses its M, h and J (warm).
             _measure_block(pk, phys, istate, dist, idx, n, W, False)
             first_failure(W, n, R_AST)
+            if record:
+                _unrecord_failed(rec, s - 1, W, idx, n)
         for r in range(n):
             if W[R_ST * L + r] != STATUS_OK:
                 continue
@@ -336,6 +361,10 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
                 c = lane[r, 3 + j] + gain * lane[r, j]
                 lane[r, 6 + j] = c
                 W[(R_TAU + j) * L + r] = c + dist[i, kd, j]
+            if record:
+                _record_sample(
+                    rec, s, i, k, W, r, phys, dist, kd, lane, math.sqrt(ex * ex + ey * ey)
+                )
         rk4_lanes(pk, W, n, dt, s > 0)
         for r in range(n):
             if W[R_ST * L + r] != STATUS_OK:
@@ -347,10 +376,16 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
                 phys[i, P_TAU + j] = lane[r, 6 + j]
                 out[i, O_BASE_TORQUE + j] = lane[r, 3 + j]
             istate[i, I_STEP] += 1
+            if record:
+                row = 0 if ref.shape[0] == 1 else i
+                kr = _ref_index(ecfg, istate[i, I_REF_START], ref_len, istate[i, I_STEP])
+                _record_next(rec, s, i, W, r, ref, row, kr)
     store_lanes(W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
                 phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
     _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W)
     first_failure(W, n, R_AST)  # a failed end-of-frame measurement fails the step too
+    if record:
+        _unrecord_failed(rec, fs - 1, W, idx, n)
     failed = 0
     for r in range(n):
         i = idx[r]
@@ -370,6 +405,52 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
         out[i, O_R_EFF] = r_eff
         out[i, O_REWARD] = r_pos + r_ori + r_eff
     return failed
+
+
+@njit(**_JIT)
+def _record_sample(rec, s, i, k, W, r, phys, dist, kd, lane, position_error):
+    """The sample of robot i at t_k (lane r) into ``rec[s, i]`` (REC_* before REC_NEXT_*)."""
+    L = LANES
+    rec[s, i, REC_STEP] = k
+    for j in range(3):
+        rec[s, i, REC_THETA + j] = W[(R_TH + j) * L + r]
+        rec[s, i, REC_THETA_DOT + j] = W[(R_THD + j) * L + r]
+        rec[s, i, REC_POSE + j] = W[(R_POSE + j) * L + r]
+        rec[s, i, REC_THETA_DDOT + j] = phys[i, P_THDD + j]
+        rec[s, i, REC_DISTURBANCE + j] = dist[i, kd, j]
+        rec[s, i, REC_TORQUE + j] = lane[r, 6 + j]
+        rec[s, i, REC_BASE_TORQUE + j] = lane[r, 3 + j]
+    rec[s, i, REC_POSITION_ERROR] = position_error
+    rec[s, i, REC_PRE_OK] = 1.0
+
+
+@njit(**_JIT)
+def _record_next(rec, s, i, W, r, ref, row, kr):
+    """The state of robot i after its step (lane r) and its errors against the reference
+    row ``kr`` (the same arithmetic as :func:`observe_one`)."""
+    L = LANES
+    for j in range(3):
+        rec[s, i, REC_NEXT_POSE + j] = W[(R_POSE + j) * L + r]
+        rec[s, i, REC_NEXT_POSE_D + j] = ref[row, kr, REF_POSE + j]
+    ex = W[R_POSE * L + r] - ref[row, kr, REF_POSE]
+    ey = W[(R_POSE + 1) * L + r] - ref[row, kr, REF_POSE + 1]
+    rec[s, i, REC_NEXT_POSITION_ERROR] = math.sqrt(ex * ex + ey * ey)
+    rec[s, i, REC_NEXT_ORIENTATION_ERROR] = wrap(
+        W[(R_POSE + 2) * L + r] - ref[row, kr, REF_POSE + 2]
+    )
+    for j in range(3):
+        rec[s, i, REC_NEXT_JOINT_ERROR + j] = wrap(
+            ref[row, kr, REF_THETA + j] - W[(R_TH + j) * L + r]
+        )
+    rec[s, i, REC_NEXT_OK] = 1.0
+
+
+@njit(**_JIT)
+def _unrecord_failed(rec, s, W, idx, n):
+    """A failed measurement at t_{k+1} fails the step of row ``s`` (REC_NEXT_OK = 0)."""
+    for r in range(n):
+        if W[R_ST * LANES + r] != STATUS_OK:
+            rec[s, idx[r], REC_NEXT_OK] = 0.0
 
 
 @njit(**_JIT)
@@ -403,7 +484,8 @@ def _refill_flags(ecfg, istate, ref, dist, flags, due):
 
 
 @njit(**_JIT)
-def _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, lo, hi):
+def _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, rec, lo,
+                 hi):  # fmt: skip
     """:func:`_frame_block` for the running robots among lo..hi-1, LANES at a time; returns
     the number of robots that failed."""
     W = np.zeros(LANES_WS_SIZE)
@@ -414,13 +496,14 @@ def _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
     i, n = next_block(live, lo, hi, idx)
     while n > 0:
         failed += _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                               out, idx, n, W, lane)  # fmt: skip
+                               out, rec, idx, n, W, lane)  # fmt: skip
         i, n = next_block(live, i, hi, idx)
     return failed
 
 
 @njit(**_JIT)
-def frame_batch(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, flags, due):
+def frame_batch(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, rec, flags,
+                due):  # fmt: skip
     """One agent step for every robot whose status is OK (others are skipped). Non-finite
     actions set flags[F_BAD_ACTION] and return before anything is changed."""
     for q in range(FLAGS_SIZE):
@@ -429,13 +512,13 @@ def frame_batch(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
         return
     n = phys.shape[0]
     flags[F_FAILED] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                                   out, 0, n)  # fmt: skip
+                                   out, rec, 0, n)  # fmt: skip
     _refill_flags(ecfg, istate, ref, dist, flags, due)
 
 
 @njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
 def frame_batch_parallel(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
-                         flags, due, n_chunks):  # fmt: skip
+                         rec, flags, due, n_chunks):  # fmt: skip
     """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks of whole
     lane blocks over the numba threads (bitwise the same result per robot: robots are
     independent)."""
@@ -449,7 +532,7 @@ def frame_batch_parallel(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, act
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(n, n_chunks, c)
         failed[c] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                                 out, lo, hi)  # fmt: skip
+                                 out, rec, lo, hi)  # fmt: skip
     flags[F_FAILED] = failed.sum()
     _refill_flags(ecfg, istate, ref, dist, flags, due)
 

@@ -26,6 +26,8 @@ from dataclasses import dataclass, fields
 import numba
 import numpy as np
 
+from controllers import CompiledController  # noqa: E402
+from controllers import external as _external_law  # noqa: E402  (a Python controller object)
 from controllers import registry as law_registry
 from controllers import torque as _torque_law  # noqa: E402  (the law of controller=None)
 from rrr3_gym import _kernels as K
@@ -73,6 +75,8 @@ PARALLEL_MIN_ENVS = 16
 probe then keeps whichever is faster. Threads split the robots in whole blocks of
 ``rrr3_gym._kernels.LANES``, so one block cannot use two (measured here per robot-frame,
 AFCAIL: 8 robots 6.7 us serial vs 8.1 with threads; 16 robots 5.3 vs 4.1)."""
+_HOLD = -2
+"""istate status of a robot left out of one core step (``step(active=...)``)."""
 PROBE_STEPS = 3
 """``parallel=None``: steps timed with and without threads before choosing."""
 REPROBE_EVERY = 2000
@@ -170,14 +174,23 @@ class TrackingCore:
         initial_inertia=None,
         keep_learned_inertia=None,
         parallel=None,
+        reference_steps=None,
         **law_options,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
             raise InvalidInputError(f"num_envs must be a positive int, got {num_envs!r}")
         self.num_envs = n = int(num_envs)
-        self.controller = _choice("controller", controller, controllers())
-        self.law = None if controller is None else law_registry.get(controller)
-        base = self.law is not None
+        # a registered name, None, or an object honouring the controllers.Controller contract
+        self.controller = controller
+        self.controller_object = None if isinstance(controller, str) else controller
+        if controller is None or isinstance(controller, str):
+            _choice("controller", controller, controllers())
+            self.law = None if controller is None else law_registry.get(controller)
+            self.controller_object = None
+        else:
+            self.law = None
+            self._check_controller_object(controller, n)
+        base = controller is not None
         # None: the default; an explicit value for the other mode is an error (below)
         self.residual_scale = _positive(
             "residual_scale",
@@ -218,7 +231,7 @@ class TrackingCore:
                     f"controller={controller!r}"
                 )
         self.law_config = self._law_config(law_options)
-        if keep_learned_inertia is not None:
+        if keep_learned_inertia is not None and self.law is not None:
             if not isinstance(keep_learned_inertia, bool):
                 raise InvalidInputError(
                     f"keep_learned_inertia must be True, False or None, got {keep_learned_inertia!r}"
@@ -226,7 +239,7 @@ class TrackingCore:
             self.law_config = self.law.module.with_keep_learned_inertia(
                 self.law_config, keep_learned_inertia
             )
-        self.has_inertia = base and self.law.has_inertia  # info: IN, learning
+        self.has_inertia = self.law is not None and self.law.has_inertia  # info: IN, learning
         self.learns = self.has_inertia and self.law.learns
         self.keep_learned_inertia = self.learns and self.law.module.keeps_learned_inertia(
             self.law_config
@@ -250,11 +263,19 @@ class TrackingCore:
         self.disturbance_spec = make_disturbance(disturbance)
         self.trajectory = make_trajectory(trajectory)
         self._pk = self.params.packed()
-        self._setup_reference()
+        self._setup_reference(reference_steps)
 
-        law_module = self.law.module if base else _torque_law
+        obj = self.controller_object
+        compiled_object = isinstance(obj, CompiledController)
+        if self.law is not None:
+            law_module = self.law.module
+        elif compiled_object:  # its own compiled law, on its own state (compiled speed)
+            law_module = obj.law
+        else:
+            law_module = _external_law if base else _torque_law
+        self._python = base and self.law is None and not compiled_object
         self._token = law_registry.token_of(law_module)
-        observation = self.law.observation if base else ()
+        observation = tuple(getattr(law_module, "OBSERVATION", ()))
         self.obs_fields = FK.obs_fields(observation)
         self.obs_size = FK.OBS_BASE_SIZE + sum(size for _, _, size, _, _ in observation)
         rw = self.reward
@@ -270,11 +291,20 @@ class TrackingCore:
             ],
             dtype=np.float64,
         )  # fmt: skip
-        self.ccfg = self.law.pack(self.law_config, self.params) if base else _torque_law.pack()
+        if self.law is not None:
+            self.ccfg = self.law.pack(self.law_config, self.params)
+        else:
+            self.ccfg = obj._cfg if compiled_object else law_module.pack()
         self._law_module = law_module
 
         self.phys = np.zeros((n, FK.PHYS_SIZE))
-        self.ctrl = np.zeros((n, int(law_module.STATE_SIZE)))
+        # a compiled object's state is shared: its diagnostics() follow the run
+        self.ctrl = obj._state if compiled_object else np.zeros((n, int(law_module.STATE_SIZE)))
+        self._rec = np.zeros((0, n, FK.REC_SIZE))  # physics-rate rows: start_recording()
+        self._records: list | None = None
+        if self._python:
+            self._ecfg_one = self.ecfg.copy()  # one physics step per kernel call
+            self._ecfg_one[FK.E_FS] = 1
         self.istate = np.zeros((n, FK.ISTATE_SIZE), dtype=np.int64)
         self.istate[:, FK.I_STATUS] = -1  # not reset yet
         self.obs = np.zeros((n, self.obs_size))
@@ -306,11 +336,27 @@ class TrackingCore:
                     f"controller={self.controller!r}"
                 )
         if self.law is None:
-            return None
+            return None  # torque action, or a controller object (its own configuration)
         values = {
             key: _typed(key, options.get(key), cls, None) or cls() for key, cls in own.items()
         }
         return self.law.env_config(**values)
+
+    @staticmethod
+    def _check_controller_object(obj, n: int) -> None:
+        """An object as ``controller``: the :class:`controllers.Controller` contract, for
+        ``n`` robots (``num_robots`` None or 1 for one, N for N)."""
+        if not (callable(obj) and callable(getattr(obj, "reset", None))):
+            raise InvalidInputError(
+                f"controller must be None, one of {controllers()[1:]} or an object with "
+                f"reset(mask) and the controllers.Controller call, got {obj!r}"
+            )
+        robots = getattr(obj, "num_robots", None)
+        if (robots is None and n != 1) or (robots is not None and robots != n):
+            raise InvalidInputError(
+                f"controller.num_robots must be {'None or 1' if n == 1 else n} for {n} "
+                f"robot(s), got {robots!r}"
+            )
 
     def _check_initial_inertia(self, value, inertia_laws, learning_laws):
         if value is None:
@@ -340,16 +386,24 @@ class TrackingCore:
             )
         return arr.copy()
 
-    def _setup_reference(self) -> None:
+    def _setup_reference(self, reference_steps=None) -> None:
+        """The reference table: one period (periodic trajectories), chunks, or (a run of
+        ``reference_steps`` physics steps, :func:`rrr3_gym.closed_loop.run_closed_loop`)
+        one table over the whole run, evaluated in one call from t = 0 (the joint angles
+        unwrapped along the whole run)."""
         traj, dt = self.trajectory, self.dt
         period = traj.period
         self.phase_period = float(period) if period is not None else 5.0
         steps = None if period is None else period / dt
         self.periodic_table = (
-            steps is not None and abs(steps - round(steps)) < 1e-6 and 1 <= round(steps)
-            and round(steps) <= MAX_TABLE_STEPS
+            reference_steps is None and steps is not None and abs(steps - round(steps)) < 1e-6
+            and 1 <= round(steps) and round(steps) <= MAX_TABLE_STEPS
         )  # fmt: skip
-        if self.periodic_table:
+        self._whole_run = reference_steps is not None
+        if reference_steps is not None:
+            # the steps of the run, one more (the last sample's step) and one past it
+            self.ref = self._reference_rows(np.arange(int(reference_steps) + 3) * dt)[None]
+        elif self.periodic_table:
             length = int(round(steps))
             self.ref = self._reference_rows(np.arange(length) * dt)[None]
         else:
@@ -400,7 +454,7 @@ class TrackingCore:
         self.istate[idx, FK.I_DIST_START] = starts
 
     def _fill_reference(self, idx: np.ndarray) -> None:
-        if self.periodic_table or idx.size == 0:
+        if self.periodic_table or self._whole_run or idx.size == 0:
             return
         starts = self.istate[idx, FK.I_STEP]
         length = self.ref.shape[1]
@@ -435,7 +489,11 @@ class TrackingCore:
             m = self.law.module
             self.ctrl[mask, m.S_IN0 : m.S_IN0 + 3] = self.initial_inertia[mask]
             self.ctrl[restore, m.S_IN : m.S_IN + 3] = self.initial_inertia[restore]
-        self._law_module.reset(self.ctrl, mask, self.law_config)
+        obj = self.controller_object
+        if obj is not None:  # its own reset (a compiled object resets the shared rows)
+            obj.reset(mask if obj.num_robots is not None else None)
+        if obj is None or self._python:
+            self._law_module.reset(self.ctrl, mask, self.law_config)
         self.phys[idx] = self._start
         self.istate[idx] = 0
         self.ever_reset[idx] = True
@@ -446,13 +504,33 @@ class TrackingCore:
             self.obs, self.out,
         )  # fmt: skip
 
-    def step(self, action: np.ndarray) -> int:
+    def step(self, action: np.ndarray, active: np.ndarray | None = None) -> int:
         """One agent step of every running robot under ``action`` (N, 3) (clipped to
-        [-1, 1] in the kernel). Returns the number of robots that failed in this step.
-        Raises InvalidInputError for non-finite actions, changing nothing."""
+        [-1, 1] in the kernel); ``active`` (N,) bool: only these robots step (the others
+        keep their state and outputs, e.g. robots being autoreset). Returns the number of
+        robots that failed in this step. Raises InvalidInputError for non-finite actions,
+        changing nothing."""
+        status = self.istate[:, FK.I_STATUS]
+        held = None if active is None else ~np.asarray(active, dtype=bool)
+        if held is not None:
+            saved = status[held].copy()
+            status[held] = _HOLD  # not OK: the kernels skip the robot
+        try:
+            if self._python:
+                failed = self._step_python(action)
+            else:
+                failed = self._step_kernel(action, self.ecfg, self._rec)
+        finally:
+            if held is not None:
+                status[held] = saved
+        return failed
+
+    def _step_kernel(self, action, ecfg, rec) -> int:
+        if rec.shape[0]:
+            rec[:] = 0.0
         args = (
-            self._pk, self._token, self.ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
-            self.dist, action, self.obs, self.out, self.flags, self._due,
+            self._pk, self._token, ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
+            self.dist, action, self.obs, self.out, rec, self.flags, self._due,
         )  # fmt: skip
         threads = self._choose_threads() if self._adaptive else self._use_threads
         start = time.perf_counter() if self._adaptive else 0.0
@@ -473,7 +551,79 @@ class TrackingCore:
             self._fill_disturbance(np.flatnonzero(self._due & FK.DUE_DIST))
         if flags[FK.F_REF_REFILL]:
             self._fill_reference(np.flatnonzero(self._due & FK.DUE_REF))
+        if self._records is not None and ecfg is self.ecfg:
+            self._records.append(rec.copy())
         return int(flags[FK.F_FAILED])
+
+    def _step_python(self, action) -> int:
+        """A Python controller object (:attr:`controller_object`): one kernel call per
+        physics step, the object called before each with the measurement of that step; the
+        reward's effort term is the mean over the frame (as the compiled frame's)."""
+        obj, n = self.controller_object, self.num_envs
+        if not np.all(np.isfinite(np.asarray(action, dtype=np.float64))):
+            self._step_kernel(action, self._ecfg_one, self._rec[:1])  # raises, changes nothing
+        effort = np.zeros(n)
+        failed = 0
+        rec = np.zeros((1 if self._records is not None else 0, n, FK.REC_SIZE))
+        frame = []
+        for _ in range(self.frame_skip):
+            k = self.istate[:, FK.I_STEP]
+            row = self.ref[0 if self.ref.shape[0] == 1 else slice(None)]
+            kr = (
+                k % self.ref.shape[1] if self.periodic_table else k - self.istate[:, FK.I_REF_START]
+            )
+            r = row[kr] if self.ref.shape[0] == 1 else row[np.arange(n), kr]
+            phys = self.phys
+            pose = phys[:, FK.P_POSE : FK.P_POSE + 3]
+            pe = np.sqrt(np.sum((pose[:, :2] - r[:, FK.REF_POSE : FK.REF_POSE + 2]) ** 2, axis=1))
+            one = obj.num_robots is None
+            pick = (lambda a: a[0]) if one else (lambda a: a)  # noqa: E731
+            tau = obj(
+                pick(k * self.dt), pick(phys[:, FK.P_TH : FK.P_TH + 3]),
+                pick(phys[:, FK.P_THD : FK.P_THD + 3]), pick(phys[:, FK.P_THDD : FK.P_THDD + 3]),
+                pick(phys[:, FK.P_TAU : FK.P_TAU + 3]),
+                pick(r[:, FK.REF_THETA : FK.REF_THETA + 3]),
+                pick(r[:, FK.REF_THETA_DOT : FK.REF_THETA_DOT + 3]),
+                pick(r[:, FK.REF_THETA_DDOT : FK.REF_THETA_DDOT + 3]),
+                position_error=pick(pe), pose=pick(pose.copy()),
+            )  # fmt: skip
+            tau = np.asarray(tau, dtype=np.float64).reshape(-1, 3)
+            if tau.shape != (n, 3) or not np.all(np.isfinite(tau)):
+                raise InvalidInputError(
+                    f"controller returned {tau.tolist()}; expected finite joint torques [Nm] of "
+                    f"shape {(3,) if one else (n, 3)}"
+                )
+            self.ctrl[:, _external_law.S_TORQUE : _external_law.S_TORQUE + 3] = tau
+            failed += self._step_kernel(action, self._ecfg_one, rec)
+            effort += self.out[:, FK.O_R_EFF]
+            if rec.shape[0]:
+                frame.append(rec[0].copy())
+        r_eff = effort / self.frame_skip
+        ok = self.status == K.STATUS_OK
+        self.out[ok, FK.O_R_EFF] = r_eff[ok]
+        self.out[ok, FK.O_REWARD] = self.out[ok, FK.O_R_POS] + self.out[ok, FK.O_R_ORI] + r_eff[ok]
+        if self._records is not None:
+            self._records.append(np.stack(frame))
+        return failed
+
+    # ------------------------------------------------------------------ physics-rate rows
+    def start_recording(self) -> None:
+        """Record one row per robot and physics step from the next step on
+        (:data:`rrr3_gym.envs._frame_kernel.REC_SIZE` fields ``REC_*``), until
+        :meth:`take_records`."""
+        if not self._python:
+            self._rec = np.zeros((self.frame_skip, self.num_envs, FK.REC_SIZE))
+        self._records = []
+
+    def take_records(self) -> np.ndarray:
+        """The rows recorded since :meth:`start_recording`, (physics steps, N, REC_SIZE)
+        (rows of robots that were not running are zero: ``REC_PRE_OK`` 0), and stop."""
+        rows = self._records or []
+        self._records = None
+        self._rec = np.zeros((0, self.num_envs, FK.REC_SIZE))
+        if not rows:
+            return np.zeros((0, self.num_envs, FK.REC_SIZE))
+        return np.concatenate(rows, axis=0)
 
     def _choose_threads(self) -> bool:
         """``parallel=None``: alternate during a probe, else the faster of the last one."""

@@ -28,8 +28,6 @@ from rrr3_gym.errors import InvalidInputError, ResetNeededError
 
 __all__ = ["RRR3TrackVectorEnv"]
 
-_HOLD = -2  # istate status of a robot left out of one core step (it is being autoreset)
-
 
 class RRR3TrackVectorEnv(VectorEnv):
     """N independent ``RRR3Track-v0`` robots in one batched step (physics and base
@@ -166,19 +164,9 @@ class RRR3TrackVectorEnv(VectorEnv):
         core = self.core
         reset = self._autoreset
         hold = reset.any()
-        if hold:
-            # the robots that ended last step are reset now; their actions are ignored
-            status = core.istate[:, FK.I_STATUS]
-            saved = status[reset].copy()
-            status[reset] = _HOLD
-            self._action[~reset] = a[~reset]
-        else:
-            self._action[:] = a
-        try:
-            core.step(self._action)
-        finally:
-            if hold:
-                core.istate[reset, FK.I_STATUS] = saved
+        # the robots that ended last step are reset now; their actions are ignored
+        self._action[~reset] = a[~reset]
+        core.step(self._action, active=~reset if hold else None)
         stepped = ~reset
         terminated = stepped & (core.istate[:, FK.I_STATUS] > 0)
         self._episode_steps[stepped] += 1
