@@ -35,6 +35,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 
 from agents.sb3_vec_env import DEFAULT_MAX_EPISODE_STEPS, make_sb3_vec_env
 from controllers import registry
+from rrr3_gym._validate import is_int
 from rrr3_gym.closed_loop import summarize
 from rrr3_gym.disturbances import HELD_OUT
 from rrr3_gym.envs import _frame_kernel as FK
@@ -197,7 +198,7 @@ def evaluate(
         seed: seed of the first episode.
         max_episode_steps: episode length [agent steps].
     """
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
+    if not is_int(n_episodes) or n_episodes < 1:
         raise InvalidInputError(f"n_episodes must be a positive int, got {n_episodes!r}")
     if not hasattr(policy, "predict"):
         raise InvalidInputError(

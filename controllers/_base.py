@@ -26,18 +26,18 @@ closed-loop runner and the env compute the same torques by one code path.
 from __future__ import annotations
 
 import math
-import numbers
 from abc import ABC, abstractmethod
 
 import numpy as np
 
 from rrr3_gym._kernels import STATUS_OK
+from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import DivergenceError, InvalidInputError, InvalidParameterError
 
 
 def check_positive_finite(name: str, value, unit: str, *, allow_zero: bool = False) -> float:
     """``value`` as a float, or InvalidParameterError naming ``name`` and the expectation."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if not is_real(value):
         raise InvalidParameterError(f"{name} must be a real number [{unit}], got {value!r}")
     v = float(value)
     ok = math.isfinite(v) and (v >= 0.0 if allow_zero else v > 0.0)
@@ -64,7 +64,7 @@ def check_joint_triple(name: str, value, unit: str) -> tuple[float, float, float
         )
     out = []
     for k, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+        if not is_real(v) or not math.isfinite(v):
             raise InvalidParameterError(
                 f"{name}[{k}] must be a finite real number [{unit}], got {v!r}"
             )
@@ -99,11 +99,7 @@ class BatchedController(Controller):
     """Shape handling for ``num_robots`` robots (see the module docstring)."""
 
     def __init__(self, num_robots: int | None) -> None:
-        if num_robots is not None and (
-            isinstance(num_robots, bool)
-            or not isinstance(num_robots, numbers.Integral)
-            or num_robots < 1
-        ):
+        if num_robots is not None and (not is_int(num_robots) or num_robots < 1):
             raise InvalidParameterError(
                 f"num_robots must be None (one robot) or a positive int, got {num_robots!r}"
             )
@@ -281,3 +277,24 @@ class CompiledController(BatchedController):
         return np.ascontiguousarray(pe)
 
     _position_error_help = "position_error is required: the Cartesian position error [m]"
+
+
+class LawController(CompiledController):
+    """The batched object of any law module (the contract's, e.g. one without a class of
+    its own): ``LawController(module, config, num_robots=N, nominal=params)``; its
+    ``diagnostics()`` is the raw state rows (``state``)."""
+
+    def __init__(self, law, config, *, num_robots: int | None = None, nominal=None) -> None:
+        from rrr3_gym.params import RRR3Params
+
+        super().__init__(num_robots)
+        self.law = law
+        self._config = config
+        self._cfg = np.ascontiguousarray(
+            law.pack(config, RRR3Params() if nominal is None else nominal), dtype=np.float64
+        )
+        self._init_state()
+        law.reset(self._state, np.ones(self._n, dtype=bool), config)
+
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        return {"state": self._out(self._state)}

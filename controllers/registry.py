@@ -143,7 +143,7 @@ class LawSpec:
         """The law's batched object for ``config`` (the env's, :attr:`env_config`):
         the module's ``make_controller(config, num_robots=..., **kwargs)``, else its one
         :class:`controllers.CompiledController` class called as ``cls(config,
-        num_robots=...)``."""
+        num_robots=...)``, else the generic :class:`controllers._base.LawController`."""
         make = getattr(self.module, "make_controller", None)
         if make is not None:
             return make(config, num_robots=num_robots, **kwargs)
@@ -154,11 +154,15 @@ class LawSpec:
             if isinstance(v, type) and issubclass(v, CompiledController)
             and v.__module__ == self.module.__name__
         ]  # fmt: skip
-        if len(found) != 1:
+        if len(found) > 1:
             raise InvalidParameterError(
                 f"law {self.name!r}: give make_controller(config, num_robots=...) in its "
                 f"module (found {len(found)} CompiledController classes)"
             )
+        if not found:  # the generic wrapper of the module's update
+            from controllers._base import LawController
+
+            return LawController(self.module, config, num_robots=num_robots, **kwargs)
         return found[0](config, num_robots=num_robots, **kwargs)
 
 

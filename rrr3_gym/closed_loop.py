@@ -25,11 +25,12 @@ by differentiating each leg's loop closure ``|C_i - B_i|^2 = l2^2`` once and twi
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 
 from rrr3_gym import _kernels as K
+from rrr3_gym._validate import is_real
+from rrr3_gym.envs._control_kernels import wrap_angle
 from rrr3_gym.errors import InvalidInputError, UnreachablePoseError
 from rrr3_gym.kinematics import inverse_kinematics, leg_points
 from rrr3_gym.params import RRR3Params
@@ -37,11 +38,6 @@ from rrr3_gym.simulator import STATUS_ERRORS
 from rrr3_gym.trajectories import make_trajectory
 
 __all__ = ["joint_reference", "run_closed_loop", "summarize", "wrap_angle"]
-
-
-def wrap_angle(angle):
-    """Angle(s) wrapped to [-pi, pi) [rad]."""
-    return (np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def joint_reference(params: RRR3Params, trajectory, t) -> tuple[np.ndarray, ...]:
@@ -148,7 +144,7 @@ def run_closed_loop(
             "controller must be a controller of `controllers` (PID, AFC, AFCAIL) or an object "
             f"with reset() and the same call, got {controller!r}"
         )
-    if not isinstance(duration, numbers.Real) or not math.isfinite(duration) or duration <= 0:
+    if not is_real(duration) or not math.isfinite(duration) or duration <= 0:
         raise InvalidInputError(f"duration must be a positive number of seconds, got {duration!r}")
     if start not in ("rest", "reference"):
         raise InvalidInputError(f"start must be 'rest' or 'reference', got {start!r}")
@@ -156,7 +152,7 @@ def run_closed_loop(
         raise InvalidInputError(f"on_failure must be 'raise' or 'truncate', got {on_failure!r}")
     num_robots = getattr(controller, "num_robots", None)
     n = 1 if num_robots is None else num_robots
-    if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and 0 < dt <= 0.01):
+    if not (is_real(dt) and math.isfinite(dt) and 0 < dt <= 0.01):
         raise InvalidInputError(f"dt must be a step in seconds in (0, 0.01], got {dt!r}")
     steps = int(round(duration / dt))
     times = np.arange(steps + 1) * dt

@@ -16,14 +16,14 @@ from collections.abc import Callable
 
 import numpy as np
 
-from controllers import AFC, AFCAIL, PID, AFCAILConfig
+from controllers import AFC, AFCAIL, PID, AFCAILConfig, registry
 from rrr3_gym.closed_loop import run_closed_loop, summarize
 from rrr3_gym.disturbances import RETRIGGER_TIME
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.trajectories import PAPER, Pulsating, Trajectory
 
 __all__ = [
-    "CASES", "simulate", "learning_phases", "metrics_table", "evaluate_claims",
+    "CASES", "all_cases", "law_cases", "simulate", "learning_phases", "metrics_table", "evaluate_claims",
     "SwitchedTrajectory", "INPUT_CHANGE",
 ]  # fmt: skip
 
@@ -123,19 +123,48 @@ CASES: dict[str, tuple[str, tuple[str, ...], Callable[[dict], dict]]] = {
 }
 
 
+PAPER_LAWS = ("pid", "afc", "afcail")
+"""The paper's controllers (their cases are :data:`CASES`)."""
+
+
+def law_cases() -> dict[str, tuple[str, tuple[str, ...], Callable[[dict], dict]]]:
+    """A case per registered law beyond the paper's (:mod:`controllers.registry`, e.g. a
+    model-based baseline), with its default configuration, without and with the paper's
+    disturbance: ``<name>_none``, ``<name>_paper``."""
+    out = {}
+    for name in registry.names():
+        if name in PAPER_LAWS:
+            continue
+        spec = registry.get(name)
+        config = spec.env_config(**{key: cls() for key, cls in spec.options.items()})
+        for dist, label in (("none", "no disturbance"), ("paper", "15 sin t")):
+            out[f"{name}_{dist}"] = (
+                f"{name.upper()} (default configuration), {label}",
+                (),
+                lambda r, s=spec, c=config, d=dist: _run(s.make_controller(c), d),
+            )
+    return out
+
+
+def all_cases() -> dict:
+    """:data:`CASES` and :func:`law_cases`."""
+    return {**CASES, **law_cases()}
+
+
 def simulate(names=None, verbose: bool = False) -> dict[str, dict]:
     """Run the cases ``names`` (default all of :data:`CASES`) and what they need; returns
     name -> :func:`~rrr3_gym.closed_loop.run_closed_loop` result."""
-    names = list(CASES) if names is None else list(names)
-    unknown = [n for n in names if n not in CASES]
+    cases = all_cases()
+    names = list(cases) if names is None else list(names)
+    unknown = [n for n in names if n not in cases]
     if unknown:
-        raise ValueError(f"unknown case(s) {unknown}; expected some of {list(CASES)}")
+        raise ValueError(f"unknown case(s) {unknown}; expected some of {list(cases)}")
     results: dict[str, dict] = {}
 
     def run(name: str) -> None:
         if name in results:
             return
-        description, needs, fn = CASES[name]
+        description, needs, fn = cases[name]
         for dep in needs:
             run(dep)
         start = time.perf_counter()
@@ -180,6 +209,7 @@ def metrics_table(results: dict) -> list[dict]:
         ("afcail_none", "AFCAIL"),
         ("afcail_paper", "AFCAIL"),
         ("afc_learned_paper", "AFC (learned IN)"),
+        *((case, case.rsplit("_", 1)[0].upper()) for case in law_cases()),
     ):
         if name not in results:
             continue

@@ -12,12 +12,16 @@ one run, not numbers across runs):
 - kernels (the profile): ns per robot of the NOC dynamics (one robot, and in SIMD lanes),
   of FK Newton and of one RK4 step in lanes, timed inside compiled loops;
 - environment: ``RRR3Track-v0`` through ``gym.make`` (residual on AFCAIL, default
-  ``frame_skip`` = 10 physics steps per env step; target >= 1x Reacher-v5) and the native
+  ``frame_skip`` = 10 physics steps per env step; target >= 1x Reacher-v5), the same with
+  a Python controller object as its base (``controller=<object>``, called at every physics
+  step: the Python-speed path of the controller contract), and the native
   vector env at N = 1, 16, 256, 1024 (target >= 10x Reacher-v5 at 1024), and at N = 256 on
   one core (the cost per robot and env step without threads);
 - PPO end to end: env-steps/s of SB3 PPO training on RRR3Track (native batch through
   ``agents.sb3_vec_env``) and on Pendulum-v1 (``DummyVecEnv``), same PPO settings, run in
   interleaved pairs (target >= 0.9x Pendulum's: the median of the pairs' ratios);
+- cold start: an N = 1024 AFCAIL vector env in a fresh process on an empty numba cache:
+  the first step (compilation included), the second, and the mean of the next 100;
 - rendering: ``render()`` frames/s (rgb_array);
 - memory: peak resident memory of a process stepping the N = 1024 vector env, minus the
   same process without it.
@@ -84,6 +88,51 @@ def vector_env_rate(num_envs: int, n_steps: int, **kwargs) -> float:
     rate = num_envs * n_steps / (time.perf_counter() - start)
     env.close()
     return rate
+
+
+class NumpyPID:
+    """The paper's PID written in plain numpy against the controller contract
+    (``controllers.Controller``): what a user brings as ``controller=<object>``."""
+
+    num_robots = None
+
+    def __init__(self, kp=100.0, ki=20.0, kd=40.0) -> None:
+        self.gains = (kp, ki, kd)
+        self.reset()
+
+    def reset(self, mask=None) -> None:
+        self.integral, self.t_prev = np.zeros(3), None
+
+    def __call__(self, t, theta, theta_dot, theta_ddot, tau, theta_d, theta_dot_d,
+                 theta_ddot_d, *, position_error=None, pose=None):  # fmt: skip
+        e = (theta_d - theta + np.pi) % (2 * np.pi) - np.pi
+        self.integral += e * (0.0 if self.t_prev is None else t - self.t_prev)
+        self.t_prev = t
+        kp, ki, kd = self.gains
+        return kp * e + ki * self.integral + kd * (theta_dot_d - theta_dot)
+
+
+def cold_start(num_envs: int = 1024) -> tuple[float, float, float]:
+    """[s] first step, second step and mean of the next 100 steps of an AFCAIL vector env
+    of ``num_envs`` robots in a fresh process on an empty numba cache."""
+    import os
+    import tempfile
+
+    script = (
+        "import time, numpy as np, gymnasium as gym, rrr3_gym\n"
+        f"env = gym.make_vec('RRR3TrackAFCAIL-v0', num_envs={num_envs}, "
+        "vectorization_mode='vector_entry_point')\n"
+        "env.reset(seed=0); a = np.zeros((env.num_envs, 3)); t = []\n"
+        "for _ in range(102):\n"
+        "    s = time.perf_counter(); env.step(a); t.append(time.perf_counter() - s)\n"
+        "print(t[0], t[1], sum(t[2:]) / 100)\n"
+    )
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True,
+                             text=True, check=True)  # fmt: skip
+    first, second, rest = (float(v) for v in out.stdout.split()[-3:])
+    return first, second, rest
 
 
 def simulator_rate(num_robots: int | None, n_steps: int, parallel: bool | None = None) -> float:
@@ -319,6 +368,11 @@ def main(argv=None) -> None:
         note="",
     )
     print(f"{'':<52s} {env_single / reacher:>12.2f} x Reacher-v5     target >= 1")
+    row(
+        "RRR3Track-v0 gym.make, a numpy PID object as base",
+        lambda: gym_env_rate("RRR3Track-v0", int(1000 * scale) or 100, controller=NumpyPID()),
+        note="(Python speed: one call per physics step)",
+    )
     for n in (1, 16, 256, 1024):
         steps = max(5, int(20000 * scale) // n)
         r = row(
@@ -335,6 +389,9 @@ def main(argv=None) -> None:
         "env-steps/s",
     )  # fmt: skip
     print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
+    first, second, rest = cold_start()
+    print(f"{'cold cache, N=1024 AFCAIL vector env: first step':<52s} {first:>12.2f} s")
+    print(f"{'  second step / mean of the next 100':<52s} {second:>12.3f} s  {rest * 1e3:.1f} ms")
     row(
         "RRR3Track-v0 render() rgb_array 480x480 (+ step)",
         lambda: render_rate(int(100 * scale) or 10),

@@ -37,6 +37,7 @@ from rrr3_gym.reproduction import (  # noqa: F401  (the library's names, used by
     GOAL,
     LAST_SECOND,
     START_UP,
+    all_cases,
     evaluate_claims,
     learning_phases,
     metrics_table,
@@ -333,7 +334,7 @@ def main(args: Args, results: dict | None = None) -> dict:
     start = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
     if results is None:
-        print(f"simulating {len(CASES)} cases ...")
+        print(f"simulating {len(all_cases())} cases ...")
         results = simulate(verbose=True)
     claims = evaluate_claims(results)
     table = metrics_table(results)

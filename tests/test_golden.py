@@ -107,6 +107,7 @@ def test_closed_loop_runs_are_bitwise_unchanged(name):
 
 
 COMPARISON = "e7103daf26a08517480cc74749bb0c9f8bab04ba98665ab7b5fb4f740f127284"
+"""The whole comparison before issue 12 (it held PID, AFC, AFCAIL and the policy only)."""
 
 
 def test_shipped_comparison_is_bitwise_unchanged():
@@ -117,7 +118,19 @@ def test_shipped_comparison_is_bitwise_unchanged():
     comparison, _ = run_comparison(
         {"ppo_residual": policy}, n_episodes=1, seed=1000, reference="ppo_residual"
     )
-    assert digest_json(comparison) == COMPARISON
+    assert digest_json(paper_entries(comparison)) == COMPARISON
+
+
+PAPER = ("pid", "afc", "afcail", "ppo_residual")
+
+
+def paper_entries(comparison: dict) -> dict:
+    """The comparison's entries of the paper's controllers and the policy (a law registered
+    later adds its own entries beside them)."""
+    meta = dict(comparison["meta"])
+    meta["env_kwargs"] = {k: v for k, v in meta["env_kwargs"].items() if k in PAPER}
+    held = {d: {k: t[k] for k in PAPER} for d, t in comparison["held_out"].items()}
+    return {**{k: comparison[k] for k in PAPER}, "held_out": held, "meta": meta}
 
 
 def rrr3_gym_root():

@@ -175,3 +175,17 @@ def test_a_python_controller_runs_as_the_envs_base_and_matches_the_compiled_law(
     with pytest.raises(InvalidInputError, match="num_robots must be 4"):
         gym.make_vec("RRR3Track-v0", num_envs=4, vectorization_mode="vector_entry_point",
                      controller=PythonProportional(1.0))  # fmt: skip
+
+
+def test_a_registered_law_joins_the_reproduction_and_the_comparison(example):
+    """Beside PID/AFC/AFCAIL: its cases in the reproduction's table, its baseline entry."""
+    from agents.evaluation import baselines, policy_entries
+    from rrr3_gym import reproduction
+
+    assert set(reproduction.law_cases()) == {"pexample_none", "pexample_paper"}
+    results = reproduction.simulate(["pexample_paper", "pid_paper"])
+    rows = {r["case"]: r for r in reproduction.metrics_table(results)}
+    assert rows["pexample_paper"]["controller"] == "PEXAMPLE"
+    # a P law with kp = 100 tracks worse than the paper's PID (no integral, no damping)
+    assert rows["pexample_paper"]["rms_joint_mrad"] > rows["pid_paper"]["rms_joint_mrad"]
+    assert "pexample" in baselines() and "pexample" in policy_entries()

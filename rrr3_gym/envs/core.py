@@ -19,7 +19,6 @@ controller, RK4) per robot. Around that call, in numpy:
 from __future__ import annotations
 
 import math
-import numbers
 import time
 from dataclasses import dataclass, fields
 
@@ -31,6 +30,7 @@ from controllers import external as _external_law  # noqa: E402  (a Python contr
 from controllers import registry as law_registry
 from controllers import torque as _torque_law  # noqa: E402  (the law of controller=None)
 from rrr3_gym import _kernels as K
+from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.disturbances import harmonic_coefficients, harmonic_torque, make_disturbance
 from rrr3_gym.envs import _frame_kernel as FK
@@ -114,7 +114,7 @@ class TrackingReward:
         for f in fields(self):
             value = getattr(self, f.name)
             positive = f.name.endswith("_scale")
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            if not is_real(value):
                 raise InvalidInputError(f"reward.{f.name} must be a real number, got {value!r}")
             value = float(value)
             if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
@@ -124,7 +124,7 @@ class TrackingReward:
 
 
 def _positive(name: str, value, unit: str, upper: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if not is_real(value):
         raise InvalidInputError(f"{name} must be a positive number [{unit}], got {value!r}")
     v = float(value)
     if not (math.isfinite(v) and v > 0.0 and (upper is None or v <= upper)):
@@ -177,7 +177,7 @@ class TrackingCore:
         reference_steps=None,
         **law_options,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+        if not is_int(num_envs) or num_envs < 1:
             raise InvalidInputError(f"num_envs must be a positive int, got {num_envs!r}")
         self.num_envs = n = int(num_envs)
         # a registered name, None, or an object honouring the controllers.Controller contract
@@ -200,11 +200,7 @@ class TrackingCore:
         self.action_scale = _positive(
             "action_scale", DEFAULT_ACTION_SCALE if action_scale is None else action_scale, "Nm"
         )
-        if (
-            isinstance(frame_skip, bool)
-            or not isinstance(frame_skip, numbers.Integral)
-            or not 1 <= frame_skip <= 10_000
-        ):
+        if not is_int(frame_skip) or not 1 <= frame_skip <= 10_000:
             raise InvalidInputError(
                 f"frame_skip must be an int in [1, 10000] (physics steps per agent step), "
                 f"got {frame_skip!r}"
@@ -255,6 +251,7 @@ class TrackingCore:
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
         self.info_fields = INFO_FIELDS + ((("base_torque", FK.O_BASE_TORQUE, 3),) if base else ())
         self._adaptive = parallel is None and n >= PARALLEL_MIN_ENVS
+        self._both_compiled = False
         self._use_threads = bool(parallel)
         self._steps_done = 0
         self._timing = {False: [], True: []}
@@ -444,10 +441,17 @@ class TrackingCore:
         t = (starts[:, None] + np.arange(self._chunk)) * self.dt  # (m, L) [s]
         harmonic = self._is_harmonic[idx]
         if np.any(harmonic):
-            h = self._harmonic[idx[harmonic]]  # (m, 4, 3) against t (m, L): over robots and times
-            self.dist[idx[harmonic]] = harmonic_torque(
-                *(h[:, q, None, :] for q in range(4)), t[harmonic]
-            )
+            robots = idx[harmonic]
+            # robots with bitwise the same coefficients and start step (e.g. the paper's
+            # disturbance on a batch in lockstep) share one evaluation, broadcast after
+            key = np.concatenate(
+                [self._harmonic[robots].reshape(len(robots), -1).view(np.int64),
+                 starts[harmonic, None]], axis=1,
+            )  # fmt: skip
+            _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+            h = self._harmonic[robots[first]]  # (u, 4, 3) against t (u, L)
+            values = harmonic_torque(*(h[:, q, None, :] for q in range(4)), t[harmonic][first])
+            self.dist[robots] = values[inverse.reshape(-1)]
         for k in np.flatnonzero(~harmonic):
             i = idx[k]
             self.dist[i] = self.disturbances[i](t[k])
@@ -532,6 +536,13 @@ class TrackingCore:
             self._pk, self._token, ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
             self.dist, action, self.obs, self.out, rec, self.flags, self._due,
         )  # fmt: skip
+        if self._adaptive and not self._both_compiled:
+            # the probe alternates the two kernels from the second step on: compile (or load
+            # from the cache) both in the first, so that no step after it compiles
+            types = tuple(numba.typeof(a) for a in args)
+            FK.frame_batch.compile(types)
+            FK.frame_batch_parallel.compile((*types, numba.int64))
+            self._both_compiled = True
         threads = self._choose_threads() if self._adaptive else self._use_threads
         start = time.perf_counter() if self._adaptive else 0.0
         if threads:
