@@ -87,6 +87,8 @@ class Law:
     def __init__(self, name: str, digest: str) -> None:
         self.name = name
         self.digest = digest
+        # read by numba's dispatcher on every call (the typeof_impl fallback costs ~5 us)
+        self._numba_type_ = LawType(name, digest)
 
     def __repr__(self) -> str:
         return f"Law({self.name!r})"

@@ -237,6 +237,8 @@ class TrackingCore:
             )
         self.has_inertia = self.law is not None and self.law.has_inertia  # info: IN, learning
         self.learns = self.has_inertia and self.law.learns
+        if self.has_inertia:  # state offsets of IN and the learning flag (info, obs)
+            self._s_in, self._s_learning = self.law.module.S_IN, self.law.module.S_LEARNING
         self.keep_learned_inertia = self.learns and self.law.module.keeps_learned_inertia(
             self.law_config
         )
@@ -673,12 +675,11 @@ class TrackingCore:
     @property
     def inertia(self) -> np.ndarray:
         """(N, 3) current IN [kg m^2] (laws with an estimated inertia)."""
-        m = self.law.module
-        return self.ctrl[:, m.S_IN : m.S_IN + 3]
+        return self.ctrl[:, self._s_in : self._s_in + 3]
 
     @property
     def learning(self) -> np.ndarray:
         """(N,) bool: IN is being learned (AFCAIL; always False for AFC)."""
         if not self.learns:
             return np.zeros(self.num_envs, dtype=bool)
-        return self.ctrl[:, self.law.module.S_LEARNING] != 0.0
+        return self.ctrl[:, self._s_learning] != 0.0
