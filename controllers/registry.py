@@ -30,9 +30,9 @@ and optionally
 How the env's frame kernel reaches a registered law: each law gets a token (:class:`Law`)
 whose numba type (:class:`LawType`) names the law and a digest of its module's source;
 :func:`call_law` is overloaded on that type to call the law's ``update``. A kernel that
-takes the token is therefore compiled once per law, with the law's update inlined as any
-direct call, and cached on disk like any other kernel (the token's type is the same in
-every process; a change of the law's file changes the type, hence a fresh compile).
+takes the token is therefore compiled once per law, calling the law's update as a direct
+(statically linked) call, and cached on disk like any other kernel (the token's type is the
+same in every process; a change of the law's file changes the type: a fresh compile).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ import hashlib
 import importlib
 import inspect
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -124,7 +124,6 @@ class LawSpec:
     """The law has an estimated inertia IN (``S_IN``, ``S_IN0``, ``S_LEARNING``)."""
     learns: bool = False
     """The law learns IN (``LEARNS``)."""
-    extra: dict = field(default_factory=dict)
 
     @property
     def state_size(self) -> int:
