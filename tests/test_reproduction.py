@@ -156,7 +156,9 @@ CLAIMS_SHA256 = "1b024c077c1dea26423bd296cfe4fc6fa5d04e03224327de9e2a0b1c13310e2
 
 
 def test_claims_json_is_bitwise_unchanged(results, tmp_path):
-    reproduce.main(reproduce.Args(out=tmp_path, figures=False), results=results)
+    # the paper's cases (a law registered later adds its own rows beside them)
+    paper = {name: r for name, r in results.items() if name in reproduce.CASES}
+    reproduce.main(reproduce.Args(out=tmp_path, figures=False), results=paper)
     digest = hashlib.sha256((tmp_path / "claims.json").read_bytes()).hexdigest()
     assert digest == CLAIMS_SHA256
 
