@@ -93,6 +93,11 @@ class Law:
     def __repr__(self) -> str:
         return f"Law({self.name!r})"
 
+    def __reduce__(self):
+        # copies and pickles of an env carry the token by its module's import name (a
+        # module object cannot be pickled); the same token object comes back
+        return (_token_by_name, (self.name,))
+
 
 @typeof_impl.register(Law)
 def _typeof_law(val, c):
@@ -124,6 +129,12 @@ class LawSpec:
     """The law has an estimated inertia IN (``S_IN``, ``S_IN0``, ``S_LEARNING``)."""
     learns: bool = False
     """The law learns IN (``LEARNS``)."""
+
+    def __reduce__(self):
+        # by name (a module cannot be pickled): an env's copy or a pickle in another
+        # process finds the law in that process's registry (a law a user registered must be
+        # registered there too; get() names the registered ones otherwise)
+        return (get, (self.name,))
 
     @property
     def state_size(self) -> int:
@@ -190,6 +201,13 @@ def token_of(module) -> Law:
         token = _TOKENS[name] = Law(name, _source_digest(module))
         token.module = module
     return token
+
+
+def _token_by_name(module_name: str) -> Law:
+    """The token of the law module ``module_name`` (unpickling a :class:`Law`)."""
+    import importlib
+
+    return token_of(importlib.import_module(module_name))
 
 
 def token_module(token: Law):

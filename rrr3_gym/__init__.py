@@ -36,7 +36,16 @@ TASKS: dict = {}
 """Registered gym id of each task: the torque action (``None``: ``RRR3Track-v0``) and a
 residual on each registered base controller (``"afcail"`` -> ``RRR3TrackAFCAIL-v0``),
 generated from :mod:`controllers.registry` (a law registered later gets its id then). Each
-id has fixed spaces (its controller is part of the registration)."""
+id has fixed spaces: a per-base id passes ``task=<base>`` to the env, which then runs that
+controller (``controller=`` may repeat it; another value is an error). ``RRR3Track-v0``
+still takes any ``controller=`` (compatibility; its spaces then follow)."""
+
+REWARD_THRESHOLD = 462.73
+"""``spec.reward_threshold`` of every id: the best return of the paper's controllers over
+one default episode (500 steps, seed 0, the paper's disturbance), here AFC's 462.7261
+(AFCAIL 458.9119, PID 120.2116; zero residual on each base id). The reward is the same in
+every mode, so one number serves every id: an agent above it beats every controller of the
+paper. Recomputed by ``tests/test_conformance.py``."""
 
 
 def task_id(controller: str | None) -> str:
@@ -63,7 +72,8 @@ def _register_task(controller: str | None) -> None:
         # the env enforces reset-before-step itself, raising ResetNeededError (a
         # ValueError and a gymnasium ResetNeeded) instead of the wrapper's plain ResetNeeded
         order_enforce=False,
-        kwargs={} if controller is None else {"controller": controller},
+        reward_threshold=REWARD_THRESHOLD,
+        kwargs={} if controller is None else {"task": controller},
     )
 
 

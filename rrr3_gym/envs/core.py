@@ -294,7 +294,6 @@ class TrackingCore:
             self.ccfg = self.law.pack(self.law_config, self.params)
         else:
             self.ccfg = obj._cfg if compiled_object else law_module.pack()
-        self._law_module = law_module
 
         self.phys = np.zeros((n, FK.PHYS_SIZE))
         # a compiled object's state is shared: its diagnostics() follow the run
@@ -499,7 +498,7 @@ class TrackingCore:
         if obj is not None:  # its own reset (a compiled object resets the shared rows)
             obj.reset(mask if obj.num_robots is not None else None)
         if obj is None or self._python:
-            self._law_module.reset(self.ctrl, mask, self.law_config)
+            law_registry.token_module(self._token).reset(self.ctrl, mask, self.law_config)
         self.phys[idx] = self._start
         self.istate[idx] = 0
         self.ever_reset[idx] = True
