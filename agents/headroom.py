@@ -20,7 +20,7 @@ the same function in every mode) and RMS Cartesian position errors:
   feed-forward at ``frame_skip=1`` (one action per physics step), its frame rewards
   rebuilt from the reward terms in ``info``. Its errors stay at a few micrometres.
 - **best classical controller**: every scripted baseline (the names of
-  :data:`agents.evaluation.BASELINES` and :data:`agents.scripted.CONTROLLERS`), each the
+  :data:`agents.evaluation.BASELINES` and :func:`agents.scripted.controllers`), each the
   env's built-in base controller with a zero residual in the task's options (how the
   comparison scores them), evaluated by :func:`agents.evaluation.evaluate`.
 - **best learned policy**: of the run folders given, those acting in this task (their
@@ -48,7 +48,7 @@ import math
 import numpy as np
 
 from agents.evaluation import BASELINES, ZeroResidualPolicy, evaluate
-from agents.scripted import CONTROLLERS as SCRIPTED
+from agents.scripted import controllers as scripted_controllers
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.dynamics import joint_space_dynamics
 from rrr3_gym.errors import InvalidInputError
@@ -78,8 +78,8 @@ task; every other option is the task's)."""
 
 def baseline_names() -> tuple[str, ...]:
     """Every scripted baseline: :data:`agents.evaluation.BASELINES` then the other names of
-    :data:`agents.scripted.CONTROLLERS` (registration order, no repeats)."""
-    return tuple(dict.fromkeys((*BASELINES, *SCRIPTED)))
+    :func:`agents.scripted.controllers` (registration order, no repeats)."""
+    return tuple(dict.fromkeys((*BASELINES, *scripted_controllers())))
 
 
 def task_kwargs(env_id: str) -> tuple[str | None, dict]:

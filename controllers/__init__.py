@@ -1,7 +1,8 @@
-"""PID, AFC and AFCAIL controllers (batched, model-only), and the controller registry.
+"""PID, AFC, AFCAIL, computed-torque and ADRC controllers (batched, model-only), and the
+controller registry.
 
 Each law is one module (:mod:`controllers.pid`, :mod:`controllers.afc`,
-:mod:`controllers.afcail`): its equations, its configuration, its compiled per-robot update
+:mod:`controllers.afcail`, :mod:`controllers.ctc`, :mod:`controllers.adrc`): its equations, its configuration, its compiled per-robot update
 and the batched object, a thin stateful wrapper around that update in the shape of
 stable-baselines3's ``ActionNoise``: ``reset(mask)`` for per-episode state and a call on
 one measurement returning joint torques [Nm]::
@@ -30,6 +31,17 @@ registry.register("pid", _pid_law)
 registry.register("afc", _afc_law)
 registry.register("afcail", _afcail_law)
 
+# isort: split
+# the laws beyond the paper's, registered after them (their order in the registry, the env's
+# ids and the comparison's rows)
+from controllers import adrc as _adrc_law  # noqa: E402
+from controllers import ctc as _ctc_law  # noqa: E402
+from controllers.adrc import ADRC, ADRCConfig  # noqa: E402
+from controllers.ctc import CTC, CTCConfig  # noqa: E402
+
+registry.register("ctc", _ctc_law)
+registry.register("adrc", _adrc_law)
+
 __all__ = [
     "Controller",
     "CompiledController",
@@ -40,6 +52,10 @@ __all__ = [
     "AFCConfig",
     "AFCAIL",
     "AFCAILConfig",
+    "CTC",
+    "CTCConfig",
+    "ADRC",
+    "ADRCConfig",
     "loop_spectral_radius",
     "proximal_link_inertia",
 ]

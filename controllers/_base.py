@@ -256,12 +256,22 @@ class CompiledController(BatchedController):
             *(np.ascontiguousarray(a) for a in args), pe, self._torque, self._status,
         )  # fmt: skip
         if np.any(self._status != STATUS_OK):
-            bad = int(np.argmax(self._status != STATUS_OK))
-            raise DivergenceError(
-                f"the state of {type(self).__name__} became non-finite for robot {bad}; the "
-                f"law diverged: {self.diagnostics()}"
-            )
+            self._raise_status()
         return self._out(self._torque)
+
+    def _raise_status(self) -> None:
+        """The error of the first robot whose update returned a status other than OK: the
+        physics error of that code (``rrr3_gym.simulator.STATUS_ERRORS``: e.g.
+        SingularityError for a singular model), DivergenceError for a non-finite state."""
+        from rrr3_gym.simulator import STATUS_ERRORS
+
+        bad = int(np.argmax(self._status != STATUS_OK))
+        error = STATUS_ERRORS.get(int(self._status[bad]), DivergenceError)
+        if error is DivergenceError:
+            what = "its state became non-finite; the law diverged"
+        else:
+            what = f"the law's update failed ({error.reason})"
+        raise error(f"{type(self).__name__} for robot {bad}: {what}: {self.diagnostics()}")
 
     needs_position_error = False
     """True: ``position_error`` is required (AFCAIL's stopping criterion)."""

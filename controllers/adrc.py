@@ -69,19 +69,20 @@ Layout: configuration ``C_*`` (gains, ``b0`` per joint), per-robot state ``S_*``
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
-from controllers._base import BatchedController, check_joint_triple, check_positive_finite
+import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from controllers._base import CompiledController, check_joint_triple, check_positive_finite
 from rrr3_gym._kernels import STATUS_DIVERGED, STATUS_OK
 from rrr3_gym._layout import offsets
 from rrr3_gym._validate import as_batch
-from rrr3_gym.envs._control_kernels import wrap
+from rrr3_gym.envs._control_kernels import JIT, wrap
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
-from rrr3_gym.simulator import STATUS_ERRORS
 
 __all__ = [
     "ADRCConfig",
@@ -89,7 +90,6 @@ __all__ = [
     "pack",
     "reset",
     "update",
-    "update_rows",
     "observer_gains",
     "loop_spectral_radius",
 ]
@@ -97,8 +97,6 @@ __all__ = [
 C_KP, C_KD, C_WO, C_B0, CFG_SIZE = offsets(kp=1, kd=1, omega_o=1, b0=3)
 # z per joint j: theta^ at S_Z + 3 j, theta_dot^ at + 1, f^ at + 2
 S_Z, S_U, S_T_PREV, S_HAS_T, STATE_SIZE = offsets(z=9, u=3, t_prev=1, has_t=1)
-
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 START_INERTIA = (0.97, 0.96, 0.94)
 """diag M [kg m^2] of the paper's robot at the start of its path (0.5, 0.3, -pi/2), to 0.01
@@ -161,7 +159,7 @@ def reset(state: np.ndarray, mask: np.ndarray, config: ADRCConfig) -> None:
     state[mask] = 0.0
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def observer_gains(omega_o, h):
     """(l1, l2, l3) of the current discrete ESO at step ``h`` [s] (module docstring): the
     poles of (I - L H) Phi at exp(-omega_o h)."""
@@ -170,7 +168,7 @@ def observer_gains(omega_o, h):
     return 1.0 - beta**3, 1.5 * one * one * (1.0 + beta) / h, one**3 / (h * h)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
            theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
     """ESO step and PD law (module docstring) of robot ``i`` -> (tau0, tau1, tau2, status).
@@ -216,23 +214,6 @@ def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
         if not (math.isfinite(u) and math.isfinite(st[i, z + 2])):
             status = STATUS_DIVERGED
     return tau[0], tau[1], tau[2], status
-
-
-@njit(**_JIT)
-def update_rows(cfg, st, t, th, thd, thdd, tau, pose, th_d, thd_d, thdd_d, pe, out, status):
-    """:func:`update` for every row ``i`` of the (N, 3) arrays (``t``, ``pe`` (N,)): the
-    torque into ``out`` (N, 3), the status into ``status`` (N,)."""
-    for i in range(st.shape[0]):
-        r = update(
-            cfg, st, i, t[i],
-            (th[i, 0], th[i, 1], th[i, 2]), (thd[i, 0], thd[i, 1], thd[i, 2]),
-            (thdd[i, 0], thdd[i, 1], thdd[i, 2]), (tau[i, 0], tau[i, 1], tau[i, 2]),
-            (pose[i, 0], pose[i, 1], pose[i, 2]), (th_d[i, 0], th_d[i, 1], th_d[i, 2]),
-            (thd_d[i, 0], thd_d[i, 1], thd_d[i, 2]), (thdd_d[i, 0], thdd_d[i, 1], thdd_d[i, 2]),
-            pe[i],
-        )  # fmt: skip
-        out[i, 0], out[i, 1], out[i, 2] = r[0], r[1], r[2]
-        status[i] = r[3]
 
 
 def loop_spectral_radius(config: ADRCConfig, mass_matrix, dt: float = 1e-3) -> np.ndarray:
@@ -282,7 +263,7 @@ def _loop_step(cfg, b, h, x):
     )
 
 
-class ADRC(BatchedController):
+class ADRC(CompiledController):
     """Per-joint linear ADRC (module docstring) of ``num_robots`` robots.
 
     Args:
@@ -291,72 +272,19 @@ class ADRC(BatchedController):
         num_robots: ``None`` for one robot (arrays ``(3,)``), or ``N`` for a batch.
 
     Calling it: ``adrc(t, theta, theta_dot, theta_ddot, tau_applied, theta_d, theta_dot_d,
-    theta_ddot_d, position_error=None, pose=None)`` -> joint torques [Nm] (the measurement
-    of :class:`controllers.PID`; ``pose`` and ``position_error`` are accepted for the
-    common contract and not used). ``tau_applied`` drives the observer's prediction.
+    theta_ddot_d, position_error=None, pose=None)`` -> joint torques [Nm]
+    (:meth:`CompiledController.__call__`; ``pose`` and ``position_error`` are accepted for
+    the common contract and not used). ``tau_applied`` drives the observer's prediction.
     """
+
+    law = None  # set below (this module)
 
     def __init__(self, config: ADRCConfig | None = None, *, num_robots: int | None = None):
         super().__init__(num_robots)
         self.config = ADRCConfig() if config is None else config
+        self._config = self.config
         self._cfg = pack(self.config)
-        self._state = np.zeros((self._n, STATE_SIZE))
-        self._tau = np.zeros((self._n, 3))
-        self._status = np.zeros(self._n, dtype=np.int64)
-
-    def reset(self, mask=None) -> None:
-        """Start new episodes for the robots in ``mask`` (default: all)."""
-        reset(self._state, self._mask(mask), self.config)
-
-    def __call__(
-        self,
-        t,
-        theta,
-        theta_dot,
-        theta_ddot,
-        tau_applied,
-        theta_d,
-        theta_dot_d,
-        theta_ddot_d,
-        *,
-        position_error=None,
-        pose=None,
-    ) -> np.ndarray:
-        """Joint torques [Nm], shape :attr:`shape` (arguments as :meth:`PID.__call__`)."""
-        t = self._per_robot("t", t, "s")
-        started = self._state[:, S_HAS_T] != 0.0
-        back = started & (t < self._state[:, S_T_PREV])
-        if np.any(back):
-            i = int(np.argmax(back))
-            raise InvalidInputError(
-                f"t went backwards for robot {i} ({self._state[i, S_T_PREV]} -> {t[i]} s); "
-                "call reset() for a robot that starts a new episode"
-            )
-        pe = np.full(self._n, np.nan) if position_error is None else (
-            self._per_robot("position_error", position_error, "m"))  # fmt: skip
-        ps = np.zeros((self._n, 3)) if pose is None else self._joint("pose", pose, "m, m, rad")
-        args = (
-            self._joint("theta", theta, "rad"),
-            self._joint("theta_dot", theta_dot, "rad/s"),
-            self._joint("theta_ddot", theta_ddot, "rad/s^2"),
-            self._joint("tau_applied", tau_applied, "Nm"),
-            ps,
-            self._joint("theta_d", theta_d, "rad"),
-            self._joint("theta_dot_d", theta_dot_d, "rad/s"),
-            self._joint("theta_ddot_d", theta_ddot_d, "rad/s^2"),
-        )
-        update_rows(
-            self._cfg, self._state, np.ascontiguousarray(t),
-            *(np.ascontiguousarray(a) for a in args), np.ascontiguousarray(pe),
-            self._tau, self._status,
-        )  # fmt: skip
-        bad = np.flatnonzero(self._status != STATUS_OK)
-        if bad.size:
-            i = int(bad[0])
-            raise STATUS_ERRORS[int(self._status[i])](
-                f"ADRC: the observer or torque of robot {i} became non-finite"
-            )
-        return self._out(self._tau)
+        self._init_state()
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """The observer's state after the last call: ``adrc_theta`` [rad],
@@ -367,3 +295,6 @@ class ADRC(BatchedController):
             "adrc_theta_dot": self._out(z[:, :, 1]),
             "adrc_disturbance": self._out(z[:, :, 2]),
         }
+
+
+ADRC.law = sys.modules[__name__]

@@ -42,12 +42,14 @@ robot and update, against 0.15 us for ADRC.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
-from controllers._base import BatchedController, check_positive_finite
+import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from controllers._base import CompiledController, check_positive_finite
 from rrr3_gym._kernels import (
     FK_MAX_JUMP,
     STATUS_DIVERGED,
@@ -57,20 +59,18 @@ from rrr3_gym._kernels import (
     fk_newton,
 )
 from rrr3_gym._layout import offsets
-from rrr3_gym.envs._control_kernels import wrap
+from rrr3_gym.envs._control_kernels import JIT, wrap
 from rrr3_gym.errors import InvalidParameterError
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.simulator import STATUS_ERRORS
 
-__all__ = ["CTCConfig", "CTC", "model_of", "pack", "reset", "update", "update_rows"]
+__all__ = ["CTCConfig", "CTC", "model_of", "pack", "reset", "update"]
 
 MODEL_SIZE = RRR3Params().packed().size
 """Length of :meth:`RRR3Params.packed` (the nominal model in the configuration vector)."""
 
 C_KP, C_KD, C_MODEL, CFG_SIZE = offsets(kp=1, kd=1, model=MODEL_SIZE)
 S_ACCEL, S_TAU, STATE_SIZE = offsets(acceleration=3, torque=3)
-
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
 @dataclass(frozen=True)
@@ -148,7 +148,7 @@ def reset(state: np.ndarray, mask: np.ndarray, config: CTCConfig) -> None:
     state[mask] = 0.0
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
            theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
     """Computed torque (module docstring) of robot ``i`` -> (tau0, tau1, tau2, status).
@@ -193,24 +193,7 @@ def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
     return tau[0], tau[1], tau[2], status
 
 
-@njit(**_JIT)
-def update_rows(cfg, st, t, th, thd, thdd, tau, pose, th_d, thd_d, thdd_d, pe, out, status):
-    """:func:`update` for every row ``i`` of the (N, 3) arrays (``t``, ``pe`` (N,)): the
-    torque into ``out`` (N, 3), the status into ``status`` (N,)."""
-    for i in range(st.shape[0]):
-        r = update(
-            cfg, st, i, t[i],
-            (th[i, 0], th[i, 1], th[i, 2]), (thd[i, 0], thd[i, 1], thd[i, 2]),
-            (thdd[i, 0], thdd[i, 1], thdd[i, 2]), (tau[i, 0], tau[i, 1], tau[i, 2]),
-            (pose[i, 0], pose[i, 1], pose[i, 2]), (th_d[i, 0], th_d[i, 1], th_d[i, 2]),
-            (thd_d[i, 0], thd_d[i, 1], thd_d[i, 2]), (thdd_d[i, 0], thdd_d[i, 1], thdd_d[i, 2]),
-            pe[i],
-        )  # fmt: skip
-        out[i, 0], out[i, 1], out[i, 2] = r[0], r[1], r[2]
-        status[i] = r[3]
-
-
-@njit(**_JIT)
+@njit(**JIT)
 def _track_pose(pk, th, guess, max_jump, pose, status):
     """Forward kinematics of every row of ``th`` (N, 3) by Newton's method from ``guess``
     (N, 3) (the previous pose: the assembly mode the robot is in) into ``pose``, a converged
@@ -219,7 +202,7 @@ def _track_pose(pk, th, guess, max_jump, pose, status):
         status[i] = fk_newton(pk, th[i], guess[i], pose[i], max_jump[i])
 
 
-class CTC(BatchedController):
+class CTC(CompiledController):
     """Computed-torque control (module docstring) of ``num_robots`` robots.
 
     Args:
@@ -235,11 +218,13 @@ class CTC(BatchedController):
             ``FK_MAX_JUMP`` raises AssemblyModeError).
 
     Calling it: ``ctc(t, theta, theta_dot, theta_ddot, tau_applied, theta_d, theta_dot_d,
-    theta_ddot_d, position_error=None, pose=None)`` -> joint torques [Nm] (the measurement
-    of :class:`controllers.PID`). ``pose`` (``(3,)`` or ``(N, 3)``) is the measured
-    platform pose; when it is ``None`` it is the forward kinematics of the measured
-    ``theta`` on the nominal geometry.
+    theta_ddot_d, position_error=None, pose=None)`` -> joint torques [Nm]
+    (:meth:`CompiledController.__call__`). ``pose`` (``(3,)`` or ``(N, 3)``) is the measured
+    platform pose (the env and ``run_closed_loop`` pass it); when it is ``None`` it is the
+    forward kinematics of the measured ``theta`` on the nominal geometry.
     """
+
+    law = None  # set below (this module)
 
     def __init__(
         self,
@@ -250,6 +235,7 @@ class CTC(BatchedController):
     ) -> None:
         super().__init__(num_robots)
         self.config = CTCConfig() if config is None else config
+        self._config = self.config
         self._cfg = pack(self.config)
         self.nominal = model_of(self.config)
         guess = np.asarray(assembly_guess, dtype=np.float64)
@@ -259,22 +245,20 @@ class CTC(BatchedController):
                 f"got {assembly_guess!r}"
             )
         self.assembly_guess = guess
-        self._state = np.zeros((self._n, STATE_SIZE))
+        self._init_state()
         self._pose = np.zeros((self._n, 3))  # last measured pose: the FK guess
         self._has_pose = np.zeros(self._n, dtype=bool)
-        self._tau = np.zeros((self._n, 3))
-        self._status = np.zeros(self._n, dtype=np.int64)
 
     def reset(self, mask=None) -> None:
         """Start new episodes for the robots in ``mask`` (default: all)."""
-        m = self._mask(mask)
-        reset(self._state, m, self.config)
-        self._has_pose[m] = False
+        super().reset(mask)
+        self._has_pose[self._mask(mask)] = False
 
-    def _measured_pose(self, theta: np.ndarray, pose) -> np.ndarray:
+    def _measured_pose(self, theta, pose) -> np.ndarray:
         if pose is not None:
             ps = self._joint("pose", pose, "m, m, rad")
         else:
+            theta = self._joint("theta", theta, "rad")
             # first call of an episode: Newton from the assembly guess, any distance away
             first = ~self._has_pose
             self._pose[first] = self.assembly_guess
@@ -283,56 +267,26 @@ class CTC(BatchedController):
             status = np.zeros(self._n, dtype=np.int64)
             _track_pose(self._cfg[C_MODEL:], np.ascontiguousarray(theta), self._pose, max_jump,
                         ps, status)  # fmt: skip
-            self._raise(status, "forward kinematics of the measured theta")
+            bad = np.flatnonzero(status != STATUS_OK)
+            if bad.size:
+                i = int(bad[0])
+                raise STATUS_ERRORS[int(status[i])](
+                    f"{type(self).__name__}: forward kinematics of the measured theta failed "
+                    f"for robot {i} (status {status[i]})"
+                )
         self._pose[:] = ps
         self._has_pose[:] = True
         return ps
 
-    def _raise(self, status: np.ndarray, what: str) -> None:
-        bad = np.flatnonzero(status != STATUS_OK)
-        if bad.size:
-            i = int(bad[0])
-            raise STATUS_ERRORS[int(status[i])](
-                f"{type(self).__name__}: {what} failed for robot {i} (status {status[i]})"
-            )
-
-    def __call__(
-        self,
-        t,
-        theta,
-        theta_dot,
-        theta_ddot,
-        tau_applied,
-        theta_d,
-        theta_dot_d,
-        theta_ddot_d,
-        *,
-        position_error=None,
-        pose=None,
-    ) -> np.ndarray:
-        """Joint torques [Nm], shape :attr:`shape` (arguments as :meth:`PID.__call__`;
-        ``pose`` the measured platform pose [m, m, rad] or ``None``: forward kinematics)."""
-        t = self._per_robot("t", t, "s")
-        pe = np.full(self._n, np.nan) if position_error is None else (
-            self._per_robot("position_error", position_error, "m"))  # fmt: skip
-        th = self._joint("theta", theta, "rad")
-        args = (
-            th,
-            self._joint("theta_dot", theta_dot, "rad/s"),
-            self._joint("theta_ddot", theta_ddot, "rad/s^2"),
-            self._joint("tau_applied", tau_applied, "Nm"),
-            self._measured_pose(th, pose),
-            self._joint("theta_d", theta_d, "rad"),
-            self._joint("theta_dot_d", theta_dot_d, "rad/s"),
-            self._joint("theta_ddot_d", theta_ddot_d, "rad/s^2"),
-        )
-        update_rows(
-            self._cfg, self._state, np.ascontiguousarray(t),
-            *(np.ascontiguousarray(a) for a in args), np.ascontiguousarray(pe),
-            self._tau, self._status,
+    def __call__(self, t, theta, theta_dot, theta_ddot, tau, theta_d, theta_dot_d, theta_ddot_d,
+                 *, position_error=None, pose=None) -> np.ndarray:  # fmt: skip
+        """Joint torques [Nm], shape :attr:`shape` (arguments as
+        :meth:`CompiledController.__call__`; ``pose`` the measured platform pose [m, m, rad]
+        or ``None``: forward kinematics of ``theta``)."""
+        return super().__call__(
+            t, theta, theta_dot, theta_ddot, tau, theta_d, theta_dot_d, theta_ddot_d,
+            position_error=position_error, pose=self._out(self._measured_pose(theta, pose)),
         )  # fmt: skip
-        self._raise(self._status, "the computed torque")
-        return self._out(self._tau)
 
     def diagnostics(self) -> dict[str, np.ndarray]:
         """``ctc_acceleration`` (the commanded v [rad/s^2]) and ``ctc_pose`` (the pose the
@@ -341,3 +295,6 @@ class CTC(BatchedController):
             "ctc_acceleration": self._out(self._state[:, S_ACCEL : S_ACCEL + 3]),
             "ctc_pose": self._out(self._pose),
         }
+
+
+CTC.law = sys.modules[__name__]

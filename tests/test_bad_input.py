@@ -24,11 +24,15 @@ import controllers
 import rrr3_gym
 from agents.scripted import ScriptedPolicy
 from controllers import (
+    ADRC,
     AFC,
     AFCAIL,
+    CTC,
     PID,
+    ADRCConfig,
     AFCAILConfig,
     AFCConfig,
+    CTCConfig,
     PIDGains,
     loop_spectral_radius,
     proximal_link_inertia,
@@ -81,8 +85,9 @@ def _measure(controller, **changes):
     args = dict(t=0.0, theta=Z, theta_dot=Z, theta_ddot=Z, tau=Z, theta_d=Z, theta_dot_d=Z)
     args["theta_ddot_d"] = Z
     position_error = changes.pop("position_error", 0.0)
+    pose = changes.pop("pose", None)
     args.update(changes)
-    return controller(*args.values(), position_error=position_error)
+    return controller(*args.values(), position_error=position_error, pose=pose)
 
 
 def _policy(controller="pid", **kw):
@@ -343,9 +348,29 @@ CASES = [
          "singular mass matrix"),
     case("controllers.proximal_link_inertia", lambda: proximal_link_inertia("paper"),
          InvalidParameterError, r"params must be an RRR3Params, got str", "params 'paper'"),
+    case("controllers.CTCConfig", lambda: CTCConfig(natural_frequency=0),
+         InvalidParameterError, r"natural_frequency must be finite and > 0 \[rad/s\], got 0.0",
+         "zero natural frequency"),
+    case("controllers.CTCConfig", lambda: CTCConfig(nominal="paper"),
+         InvalidParameterError, r"nominal must be an RRR3Params or None .*got str", "nominal str"),
+    case("controllers.CTC", lambda: CTC({"natural_frequency": 20.0}),
+         InvalidParameterError, r"config must be a CTCConfig, got dict", "config of the wrong type"),
+    case("controllers.CTC.__call__", lambda: _measure(CTC(num_robots=2), pose=np.zeros((3, 3))),
+         InvalidInputError, r"pose must have shape \(2, 3\) or \(3,\) \[m, m, rad\], got shape "
+         r"\(3, 3\)", "pose of the wrong shape"),
+    case("controllers.ADRCConfig", lambda: ADRCConfig(inertia=(1, 0, 1)),
+         InvalidParameterError, r"inertia must be > 0 \[kg m\^2\], got \(1.0, 0.0, 1.0\)",
+         "zero inertia"),
+    case("controllers.ADRC", lambda: ADRC(num_robots=0),
+         InvalidParameterError, r"num_robots must be None \(one robot\) or a positive int, got 0",
+         "num_robots=0"),
+    case("controllers.ADRC.__call__", lambda: _measure(ADRC(), theta_dot=np.zeros(4)),
+         InvalidInputError, r"theta_dot must have shape \(3,\) \[rad/s\], got shape \(4,\)",
+         "theta_dot of the wrong shape"),
     # ---------------------------------------------------------------- gym.make
     case("envs.RRR3TrackEnv", lambda: gym.make("RRR3Track-v0", controller="lqr"),
-         InvalidInputError, r"controller must be one of \[None, 'pid', 'afc', 'afcail'\], got 'lqr'",
+         InvalidInputError, r"controller must be one of \[None, 'pid', 'afc', 'afcail', 'ctc', 'adrc'\], "
+         r"got 'lqr'",
          "unknown controller"),
     case("envs.RRR3TrackEnv", lambda: gym.make("RRR3Track-v0", disturbance="papr"),
          InvalidInputError, r"disturbance: unknown disturbance name 'papr'; expected one of",
@@ -362,7 +387,7 @@ CASES = [
          r"controller='pid'", "action_scale with a base controller"),
     case("envs.RRR3TrackEnv", lambda: gym.make("RRR3Track-v0", residual_scale=5.0),
          InvalidInputError, r"residual_scale is only used with controller in \['pid', 'afc', "
-         r"'afcail'\], got controller=None", "residual_scale without a base controller"),
+         r"'afcail', 'ctc', 'adrc'\], got controller=None", "residual_scale without a base controller"),
     case("envs.RRR3TrackEnv",
          lambda: gym.make("RRR3Track-v0", controller="pid", residual_scale=np.inf),
          InvalidInputError, r"residual_scale must be finite and in > 0 \[Nm\], got inf",
@@ -409,7 +434,8 @@ CASES = [
          lambda: gym.make_vec("RRR3Track-v0", num_envs=0, vectorization_mode="vector_entry_point"),
          InvalidInputError, r"num_envs must be a positive int, got 0", "num_envs=0"),
     case("envs.RRR3TrackVectorEnv", lambda: _vec(controller="lqr"),
-         InvalidInputError, r"controller must be one of \[None, 'pid', 'afc', 'afcail'\], got 'lqr'",
+         InvalidInputError, r"controller must be one of \[None, 'pid', 'afc', 'afcail', 'ctc', 'adrc'\], "
+         r"got 'lqr'",
          "unknown controller"),
     case("envs.RRR3TrackVectorEnv", lambda: _vec(parallel="yes"),
          InvalidInputError, r"parallel must be None, True or False, got 'yes'", "parallel='yes'"),
@@ -474,7 +500,7 @@ def test_bad_input_raises_a_named_value_or_type_error(entry, call, error, match)
 EXEMPT = {
     "closed_loop.wrap_angle": "an elementwise numpy helper: NaN in, NaN out, like np.mod",
     "controllers.Controller": "an abstract base (the contract); its subclasses are audited",
-    "controllers.CompiledController": "the base of PID/AFC/AFCAIL, audited through them",
+    "controllers.CompiledController": "the base of the compiled laws, audited through them",
     "agents.controllers": "takes no argument (the registered law names)",
 }
 MODULES = {

@@ -102,8 +102,8 @@ class _Offset:
     def __init__(self, controller, offset) -> None:
         self.controller, self.offset, self.num_robots = controller, np.asarray(offset), None
 
-    def reset(self):
-        self.controller.reset()
+    def reset(self, mask=None):
+        self.controller.reset(mask)
 
     def __call__(self, t, theta, theta_dot, theta_ddot, tau, theta_d, *rest, **kw):
         return self.controller(t, theta, theta_dot, theta_ddot, tau, theta_d + self.offset,

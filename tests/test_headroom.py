@@ -16,7 +16,7 @@ from agents.headroom import (
     perfect_tracker,
     task_kwargs,
 )
-from agents.scripted import CONTROLLERS
+from agents.scripted import controllers
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.dynamics import forward_dynamics
@@ -95,7 +95,7 @@ def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
     out = tmp_path / "headroom"
     data = main(["--env-ids", "RRR3Track-v0", "RRR3TrackAFCAIL-v0", "--runs", str(PRETRAINED),
                  "--episodes", "1", "--out", str(out), "--no-check"])  # fmt: skip
-    names = set(BASELINES) | set(CONTROLLERS)
+    names = set(BASELINES) | set(controllers())
     assert set(baseline_names()) == names
     text = out.with_suffix(".md").read_text()
     for env_id in ("RRR3Track-v0", "RRR3TrackAFCAIL-v0"):

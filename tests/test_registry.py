@@ -182,7 +182,8 @@ def test_a_registered_law_joins_the_reproduction_and_the_comparison(example):
     from agents.evaluation import baselines, policy_entries
     from rrr3_gym import reproduction
 
-    assert set(reproduction.law_cases()) == {"pexample_none", "pexample_paper"}
+    laws = ("ctc", "adrc", "pexample")  # the shipped laws beyond the paper's, then this one
+    assert list(reproduction.law_cases()) == [f"{n}_{d}" for n in laws for d in ("none", "paper")]
     results = reproduction.simulate(["pexample_paper", "pid_paper"])
     rows = {r["case"]: r for r in reproduction.metrics_table(results)}
     assert rows["pexample_paper"]["controller"] == "PEXAMPLE"

@@ -48,6 +48,14 @@ def controllers() -> tuple:
     return (None, *law_registry.names())
 
 
+def __getattr__(name: str):
+    # ``CONTROLLERS`` (agents/training.py reads it): :func:`controllers` at the time of the
+    # read, so a law registered later is in it too
+    if name == "CONTROLLERS":
+        return controllers()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 INFO_FIELDS = (
     ("tracking_error", FK.O_POSITION_ERROR, 1),
     ("orientation_error", FK.O_ORIENTATION_ERROR, 1),
