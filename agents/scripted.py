@@ -10,11 +10,16 @@ It acts from the observation alone. The observation of ``RRR3Track-v0`` carries 
 controllers measure (its docstring's table): the joint errors (entries 0-2), joint rate
 errors (3-5), Cartesian position errors (6-7), the measured joint acceleration (17-19) and
 the torque applied in the last physics step (20-22), each divided by a documented scale;
-the policy multiplies the scales back and calls a :mod:`controllers` object. The
-controllers use only the differences ``theta_d - theta`` and ``theta_dot_d -
-theta_dot``, so they are called with ``theta = theta_dot = 0`` and the errors in place
-of the reference. Time comes from the policy's own clock: ``frame_skip * dt`` per call,
-restarted at ``episode_start``.
+the policy multiplies the scales back and calls a :mod:`controllers` object. Time comes
+from the policy's own clock: ``frame_skip * dt`` per call, restarted at ``episode_start``
+(the env's reference starts at t = 0 at every reset). From it the policy evaluates the
+env's joint reference (:func:`rrr3_gym.closed_loop.joint_reference` of the env's robot and
+trajectory: ``pose_d``, ``theta_d``, ``theta_dot_d``, ``theta_ddot_d``) and reconstructs
+the absolute measurement from the errors of the observation: ``theta = theta_d - e``,
+``theta_dot = theta_dot_d - e_dot`` and the platform ``pose = pose_d + (e_x, e_y, e_phi)``
+(the pose errors are measured minus desired). A law that reads the absolute state
+(computed torque's model ``M^(theta)``, ADRC's observer of ``theta``) then sees the robot's
+state, to the round-off of the observation's scaling.
 
 The controller then runs once per agent step, i.e. at ``1 / (frame_skip dt)`` (100 Hz by
 default) with its torque held over the frame; at ``frame_skip=1`` it runs at every physics
@@ -28,6 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers import registry
+from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
 
@@ -119,6 +125,7 @@ class ScriptedPolicy:
         self.dt = core.dt
         self.action_scale = core.action_scale
         self.period = core.frame_skip * core.dt  # [s] between calls
+        self._params, self._trajectory = core.params, core.trajectory  # the env's reference
         if initial_inertia is not None:
             self._make = lambda n: spec.make_controller(
                 config, num_robots=n, initial_inertia=inertia
@@ -172,13 +179,17 @@ class ScriptedPolicy:
             self._ctrl.reset(starting)
             self._steps[starting] = 0
         t = self._steps * self.period
-        e = _field(obs, "joint_error")
+        pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(
+            self._params, self._trajectory, t
+        )
         ep = _field(obs, "position_error_xy")
-        zeros = np.zeros((n, 3))
+        pose = pose_d + np.column_stack([ep, _field(obs, "orientation_error")])
         tau = self._ctrl(
-            t, zeros, zeros, _field(obs, "measured_acceleration"), _field(obs, "applied_torque"),
-            e, _field(obs, "joint_rate_error"), zeros,
-            position_error=np.sqrt(ep[:, 0] ** 2 + ep[:, 1] ** 2),
+            t, theta_d - _field(obs, "joint_error"),
+            theta_dot_d - _field(obs, "joint_rate_error"),
+            _field(obs, "measured_acceleration"), _field(obs, "applied_torque"),
+            theta_d, theta_dot_d, theta_ddot_d,
+            position_error=np.sqrt(ep[:, 0] ** 2 + ep[:, 1] ** 2), pose=pose,
         )  # fmt: skip
         self._steps += 1
         action = tau / self.action_scale

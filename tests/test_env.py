@@ -17,7 +17,7 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
-from controllers import AFC, AFCAIL, PID, AFCAILConfig, PIDGains
+from controllers import ADRC, AFC, AFCAIL, CTC, PID, AFCAILConfig, PIDGains
 from controllers import registry as law_registry
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import run_closed_loop
@@ -101,10 +101,14 @@ def test_spaces_and_info_keys(controller):
 
 
 # ------------------------------------------------------------------ physics and control
-@pytest.mark.parametrize("controller, obj", [("pid", PID()), ("afc", AFC()), ("afcail", AFCAIL())])
+@pytest.mark.parametrize(
+    "controller, obj",
+    [("pid", PID()), ("afc", AFC()), ("afcail", AFCAIL()), ("ctc", CTC()), ("adrc", ADRC())],
+)
 def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj):
     """controller=<base> with a zero action is rrr3_gym.closed_loop with the controller
-    objects, and the objects called directly: bitwise the same joint trajectory and torques."""
+    objects, and the objects called directly: bitwise the same joint trajectory and torques
+    (CTC on the measured pose the env and the runner pass; ADRC's observer as recorded)."""
     steps = 150  # 1.5 s: 15 AFCAIL learning intervals
     env = make(controller=controller)
     env.reset(seed=0)
@@ -120,7 +124,7 @@ def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj):
     # One code path (the frame kernel calling the law's compiled update): bitwise equal.
     np.testing.assert_array_equal(theta, ref["theta"][10::10])
     np.testing.assert_array_equal(torque, ref["tau"][9::10])
-    if controller != "pid":
+    if controller in ("afc", "afcail"):
         np.testing.assert_array_equal(learned, ref["IN"][9::10])
     # and the object called directly on the recorded measurements gives the same torques
     obj.reset()
@@ -128,7 +132,7 @@ def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj):
         obj(ref["t"][k], ref["theta"][k], ref["theta_dot"][k], ref["theta_ddot"][k],
             ref["tau"][k - 1] + 0.0 if k else np.zeros(3), ref["theta_d"][k],
             ref["theta_dot_d"][k], ref["theta_ddot_d"][k],
-            position_error=ref["position_error"][k])
+            position_error=ref["position_error"][k], pose=ref["pose"][k])
         for k in range(40)
     ]  # fmt: skip
     np.testing.assert_array_equal(direct, ref["tau"][:40])

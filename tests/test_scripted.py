@@ -1,4 +1,4 @@
-"""agents.scripted: PID, AFC and AFCAIL as SB3-style policies of the torque-action env.
+"""agents.scripted: the registered laws (PID, AFC, AFCAIL, CTC, ADRC) as SB3-style policies of the torque-action env.
 
 The key check: scripted AFCAIL acting from the observation of the torque-action env at
 frame_skip = 1 follows the residual env's built-in AFCAIL with a zero action (same seed,
@@ -19,7 +19,7 @@ STEPS = 5000  # one 5 s period at frame_skip = 1
 
 
 def _pair(controller: str, disturbance="paper"):
-    kw = {} if controller == "pid" else {"initial_inertia": IN0}
+    kw = {"initial_inertia": IN0} if controller in ("afc", "afcail") else {}
     # action_scale above the start-up peak (~230 Nm for AFC) so no torque saturates
     torque_env = gym.make("RRR3Track-v0", frame_skip=1, action_scale=400.0,
                           max_episode_steps=STEPS, disturbance=disturbance)  # fmt: skip
@@ -28,7 +28,9 @@ def _pair(controller: str, disturbance="paper"):
     return torque_env, residual_env, ScriptedPolicy(controller, torque_env, **kw)
 
 
-@pytest.mark.parametrize("controller", ["afcail", "afc", "pid"])
+# ctc and adrc read the absolute state (the model at theta, the observer of theta): the
+# policy's reconstruction theta = theta_d - e from its clock's reference must be right
+@pytest.mark.parametrize("controller", ["afcail", "afc", "pid", "ctc", "adrc"])
 def test_scripted_equals_the_residual_env_with_zero_action(controller):
     torque_env, residual_env, policy = _pair(controller, disturbance="random")
     obs, _ = torque_env.reset(seed=11)
@@ -94,7 +96,7 @@ def test_batched_predict_keeps_state_per_env():
 
 
 def test_scripted_policy_errors():
-    with pytest.raises(ValueError, match=r"controller must be one of \['pid', 'afc', 'afcail'\]"):
+    with pytest.raises(ValueError, match=r"controller must be one of \['pid', 'afc', 'afcail', 'ctc', 'adrc'\]"):
         ScriptedPolicy("lqr", gym.make("RRR3Track-v0"))
     with pytest.raises(ValueError, match="torque-action env"):
         ScriptedPolicy("pid", gym.make("RRR3Track-v0", controller="pid"))
