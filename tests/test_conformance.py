@@ -29,9 +29,9 @@ COPIES = {
     "pickle": lambda env: pickle.loads(pickle.dumps(env)),
     "cloudpickle": lambda env: cloudpickle.loads(cloudpickle.dumps(env)),
 }
+# CTC and ADRC add no observation entries of their own
 OBS_SIZE = {"RRR3Track-v0": 23, "RRR3TrackPID-v0": 26, "RRR3TrackAFC-v0": 30,
-            "RRR3TrackAFCAIL-v0": 30, "RRR3TrackCTC-v0": 23,
-            "RRR3TrackADRC-v0": 23}  # fmt: skip  (CTC, ADRC: no entries of their own)
+            "RRR3TrackAFCAIL-v0": 30, "RRR3TrackCTC-v0": 23, "RRR3TrackADRC-v0": 23}  # fmt: skip
 
 
 def _actions(n: int, shape=(3,), seed=0) -> np.ndarray:

@@ -96,7 +96,9 @@ def test_batched_predict_keeps_state_per_env():
 
 
 def test_scripted_policy_errors():
-    with pytest.raises(ValueError, match=r"controller must be one of \['pid', 'afc', 'afcail', 'ctc', 'adrc'\]"):
+    with pytest.raises(
+        ValueError, match=r"controller must be one of \['pid', 'afc', 'afcail', 'ctc', 'adrc'\]"
+    ):
         ScriptedPolicy("lqr", gym.make("RRR3Track-v0"))
     with pytest.raises(ValueError, match="torque-action env"):
         ScriptedPolicy("pid", gym.make("RRR3Track-v0", controller="pid"))
