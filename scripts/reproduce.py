@@ -5,7 +5,10 @@
 Simulates the paper's cases on the exact closed-chain model (RK4 at 1 ms, Section 4: the
 pulsating path of Eqs. 14-15 at phi_d = -pi/2, the disturbance 15 sin t Nm on each joint,
 start at rest on the path) with PID, AFC (crude constant IN) and AFCAIL (IN learned by
-Eq. 13 with the stopping criterion), and writes into ``--out``:
+Eq. 13 with the stopping criterion), and beside them every other registered law with its
+default configuration (computed torque, ADRC: :func:`rrr3_gym.reproduction.law_cases`;
+additions to the table and to ``extra_error_comparison.png``, the paper's claims are
+computed from the paper's cases alone), and writes into ``--out``:
 
 - ``fig10_*.png`` ... ``fig18_*.png``: the counterparts of the paper's Figs. 10-18, plus
   ``extra_*.png`` (errors of every controller, retriggering, random initial IN, Eq. 13 read
@@ -39,6 +42,7 @@ from rrr3_gym.reproduction import (  # noqa: F401  (the library's names, used by
     START_UP,
     all_cases,
     evaluate_claims,
+    law_cases,
     learning_phases,
     metrics_table,
     simulate,
@@ -54,6 +58,9 @@ class Args:
 
 
 # --- figures ----------------------------------------------------------------------------------
+
+EXTRA_COLOURS = ("tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
+"""Colours of the registered laws beyond the paper's (PID red, AFC green, AFCAIL blue)."""
 
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
@@ -197,12 +204,19 @@ def write_figures(results: dict, out: Path) -> list[Path]:
     save(fig, "fig18_torques.png")
 
     fig, axes = plt.subplots(2, 2, figsize=(13, 7), sharex=True)
+    # the paper's controllers, then every other registered law that was simulated
+    # (rrr3_gym.reproduction.law_cases: CTC, ADRC, ...)
+    others = [c.removesuffix("_none") for c in law_cases() if c.endswith("_none")]
+    curves = [
+        ("pid", "PID", "tab:red"),
+        ("afc", "AFC (IN = 0.16)", "tab:green"),
+        ("afcail", "AFCAIL", "tab:blue"),
+        *((n, n.upper(), EXTRA_COLOURS[k % len(EXTRA_COLOURS)]) for k, n in enumerate(others)),
+    ]
     for col, dist in enumerate(("none", "paper")):
-        for name, label, colour in (
-            ("pid", "PID", "tab:red"),
-            ("afc", "AFC (IN = 0.16)", "tab:green"),
-            ("afcail", "AFCAIL", "tab:blue"),
-        ):
+        for name, label, colour in curves:
+            if f"{name}_{dist}" not in results:
+                continue
             r = results[f"{name}_{dist}"]
             axes[0, col].semilogy(r["t"], 1e3 * np.maximum(r["position_error"], 1e-6),
                                   color=colour, lw=0.8, label=label)  # fmt: skip
