@@ -389,6 +389,25 @@ def main(argv=None) -> None:
         "env-steps/s",
     )  # fmt: skip
     print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
+    # every other registered law as the base (computed torque evaluates the NOC model with
+    # allocating matrices at each physics step: its cost beside the others)
+    from controllers import registry as law_registry
+
+    for law in (n for n in law_registry.names() if n != "afcail"):
+        r = row(
+            f"  the same, base {law}",
+            lambda law=law: vector_env_rate(256, max(5, int(20000 * scale) // 256),
+                                            controller=law, parallel=False),
+            "env-steps/s",
+        )  # fmt: skip
+        print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
+    for law in ("ctc", "adrc"):
+        row(
+            f"RRR3Track-v0 native vector env N=1024, base {law}",
+            lambda law=law: vector_env_rate(1024, max(5, int(20000 * scale) // 1024),
+                                            controller=law),
+            "env-steps/s",
+        )  # fmt: skip
     first, second, rest = cold_start()
     print(f"{'cold cache, N=1024 AFCAIL vector env: first step':<52s} {first:>12.2f} s")
     print(f"{'  second step / mean of the next 100':<52s} {second:>12.3f} s  {rest * 1e3:.1f} ms")
