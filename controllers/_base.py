@@ -11,9 +11,9 @@ dict of internal signals) and the call on one measurement::
 
 Any object honouring it runs in :func:`rrr3_gym.closed_loop.run_closed_loop`.
 
-**A compiled law** (what ``controllers/pid.py``, ``afc.py``, ``afcail.py`` are, and what
-:func:`controllers.registry.register` takes): one module with a frozen config dataclass,
-the per-robot state layout (``rrr3_gym._layout.offsets``), ``pack(config, nominal)``,
+**A compiled law** (what ``controllers/pid.py``, ``afc.py``, ``afcail.py``, ``ctc.py``,
+``adrc.py`` are, and what :func:`controllers.registry.register` takes): one module with a
+frozen config dataclass, the per-robot state layout (``rrr3_gym._layout.offsets``), ``pack(config, nominal)``,
 ``reset(state, mask, config)`` and the compiled per-robot ``update``
 (:data:`controllers.registry.UPDATE_SIGNATURE`: scalars, 3-tuples of float64 and a row
 index, returning three torques [Nm] and a ``rrr3_gym._kernels`` status code). The env's

@@ -362,7 +362,10 @@ def test_initial_inertia_given_or_random():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"controller": "PD"}, r"controller must be one of \[None, 'pid', 'afc', 'afcail'\]"),
+        (
+            {"controller": "PD"},
+            r"controller must be one of \[None, 'pid', 'afc', 'afcail', 'ctc', 'adrc'\]",
+        ),
         ({"disturbance": "storm"}, r"unknown disturbance name 'storm'; expected one of \["),
         ({"trajectory": "spiral"}, r"unknown trajectory name 'spiral'; expected one of \["),
         ({"trajectory": object()}, "lacks callable method"),

@@ -104,7 +104,10 @@ def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
         for name in names:
             assert f"| {name} (zero residual on the built-in base) |" in text
         returns = {n: s["return"] for n, s in e["baselines"].items()}
-        assert e["best_classical"] == max(returns, key=returns.get) == "afc"
+        # ADRC's zero residual (470.82) is above AFC's (462.73), the best of the paper's
+        assert e["best_classical"] == max(returns, key=returns.get) == "adrc"
+        assert returns["adrc"] == pytest.approx(470.82, abs=0.01)
+        assert returns["afc"] == pytest.approx(462.73, abs=0.01)
         assert e["perfect_tracker"]["return"] > max(returns.values())
     # the shipped policy is a residual on AFCAIL: it joins that task only
     assert data["tasks"]["RRR3Track-v0"]["learned"] == {}
@@ -113,7 +116,7 @@ def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
     s = e["learned"][label]
     assert e["baselines"]["afcail"]["return"] < s["return"] < e["perfect_tracker"]["return"]
     assert s["rms_position_error_mm"] < e["baselines"]["afcail"]["rms_position_error_mm"]
-    c = e["baselines"]["afc"]["return"]
+    c = e["baselines"]["adrc"]["return"]  # the best classical one
     assert e["gap_closed"] == pytest.approx(
         (s["return"] - c) / (e["perfect_tracker"]["return"] - c)
     )

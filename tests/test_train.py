@@ -143,15 +143,18 @@ def test_run_folder_contents(smoke_run):
 def test_comparison_schema(smoke_run):
     out, comparison = smoke_run
     on_disk = json.loads((out / "comparison.json").read_text())
-    assert set(on_disk) == {"pid", "afc", "afcail", "ppo_residual", "held_out", "meta"}
-    for name in ("pid", "afc", "afcail", "ppo_residual"):
+    # every registered law is a baseline (agents.evaluation.baselines): the paper's three,
+    # computed torque and ADRC
+    laws = ("pid", "afc", "afcail", "ctc", "adrc")
+    assert set(on_disk) == {*laws, "ppo_residual", "held_out", "meta"}
+    for name in (*laws, "ppo_residual"):
         entry = on_disk[name]
         for metric in METRICS:
             assert np.isfinite(entry[f"{metric}_mean"]) and entry[f"{metric}_std"] >= 0.0
             assert len(entry["per_episode"][metric]) == 2
         assert entry["n_episodes"] == 2 and entry["seeds"] == [1000, 1001]
     assert set(on_disk["held_out"]) == {"heldout_step"}
-    assert set(on_disk["held_out"]["heldout_step"]) == {"pid", "afc", "afcail", "ppo_residual"}
+    assert set(on_disk["held_out"]["heldout_step"]) == {*laws, "ppo_residual"}
     # the measured facts of SPEC §4 come out of the same evaluation loop
     assert on_disk["pid"]["rms_position_error_mm_mean"] == pytest.approx(14.9, abs=0.1)
     assert on_disk["afcail"]["rms_position_error_mm_mean"] == pytest.approx(2.21, abs=0.02)
@@ -316,7 +319,7 @@ def test_off_policy_training_run(algo, tmp_path):
         hyperparams=TINY_OFF_POLICY, progress_bar=False, tensorboard=False, plots=False,
     ))  # fmt: skip
     name = f"{algo}_residual"
-    assert set(comparison) == {"pid", "afc", "afcail", name, "held_out", "meta"}
+    assert set(comparison) == {"pid", "afc", "afcail", "ctc", "adrc", name, "held_out", "meta"}
     curve = np.load(out / "eval" / "evaluations.npz")
     assert list(curve["timesteps"]) == [0, 200, 400]
     # zero-initialized: the first evaluation is AFCAIL alone (reward and RMS error)
