@@ -1,4 +1,5 @@
-"""The paper's controllers (PID, AFC, AFCAIL) as policies of the torque-action env.
+"""The registered controllers (PID, AFC, AFCAIL and any law of :mod:`controllers.registry`)
+as policies of the torque-action env.
 
 A :class:`ScriptedPolicy` has stable-baselines3's ``predict(obs, state, episode_start,
 deterministic)``, so ``stable_baselines3.common.evaluation.evaluate_policy`` scores it in
@@ -9,11 +10,16 @@ It acts from the observation alone. The observation of ``RRR3Track-v0`` carries 
 controllers measure (its docstring's table): the joint errors (entries 0-2), joint rate
 errors (3-5), Cartesian position errors (6-7), the measured joint acceleration (17-19) and
 the torque applied in the last physics step (20-22), each divided by a documented scale;
-the policy multiplies the scales back and calls a :mod:`controllers` object. The
-controllers use only the differences ``theta_d - theta`` and ``theta_dot_d -
-theta_dot``, so they are called with ``theta = theta_dot = 0`` and the errors in place
-of the reference. Time comes from the policy's own clock: ``frame_skip * dt`` per call,
-restarted at ``episode_start``.
+the policy multiplies the scales back and calls a :mod:`controllers` object. Time comes
+from the policy's own clock: ``frame_skip * dt`` per call, restarted at ``episode_start``
+(the env's reference starts at t = 0 at every reset). From it the policy evaluates the
+env's joint reference (:func:`rrr3_gym.closed_loop.joint_reference` of the env's robot and
+trajectory: ``pose_d``, ``theta_d``, ``theta_dot_d``, ``theta_ddot_d``) and reconstructs
+the absolute measurement from the errors of the observation: ``theta = theta_d - e``,
+``theta_dot = theta_dot_d - e_dot`` and the platform ``pose = pose_d + (e_x, e_y, e_phi)``
+(the pose errors are measured minus desired). A law that reads the absolute state
+(computed torque's model ``M^(theta)``, ADRC's observer of ``theta``) then sees the robot's
+state, to the round-off of the observation's scaling.
 
 The controller then runs once per agent step, i.e. at ``1 / (frame_skip dt)`` (100 Hz by
 default) with its torque held over the frame; at ``frame_skip=1`` it runs at every physics
@@ -26,13 +32,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers import AFC, AFCAIL, PID, AFCAILConfig, AFCConfig, PIDGains
+from controllers import registry
+from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
 
-__all__ = ["ScriptedPolicy", "CONTROLLERS"]
+__all__ = ["ScriptedPolicy", "controllers"]
 
-CONTROLLERS = ("pid", "afc", "afcail")
+
+def controllers() -> tuple[str, ...]:
+    """The controllers a scripted policy can run: every registered law."""
+    return tuple(registry.names())
 
 
 def _field(obs: np.ndarray, name: str) -> np.ndarray:
@@ -44,12 +54,12 @@ class ScriptedPolicy:
     """A controller of :mod:`controllers` acting in the torque-action ``RRR3Track-v0``.
 
     Args:
-        controller: ``"pid"``, ``"afc"`` or ``"afcail"``.
+        controller: a registered law's name (``"pid"``, ``"afc"``, ``"afcail"``, ...).
         env: the env it will act in (a ``gym.make`` result, its ``unwrapped``, or the
             native vector env), with ``controller=None``; its ``frame_skip``, ``dt`` and
             ``action_scale`` set the policy's clock and the torque-to-action scaling.
-        pid_gains, afc_config, afcail_config: the controller's parameters (None: the
-            paper's, as in the env).
+        **options: the controller's parameters, the env's keywords for it (``pid_gains``,
+            ``afc_config``, ``afcail_config``, ...; None: the paper's, as in the env).
         initial_inertia: IN at the start of each episode [kg m^2], (3,) (AFC, AFCAIL).
 
     ``predict`` accepts one observation ``(obs_dim,)`` or a batch ``(n_envs, obs_dim)``;
@@ -57,20 +67,11 @@ class ScriptedPolicy:
     env's controller and clock (SB3's ``evaluate_policy`` passes it).
     """
 
-    def __init__(
-        self,
-        controller: str,
-        env,
-        *,
-        pid_gains: PIDGains | None = None,
-        afc_config: AFCConfig | None = None,
-        afcail_config: AFCAILConfig | None = None,
-        initial_inertia=None,
-    ) -> None:
-        if controller not in CONTROLLERS:
-            raise InvalidInputError(
-                f"controller must be one of {list(CONTROLLERS)}, got {controller!r}"
-            )
+    def __init__(self, controller: str, env, *, initial_inertia=None, **options) -> None:
+        names = controllers()
+        if controller not in names:
+            raise InvalidInputError(f"controller must be one of {list(names)}, got {controller!r}")
+        spec = registry.get(controller)
         core = getattr(getattr(env, "unwrapped", env), "core", None)
         if core is None:
             raise InvalidInputError(
@@ -82,22 +83,28 @@ class ScriptedPolicy:
                 f"already runs the base controller {core.controller!r}"
             )
         # no silent options: each is checked here, not at the first predict
-        for name, value, cls, users in (
-            ("pid_gains", pid_gains, PIDGains, CONTROLLERS),
-            ("afc_config", afc_config, AFCConfig, ("afc",)),
-            ("afcail_config", afcail_config, AFCAILConfig, ("afcail",)),
-            ("initial_inertia", initial_inertia, object, ("afc", "afcail")),
-        ):
-            if value is None:
-                continue
-            if controller not in users:
+        inertia_laws = [m for m in names if registry.get(m).has_inertia]
+        for name, value in (*options.items(), ("initial_inertia", initial_inertia)):
+            users = (
+                inertia_laws if name == "initial_inertia"
+                else [m for m in names if name in registry.get(m).options]
+            )  # fmt: skip
+            if not users:
+                raise TypeError(f"unexpected keyword argument {name!r}")
+            if value is not None and controller not in users:
                 raise InvalidInputError(
-                    f"{name} is only used by {list(users)}, got controller={controller!r}"
+                    f"{name} is only used by {users}, got controller={controller!r}"
                 )
-            if not isinstance(value, cls):
+        values = {}
+        for name, cls in spec.options.items():
+            value = options.get(name)
+            if value is not None and not isinstance(value, cls):
                 raise TypeError(
                     f"{name} must be a {cls.__name__} or None, got {type(value).__name__}"
                 )
+            values[name] = cls() if value is None else value
+        config = spec.env_config(**values)
+        inertia = None
         if initial_inertia is not None:
             try:
                 inertia = np.asarray(initial_inertia, dtype=np.float64)
@@ -118,13 +125,13 @@ class ScriptedPolicy:
         self.dt = core.dt
         self.action_scale = core.action_scale
         self.period = core.frame_skip * core.dt  # [s] between calls
-        self._make = {
-            "pid": lambda n: PID(pid_gains, num_robots=n),
-            "afc": lambda n: AFC(pid_gains, afc_config, num_robots=n, inertia=initial_inertia),
-            "afcail": lambda n: AFCAIL(
-                pid_gains, afcail_config, num_robots=n, initial_inertia=initial_inertia
-            ),
-        }[controller]
+        self._params, self._trajectory = core.params, core.trajectory  # the env's reference
+        if initial_inertia is not None:
+            self._make = lambda n: spec.make_controller(
+                config, num_robots=n, initial_inertia=inertia
+            )
+        else:
+            self._make = lambda n: spec.make_controller(config, num_robots=n)
         self._ctrl = None
         self._steps = None
         self.saturated = 0
@@ -172,13 +179,17 @@ class ScriptedPolicy:
             self._ctrl.reset(starting)
             self._steps[starting] = 0
         t = self._steps * self.period
-        e = _field(obs, "joint_error")
+        pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(
+            self._params, self._trajectory, t
+        )
         ep = _field(obs, "position_error_xy")
-        zeros = np.zeros((n, 3))
+        pose = pose_d + np.column_stack([ep, _field(obs, "orientation_error")])
         tau = self._ctrl(
-            t, zeros, zeros, _field(obs, "measured_acceleration"), _field(obs, "applied_torque"),
-            e, _field(obs, "joint_rate_error"), zeros,
-            position_error=np.sqrt(ep[:, 0] ** 2 + ep[:, 1] ** 2),
+            t, theta_d - _field(obs, "joint_error"),
+            theta_dot_d - _field(obs, "joint_rate_error"),
+            _field(obs, "measured_acceleration"), _field(obs, "applied_torque"),
+            theta_d, theta_dot_d, theta_ddot_d,
+            position_error=np.sqrt(ep[:, 0] ** 2 + ep[:, 1] ** 2), pose=pose,
         )  # fmt: skip
         self._steps += 1
         action = tau / self.action_scale

@@ -151,9 +151,10 @@ class Args:
 
 
 def _controllers() -> tuple[str, ...]:
-    from rrr3_gym.envs.core import CONTROLLERS
+    """The registered base controllers (:mod:`controllers.registry`)."""
+    from controllers import registry
 
-    return tuple(c for c in CONTROLLERS if c is not None)
+    return tuple(registry.names())
 
 
 def env_kwargs_of(args: Args) -> dict:

@@ -29,8 +29,9 @@ COPIES = {
     "pickle": lambda env: pickle.loads(pickle.dumps(env)),
     "cloudpickle": lambda env: cloudpickle.loads(cloudpickle.dumps(env)),
 }
+# CTC and ADRC add no observation entries of their own
 OBS_SIZE = {"RRR3Track-v0": 23, "RRR3TrackPID-v0": 26, "RRR3TrackAFC-v0": 30,
-            "RRR3TrackAFCAIL-v0": 30}  # fmt: skip
+            "RRR3TrackAFCAIL-v0": 30, "RRR3TrackCTC-v0": 23, "RRR3TrackADRC-v0": 23}  # fmt: skip
 
 
 def _actions(n: int, shape=(3,), seed=0) -> np.ndarray:
@@ -336,9 +337,9 @@ def test_controller_passed_to_a_per_base_id():
 
 
 def test_the_ids_follow_the_controller_table():
-    from rrr3_gym.envs.core import CONTROLLERS
+    from rrr3_gym.envs.core import controllers
 
-    assert set(TASKS) == set(CONTROLLERS)
+    assert set(TASKS) == set(controllers())
     assert all(gym.spec(i).kwargs == ({} if b is None else {"task": b}) for b, i in TASKS.items())
 
 
@@ -406,12 +407,15 @@ def test_spec_to_json_round_trips_the_kwargs_users_pass():
     again = EnvSpec.from_json(text).make().unwrapped.core
     core = env.unwrapped.core
     assert again.params == core.params and again.params.masses[6] == 9.0
-    assert again.pid_gains == core.pid_gains and again.afcail_config == core.afcail_config
+    # the law's configuration: (PIDGains, AFCAILConfig) for AFCAIL
+    assert again.law_config == core.law_config
+    assert again.law_config == (PIDGains(kp=90.0), AFCAILConfig(phi=0.5))
     assert again.reward == core.reward and again.reward.effort_weight == 0.2
     assert np.array_equal(again._initial_inertia_spec, [0.3, 0.3, 0.3])
     afc = gym.make("RRR3TrackAFC-v0", afc_config=AFCConfig(inertia=(0.2, 0.2, 0.2)))
-    assert EnvSpec.from_json(afc.spec.to_json()).make().unwrapped.core.afc_config == AFCConfig(
-        inertia=(0.2, 0.2, 0.2)
+    assert EnvSpec.from_json(afc.spec.to_json()).make().unwrapped.core.law_config == (
+        PIDGains(),
+        AFCConfig(inertia=(0.2, 0.2, 0.2)),
     )
     callable_env = gym.make("RRR3Track-v0", disturbance=lambda t: np.zeros(3))
     with pytest.raises(

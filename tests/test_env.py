@@ -17,7 +17,8 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
-from controllers import AFC, AFCAIL, PID, AFCAILConfig, PIDGains
+from controllers import ADRC, AFC, AFCAIL, CTC, PID, AFCAILConfig, PIDGains
+from controllers import registry as law_registry
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.disturbances import Harmonic, Sum, Zero
@@ -100,10 +101,14 @@ def test_spaces_and_info_keys(controller):
 
 
 # ------------------------------------------------------------------ physics and control
-@pytest.mark.parametrize("controller, obj", [("pid", PID()), ("afc", AFC()), ("afcail", AFCAIL())])
+@pytest.mark.parametrize(
+    "controller, obj",
+    [("pid", PID()), ("afc", AFC()), ("afcail", AFCAIL()), ("ctc", CTC()), ("adrc", ADRC())],
+)
 def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj):
     """controller=<base> with a zero action is rrr3_gym.closed_loop with the controller
-    objects: the same joint trajectory (to round-off) and the same base torques."""
+    objects, and the objects called directly: bitwise the same joint trajectory and torques
+    (CTC on the measured pose the env and the runner pass; ADRC's observer as recorded)."""
     steps = 150  # 1.5 s: 15 AFCAIL learning intervals
     env = make(controller=controller)
     env.reset(seed=0)
@@ -115,11 +120,22 @@ def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj):
         torque.append(info["base_torque"])
         learned.append(info.get("IN", np.zeros(3)))
     ref = run_closed_loop(None, obj, duration=steps * 0.01)
-    # env step j ends at physics sample 10 (j + 1); its last torque is sample 10 j + 9's
-    np.testing.assert_allclose(theta, ref["theta"][10::10], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(torque, ref["tau"][9::10], rtol=0, atol=1e-9)
-    if controller != "pid":
-        np.testing.assert_allclose(learned, ref["IN"][9::10], rtol=0, atol=1e-12)
+    # env step j ends at physics sample 10 (j + 1); its last torque is sample 10 j + 9's.
+    # One code path (the frame kernel calling the law's compiled update): bitwise equal.
+    np.testing.assert_array_equal(theta, ref["theta"][10::10])
+    np.testing.assert_array_equal(torque, ref["tau"][9::10])
+    if controller in ("afc", "afcail"):
+        np.testing.assert_array_equal(learned, ref["IN"][9::10])
+    # and the object called directly on the recorded measurements gives the same torques
+    obj.reset()
+    direct = [
+        obj(ref["t"][k], ref["theta"][k], ref["theta_dot"][k], ref["theta_ddot"][k],
+            ref["tau"][k - 1] + 0.0 if k else np.zeros(3), ref["theta_d"][k],
+            ref["theta_dot_d"][k], ref["theta_ddot_d"][k],
+            position_error=ref["position_error"][k], pose=ref["pose"][k])
+        for k in range(40)
+    ]  # fmt: skip
+    np.testing.assert_array_equal(direct, ref["tau"][:40])
 
 
 def test_paper_task_in_numbers():
@@ -346,7 +362,10 @@ def test_initial_inertia_given_or_random():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        ({"controller": "PD"}, r"controller must be one of \[None, 'pid', 'afc', 'afcail'\]"),
+        (
+            {"controller": "PD"},
+            r"controller must be one of \[None, 'pid', 'afc', 'afcail', 'ctc', 'adrc'\]",
+        ),
         ({"disturbance": "storm"}, r"unknown disturbance name 'storm'; expected one of \["),
         ({"trajectory": "spiral"}, r"unknown trajectory name 'spiral'; expected one of \["),
         ({"trajectory": object()}, "lacks callable method"),
@@ -358,8 +377,14 @@ def test_initial_inertia_given_or_random():
         ({"start": "random"}, r"start must be one of \['rest', 'reference'\]"),
         ({"reward": {"position_weight": -1.0}}, "reward.position_weight must be finite and >= 0"),
         ({"reward": {"position_scale": 0.0}}, "reward.position_scale must be finite and > 0"),
-        ({"controller": "pid", "initial_inertia": [1, 1, 1]}, "only used with controller 'afc'"),
-        ({"controller": "afc", "initial_inertia": "random"}, "'random' \\(controller 'afcail'\\)"),
+        (
+            {"controller": "pid", "initial_inertia": [1, 1, 1]},
+            r"only used with controller in \['afc', 'afcail'\]",
+        ),
+        (
+            {"controller": "afc", "initial_inertia": "random"},
+            r"'random' \(controller in \['afcail'\]\)",
+        ),
         ({"controller": "afcail", "initial_inertia": [1, -1, 1]}, "3 positive finite values"),
         ({"controller": "afcail", "keep_learned_inertia": "yes"}, "must be True, False or None"),
         (
@@ -444,13 +469,15 @@ def test_docstring_argument_defaults_match_the_code():
     defaults = {
         n: p.default
         for n, p in inspect.signature(TrackingCore.__init__).parameters.items()
-        if p.default is not inspect.Parameter.empty and n != "parallel"
+        if p.default is not inspect.Parameter.empty and n not in ("parallel", "reference_steps")
     }
     env_sig = inspect.signature(RRR3TrackEnv.__init__).parameters
     # left out, controller is the id's base (``task``), else None (the torque action)
     assert env_sig["controller"].default is rrr3_track._NOT_GIVEN
     defaults["controller"] = None
     defaults["task"] = env_sig["task"].default
+    for name in ("pid", "afc", "afcail"):  # the documented laws' keywords (None: default)
+        defaults.update({key: None for key in law_registry.get(name).options})
     defaults["render_mode"] = env_sig["render_mode"].default
     assert documented == defaults
 

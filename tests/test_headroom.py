@@ -16,7 +16,7 @@ from agents.headroom import (
     perfect_tracker,
     task_kwargs,
 )
-from agents.scripted import CONTROLLERS
+from agents.scripted import controllers
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.dynamics import forward_dynamics
@@ -95,7 +95,7 @@ def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
     out = tmp_path / "headroom"
     data = main(["--env-ids", "RRR3Track-v0", "RRR3TrackAFCAIL-v0", "--runs", str(PRETRAINED),
                  "--episodes", "1", "--out", str(out), "--no-check"])  # fmt: skip
-    names = set(BASELINES) | set(CONTROLLERS)
+    names = set(BASELINES) | set(controllers())
     assert set(baseline_names()) == names
     text = out.with_suffix(".md").read_text()
     for env_id in ("RRR3Track-v0", "RRR3TrackAFCAIL-v0"):
@@ -104,7 +104,10 @@ def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
         for name in names:
             assert f"| {name} (zero residual on the built-in base) |" in text
         returns = {n: s["return"] for n, s in e["baselines"].items()}
-        assert e["best_classical"] == max(returns, key=returns.get) == "afc"
+        # ADRC's zero residual (470.82) is above AFC's (462.73), the best of the paper's
+        assert e["best_classical"] == max(returns, key=returns.get) == "adrc"
+        assert returns["adrc"] == pytest.approx(470.82, abs=0.01)
+        assert returns["afc"] == pytest.approx(462.73, abs=0.01)
         assert e["perfect_tracker"]["return"] > max(returns.values())
     # the shipped policy is a residual on AFCAIL: it joins that task only
     assert data["tasks"]["RRR3Track-v0"]["learned"] == {}
@@ -113,7 +116,7 @@ def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
     s = e["learned"][label]
     assert e["baselines"]["afcail"]["return"] < s["return"] < e["perfect_tracker"]["return"]
     assert s["rms_position_error_mm"] < e["baselines"]["afcail"]["rms_position_error_mm"]
-    c = e["baselines"]["afc"]["return"]
+    c = e["baselines"]["adrc"]["return"]  # the best classical one
     assert e["gap_closed"] == pytest.approx(
         (s["return"] - c) / (e["perfect_tracker"]["return"] - c)
     )

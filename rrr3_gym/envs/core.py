@@ -19,27 +19,35 @@ controller, RK4) per robot. Around that call, in numpy:
 from __future__ import annotations
 
 import math
-import numbers
 import time
 from dataclasses import dataclass, fields
 
 import numba
 import numpy as np
 
-from controllers import AFCAILConfig, AFCConfig, PIDGains
+from controllers import CompiledController  # noqa: E402
+from controllers import external as _external_law  # noqa: E402  (a Python controller object)
+from controllers import registry as law_registry
+from controllers import torque as _torque_law  # noqa: E402  (the law of controller=None)
 from rrr3_gym import _kernels as K
+from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.disturbances import harmonic_coefficients, harmonic_torque, make_disturbance
-from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.simulator import status_reason
 from rrr3_gym.trajectories import make_trajectory
 
-__all__ = ["TrackingCore", "TrackingReward", "CONTROLLERS", "STARTS", "CHUNK_FRAMES"]
+__all__ = ["TrackingCore", "TrackingReward", "controllers", "STARTS", "CHUNK_FRAMES"]
 
-CONTROLLERS = (None, "pid", "afc", "afcail")
+
+def controllers() -> tuple:
+    """Accepted values of ``controller``: None and every registered law name
+    (:mod:`controllers.registry`)."""
+    return (None, *law_registry.names())
+
+
 INFO_FIELDS = (
     ("tracking_error", FK.O_POSITION_ERROR, 1),
     ("orientation_error", FK.O_ORIENTATION_ERROR, 1),
@@ -52,7 +60,6 @@ INFO_FIELDS = (
 )
 """Info entries read from the kernel's ``out`` rows: (key, offset, size), size 1 a scalar;
 with a base controller also ``base_torque`` (:attr:`TrackingCore.info_fields`)."""
-"""Accepted values of ``controller``."""
 STARTS = ("rest", "reference")
 """Accepted values of ``start``."""
 DEFAULT_RESIDUAL_SCALE = 10.0
@@ -68,6 +75,8 @@ PARALLEL_MIN_ENVS = 16
 probe then keeps whichever is faster. Threads split the robots in whole blocks of
 ``rrr3_gym._kernels.LANES``, so one block cannot use two (measured here per robot-frame,
 AFCAIL: 8 robots 6.7 us serial vs 8.1 with threads; 16 robots 5.3 vs 4.1)."""
+_HOLD = -2
+"""istate status of a robot left out of one core step (``step(active=...)``)."""
 PROBE_STEPS = 3
 """``parallel=None``: steps timed with and without threads before choosing."""
 REPROBE_EVERY = 2000
@@ -105,7 +114,7 @@ class TrackingReward:
         for f in fields(self):
             value = getattr(self, f.name)
             positive = f.name.endswith("_scale")
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            if not is_real(value):
                 raise InvalidInputError(f"reward.{f.name} must be a real number, got {value!r}")
             value = float(value)
             if not math.isfinite(value) or value < 0.0 or (positive and value == 0.0):
@@ -115,7 +124,7 @@ class TrackingReward:
 
 
 def _positive(name: str, value, unit: str, upper: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if not is_real(value):
         raise InvalidInputError(f"{name} must be a positive number [{unit}], got {value!r}")
     v = float(value)
     if not (math.isfinite(v) and v > 0.0 and (upper is None or v <= upper)):
@@ -162,18 +171,26 @@ class TrackingCore:
         params=None,
         start="rest",
         reward=None,
-        pid_gains=None,
-        afc_config=None,
-        afcail_config=None,
         initial_inertia=None,
         keep_learned_inertia=None,
         parallel=None,
+        reference_steps=None,
+        **law_options,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+        if not is_int(num_envs) or num_envs < 1:
             raise InvalidInputError(f"num_envs must be a positive int, got {num_envs!r}")
         self.num_envs = n = int(num_envs)
-        self.controller = _choice("controller", controller, CONTROLLERS)
-        self.kind = CK.KINDS[controller]
+        # a registered name, None, or an object honouring the controllers.Controller contract
+        self.controller = controller
+        self.controller_object = None if isinstance(controller, str) else controller
+        if controller is None or isinstance(controller, str):
+            _choice("controller", controller, controllers())
+            self.law = None if controller is None else law_registry.get(controller)
+            self.controller_object = None
+        else:
+            self.law = None
+            self._check_controller_object(controller, n)
+        base = controller is not None
         # None: the default; an explicit value for the other mode is an error (below)
         self.residual_scale = _positive(
             "residual_scale",
@@ -183,11 +200,7 @@ class TrackingCore:
         self.action_scale = _positive(
             "action_scale", DEFAULT_ACTION_SCALE if action_scale is None else action_scale, "Nm"
         )
-        if (
-            isinstance(frame_skip, bool)
-            or not isinstance(frame_skip, numbers.Integral)
-            or not 1 <= frame_skip <= 10_000
-        ):
+        if not is_int(frame_skip) or not 1 <= frame_skip <= 10_000:
             raise InvalidInputError(
                 f"frame_skip must be an int in [1, 10000] (physics steps per agent step), "
                 f"got {frame_skip!r}"
@@ -200,48 +213,47 @@ class TrackingCore:
             reward = TrackingReward(**reward)
         self.reward = _typed("reward", reward, TrackingReward, TrackingReward())
         # no silent options: a controller's parameters are an error for the other modes
+        names = law_registry.names()
+        inertia_laws = [m for m in names if law_registry.get(m).has_inertia]
+        learning_laws = [m for m in inertia_laws if law_registry.get(m).learns]
         for name, value, modes in (
-            ("residual_scale", residual_scale, ("pid", "afc", "afcail")),
+            ("residual_scale", residual_scale, names),
             ("action_scale", action_scale, (None,)),
-            ("pid_gains", pid_gains, ("pid", "afc", "afcail")),
-            ("afc_config", afc_config, ("afc",)),
-            ("afcail_config", afcail_config, ("afcail",)),
-            ("keep_learned_inertia", keep_learned_inertia, ("afcail",)),
+            ("keep_learned_inertia", keep_learned_inertia, learning_laws),
         ):
             if value is not None and controller not in modes:
                 raise InvalidInputError(
                     f"{name} is only used with controller in {list(modes)}, got "
                     f"controller={controller!r}"
                 )
-        self.pid_gains = _typed("pid_gains", pid_gains, PIDGains, PIDGains())
-        self.afc_config = _typed("afc_config", afc_config, AFCConfig, AFCConfig())
-        self.afcail_config = _typed("afcail_config", afcail_config, AFCAILConfig, AFCAILConfig())
-        if keep_learned_inertia is not None:
+        self.law_config = self._law_config(law_options)
+        if keep_learned_inertia is not None and self.law is not None:
             if not isinstance(keep_learned_inertia, bool):
                 raise InvalidInputError(
                     f"keep_learned_inertia must be True, False or None, got {keep_learned_inertia!r}"
                 )
-            self.afcail_config = self.afcail_config.replace(
-                keep_learned_inertia=keep_learned_inertia
+            self.law_config = self.law.module.with_keep_learned_inertia(
+                self.law_config, keep_learned_inertia
             )
-        self.keep_learned_inertia = (
-            self.controller == "afcail" and self.afcail_config.keep_learned_inertia
+        self.has_inertia = self.law is not None and self.law.has_inertia  # info: IN, learning
+        self.learns = self.has_inertia and self.law.learns
+        if self.has_inertia:  # state offsets of IN and the learning flag (info, obs)
+            self._s_in, self._s_learning = self.law.module.S_IN, self.law.module.S_LEARNING
+        self.keep_learned_inertia = self.learns and self.law.module.keeps_learned_inertia(
+            self.law_config
         )
         # None, a (3,) array or "random" (checked); None means the config's default
-        self._initial_inertia_spec = self._check_initial_inertia(initial_inertia)
-        if self._initial_inertia_spec is None and self.controller == "afc":
-            self._initial_inertia_spec = np.asarray(self.afc_config.inertia, dtype=np.float64)
-        elif self._initial_inertia_spec is None and self.controller == "afcail":
+        self._initial_inertia_spec = self._check_initial_inertia(initial_inertia, inertia_laws,
+                                                                 learning_laws)  # fmt: skip
+        if self._initial_inertia_spec is None and self.has_inertia:
             self._initial_inertia_spec = np.asarray(
-                self.afcail_config.initial_inertia, dtype=np.float64
+                self.law.module.initial_inertia(self.law_config), dtype=np.float64
             )
         if parallel not in (None, True, False):
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
-        self.info_fields = INFO_FIELDS + (
-            (("base_torque", FK.O_BASE_TORQUE, 3),) if self.kind != CK.KIND_NONE else ()
-        )
-        self.has_inertia = self.kind in (CK.KIND_AFC, CK.KIND_AFCAIL)  # info: IN, learning
+        self.info_fields = INFO_FIELDS + ((("base_torque", FK.O_BASE_TORQUE, 3),) if base else ())
         self._adaptive = parallel is None and n >= PARALLEL_MIN_ENVS
+        self._both_compiled = False
         self._use_threads = bool(parallel)
         self._steps_done = 0
         self._timing = {False: [], True: []}
@@ -250,29 +262,47 @@ class TrackingCore:
         self.disturbance_spec = make_disturbance(disturbance)
         self.trajectory = make_trajectory(trajectory)
         self._pk = self.params.packed()
-        self._setup_reference()
+        self._setup_reference(reference_steps)
 
-        self.ecfg = np.zeros(FK.ECFG_SIZE)
-        self.ecfg[FK.E_KIND] = self.kind
-        self.ecfg[FK.E_FS] = self.frame_skip
-        self.ecfg[FK.E_DT] = self.dt
-        self.ecfg[FK.E_GAIN] = self.residual_scale if self.kind else self.action_scale
+        obj = self.controller_object
+        compiled_object = isinstance(obj, CompiledController)
+        if self.law is not None:
+            law_module = self.law.module
+        elif compiled_object:  # its own compiled law, on its own state (compiled speed)
+            law_module = obj.law
+        else:
+            law_module = _external_law if base else _torque_law
+        self._python = base and self.law is None and not compiled_object
+        self._token = law_registry.token_of(law_module)
+        observation = tuple(getattr(law_module, "OBSERVATION", ()))
+        self.obs_fields = FK.obs_fields(observation)
+        self.obs_size = FK.OBS_BASE_SIZE + sum(size for _, _, size, _, _ in observation)
         rw = self.reward
-        self.ecfg[FK.E_W_POS] = rw.position_weight
-        self.ecfg[FK.E_W_ORI] = rw.orientation_weight
-        self.ecfg[FK.E_W_EFF] = rw.effort_weight
-        self.ecfg[FK.E_S_POS] = rw.position_scale
-        self.ecfg[FK.E_S_ORI] = rw.orientation_scale
-        self.ecfg[FK.E_S_TAU] = rw.torque_scale
-        self.ecfg[FK.E_PHASE_PERIOD] = self.phase_period
-        self.ecfg[FK.E_REF_PERIODIC] = 1.0 if self.periodic_table else 0.0
-        self.ccfg = CK.pack_config(
-            self.pid_gains, self.afcail_config if self.controller == "afcail" else None
-        )
+        self.ecfg = np.array(
+            [
+                self.frame_skip, self.dt, self.residual_scale if base else self.action_scale,
+                rw.position_weight, rw.orientation_weight, rw.effort_weight,
+                rw.position_scale, rw.orientation_scale, rw.torque_scale,
+                self.phase_period, 1.0 if self.periodic_table else 0.0,
+                self.obs_size - FK.OBS_BASE_SIZE,
+                *(v for _, src, size, scale, _ in observation
+                  for q in range(size) for v in (src + q if src >= 0 else -1, scale)),
+            ],
+            dtype=np.float64,
+        )  # fmt: skip
+        if self.law is not None:
+            self.ccfg = self.law.pack(self.law_config, self.params)
+        else:
+            self.ccfg = obj._cfg if compiled_object else law_module.pack()
 
-        self.obs_size = FK.obs_size(self.kind)
         self.phys = np.zeros((n, FK.PHYS_SIZE))
-        self.ctrl = np.zeros((n, CK.STATE_SIZE))
+        # a compiled object's state is shared: its diagnostics() follow the run
+        self.ctrl = obj._state if compiled_object else np.zeros((n, int(law_module.STATE_SIZE)))
+        self._rec = np.zeros((0, n, FK.REC_SIZE))  # physics-rate rows: start_recording()
+        self._records: list | None = None
+        if self._python:
+            self._ecfg_one = self.ecfg.copy()  # one physics step per kernel call
+            self._ecfg_one[FK.E_FS] = 1
         self.istate = np.zeros((n, FK.ISTATE_SIZE), dtype=np.int64)
         self.istate[:, FK.I_STATUS] = -1  # not reset yet
         self.obs = np.zeros((n, self.obs_size))
@@ -288,20 +318,58 @@ class TrackingCore:
         self.ever_reset = np.zeros(n, dtype=bool)
 
     # ------------------------------------------------------------------ construction
-    def _check_initial_inertia(self, value):
+    def _law_config(self, options: dict):
+        """The law's config from its env keywords (``ENV_OPTIONS``; None -> the default);
+        a keyword of another law is an error, an unknown one a TypeError."""
+        own = self.law.options if self.law is not None else {}
+        for key, value in options.items():
+            if key in own:
+                continue
+            users = [m for m in law_registry.names() if key in law_registry.get(m).options]
+            if not users:
+                raise TypeError(f"unexpected keyword argument {key!r}")
+            if value is not None:
+                raise InvalidInputError(
+                    f"{key} is only used with controller in {users}, got "
+                    f"controller={self.controller!r}"
+                )
+        if self.law is None:
+            return None  # torque action, or a controller object (its own configuration)
+        values = {
+            key: _typed(key, options.get(key), cls, None) or cls() for key, cls in own.items()
+        }
+        return self.law.env_config(**values)
+
+    @staticmethod
+    def _check_controller_object(obj, n: int) -> None:
+        """An object as ``controller``: the :class:`controllers.Controller` contract, for
+        ``n`` robots (``num_robots`` None or 1 for one, N for N)."""
+        if not (callable(obj) and callable(getattr(obj, "reset", None))):
+            raise InvalidInputError(
+                f"controller must be None, one of {controllers()[1:]} or an object with "
+                f"reset(mask) and the controllers.Controller call, got {obj!r}"
+            )
+        robots = getattr(obj, "num_robots", None)
+        if (robots is None and n != 1) or (robots is not None and robots != n):
+            raise InvalidInputError(
+                f"controller.num_robots must be {'None or 1' if n == 1 else n} for {n} "
+                f"robot(s), got {robots!r}"
+            )
+
+    def _check_initial_inertia(self, value, inertia_laws, learning_laws):
         if value is None:
             return None
         if isinstance(value, str):
-            if value != "random" or self.controller != "afcail":
+            if value != "random" or self.controller not in learning_laws:
                 raise InvalidInputError(
-                    "initial_inertia must be None, a (3,) array [kg m^2] (controller 'afc' or "
-                    f"'afcail'), or 'random' (controller 'afcail'), got {value!r} with "
-                    f"controller={self.controller!r}"
+                    f"initial_inertia must be None, a (3,) array [kg m^2] (controller in "
+                    f"{inertia_laws}), or 'random' (controller in {learning_laws}), got "
+                    f"{value!r} with controller={self.controller!r}"
                 )
             return "random"
-        if self.controller not in ("afc", "afcail"):
+        if self.controller not in inertia_laws:
             raise InvalidInputError(
-                f"initial_inertia is only used with controller 'afc' or 'afcail', got "
+                f"initial_inertia is only used with controller in {inertia_laws}, got "
                 f"controller={self.controller!r}"
             )
         try:
@@ -316,41 +384,54 @@ class TrackingCore:
             )
         return arr.copy()
 
-    def _setup_reference(self) -> None:
+    def _setup_reference(self, reference_steps=None) -> None:
+        """The reference table: one period (periodic trajectories), chunks, or (a run of
+        ``reference_steps`` physics steps, :func:`rrr3_gym.closed_loop.run_closed_loop`)
+        one table over the whole run, evaluated in one call from t = 0 (the joint angles
+        unwrapped along the whole run)."""
         traj, dt = self.trajectory, self.dt
         period = traj.period
         self.phase_period = float(period) if period is not None else 5.0
         steps = None if period is None else period / dt
         self.periodic_table = (
-            steps is not None and abs(steps - round(steps)) < 1e-6 and 1 <= round(steps)
-            and round(steps) <= MAX_TABLE_STEPS
+            reference_steps is None and steps is not None and abs(steps - round(steps)) < 1e-6
+            and 1 <= round(steps) and round(steps) <= MAX_TABLE_STEPS
         )  # fmt: skip
-        if self.periodic_table:
+        self._whole_run = reference_steps is not None
+        if reference_steps is not None:
+            # the steps of the run, one more (the last sample's step) and one past it
+            self.ref = self._reference_rows(np.arange(int(reference_steps) + 3) * dt)[None]
+        elif self.periodic_table:
             length = int(round(steps))
             self.ref = self._reference_rows(np.arange(length) * dt)[None]
         else:
-            self.ref = np.zeros((self.num_envs, CHUNK_FRAMES * self.frame_skip + 1, 12))
+            self.ref = np.zeros((self.num_envs, CHUNK_FRAMES * self.frame_skip + 1, FK.REF_SIZE))
         # the start state (the same for every robot): at the reference pose at t = 0,
         # polished to machine precision as Simulator.reset does
         r0 = self._reference_rows(np.zeros(1))[0]
+        theta0 = r0[FK.REF_THETA : FK.REF_THETA + 3]
+        pose0 = r0[FK.REF_POSE : FK.REF_POSE + 3]
         pose = np.empty(3)
-        code = K.fk_newton(self._pk, r0[3:6].copy(), r0[0:3].copy(), pose, 1e-6)
+        code = K.fk_newton(self._pk, theta0.copy(), pose0.copy(), pose, 1e-6)
         if code != K.STATUS_OK:
             raise InvalidInputError(
-                f"trajectory: the start pose {r0[0:3].tolist()} cannot be assembled with "
-                f"theta {r0[3:6].tolist()} ({status_reason(code)})"
+                f"trajectory: the start pose {pose0.tolist()} cannot be assembled with "
+                f"theta {theta0.tolist()} ({status_reason(code)})"
             )
         self._start = np.zeros(FK.PHYS_SIZE)
-        self._start[FK.P_TH : FK.P_TH + 3] = r0[3:6]
+        self._start[FK.P_TH : FK.P_TH + 3] = theta0
         self._start[FK.P_POSE : FK.P_POSE + 3] = pose
         if self.start == "reference":
-            self._start[FK.P_THD : FK.P_THD + 3] = r0[6:9]
+            self._start[FK.P_THD : FK.P_THD + 3] = r0[FK.REF_THETA_DOT : FK.REF_THETA_DOT + 3]
 
     def _reference_rows(self, t: np.ndarray) -> np.ndarray:
-        """(T, 12): pose_d, theta_d, theta_dot_d, pose_rate_d at the times t [s]."""
-        pose_d, theta_d, theta_dot_d, _ = joint_reference(self.params, self.trajectory, t)
+        """(T, REF_SIZE): pose_d, theta_d, theta_dot_d, pose_rate_d, theta_ddot_d at the
+        times t [s] (``FK.REF_*``)."""
+        pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(
+            self.params, self.trajectory, t
+        )
         rate_d = self.trajectory.velocity(t)
-        return np.concatenate([pose_d, theta_d, theta_dot_d, rate_d], axis=-1)
+        return np.concatenate([pose_d, theta_d, theta_dot_d, rate_d, theta_ddot_d], axis=-1)
 
     # ------------------------------------------------------------------ chunks
     def _fill_disturbance(self, idx: np.ndarray) -> None:
@@ -361,22 +442,29 @@ class TrackingCore:
         t = (starts[:, None] + np.arange(self._chunk)) * self.dt  # (m, L) [s]
         harmonic = self._is_harmonic[idx]
         if np.any(harmonic):
-            h = self._harmonic[idx[harmonic]]  # (m, 4, 3) against t (m, L): over robots and times
-            self.dist[idx[harmonic]] = harmonic_torque(
-                *(h[:, q, None, :] for q in range(4)), t[harmonic]
-            )
+            robots = idx[harmonic]
+            # robots with bitwise the same coefficients and start step (e.g. the paper's
+            # disturbance on a batch in lockstep) share one evaluation, broadcast after
+            key = np.concatenate(
+                [self._harmonic[robots].reshape(len(robots), -1).view(np.int64),
+                 starts[harmonic, None]], axis=1,
+            )  # fmt: skip
+            _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+            h = self._harmonic[robots[first]]  # (u, 4, 3) against t (u, L)
+            values = harmonic_torque(*(h[:, q, None, :] for q in range(4)), t[harmonic][first])
+            self.dist[robots] = values[inverse.reshape(-1)]
         for k in np.flatnonzero(~harmonic):
             i = idx[k]
             self.dist[i] = self.disturbances[i](t[k])
         self.istate[idx, FK.I_DIST_START] = starts
 
     def _fill_reference(self, idx: np.ndarray) -> None:
-        if self.periodic_table or idx.size == 0:
+        if self.periodic_table or self._whole_run or idx.size == 0:
             return
         starts = self.istate[idx, FK.I_STEP]
         length = self.ref.shape[1]
         t = (starts[:, None] + np.arange(length)) * self.dt
-        self.ref[idx] = self._reference_rows(t.ravel()).reshape(len(idx), length, 12)
+        self.ref[idx] = self._reference_rows(t.ravel()).reshape(len(idx), length, FK.REF_SIZE)
         self.istate[idx, FK.I_REF_START] = starts
 
     # ------------------------------------------------------------------ episodes
@@ -395,17 +483,22 @@ class TrackingCore:
             self._is_harmonic[i] = coefficients is not None
             if coefficients is not None:
                 self._harmonic[i] = coefficients
-            if self.kind in (CK.KIND_AFC, CK.KIND_AFCAIL):
+            if self.has_inertia:
                 if isinstance(self._initial_inertia_spec, str):  # "random": a new draw
                     if restore[i]:
-                        lo, hi = self.afcail_config.random_range
+                        lo, hi = self.law.module.random_range(self.law_config)
                         self.initial_inertia[i] = rng.uniform(lo, hi, size=3)
                 else:
                     self.initial_inertia[i] = self._initial_inertia_spec
-        CK.reset_state(
-            self.ctrl, mask, self.initial_inertia, restore,
-            learning=1.0 if self.kind == CK.KIND_AFCAIL else 0.0,  # only AFCAIL learns
-        )  # fmt: skip
+        if self.has_inertia:
+            m = self.law.module
+            self.ctrl[mask, m.S_IN0 : m.S_IN0 + 3] = self.initial_inertia[mask]
+            self.ctrl[restore, m.S_IN : m.S_IN + 3] = self.initial_inertia[restore]
+        obj = self.controller_object
+        if obj is not None:  # its own reset (a compiled object resets the shared rows)
+            obj.reset(mask if obj.num_robots is not None else None)
+        if obj is None or self._python:
+            law_registry.token_module(self._token).reset(self.ctrl, mask, self.law_config)
         self.phys[idx] = self._start
         self.istate[idx] = 0
         self.ever_reset[idx] = True
@@ -416,14 +509,41 @@ class TrackingCore:
             self.obs, self.out,
         )  # fmt: skip
 
-    def step(self, action: np.ndarray) -> int:
+    def step(self, action: np.ndarray, active: np.ndarray | None = None) -> int:
         """One agent step of every running robot under ``action`` (N, 3) (clipped to
-        [-1, 1] in the kernel). Returns the number of robots that failed in this step.
-        Raises InvalidInputError for non-finite actions, changing nothing."""
+        [-1, 1] in the kernel); ``active`` (N,) bool: only these robots step (the others
+        keep their state and outputs, e.g. robots being autoreset). Returns the number of
+        robots that failed in this step. Raises InvalidInputError for non-finite actions,
+        changing nothing."""
+        status = self.istate[:, FK.I_STATUS]
+        held = None if active is None else ~np.asarray(active, dtype=bool)
+        if held is not None:
+            saved = status[held].copy()
+            status[held] = _HOLD  # not OK: the kernels skip the robot
+        try:
+            if self._python:
+                failed = self._step_python(action)
+            else:
+                failed = self._step_kernel(action, self.ecfg, self._rec)
+        finally:
+            if held is not None:
+                status[held] = saved
+        return failed
+
+    def _step_kernel(self, action, ecfg, rec) -> int:
+        if rec.shape[0]:
+            rec[:] = 0.0
         args = (
-            self._pk, self.ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
-            self.dist, action, self.obs, self.out, self.flags, self._due,
+            self._pk, self._token, ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
+            self.dist, action, self.obs, self.out, rec, self.flags, self._due,
         )  # fmt: skip
+        if self._adaptive and not self._both_compiled:
+            # the probe alternates the two kernels from the second step on: compile (or load
+            # from the cache) both in the first, so that no step after it compiles
+            types = tuple(numba.typeof(a) for a in args)
+            FK.frame_batch.compile(types)
+            FK.frame_batch_parallel.compile((*types, numba.int64))
+            self._both_compiled = True
         threads = self._choose_threads() if self._adaptive else self._use_threads
         start = time.perf_counter() if self._adaptive else 0.0
         if threads:
@@ -443,7 +563,79 @@ class TrackingCore:
             self._fill_disturbance(np.flatnonzero(self._due & FK.DUE_DIST))
         if flags[FK.F_REF_REFILL]:
             self._fill_reference(np.flatnonzero(self._due & FK.DUE_REF))
+        if self._records is not None and ecfg is self.ecfg:
+            self._records.append(rec.copy())
         return int(flags[FK.F_FAILED])
+
+    def _step_python(self, action) -> int:
+        """A Python controller object (:attr:`controller_object`): one kernel call per
+        physics step, the object called before each with the measurement of that step; the
+        reward's effort term is the mean over the frame (as the compiled frame's)."""
+        obj, n = self.controller_object, self.num_envs
+        if not np.all(np.isfinite(np.asarray(action, dtype=np.float64))):
+            self._step_kernel(action, self._ecfg_one, self._rec[:1])  # raises, changes nothing
+        effort = np.zeros(n)
+        failed = 0
+        rec = np.zeros((1 if self._records is not None else 0, n, FK.REC_SIZE))
+        frame = []
+        for _ in range(self.frame_skip):
+            k = self.istate[:, FK.I_STEP]
+            row = self.ref[0 if self.ref.shape[0] == 1 else slice(None)]
+            kr = (
+                k % self.ref.shape[1] if self.periodic_table else k - self.istate[:, FK.I_REF_START]
+            )
+            r = row[kr] if self.ref.shape[0] == 1 else row[np.arange(n), kr]
+            phys = self.phys
+            pose = phys[:, FK.P_POSE : FK.P_POSE + 3]
+            pe = np.sqrt(np.sum((pose[:, :2] - r[:, FK.REF_POSE : FK.REF_POSE + 2]) ** 2, axis=1))
+            one = obj.num_robots is None
+            pick = (lambda a: a[0]) if one else (lambda a: a)  # noqa: E731
+            tau = obj(
+                pick(k * self.dt), pick(phys[:, FK.P_TH : FK.P_TH + 3]),
+                pick(phys[:, FK.P_THD : FK.P_THD + 3]), pick(phys[:, FK.P_THDD : FK.P_THDD + 3]),
+                pick(phys[:, FK.P_TAU : FK.P_TAU + 3]),
+                pick(r[:, FK.REF_THETA : FK.REF_THETA + 3]),
+                pick(r[:, FK.REF_THETA_DOT : FK.REF_THETA_DOT + 3]),
+                pick(r[:, FK.REF_THETA_DDOT : FK.REF_THETA_DDOT + 3]),
+                position_error=pick(pe), pose=pick(pose.copy()),
+            )  # fmt: skip
+            tau = np.asarray(tau, dtype=np.float64).reshape(-1, 3)
+            if tau.shape != (n, 3) or not np.all(np.isfinite(tau)):
+                raise InvalidInputError(
+                    f"controller returned {tau.tolist()}; expected finite joint torques [Nm] of "
+                    f"shape {(3,) if one else (n, 3)}"
+                )
+            self.ctrl[:, _external_law.S_TORQUE : _external_law.S_TORQUE + 3] = tau
+            failed += self._step_kernel(action, self._ecfg_one, rec)
+            effort += self.out[:, FK.O_R_EFF]
+            if rec.shape[0]:
+                frame.append(rec[0].copy())
+        r_eff = effort / self.frame_skip
+        ok = self.status == K.STATUS_OK
+        self.out[ok, FK.O_R_EFF] = r_eff[ok]
+        self.out[ok, FK.O_REWARD] = self.out[ok, FK.O_R_POS] + self.out[ok, FK.O_R_ORI] + r_eff[ok]
+        if self._records is not None:
+            self._records.append(np.stack(frame))
+        return failed
+
+    # ------------------------------------------------------------------ physics-rate rows
+    def start_recording(self) -> None:
+        """Record one row per robot and physics step from the next step on
+        (:data:`rrr3_gym.envs._frame_kernel.REC_SIZE` fields ``REC_*``), until
+        :meth:`take_records`."""
+        if not self._python:
+            self._rec = np.zeros((self.frame_skip, self.num_envs, FK.REC_SIZE))
+        self._records = []
+
+    def take_records(self) -> np.ndarray:
+        """The rows recorded since :meth:`start_recording`, (physics steps, N, REC_SIZE)
+        (rows of robots that were not running are zero: ``REC_PRE_OK`` 0), and stop."""
+        rows = self._records or []
+        self._records = None
+        self._rec = np.zeros((0, self.num_envs, FK.REC_SIZE))
+        if not rows:
+            return np.zeros((0, self.num_envs, FK.REC_SIZE))
+        return np.concatenate(rows, axis=0)
 
     def _choose_threads(self) -> bool:
         """``parallel=None``: alternate during a probe, else the faster of the last one."""
@@ -481,12 +673,12 @@ class TrackingCore:
 
     @property
     def inertia(self) -> np.ndarray:
-        """(N, 3) current IN [kg m^2]."""
-        return self.ctrl[:, CK.S_IN : CK.S_IN + 3]
+        """(N, 3) current IN [kg m^2] (laws with an estimated inertia)."""
+        return self.ctrl[:, self._s_in : self._s_in + 3]
 
     @property
     def learning(self) -> np.ndarray:
         """(N,) bool: IN is being learned (AFCAIL; always False for AFC)."""
-        if self.kind != CK.KIND_AFCAIL:
+        if not self.learns:
             return np.zeros(self.num_envs, dtype=bool)
-        return self.ctrl[:, CK.S_LEARNING] != 0.0
+        return self.ctrl[:, self._s_learning] != 0.0

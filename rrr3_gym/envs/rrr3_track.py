@@ -13,8 +13,6 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
-from controllers import AFCAILConfig, AFCConfig, PIDGains
-from rrr3_gym.envs import _control_kernels as CK
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.core import TrackingCore, TrackingReward
 from rrr3_gym.errors import InvalidInputError, ResetNeededError
@@ -32,21 +30,31 @@ paced to the wall clock; ``metadata["render_fps"]`` of a human-mode env is the r
 shows (agent rate / k), kept while a frame draws in under 1 / HUMAN_FPS."""
 
 _NOT_GIVEN = object()  # ``controller`` left out (a per-base id then fills in its own)
-_CONFIG_TYPES = {
-    "params": RRR3Params,
-    "pid_gains": PIDGains,
-    "afc_config": AFCConfig,
-    "afcail_config": AFCAILConfig,
-    "reward": TrackingReward,
-}
-"""Options that take a dataclass and also accept the dict of its fields (what
-``spec.to_json()`` stores; ``EnvSpec.from_json`` gives the dict back)."""
-_OPTIONS = tuple(
+_CORE_OPTIONS = tuple(
     name
-    for name in inspect.signature(TrackingCore.__init__).parameters
-    if name not in ("self", "num_envs", "controller", "parallel")
+    for name, p in inspect.signature(TrackingCore.__init__).parameters.items()
+    if name not in ("self", "num_envs", "controller", "parallel", "reference_steps")
+    and p.kind is not inspect.Parameter.VAR_KEYWORD
 )
-"""Keyword arguments the envs pass on to :class:`TrackingCore`."""
+"""Keyword arguments the envs pass on to :class:`TrackingCore` (besides the laws')."""
+
+
+def _config_types() -> dict:
+    """Options that take a dataclass and also accept the dict of its fields (what
+    ``spec.to_json()`` stores; ``EnvSpec.from_json`` gives the dict back): ``params``,
+    ``reward`` and every registered law's configuration (``pid_gains``, ``afcail_config``,
+    ...; :mod:`controllers.registry`, so a law registered later is included)."""
+    from controllers import registry
+
+    types = {"params": RRR3Params, "reward": TrackingReward}
+    for name in registry.names():
+        types.update(registry.get(name).options)
+    return types
+
+
+def _options() -> tuple:
+    """Keyword arguments the envs pass on to :class:`TrackingCore`, the laws' included."""
+    return _CORE_OPTIONS + tuple(k for k in _config_types() if k not in _CORE_OPTIONS)
 
 
 class _EnvConventions:
@@ -113,7 +121,7 @@ class RRR3EnvSpec(EnvSpec):
 def _jsonable(value):
     if isinstance(value, RRR3Params):
         return value.to_dict()
-    if isinstance(value, tuple(_CONFIG_TYPES.values())):
+    if isinstance(value, tuple(_config_types().values())):
         return _json_friendly(dataclasses.asdict(value))
     if isinstance(value, np.ndarray):
         return value.tolist()
@@ -132,11 +140,12 @@ def _env_options(cls_name: str, own: tuple, controller, task, options: dict) -> 
     a dataclass option's fields become the dataclass."""
     from rrr3_gym import TASKS
 
-    unknown = sorted(set(options) - set(_OPTIONS))
+    accepted = _options()
+    unknown = sorted(set(options) - set(accepted))
     if unknown:
         raise TypeError(
             f"{cls_name} got unexpected keyword argument(s) {unknown}; accepted: "
-            f"{['controller', 'task', *own, *_OPTIONS]}"
+            f"{['controller', 'task', *own, *accepted]}"
         )
     if task is not None:
         if not isinstance(task, str) or task not in TASKS:
@@ -154,7 +163,7 @@ def _env_options(cls_name: str, own: tuple, controller, task, options: dict) -> 
     elif controller is _NOT_GIVEN:
         controller = None
     options = dict(options)
-    for name, cls in _CONFIG_TYPES.items():
+    for name, cls in _config_types().items():
         if isinstance(options.get(name), dict):
             options[name] = cls(**options[name])
     return controller, options
@@ -438,8 +447,8 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
         info["t"] = float(core.istate[0, FK.I_STEP]) * self.physics_dt
         info["termination_reason"] = core.termination_reason(0)
         if core.has_inertia:
-            info["IN"] = core.ctrl[0, CK.S_IN : CK.S_IN + 3].copy()
-            info["learning"] = bool(core.ctrl[0, CK.S_LEARNING] != 0.0)
+            info["IN"] = core.inertia[0].copy()
+            info["learning"] = bool(core.learning[0])
         return info
 
     # ------------------------------------------------------------------ rendering
