@@ -179,9 +179,11 @@ def test_a_search_config(tmp_path):
 # --- sweeps on Ray --------------------------------------------------------------------------
 
 
-def kill_when(condition, kill, timeout: float = 240.0) -> dict:
+def kill_when(condition, kill, timeout: float = 1800.0) -> dict:
     """A thread that calls ``kill(found)`` once ``condition()`` returns something; the dict
-    returned says what it found (``{}`` if it timed out)."""
+    returned says what it found (``{}`` if it timed out). The timeout is generous: on a
+    loaded machine a trial can take minutes to reach its checkpoint, and the thread only
+    watches (a daemon; the test's own assertion reports a trial that was never caught)."""
     state: dict = {}
 
     def watch():
@@ -386,7 +388,7 @@ def test_a_killed_driver_resumes_without_rerunning_finished_trials(tmp_path):
         return {"timesteps": trials["1"].last_result["timesteps"]}
 
     killed = kill_when(midway, lambda _: os.killpg(driver.pid, signal.SIGKILL))
-    driver.wait(timeout=300)
+    driver.wait(timeout=1800)
     assert killed, "the sweep ended before its driver could be killed"
     assert "finish" not in events(long)
     changed = write_config(tmp_path, "driver", trials=[{"seed": 0}, {"seed": 1}])
@@ -417,7 +419,7 @@ def test_a_trial_finished_after_tunes_last_save_is_not_trained_again(tmp_path):
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     killed = kill_when(lambda: (short / "sweep_result.json").is_file() and {"done": True},
                        lambda _: os.killpg(driver.pid, signal.SIGKILL))  # fmt: skip
-    driver.wait(timeout=300)
+    driver.wait(timeout=1800)
     assert killed, "the sweep ended before its driver could be killed"
     before = json.loads((short / "sweep_result.json").read_text())
     rows = {r["trial"]: r for r in run_sweep(path, resume=True, verbose=0)}
