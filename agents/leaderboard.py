@@ -2,7 +2,7 @@
 and every trained policy on a suite of scenarios, with the statistics of Agarwal et al.
 (2021), *Deep RL at the Edge of the Statistical Precipice* (the ``rliable`` library).
 
-**Policies.** The scripted baselines (:data:`agents.evaluation.BASELINES`, a zero residual on
+**Policies.** The scripted baselines (:func:`agents.evaluation.baselines`: every registered law, a zero residual on
 each built-in base controller: one deterministic "run" each) and the run folders of
 ``train.py``, grouped into one policy per (algorithm, task, hyperparameters, budget): runs
 that differ only in their training seed are the samples of one policy.
@@ -43,7 +43,8 @@ from pathlib import Path
 import numpy as np
 import scipy.stats
 
-from agents.evaluation import BASELINES, ZeroResidualPolicy, evaluate
+from agents.evaluation import ZeroResidualPolicy, evaluate
+from agents.evaluation import baselines as registered_baselines
 from agents.policy import RUN_FILES, load_policy
 from rrr3_gym.disturbances import HELD_OUT
 from rrr3_gym.errors import InvalidInputError
@@ -211,6 +212,7 @@ def _registered_task(env_id: str) -> dict:
             f"baseline_task must be a registered task id, got {env_id!r}"
         ) from exc
     kwargs.pop("controller", None)
+    kwargs.pop("task", None)  # a per-base id names its controller as ``task``
     return kwargs
 
 
@@ -241,7 +243,7 @@ def group_runs(runs) -> list[PolicyGroup]:
                 label += f"_{controller}"
             taken = {g.label for g in groups.values()}
             base, k = label, 2
-            while label in taken or label in BASELINES:
+            while label in taken or label in registered_baselines():
                 label, k = f"{base}_{k}", k + 1
             groups[key] = PolicyGroup(label, "learned", _task(env_kwargs), algo=algo)
         groups[key].runs.append(run)
@@ -277,7 +279,7 @@ def _agent_rate_rms_mm(result) -> float:
     return float(np.mean(per))
 
 
-def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=BASELINES,
+def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
                       baseline_task: str = "RRR3Track-v0",
                       n_episodes: int = 10, seed: int = 1000, reps: int = 50_000,
                       threshold: float = 0.5) -> dict:  # fmt: skip
@@ -290,6 +292,7 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=BASELI
         raise InvalidInputError(
             f"scenarios must be names of {list(SCENARIOS)}, got {unknown or scenarios}"
         )
+    baselines = registered_baselines() if baselines is None else tuple(baselines)
     if REFERENCE not in baselines:
         raise InvalidInputError(
             f"baselines must include {REFERENCE!r} (the reference), got {baselines}"

@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # runnable from a checkout without installing
     sys.path.insert(0, str(ROOT))
 
-from agents.evaluation import BASELINES  # noqa: E402
+from agents.evaluation import baselines as registered_baselines  # noqa: E402
 from agents.leaderboard import DEFAULT_SUITE, build_leaderboard, write_leaderboard  # noqa: E402
 from rrr3_gym._cli import parse_args  # noqa: E402
 
@@ -35,8 +35,8 @@ class Args:
     """folder for leaderboard.md, leaderboard.json and the figures"""
     scenarios: tuple[str, ...] = DEFAULT_SUITE
     """scenario names (agents.leaderboard.SCENARIOS): the paper's, the held-out disturbances, 'random' episodes"""
-    baselines: tuple[str, ...] = BASELINES
-    """scripted baselines (agents.evaluation.BASELINES; must include afcail, the reference)"""
+    baselines: tuple[str, ...] = registered_baselines()
+    """scripted baselines: registered controllers with a zero residual (default: every registered one, agents.evaluation.baselines(); must include afcail, the reference)"""
     task: str = "RRR3Track-v0"
     """registered task the baselines act in (its kwargs, their controller replaced), e.g. a realistic one"""
     episodes: int = 10

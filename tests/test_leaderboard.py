@@ -95,7 +95,8 @@ def test_leaderboard_files_and_statistics(board):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     data = json.loads((out / "leaderboard.json").read_text())
     policies = data["policies"]
-    assert set(policies) == {"pid", "afc", "afcail", "ppo_residual", "sac_residual"}
+    # every registered law is a baseline by default
+    assert set(policies) == {"pid", "afc", "afcail", "ctc", "adrc", "ppo_residual", "sac_residual"}
     ppo = policies["ppo_residual"]
     assert ppo["seeds"] == [0, 1] and len(ppo["runs"]) == 2
     assert ppo["budget"]["total_timesteps"] == [1024, 1024]
@@ -143,6 +144,15 @@ def test_perfect_tracker_bounds_every_return(board):
     _, result = board
     head = result["headroom"]["paper"]
     assert head["perfect_tracker_return"] == pytest.approx(bound, rel=1e-12)
-    assert head["baseline"]["policy"] == "afc"  # the best return of the three (462.7)
+    # the best return of the baselines: ADRC's 470.8 (AFC 462.7, AFCAIL 458.9, CTC 265.6)
+    assert head["baseline"]["policy"] == "adrc"
     for kind in ("baseline", "learned"):
         assert head[kind]["reward_iqm"] < bound
+
+
+def test_a_per_base_task_gives_the_baselines_its_kwargs_without_its_controller():
+    from agents.leaderboard import _registered_task
+
+    # RRR3TrackAFCAIL-v0 registers task="afcail": the baselines replace the controller
+    assert _registered_task("RRR3TrackAFCAIL-v0") == {}
+    assert _registered_task("RRR3Track-v0") == {}
