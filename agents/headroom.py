@@ -83,25 +83,10 @@ def baseline_names() -> tuple[str, ...]:
 
 
 def task_kwargs(env_id: str) -> tuple[str | None, dict]:
-    """``(base, options)`` of a registered task id: its base controller (``None``: the
-    torque action) and its other ``gym.make`` options (e.g. a realism preset), so that
-    ``{"controller": base, **options}`` makes that task through the env's keywords."""
-    import gymnasium as gym
+    """``(base, options)`` of a registered task id (:func:`rrr3_gym.task_of`)."""
+    from rrr3_gym import task_of
 
-    import rrr3_gym  # noqa: F401  (registers the ids)
-
-    if not isinstance(env_id, str):
-        raise InvalidInputError(f"env_id must be a registered task id (str), got {env_id!r}")
-    try:
-        spec = gym.spec(env_id)
-    except gym.error.Error as exc:
-        raise InvalidInputError(
-            f"env_id must be a registered task id (e.g. {list(TASK_IDS)}), got {env_id!r}"
-        ) from exc
-    options = dict(spec.kwargs)
-    base = options.pop("task", None)
-    base = options.pop("controller", base)
-    return base, options
+    return task_of(env_id)
 
 
 def _episode_steps(env_id: str, max_episode_steps: int | None) -> int:

@@ -200,20 +200,10 @@ class PolicyGroup:
 
 
 def _registered_task(env_id: str) -> dict:
-    """A registered task's kwargs without its controller."""
-    import gymnasium as gym
+    """A registered task's kwargs without its controller (:func:`rrr3_gym.task_of`)."""
+    from rrr3_gym import task_of
 
-    import rrr3_gym  # noqa: F401
-
-    try:
-        kwargs = dict(gym.spec(env_id).kwargs)
-    except gym.error.Error as exc:
-        raise InvalidInputError(
-            f"baseline_task must be a registered task id, got {env_id!r}"
-        ) from exc
-    kwargs.pop("controller", None)
-    kwargs.pop("task", None)  # a per-base id names its controller as ``task``
-    return kwargs
+    return task_of(env_id, "baseline_task")[1]
 
 
 def _task(env_kwargs: dict) -> dict:

@@ -161,22 +161,9 @@ def env_kwargs_of(args: Args) -> dict:
     """The ``gym.make("RRR3Track-v0", ...)`` keyword arguments of the task (module
     docstring): the ``--env-id`` registration's kwargs, the controller set by ``--base``,
     the action scale and the training disturbance."""
-    import gymnasium as gym
+    from rrr3_gym import task_of
 
-    import rrr3_gym  # noqa: F401  (registers the tasks)
-
-    try:
-        spec = gym.spec(args.env_id)
-    except gym.error.Error as exc:
-        tasks = [i for i in gym.registry if i.startswith("RRR3Track")]
-        raise InvalidInputError(f"--env-id must be a registered task {tasks}, got "
-                                f"{args.env_id!r}") from exc  # fmt: skip
-    if not str(spec.entry_point).startswith("rrr3_gym."):
-        raise InvalidInputError(f"--env-id must be an rrr3_gym task, got {args.env_id!r}")
-    registered = dict(spec.kwargs)
-    # a per-base id names its controller as ``task`` (rrr3_gym.TASKS); the run folder's
-    # kwargs are for RRR3Track-v0, which takes it as ``controller``
-    controller = registered.pop("task", registered.pop("controller", None))
+    controller, registered = task_of(args.env_id, "--env-id")
     if args.base != "task":
         if args.base != "none" and args.base not in _controllers():
             raise InvalidInputError(

@@ -54,6 +54,28 @@ def task_id(controller: str | None) -> str:
     return "RRR3Track-v0" if controller is None else f"RRR3Track{controller.upper()}-v0"
 
 
+def task_of(env_id, name: str = "env_id") -> tuple[str | None, dict]:
+    """``(base, options)`` of a registered rrr3_gym task id: its base controller (``None``:
+    the torque action) and its other ``gym.make`` options, so that
+    ``gym.make("RRR3Track-v0", controller=base, **options)`` makes that task (a per-base
+    id names its controller as ``task``). InvalidInputError naming ``name`` otherwise."""
+    import gymnasium as gym
+
+    try:
+        if not isinstance(env_id, str):
+            raise gym.error.Error(env_id)
+        spec = gym.spec(env_id)  # also "module:id"
+    except gym.error.Error as exc:
+        raise InvalidInputError(
+            f"{name} must be a registered task id (e.g. {list(TASKS.values())}), got {env_id!r}"
+        ) from exc
+    if not str(spec.entry_point).startswith("rrr3_gym."):
+        raise InvalidInputError(f"{name} must be an rrr3_gym task, got {env_id!r}")
+    options = dict(spec.kwargs)
+    base = options.pop("task", None)
+    return options.pop("controller", base), options
+
+
 def _register_task(controller: str | None) -> None:
     """Register ``controller``'s id (:data:`TASKS`), with its native batched form for
     ``gym.make_vec``."""
