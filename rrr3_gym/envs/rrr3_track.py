@@ -93,7 +93,8 @@ class _EnvConventions:
     def spec(self, value) -> None:
         if value is not None:
             fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value) if f.init}
-            fields["kwargs"] = {k: _jsonable(v) for k, v in value.kwargs.items()}
+            configs = tuple(_config_types().values())
+            fields["kwargs"] = {k: _jsonable(v, configs) for k, v in value.kwargs.items()}
             value = RRR3EnvSpec(**fields)
         self._spec = value
 
@@ -118,10 +119,11 @@ class RRR3EnvSpec(EnvSpec):
         return super().to_json()
 
 
-def _jsonable(value):
+def _jsonable(value, configs: tuple):
+    """``value`` in its JSON-friendly form; ``configs``: the dataclass option types."""
     if isinstance(value, RRR3Params):
         return value.to_dict()
-    if isinstance(value, tuple(_config_types().values())):
+    if isinstance(value, configs):
         return _json_friendly(dataclasses.asdict(value))
     if isinstance(value, np.ndarray):
         return value.tolist()
