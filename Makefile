@@ -46,7 +46,7 @@ runs: $(STAMP)  ## multi-seed runs on TASK and their leaderboard (make runs TASK
 	train $(RUNS_DIR)/sac_scratch/seed0 --algo sac --base none; \
 	$(BIN)/python scripts/leaderboard.py $(RUNS_DIR) --task $(TASK) --out leaderboard/$(TASK) $(LEADERBOARD_ARGS)
 
-RUN ?= agents/pretrained
+RUN ?= agents/pretrained/ppo/RRR3TrackAFCAIL-v0
 gif: $(STAMP)  ## one episode as episode.gif: the base controller alone beside RUN's residual policy
 	$(BIN)/python scripts/make_video.py --env-id $(TASK) --run $(RUN) --out episode.gif
 

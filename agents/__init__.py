@@ -14,8 +14,15 @@ except ImportError as exc:  # ModuleNotFoundError included
         "pip install 'rrr3-gym[rl]'"
     ) from exc
 
-from agents.policy import LearnedPolicy, load_policy  # noqa: E402
+from agents.policy import LearnedPolicy, load_policy, pretrained  # noqa: E402
 from agents.sb3_vec_env import RRR3SB3VecEnv, make_sb3_vec_env  # noqa: E402
 from agents.scripted import ScriptedPolicy  # noqa: E402
 
-__all__ = ["ScriptedPolicy", "load_policy", "LearnedPolicy", "RRR3SB3VecEnv", "make_sb3_vec_env"]
+__all__ = [
+    "ScriptedPolicy",
+    "load_policy",
+    "pretrained",
+    "LearnedPolicy",
+    "RRR3SB3VecEnv",
+    "make_sb3_vec_env",
+]

@@ -1,12 +1,12 @@
 """A trained policy as one object: :func:`load_policy` reads a run folder written by
-``train.py`` (PPO, SAC or TD3; or the shipped ``agents/pretrained/``).
+``train.py`` (PPO, SAC or TD3; or a shipped one, :func:`pretrained`).
 
 The object carries everything needed to act in the env it was trained for::
 
     import gymnasium as gym
     from agents import load_policy
 
-    policy = load_policy("agents/pretrained")
+    policy = load_policy(pretrained())          # or any run folder of train.py
     env = gym.make("RRR3Track-v0", **policy.env_kwargs)
     obs, info = env.reset(seed=0)
     action, _ = policy.predict(obs, deterministic=True)
@@ -33,7 +33,15 @@ from stable_baselines3 import PPO, SAC, TD3
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
 
-__all__ = ["LearnedPolicy", "load_policy", "startup_gate", "RUN_FILES", "ALGOS"]
+__all__ = [
+    "LearnedPolicy",
+    "load_policy",
+    "pretrained",
+    "startup_gate",
+    "RUN_FILES",
+    "ALGOS",
+    "PRETRAINED",
+]
 
 ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
 """The stable-baselines3 algorithms of ``train.py --algo``."""
@@ -45,6 +53,30 @@ RUN_FILES = {
     "args": "args.json",
 }
 """File names of a run folder (the part :func:`load_policy` reads)."""
+
+PRETRAINED = Path(__file__).resolve().parent / "pretrained"
+"""The shipped models: one run folder per algorithm and task, ``PRETRAINED/<algo>/<env id>``
+(rl-zoo3's ``rl-trained-agents/<algo>/<env id>`` layout; its README says how each was made)."""
+
+
+def pretrained(algo: str = "ppo", env_id: str = "RRR3TrackAFCAIL-v0") -> Path:
+    """The run folder of the shipped ``algo`` model trained on the task ``env_id``.
+
+    The defaults are the policy ``make demo`` evaluates (PPO residual on AFCAIL, the paper's
+    ideal task). Raises :class:`~rrr3_gym.errors.InvalidInputError` naming the shipped ones
+    if there is none for that pair.
+    """
+    run = PRETRAINED / str(algo) / str(env_id)
+    if not (run / RUN_FILES["model"]).is_file():
+        shipped = sorted(
+            f"{m.parent.parent.name}/{m.parent.name}" for m in PRETRAINED.glob("*/*/model.zip")
+        )
+        raise InvalidInputError(
+            f"no shipped model for algo={algo!r}, env_id={env_id!r}: shipped are {shipped} "
+            f"(algo/env_id, under {PRETRAINED})"
+        )
+    return run
+
 
 _APPLIED = FK.OBS_SLICES["applied_torque"][0]
 

@@ -69,7 +69,7 @@ def _positive_int(name: str, value, allow_none: bool = False) -> int | None:
     return int(value)
 
 
-def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run="agents/pretrained",
+def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
                       seed: int = 1000, steps: int | None = None, every: int = 5,
                       scale: float = 0.6, fps: float | None = None) -> dict:  # fmt: skip
     """Write the animation of one episode (module docstring) to ``out``.
@@ -77,7 +77,8 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run="agents/pr
     Args:
         out: the file to write, ``.gif`` or ``.mp4`` (its folder is created).
         env_id: a registered task id with a base controller (the policy's base).
-        run: run folder of the residual policy (:func:`agents.load_policy`).
+        run: run folder of the residual policy (:func:`agents.load_policy`; None: the shipped
+            PPO of :func:`agents.policy.pretrained`).
         seed: seed of the episode (both robots).
         steps: agent steps to simulate (None: the id's ``max_episode_steps``, one episode).
         every: keep every this many agent steps as a frame (plus the first and the last).
@@ -92,7 +93,7 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run="agents/pr
     import gymnasium as gym
     from PIL import Image
 
-    from agents.policy import load_policy
+    from agents.policy import load_policy, pretrained
 
     out = Path(out)
     if out.suffix.lower() not in FORMATS:
@@ -111,7 +112,7 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run="agents/pr
             f"env_id must be a task with a base controller (the video shows it alone beside a "
             f"residual on it), got {env_id!r} (torque action)"
         )
-    policy = load_policy(run)
+    policy = load_policy(pretrained() if run is None else run)
     if policy.env_kwargs.get("controller") != base:
         raise InvalidInputError(
             f"run {str(run)!r} is a policy for controller={policy.env_kwargs.get('controller')!r}"

@@ -2,7 +2,7 @@
 against PID, AFC and AFCAIL and print the comparison table (the paper's scenario and the
 held-out disturbances).
 
-    python scripts/evaluate_pretrained.py                 # agents/pretrained, 10 episodes
+    python scripts/evaluate_pretrained.py                 # agents/pretrained/ppo/RRR3TrackAFCAIL-v0, 10 episodes
     python scripts/evaluate_pretrained.py --run runs/ppo_residual --episodes 3
     python scripts/evaluate_pretrained.py --with runs/ppo_scratch   # and the ablation
 
@@ -22,16 +22,16 @@ if str(ROOT) not in sys.path:  # runnable from a checkout without installing
     sys.path.insert(0, str(ROOT))
 
 from agents.evaluation import HELD_OUT_SET, comparison_report, load_runs, run_comparison  # noqa: E402
-from agents.policy import load_policy  # noqa: E402
+from agents.policy import load_policy, pretrained  # noqa: E402
 from agents.training import write_json  # noqa: E402
 
-PRETRAINED = ROOT / "agents" / "pretrained"
+PRETRAINED = pretrained()  # the shipped PPO residual on AFCAIL, ideal task
 
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--run", default=str(PRETRAINED),
-                        help="run folder of the policy (default: the shipped agents/pretrained)")  # fmt: skip
+                        help="run folder of the policy (default: the shipped agents/pretrained/ppo/RRR3TrackAFCAIL-v0)")  # fmt: skip
     parser.add_argument("--episodes", type=int, default=10, help="seeded episodes per policy")
     parser.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
     parser.add_argument("--held-out", nargs="*", default=list(HELD_OUT_SET),

@@ -27,7 +27,7 @@ from rrr3_gym._cli import parse_args, write_json  # noqa: E402
 class Args:
     env_ids: tuple[str, ...] = TASK_IDS
     """registered task ids to measure"""
-    runs: tuple[str, ...] = (str(ROOT / "agents" / "pretrained"),)
+    runs: tuple[str, ...] = (str(ROOT / "agents" / "pretrained" / "ppo" / "RRR3TrackAFCAIL-v0"),)
     """run folders of learned policies (each joins the tasks whose base controller it uses)"""
     episodes: int = 10
     """seeded episodes per policy"""

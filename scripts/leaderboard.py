@@ -2,7 +2,7 @@
 with rliable's statistics over training seeds (agents.leaderboard).
 
     python scripts/leaderboard.py                        # the run folders under runs/
-    python scripts/leaderboard.py runs/ppo_s* agents/pretrained --out leaderboard
+    python scripts/leaderboard.py runs/ppo_s* agents/pretrained/*/* --out leaderboard
     python scripts/leaderboard.py runs --scenarios paper random --episodes 3
 
 Writes OUT/leaderboard.md, OUT/leaderboard.json, OUT/performance_profile.png,

@@ -27,8 +27,8 @@ from rrr3_gym._cli import parse_args  # noqa: E402
 class Args:
     env_id: str = "RRR3TrackAFCAIL-v0"
     """registered task id with a base controller (the policy's base)"""
-    run: str = str(ROOT / "agents" / "pretrained")
-    """run folder of the residual policy (default: the shipped one)"""
+    run: str = str(ROOT / "agents" / "pretrained" / "ppo" / "RRR3TrackAFCAIL-v0")
+    """run folder of the residual policy (default: the shipped PPO on the ideal task)"""
     out: str = str(ROOT / "docs" / "figures" / "afcail_vs_residual.gif")
     """file to write: .gif or .mp4"""
     seed: int = 1000

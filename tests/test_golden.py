@@ -114,7 +114,7 @@ def test_shipped_comparison_is_bitwise_unchanged():
     from agents.evaluation import run_comparison
     from agents.policy import load_policy
 
-    policy = load_policy(rrr3_gym_root() / "agents" / "pretrained")
+    policy = load_policy(rrr3_gym_root() / "agents" / "pretrained" / "ppo" / "RRR3TrackAFCAIL-v0")
     comparison, _ = run_comparison(
         {"ppo_residual": policy}, n_episodes=1, seed=1000, reference="ppo_residual"
     )

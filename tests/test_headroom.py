@@ -23,7 +23,7 @@ from rrr3_gym.dynamics import forward_dynamics
 from rrr3_gym.envs.core import TrackingReward
 from rrr3_gym.errors import InvalidInputError
 
-PRETRAINED = ROOT / "agents" / "pretrained"
+PRETRAINED = ROOT / "agents" / "pretrained" / "ppo" / "RRR3TrackAFCAIL-v0"
 
 
 @pytest.fixture(scope="module")

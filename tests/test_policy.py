@@ -16,7 +16,9 @@ from agents.policy import RUN_FILES, LearnedPolicy, load_policy, startup_gate
 from agents.training import make_training_env, write_json
 from rrr3_gym.errors import InvalidInputError
 
-PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+PRETRAINED = (
+    Path(__file__).resolve().parents[1] / "agents" / "pretrained" / "ppo" / "RRR3TrackAFCAIL-v0"
+)
 ENV_KWARGS = {"controller": "afcail", "residual_scale": 10.0, "disturbance": "paper"}
 
 
@@ -81,9 +83,9 @@ def test_load_errors(tmp_path, run_dir):
 def test_shipped_pretrained_policy_beats_afcail():
     """The shipped policy (produced by `python train.py`) on one paper episode: RMS
     position error <= 0.7 x AFCAIL's, peak torque not above AFCAIL's."""
-    assert (PRETRAINED / RUN_FILES["model"]).is_file(), "agents/pretrained/model.zip missing"
+    assert (PRETRAINED / RUN_FILES["model"]).is_file(), f"{PRETRAINED}/model.zip missing"
     total = sum(f.stat().st_size for f in PRETRAINED.iterdir())
-    assert total < 1_000_000, f"agents/pretrained is {total} bytes"
+    assert total < 1_000_000, f"{PRETRAINED} is {total} bytes"
     policy = load_policy(PRETRAINED)
     assert policy.env_kwargs["controller"] == "afcail"
     args = json.loads((PRETRAINED / RUN_FILES["args"]).read_text())
@@ -110,7 +112,7 @@ def test_the_env_installs_without_the_learning_stack_and_agents_names_the_extra(
         "try:\n    import agents\nexcept ImportError as exc:\n    print(exc)\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          timeout=300, cwd=PRETRAINED.parents[1])  # fmt: skip
+                          timeout=300, cwd=PRETRAINED.parents[3])  # fmt: skip
     assert done.returncode == 0, done.stderr[-2000:]
     lines = done.stdout.splitlines()
     assert lines[0] == "False"  # one env step, not terminated

@@ -15,7 +15,7 @@ from agents.video import LABEL_HEIGHT, record_comparison
 from rrr3_gym.envs.rrr3_track import RENDER_SIZE
 from rrr3_gym.errors import InvalidInputError
 
-PRETRAINED = ROOT / "agents" / "pretrained"
+PRETRAINED = ROOT / "agents" / "pretrained" / "ppo" / "RRR3TrackAFCAIL-v0"
 ENV_ID = "RRR3TrackAFCAIL-v0"
 
 
