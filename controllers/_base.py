@@ -248,7 +248,12 @@ class CompiledController(BatchedController):
         ]
         pe = self._position_error(position_error)
         times = self._per_robot("t", t, "s")
-        self._time_step(times)
+        t_prev = self._t_prev
+        try:
+            self._check_step(self._time_step(times))
+        except InvalidParameterError:
+            self._t_prev = t_prev  # a refused sample changes nothing
+            raise
         from controllers.registry import update_batch
 
         update_batch(
@@ -272,6 +277,10 @@ class CompiledController(BatchedController):
         else:
             what = f"the law's update failed ({error.reason})"
         raise error(f"{type(self).__name__} for robot {bad}: {what}: {self.diagnostics()}")
+
+    def _check_step(self, dt: np.ndarray) -> None:
+        """Check the law's configuration against the step ``dt`` (n,) [s] of this call
+        (e.g. a filter's cut-off against the Nyquist frequency); none by default."""
 
     needs_position_error = False
     """True: ``position_error`` is required (AFCAIL's stopping criterion)."""

@@ -47,6 +47,12 @@ Measured sensitivity (paper's scenario, 5 s): intervals of 0.02-0.2 s meet the g
 at 0.24-4.4 s), 0.5 s and longer learn too slowly to stop within 5 s; an RMS goal statistic
 stops on quiet intervals of the path and ends with 1.3 mm RMS error, hence the peak.
 
+The acceleration low-pass of AFC (``accel_cutoff``, :mod:`controllers.afc`) filters the
+acceleration of the disturbance estimate only. It does not feed the learning: Eq. 13 learns
+IN from the joint tracking error TE (encoder, not accelerometer), so the filter reaches the
+learning only through the tracking it produces, which is what IN should be learned for (an
+IN that suits the filtered loop); the measured acceleration does not appear in Eq. 13.
+
 IN over time is :attr:`AFCAIL.inertia`, whether it is learning :attr:`AFCAIL.learning`.
 
 The law once (:mod:`controllers._base`): configuration ``pack((gains, config))`` (``C_*``),
@@ -67,9 +73,8 @@ from numba import njit
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
 from controllers import afc as _afc
-from controllers import pid as _pid
 from controllers._base import check_choice, check_joint_triple, check_positive_finite
-from controllers.afc import InertiaController, afc_torque
+from controllers.afc import InertiaController, afc_torque, check_accel_cutoff
 from controllers.pid import PIDGains, pid_terms
 from rrr3_gym._kernels import STATUS_DIVERGED, STATUS_OK
 from rrr3_gym._layout import offsets
@@ -115,6 +120,12 @@ class AFCAILConfig:
     (``mode="interval"``; the other modes test every sample)."""
     joint_goal: float = 0.0025
     """[rad] goal for ``goal_measure="joint"``: 1 mm at the elbow, goal / l1 = 0.001 / 0.4."""
+    accel_cutoff: float | None = None
+    """Cut-off [Hz] of the low-pass on the measured acceleration used by the disturbance
+    estimate; ``None``: off. The same filter as ``AFCConfig.accel_cutoff``
+    (:mod:`controllers.afc`: discretization, lag, noise, validation). It does not enter the
+    learning of IN: Eq. 13 learns from the joint tracking error, not from the acceleration
+    (module docstring)."""
     inertia_bounds: tuple[float, float] | None = (0.05, 1.0)
     """[kg m^2] IN is clipped to this range after every update; ``None``: no projection."""
     random_range: tuple[float, float] = (0.2, 0.6)
@@ -149,6 +160,7 @@ class AFCAILConfig:
                 self, "inertia_bounds", _range("inertia_bounds", self.inertia_bounds)
             )
         object.__setattr__(self, "random_range", _range("random_range", self.random_range))
+        object.__setattr__(self, "accel_cutoff", check_accel_cutoff(self.accel_cutoff))
 
     @classmethod
     def literal(cls, **changes) -> AFCAILConfig:
@@ -175,9 +187,9 @@ def _range(name: str, value) -> tuple[float, float]:
 
 
 # --- layouts ------------------------------------------------------------------------------------
-(C_PID, C_PHI, C_PSI, C_GAMMA, C_GOAL, C_MODE, C_INTERVAL, C_DESCENT, C_GOAL_MEASURE,
+(C_AFC, C_PHI, C_PSI, C_GAMMA, C_GOAL, C_MODE, C_INTERVAL, C_DESCENT, C_GOAL_MEASURE,
  C_GOAL_STATISTIC, C_JOINT_GOAL, C_HAS_BOUNDS, C_LO, C_HI, CFG_SIZE) = offsets(
-    pid=_pid.CFG_SIZE,  # PIDGains (controllers.pid.C_*)
+    afc=_afc.CFG_SIZE,  # AFC's: PIDGains and the acceleration cut-off (controllers.afc.C_*)
     phi=1, psi=1, gamma=1,  # Eq. 13 learning gains
     goal=1,  # [m]
     mode=1,  # index in MODES
@@ -190,7 +202,8 @@ def _range(name: str, value) -> tuple[float, float]:
 )  # fmt: skip
 (S_AFC, S_UPDATES, S_ELAPSED, S_SQ_ERROR, S_GOAL_PEAK, S_GOAL_SQ, S_TE_SUM, S_TE_PREV,
  S_HAS_PREV, S_ERR_INT, STATE_SIZE) = offsets(
-    afc=_afc.STATE_SIZE,  # AFC's row (controllers.afc.S_*: PID, IN, initial IN, tau_d*, learning)
+    afc=_afc.STATE_SIZE,  # AFC's row (controllers.afc.S_*: PID, IN, initial IN, tau_d*, learning,
+    # acceleration filter)
     updates=1,  # number of IN updates since construction
     elapsed=1,  # [s] time in the current learning interval
     sq_error=3,  # sum e^2 dt [rad^2 s]
@@ -201,7 +214,7 @@ def _range(name: str, value) -> tuple[float, float]:
     has_prev=1,  # 1 when TE_{k-1} exists in this learning phase
     err_int=3,  # literal/continuous: int e dt [rad s]
 )  # fmt: skip
-assert S_AFC == 0 and C_PID == 0  # AFC's and PID's helpers work on the start of the rows
+assert S_AFC == 0 and C_AFC == 0  # AFC's and PID's helpers work on the start of the rows
 S_IN, S_IN0, S_LEARNING = _afc.S_IN, _afc.S_IN0, _afc.S_LEARNING
 
 OBSERVATION = _afc.OBSERVATION
@@ -239,9 +252,9 @@ def with_keep_learned_inertia(config, value: bool):
 
 def pack(config, nominal=None) -> np.ndarray:
     """The configuration vector (``C_*``) of ``config = (PIDGains, AFCAILConfig)``."""
-    gains, c = config
+    c = config[1]
     cfg = np.zeros(CFG_SIZE)
-    cfg[C_PID : C_PID + _pid.CFG_SIZE] = _pid.pack(gains)
+    cfg[C_AFC : C_AFC + _afc.CFG_SIZE] = _afc.pack(config)
     cfg[C_PHI], cfg[C_PSI], cfg[C_GAMMA] = c.phi, c.psi, c.gamma
     cfg[C_GOAL] = c.goal
     cfg[C_MODE] = MODES.index(c.mode)
@@ -388,7 +401,7 @@ def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
         status = _learn_interval(cfg, st, i, dt, e, measure)
     else:
         status = _learn_per_sample(cfg, st, i, dt, e, r, measure)
-    o0, o1, o2 = afc_torque(st, i, u, theta_ddot, tau_prev)
+    o0, o1, o2 = afc_torque(cfg, st, i, u, dt, theta_ddot, tau_prev)
     return o0, o1, o2, status
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from controllers import AFCAILConfig, AFCConfig, PIDGains
 from controllers._base import BatchedController  # shapes and masks only, no law
 from rrr3_gym.envs._control_kernels import wrap_angle
-from rrr3_gym.errors import DivergenceError, InvalidInputError
+from rrr3_gym.errors import DivergenceError, InvalidInputError, InvalidParameterError
 
 __all__ = ["PID", "AFC", "AFCAIL"]
 
@@ -68,8 +68,9 @@ class PID(BatchedController):
         theta_ddot_d,
         *,
         position_error=None,
+        pose=None,
     ) -> np.ndarray:
-        """Oracle of the compiled law."""
+        """Oracle of the compiled law (``pose`` unused: none of these laws reads it)."""
         error = self._joint("theta_d", theta_d, "rad") - self._joint("theta", theta, "rad")
         m = Measurement(
             dt=self._time_step(t),
@@ -113,6 +114,8 @@ class AFC(PID):
         value = self.config.inertia if inertia is None else inertia
         self._inertia = np.array(np.broadcast_to(value, (self._n, 3)), dtype=np.float64)
         self._disturbance = np.zeros((self._n, 3))
+        self._accel = np.zeros((self._n, 3))  # acceleration the estimate used [rad/s^2]
+        self._primed = np.zeros(self._n, dtype=bool)  # a sample since the last reset
 
     @property
     def inertia(self) -> np.ndarray:
@@ -122,10 +125,27 @@ class AFC(PID):
     def reset(self, mask=None) -> None:
         super().reset(mask)
         self._disturbance[self._mask(mask)] = 0.0
+        self._primed[self._mask(mask)] = False
+
+    def _check_cutoff(self, dt: np.ndarray) -> None:
+        """The cut-off at most the Nyquist frequency 1 / (2 dt) of every step."""
+        fc = self.config.accel_cutoff
+        if fc is not None and np.any(2.0 * fc * dt > 1.0):
+            raise InvalidParameterError(f"accel_cutoff {fc} Hz is above 1 / (2 dt), dt = {dt}")
 
     def _command(self, m: Measurement) -> np.ndarray:
         tau_pid = super()._command(m)
-        self._disturbance = m.tau - self._inertia * m.theta_ddot  # Eq. 11, one-sample delay
+        fc = self.config.accel_cutoff
+        if fc is None:
+            self._accel = m.theta_ddot.copy()
+        else:
+            # first-order low-pass, pole exp(-2 pi fc dt), started at the first sample
+            self._check_cutoff(m.dt)
+            pole = np.exp(-2.0 * np.pi * fc * m.dt)[:, None]
+            smoothed = pole * self._accel + (1.0 - pole) * m.theta_ddot
+            self._accel = np.where(self._primed[:, None], smoothed, m.theta_ddot)
+        self._primed[:] = True
+        self._disturbance = m.tau - self._inertia * self._accel  # Eq. 11, one-sample delay
         return tau_pid + self._disturbance
 
     def diagnostics(self) -> dict[str, np.ndarray]:
@@ -133,6 +153,7 @@ class AFC(PID):
         out = super().diagnostics()
         out["IN"] = self._out(self._inertia)
         out["estimated_disturbance"] = self._out(self._disturbance)
+        out["filtered_acceleration"] = self._out(self._accel)
         return out
 
 

@@ -1,8 +1,9 @@
 """The compiled control laws (controllers/: the per-robot updates the env's frame kernel
 calls, driven here through the batched objects) equal the numpy reference implementations
 (tests/oracle_controllers.py): same measurement sequence -> same torques, IN, learning
-flags, update counts and PID signals to 1e-12, for every configuration option, with resets
-of some robots in between (per-episode state cleared, learned IN kept or restored)."""
+flags, update counts, PID signals and filtered accelerations to 1e-12, for every
+configuration option, with resets of some robots in between (per-episode state cleared,
+learned IN kept or restored)."""
 
 from __future__ import annotations
 
@@ -83,9 +84,12 @@ def test_pid_law_equals_oracle():
     _run_both("pid", lambda m: m.PID(gains, num_robots=N), seed=1)
 
 
-def test_afc_law_equals_oracle():
+@pytest.mark.parametrize("cutoff", [None, 80.0])
+def test_afc_law_equals_oracle(cutoff):
+    """With and without the acceleration low-pass (the resets restart the filter)."""
     inertia = np.array([[0.16, 0.2, 0.1]] * N) * (1 + 0.1 * np.arange(N))[:, None]
-    _run_both("afc", lambda m: m.AFC(config=AFCConfig(), num_robots=N, inertia=inertia), seed=2)
+    config = AFCConfig(accel_cutoff=cutoff)
+    _run_both("afc", lambda m: m.AFC(config=config, num_robots=N, inertia=inertia), seed=2)
 
 
 AFCAIL_CONFIGS = {
@@ -96,6 +100,7 @@ AFCAIL_CONFIGS = {
     "literal": AFCAILConfig.literal(phi=0.002, psi=0.001, gamma=0.0005),
     "continuous": AFCAILConfig(mode="continuous", goal=0.0012),
     "literal_bounded": AFCAILConfig(mode="literal", goal=0.0015, inertia_bounds=(0.1, 0.5)),
+    "accel_filter": AFCAILConfig(accel_cutoff=30.0),
 }
 
 

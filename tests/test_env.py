@@ -17,7 +17,7 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
-from controllers import ADRC, AFC, AFCAIL, CTC, PID, AFCAILConfig, PIDGains
+from controllers import ADRC, AFC, AFCAIL, CTC, PID, AFCAILConfig, AFCConfig, PIDGains
 from controllers import registry as law_registry
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import run_closed_loop
@@ -101,16 +101,24 @@ def test_spaces_and_info_keys(controller):
 
 
 # ------------------------------------------------------------------ physics and control
+FILTERED = {"accel_cutoff": 50.0}  # AFC's acceleration low-pass [Hz]
+
+
 @pytest.mark.parametrize(
-    "controller, obj",
-    [("pid", PID()), ("afc", AFC()), ("afcail", AFCAIL()), ("ctc", CTC()), ("adrc", ADRC())],
-)
-def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj):
+    "controller, obj, options",
+    [("pid", PID(), {}), ("afc", AFC(), {}), ("afcail", AFCAIL(), {}), ("ctc", CTC(), {}),
+     ("adrc", ADRC(), {}),
+     ("afc", AFC(config=AFCConfig(**FILTERED)), {"afc_config": FILTERED}),
+     ("afcail", AFCAIL(config=AFCAILConfig(**FILTERED)), {"afcail_config": FILTERED})],
+    ids=["pid", "afc", "afcail", "ctc", "adrc", "afc_filtered", "afcail_filtered"],
+)  # fmt: skip
+def test_zero_residual_reproduces_the_reference_closed_loop(controller, obj, options):
     """controller=<base> with a zero action is rrr3_gym.closed_loop with the controller
     objects, and the objects called directly: bitwise the same joint trajectory and torques
-    (CTC on the measured pose the env and the runner pass; ADRC's observer as recorded)."""
+    (CTC on the measured pose the env and the runner pass; ADRC's observer as recorded; AFC
+    and AFCAIL also with the acceleration low-pass, given to each through its config)."""
     steps = 150  # 1.5 s: 15 AFCAIL learning intervals
-    env = make(controller=controller)
+    env = make(controller=controller, **options)
     env.reset(seed=0)
     theta, torque, learned = [], [], []
     for _ in range(steps):
