@@ -61,8 +61,21 @@ bandwidth B = tanh(pi f_c dt) / (2 dt) ~ pi f_c / 2 [Hz] out of f_s / 2 = 1 / (2
 the torque noise IN y falls by sqrt(tanh(pi f_c dt)) (0.39 at 50 Hz, 1 ms).
 
 The cut-off must be finite, > 0 and at most the Nyquist frequency 1 / (2 dt) of the
-control step (:func:`check_control_step`: 500 Hz at the paper's 1 ms). Measured effect on
-tracking: README (controllers section).
+control step (:func:`check_control_step`: 500 Hz at the paper's 1 ms). The config cannot
+know dt: the batched objects check every call's step; the env and ``run_closed_loop`` do
+not pass their dt to a law's configuration, so there an above-Nyquist cut-off runs as the
+filter above (stable, nearly transparent: alpha > 1 - exp(-pi) = 0.96).
+
+Measured (paper scenario, 5 s from rest, ``run_closed_loop`` at 1 ms, ideal sensing): the
+tracking barely moves down to 20 Hz (AFC 1.693 -> 1.683 mm RMS, AFCAIL 2.212 -> 2.186 mm)
+while the start-up torque peak grows (AFC 230 -> 271 -> 303 Nm at 50 / 20 Hz; AFCAIL 164
+-> 218 -> 264 Nm). Lower, the loop goes unstable: the filter and AFC's per-sample
+integration form a lightly damped inner loop (continuous-time approximation per joint,
+g = IN / M: natural frequency sqrt(2 pi f_c g / dt), damping 0.5 sqrt(2 pi f_c dt / g))
+that a falling cut-off slows, until it meets the PID's outer loop (about Kd / IN fast).
+In the env over 15 s: AFC (IN 0.16) settles at 4.5 Hz, oscillates at a steady ~370 Nm at
+4 Hz and diverges at 3 Hz; AFCAIL, whose IN is learned down to 0.05, settles at 6 Hz and
+diverges at 5 Hz (after 7 s, once IN is low). Keep f_c well above ~10 Hz.
 
 The law once (:mod:`controllers._base`): its configuration is the inner PID's gains and
 :class:`AFCConfig` (``pack((gains, config))``); the state row is PID's followed by IN, its
@@ -143,8 +156,8 @@ class AFCConfig:
     """Cut-off f_c [Hz] of the first-order low-pass on the measured acceleration used by
     the disturbance estimate (module docstring: discretization, phase lag, noise); ``None``:
     off (the raw measurement, bit for bit). Finite, > 0 and at most the Nyquist frequency
-    1 / (2 dt) of the control step (500 Hz at 1 ms; checked where dt is known:
-    :func:`check_control_step`)."""
+    1 / (2 dt) of the control step (500 Hz at 1 ms; checked by the batched objects at every
+    call, :func:`check_control_step`)."""
 
     def __post_init__(self) -> None:
         inertia = check_joint_triple("inertia", self.inertia, "kg m^2")
