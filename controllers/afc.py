@@ -105,7 +105,7 @@ from rrr3_gym.params import RRR3Params
 
 __all__ = ["AFCConfig", "AFC", "proximal_link_inertia", "loop_spectral_radius", "pack",
            "reset", "update", "afc_torque", "filtered_acceleration", "check_accel_cutoff",
-           "check_control_step", "filter_coefficient"]  # fmt: skip
+           "check_control_step"]  # fmt: skip
 
 
 def proximal_link_inertia(params) -> np.ndarray:
@@ -136,12 +136,6 @@ def check_control_step(cutoff, dt) -> None:
             f"accel_cutoff must be at most the Nyquist frequency 1 / (2 dt) = "
             f"{0.5 / step:g} Hz of the control step dt = {step:g} s, got {cutoff:g} Hz"
         )
-
-
-def filter_coefficient(cutoff: float, dt) -> np.ndarray:
-    """alpha = 1 - exp(-2 pi f_c dt) of the low-pass at the cut-off ``cutoff`` [Hz] and the
-    step ``dt`` [s] (module docstring)."""
-    return -np.expm1(-2.0 * np.pi * cutoff * np.asarray(dt, dtype=np.float64))
 
 
 @dataclass(frozen=True)
