@@ -279,8 +279,12 @@ class CompiledController(BatchedController):
         raise error(f"{type(self).__name__} for robot {bad}: {what}: {self.diagnostics()}")
 
     def _check_step(self, dt: np.ndarray) -> None:
-        """Check the law's configuration against the step ``dt`` (n,) [s] of this call
-        (e.g. a filter's cut-off against the Nyquist frequency); none by default."""
+        """The law's optional ``check_step(config, dt)``: its configuration against the step
+        ``dt`` (n,) [s] of this call (e.g. AFC's filter cut-off against the Nyquist
+        frequency), raising InvalidParameterError."""
+        check = getattr(self.law, "check_step", None)
+        if check is not None:
+            check(self._config, dt)
 
     needs_position_error = False
     """True: ``position_error`` is required (AFCAIL's stopping criterion)."""

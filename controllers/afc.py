@@ -61,10 +61,11 @@ bandwidth B = tanh(pi f_c dt) / (2 dt) ~ pi f_c / 2 [Hz] out of f_s / 2 = 1 / (2
 the torque noise IN y falls by sqrt(tanh(pi f_c dt)) (0.39 at 50 Hz, 1 ms).
 
 The cut-off must be finite, > 0 and at most the Nyquist frequency 1 / (2 dt) of the
-control step (:func:`check_control_step`: 500 Hz at the paper's 1 ms). The config cannot
-know dt: the batched objects check every call's step; the env and ``run_closed_loop`` do
-not pass their dt to a law's configuration, so there an above-Nyquist cut-off runs as the
-filter above (stable, nearly transparent: alpha > 1 - exp(-pi) = 0.96).
+control step (:func:`check_step`: 500 Hz at the paper's 1 ms). The config cannot know dt:
+the batched objects check every call's step. The env and ``run_closed_loop`` do not pass
+their dt to a law yet (their core would call ``check_step`` once; not wired), so there an
+above-Nyquist cut-off runs as the filter above (stable, nearly transparent:
+alpha > 1 - exp(-pi) = 0.96).
 
 Measured (paper scenario, 5 s from rest, ``run_closed_loop`` at 1 ms, ideal sensing): the
 tracking barely moves down to 20 Hz (AFC 1.693 -> 1.683 mm RMS, AFCAIL 2.212 -> 2.186 mm)
@@ -105,7 +106,7 @@ from rrr3_gym.params import RRR3Params
 
 __all__ = ["AFCConfig", "AFC", "proximal_link_inertia", "loop_spectral_radius", "pack",
            "reset", "update", "afc_torque", "filtered_acceleration", "check_accel_cutoff",
-           "check_control_step"]  # fmt: skip
+           "check_control_step", "check_step"]  # fmt: skip
 
 
 def proximal_link_inertia(params) -> np.ndarray:
@@ -151,7 +152,7 @@ class AFCConfig:
     the disturbance estimate (module docstring: discretization, phase lag, noise); ``None``:
     off (the raw measurement, bit for bit). Finite, > 0 and at most the Nyquist frequency
     1 / (2 dt) of the control step (500 Hz at 1 ms; checked by the batched objects at every
-    call, :func:`check_control_step`)."""
+    call, :func:`check_step`)."""
 
     def __post_init__(self) -> None:
         inertia = check_joint_triple("inertia", self.inertia, "kg m^2")
@@ -233,6 +234,14 @@ def pack(config, nominal=None) -> np.ndarray:
     return cfg
 
 
+def check_step(config, dt) -> None:
+    """The configuration ``config = (PIDGains, AFCConfig)`` (or AFCAIL's) against the
+    control step ``dt`` [s] (a number or per-robot array): the filter's cut-off at most the
+    Nyquist frequency (:func:`check_control_step`). The batched objects call it at every
+    call; a caller that knows its fixed step (the env's core) can call it once."""
+    check_control_step(config[1].accel_cutoff, dt)
+
+
 def reset(state: np.ndarray, mask: np.ndarray, config=None) -> None:
     """Per-episode reset of the rows in ``mask``: the PID's, IN back to its initial value
     (``S_IN0``), the estimated disturbance and the acceleration filter cleared (the next
@@ -288,10 +297,7 @@ def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
 
 class InertiaController(CompiledController):
     """What AFC and AFCAIL share as objects: IN per robot (``inertia=`` overrides the
-    config's), the acceleration filter's step check, their diagnostics."""
-
-    def _check_step(self, dt: np.ndarray) -> None:
-        check_control_step(self.config.accel_cutoff, dt)
+    config's), their diagnostics."""
 
     def _set_initial_inertia(self, value) -> None:
         arr = np.array(self._joint("inertia", value, "kg m^2"))

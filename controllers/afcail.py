@@ -216,6 +216,7 @@ def _range(name: str, value) -> tuple[float, float]:
 )  # fmt: skip
 assert S_AFC == 0 and C_AFC == 0  # AFC's and PID's helpers work on the start of the rows
 S_IN, S_IN0, S_LEARNING = _afc.S_IN, _afc.S_IN0, _afc.S_LEARNING
+check_step = _afc.check_step  # the acceleration filter's cut-off against the control step
 
 OBSERVATION = _afc.OBSERVATION
 ENV_OPTIONS = {"pid_gains": PIDGains, "afcail_config": AFCAILConfig}
