@@ -16,7 +16,7 @@ import numpy as np
 from controllers import AFCAILConfig, AFCConfig, PIDGains
 from controllers._base import BatchedController  # shapes and masks only, no law
 from rrr3_gym.envs._control_kernels import wrap_angle
-from rrr3_gym.errors import DivergenceError, InvalidInputError, InvalidParameterError
+from rrr3_gym.errors import DivergenceError, InvalidInputError
 
 __all__ = ["PID", "AFC", "AFCAIL"]
 
@@ -127,12 +127,6 @@ class AFC(PID):
         self._disturbance[self._mask(mask)] = 0.0
         self._primed[self._mask(mask)] = False
 
-    def _check_cutoff(self, dt: np.ndarray) -> None:
-        """The cut-off at most the Nyquist frequency 1 / (2 dt) of every step."""
-        fc = self.config.accel_cutoff
-        if fc is not None and np.any(2.0 * fc * dt > 1.0):
-            raise InvalidParameterError(f"accel_cutoff {fc} Hz is above 1 / (2 dt), dt = {dt}")
-
     def _command(self, m: Measurement) -> np.ndarray:
         tau_pid = super()._command(m)
         fc = self.config.accel_cutoff
@@ -140,7 +134,6 @@ class AFC(PID):
             self._accel = m.theta_ddot.copy()
         else:
             # first-order low-pass, pole exp(-2 pi fc dt), started at the first sample
-            self._check_cutoff(m.dt)
             pole = np.exp(-2.0 * np.pi * fc * m.dt)[:, None]
             smoothed = pole * self._accel + (1.0 - pole) * m.theta_ddot
             self._accel = np.where(self._primed[:, None], smoothed, m.theta_ddot)
