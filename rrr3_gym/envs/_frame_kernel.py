@@ -7,9 +7,21 @@ residual reproduces the base controller of the reference loop):
 1. the state at ``t_k = k dt`` and the disturbance ``d(t_k)``;
 2. the measured joint acceleration under the torque applied in the previous step,
    ``theta_ddot_k = forward_dynamics(tau_{k-1} + d(t_k))`` (the accelerometer reading before
-   the new command acts: AFC's one-sample delay);
-3. ``tau_k = base(t_k, ...) + residual`` (or the agent's torque without a base controller);
-4. RK4 over ``[t_k, t_k + dt]`` with ``tau_k + d(t_k)`` held (zero-order hold).
+   the new command acts: AFC's one-sample delay); then what the controller sees (``P_M*``):
+   with ``realism`` the sensors (:func:`rrr3_gym._sensing.sense`: quantization, noise,
+   bias, low-pass, latency) and the pose by FK of the measured theta on the nominal
+   geometry; ideal: copies of the true signals;
+3. ``u_k = base(t_k, measured ...) + residual`` (or the agent's torque without a base
+   controller); with ``realism`` the actuators (:func:`rrr3_gym._sensing.actuate`: command
+   latency, torque limit, motor lag) turn it into the applied ``tau_k`` (ideal: = u_k);
+4. RK4 over ``[t_k, t_k + dt]`` with ``tau_k + d(t_k)`` held (zero-order hold), on the
+   robot's plant (``ecfg[E_PLANT]``: its own parameters, friction, payload;
+   :mod:`rrr3_gym._kernels`' ``*_plant_*`` kernels; 0: the shared nominal robot).
+
+The observation is built from the measured signals, reward, ``out``'s errors and the
+termination from the true state (``out`` also has the measured joint error). With every
+part of ``realism`` ideal (``E_REAL = E_PLANT = 0``) the arithmetic is the ideal loop's,
+bitwise.
 
 The measurement of step 2 at the end of a frame is the observation's measured acceleration
 and is reused by the first sample of the next frame.
@@ -48,8 +60,11 @@ from numba import njit, prange
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
 from controllers.registry import call_law
 from rrr3_gym._kernels import (
+    FK_MAX_JUMP,
     LANES,
     LANES_WS_SIZE,
+    PLANT_EXTRAS,
+    PLANT_PER_LANE,
     R_AJ,
     R_AOUT,
     R_AST,
@@ -60,15 +75,26 @@ from rrr3_gym._kernels import (
     R_TH,
     R_THD,
     STATUS_OK,
+    STATUS_SINGULAR,
     chunk_bounds,
     first_failure,
-    load_lanes,
+    fk_newton,
+    geometry,
+    jacobian_parts,
+    load_extras_lanes,
+    load_params_lanes,
+    load_plant_lanes,
     measure_lanes,
+    measure_plant_lanes,
     next_block,
+    payload_active,
     rk4_lanes,
+    rk4_plant_lanes,
+    solve3,
     store_lanes,
 )
 from rrr3_gym._layout import fields, offsets
+from rrr3_gym._sensing import actuate, sense
 from rrr3_gym.envs._control_kernels import JIT, wrap
 
 # --- observation scales (documented in the env's docstring; tests hold them equal) --------
@@ -127,9 +153,14 @@ OBS_SLICES = {
 """Observation field name -> (its slice of the observation, its scale)."""
 
 # --- phys layout ---------------------------------------------------------------------------
-P_TH, P_THD, P_POSE, P_TAU, P_THDD, P_J, PHYS_SIZE = offsets(
-    theta=3, theta_dot=3, pose=3, tau=3, theta_ddot=3, jacobian=9
-)
+(P_TH, P_THD, P_POSE, P_TAU, P_THDD, P_J, P_MTH, P_MTHD, P_MTHDD, P_MTAU, P_MPOSE, P_MJ,
+ PHYS_SIZE) = offsets(
+    theta=3, theta_dot=3, pose=3, tau=3, theta_ddot=3, jacobian=9,  # the true state
+    # what the controllers and the observation see (``realism``; with ideal sensors copies
+    # of the true ones): theta, theta_dot, theta_ddot, the record of the applied torque,
+    # the pose = FK of the measured theta (nominal geometry) and J there
+    m_theta=3, m_theta_dot=3, m_theta_ddot=3, m_tau=3, m_pose=3, m_jacobian=9,
+)  # fmt: skip
 
 # --- istate layout -------------------------------------------------------------------------
 I_STATUS, I_STEP, I_REF_START, I_DIST_START, ISTATE_SIZE = offsets(
@@ -143,7 +174,7 @@ REF_POSE, REF_THETA, REF_THETA_DOT, REF_POSE_RATE, REF_THETA_DDOT, REF_SIZE = of
 
 # --- env configuration vector --------------------------------------------------------------
 (E_FS, E_DT, E_GAIN, E_W_POS, E_W_ORI, E_W_EFF, E_S_POS, E_S_ORI, E_S_TAU, E_PHASE_PERIOD,
- E_REF_PERIODIC, E_OBS_COUNT, E_OBS_MAP) = offsets(
+ E_REF_PERIODIC, E_REAL, E_PLANT, E_OBS_COUNT, E_OBS_MAP) = offsets(
     frame_skip=1,
     dt=1,  # physics step [s]
     gain=1,  # Nm per action unit (residual_scale or action_scale)
@@ -151,6 +182,8 @@ REF_POSE, REF_THETA, REF_THETA_DOT, REF_POSE_RATE, REF_THETA_DDOT, REF_SIZE = of
     s_pos=1, s_ori=1, s_tau=1,  # reward scales [m], [rad], [Nm]
     phase_period=1,  # [s]
     ref_periodic=1,  # 1: ref is one table indexed k mod L
+    real=1,  # 1: the signal chain of ``realism`` runs (sense / actuate); 0: ideal, copies
+    plant=1,  # plant flags of rrr3_gym._kernels (PLANT_PER_LANE | PLANT_EXTRAS; 0: today's)
     obs_count=1,  # number of law observation entries
 )  # fmt: skip
 """ecfg[E_OBS_MAP + 2 q], ecfg[E_OBS_MAP + 2 q + 1]: state offset (-1: 0) and scale of the
@@ -158,7 +191,8 @@ law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2
 
 # --- out layout ----------------------------------------------------------------------------
 (O_POSITION_ERROR, O_ORIENTATION_ERROR, O_JOINT_ERROR, O_TORQUE, O_BASE_TORQUE, O_DISTURBANCE,
- O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_POSE, O_POSE_D, OUT_SIZE) = offsets(
+ O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_POSE, O_POSE_D, O_MEASURED_JOINT_ERROR,
+ OUT_SIZE) = offsets(
     position_error=1,  # [m]
     orientation_error=1,  # [rad]
     joint_error=3,  # [rad]
@@ -169,6 +203,7 @@ law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2
     r_pos=1, r_ori=1, r_eff=1,  # reward terms (their sum is the reward)
     pose=3,  # platform pose at the end of the step
     pose_d=3,  # desired pose at the end of the step
+    measured_joint_error=3,  # theta_d - measured theta [rad] (the controllers' view)
 )  # fmt: skip
 
 # --- physics-rate record rows (``rec`` (frame_skip, N, REC_SIZE), optional) --------------------
@@ -177,9 +212,9 @@ law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2
  REC_NEXT_ORIENTATION_ERROR, REC_NEXT_JOINT_ERROR, REC_NEXT_POSE_D, REC_NEXT_OK, REC_SIZE) = offsets(
     step=1,  # physics step k of the sample (t_k = k dt)
     theta=3, theta_dot=3, pose=3,  # the state at t_k [rad, rad/s, (m, m, rad)]
-    theta_ddot=3,  # measured at t_k under tau_{k-1} + d(t_k) [rad/s^2]
+    theta_ddot=3,  # measured at t_k under tau_{k-1} + d(t_k), as the law saw it [rad/s^2]
     disturbance=3,  # d(t_k) [Nm]
-    torque=3,  # control torque tau_k (base + action) [Nm]
+    torque=3,  # applied torque tau_k (base + action after the actuators) [Nm]
     base_torque=3,  # the base controller's part [Nm]
     position_error=1,  # ||(x, y) - (x_d, y_d)|| at t_k, as given to the law [m]
     pre_ok=1,  # 1: the sample at t_k was taken (the fields above are valid)
@@ -214,9 +249,10 @@ def _ref_index(ecfg, ref_start, ref_len, k):
 
 @njit(**_JIT)
 def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
-    """The observation and the error entries of ``out`` at the current state, after the
-    measurement (step 2) of status ``st`` wrote its theta_ddot and J into ``phys_i`` (on
-    failure the measured acceleration is reported as 0)."""
+    """The observation (from the measured signals ``P_M*``) and the error entries of ``out``
+    (from the true state) at the current step, after the measurement (step 2) of status
+    ``st`` wrote its theta_ddot and J into ``phys_i`` (on failure the measured acceleration
+    is reported as 0)."""
     k = istate_i[I_STEP]
     row = 0 if ref.shape[0] == 1 else i
     r = ref[row, _ref_index(ecfg, istate_i[I_REF_START], ref.shape[1], k)]
@@ -225,37 +261,42 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
     if not pose_rate_known:
         for j in range(3):
             phys_i[P_THDD + j] = 0.0  # no measurement at a singular state: reported as 0
+            phys_i[P_MTHDD + j] = 0.0
     for j in range(3):
         out_i[O_DISTURBANCE + j] = d[j]
         out_i[O_TORQUE + j] = phys_i[P_TAU + j]
-    # platform twist J theta_dot against the reference's
+    # platform twist J theta_dot (both measured) against the reference's
     for a in range(3):
         v = 0.0
         if pose_rate_known:
             for b in range(3):
-                v += phys_i[P_J + 3 * a + b] * phys_i[P_THD + b]
+                v += phys_i[P_MJ + 3 * a + b] * phys_i[P_MTHD + b]
         else:
             v = r[REF_POSE_RATE + a]  # J unknown (singular state): the reference's rate, error 0
         obs_i[OB_POSE_RATE_ERROR + a] = (v - r[REF_POSE_RATE + a]) / POSE_RATE_ERROR_SCALE
-    x, y, phi = phys_i[P_POSE], phys_i[P_POSE + 1], phys_i[P_POSE + 2]
-    ex = x - r[REF_POSE]
-    ey = y - r[REF_POSE + 1]
-    eo = wrap(phi - r[REF_POSE + 2])
+    # true errors (reward, info, termination)
+    ex = phys_i[P_POSE] - r[REF_POSE]
+    ey = phys_i[P_POSE + 1] - r[REF_POSE + 1]
     out_i[O_POSITION_ERROR] = math.sqrt(ex * ex + ey * ey)
-    out_i[O_ORIENTATION_ERROR] = eo
+    out_i[O_ORIENTATION_ERROR] = wrap(phys_i[P_POSE + 2] - r[REF_POSE + 2])
     for j in range(3):
         out_i[O_POSE + j] = phys_i[P_POSE + j]
         out_i[O_POSE_D + j] = r[REF_POSE + j]
+        out_i[O_JOINT_ERROR + j] = wrap(r[REF_THETA + j] - phys_i[P_TH + j])
+    # measured errors (the observation)
+    ex = phys_i[P_MPOSE] - r[REF_POSE]
+    ey = phys_i[P_MPOSE + 1] - r[REF_POSE + 1]
+    eo = wrap(phys_i[P_MPOSE + 2] - r[REF_POSE + 2])
     for j in range(3):
-        je = wrap(r[REF_THETA + j] - phys_i[P_TH + j])
-        out_i[O_JOINT_ERROR + j] = je
+        je = wrap(r[REF_THETA + j] - phys_i[P_MTH + j])
+        out_i[O_MEASURED_JOINT_ERROR + j] = je
         obs_i[OB_JOINT_ERROR + j] = je / JOINT_ERROR_SCALE
         obs_i[OB_JOINT_RATE_ERROR + j] = (
-            r[REF_THETA_DOT + j] - phys_i[P_THD + j]
+            r[REF_THETA_DOT + j] - phys_i[P_MTHD + j]
         ) / JOINT_RATE_ERROR_SCALE
         obs_i[OB_REF_JOINT_RATE + j] = r[REF_THETA_DOT + j] / JOINT_RATE_SCALE
-        obs_i[OB_ACCELERATION + j] = phys_i[P_THDD + j] / ACCELERATION_SCALE
-        obs_i[OB_TORQUE + j] = phys_i[P_TAU + j] / TORQUE_SCALE
+        obs_i[OB_ACCELERATION + j] = phys_i[P_MTHDD + j] / ACCELERATION_SCALE
+        obs_i[OB_TORQUE + j] = phys_i[P_MTAU + j] / TORQUE_SCALE
     obs_i[OB_POSITION_ERROR] = ex / POSITION_ERROR_SCALE
     obs_i[OB_POSITION_ERROR + 1] = ey / POSITION_ERROR_SCALE
     obs_i[OB_ORIENTATION_ERROR] = eo / ORIENTATION_ERROR_SCALE
@@ -270,17 +311,77 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
 
 
 @njit(**_JIT)
-def _measure_block(pk, phys, istate, dist, idx, n, W, with_j):
-    """Step 2 for the robots in the lanes: theta_ddot under the previous control torque
-    plus the disturbance at their step, at their committed state, into ``phys`` (and J if
-    ``with_j``). The status of each lane is left in W's R_AST row."""
+def scratch():
+    """Per-thread work arrays of the signal chain (allocated once per block range):
+    sense in / out (12,), FK theta / guess / pose (3,), geometry s, r, u (3, 2), A (3, 3),
+    Bd, b, x (3,), command and applied torque (3,)."""
+    return (np.zeros(12), np.zeros(12), np.zeros(3), np.zeros(3), np.zeros(3),
+            np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 3)),
+            np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))  # fmt: skip
+
+
+@njit(**_JIT)
+def _sense_one(pk, cfg, sst, phys_i, W, r, sc, with_j):
+    """Step 2 of ``realism`` for robot lane r: the sensors (:func:`rrr3_gym._sensing.sense`)
+    on the true theta, theta_dot (W), theta_ddot and the torque applied over the last step
+    (``phys_i``), into ``P_M*``; then the pose the controllers know, FK of the measured
+    theta on the nominal geometry ``pk`` warm-started from the last measured pose, and
+    (``with_j``) J = A^-1 diag(Bd) there. Returns the FK status."""
+    x, meas, th, guess, pose, s = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
+    rr, u, A, Bd, b, col = sc[6], sc[7], sc[8], sc[9], sc[10], sc[11]
     L = LANES
+    for j in range(3):
+        x[j] = W[(R_TH + j) * L + r]
+        x[3 + j] = W[(R_THD + j) * L + r]
+        x[6 + j] = phys_i[P_THDD + j]
+        x[9 + j] = phys_i[P_TAU + j]
+    sense(cfg, sst, x, meas)
+    for j in range(3):
+        phys_i[P_MTH + j] = meas[j]
+        phys_i[P_MTHD + j] = meas[3 + j]
+        phys_i[P_MTHDD + j] = meas[6 + j]
+        phys_i[P_MTAU + j] = meas[9 + j]
+        th[j] = meas[j]
+        guess[j] = phys_i[P_MPOSE + j]
+    code = fk_newton(pk, th, guess, pose, FK_MAX_JUMP)
+    if code != STATUS_OK:
+        return code
+    for j in range(3):
+        phys_i[P_MPOSE + j] = pose[j]
+    if with_j:
+        geometry(pk, th, pose, s, rr, u)
+        jacobian_parts(rr, s, u, A, Bd)
+        for c in range(3):
+            for q in range(3):
+                b[q] = Bd[q] if q == c else 0.0
+            if solve3(A, b, col) == 0.0:
+                return STATUS_SINGULAR  # the measured configuration has no J
+            for q in range(3):
+                phys_i[P_MJ + 3 * q + c] = col[q]
+    return STATUS_OK
+
+
+@njit(**_JIT)
+def _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, with_j, scfg, sst, sc):
+    """Step 2 for the robots in the lanes: theta_ddot of the plant under the previous
+    applied torque plus the disturbance at their step, at their committed state, into
+    ``phys`` (and J if ``with_j``), then what the controllers see (``P_M*``: the sensors of
+    ``scfg`` / ``sst``, or copies with ``ecfg[E_REAL] = 0``). The status of each lane is
+    left in W's R_AST row."""
+    L = LANES
+    plant = int(ecfg[E_PLANT])
     for r in range(n):
         i = idx[r]
         kd = istate[i, I_STEP] - istate[i, I_DIST_START]
         for q in range(3):
             W[(R_ATAU + q) * L + r] = phys[i, P_TAU + q] + dist[i, kd, q]
-    measure_lanes(pk, W, n)
+        if plant & PLANT_EXTRAS:
+            payload_active(W, r, istate[i, I_STEP] * ecfg[E_DT])
+    if plant == 0:
+        measure_lanes(pk, W, n)
+    else:
+        measure_plant_lanes(pk, W, n, plant)
+    real = ecfg[E_REAL] != 0.0
     for r in range(n):
         i = idx[r]
         for q in range(3):
@@ -288,13 +389,27 @@ def _measure_block(pk, phys, istate, dist, idx, n, W, with_j):
         if with_j:
             for q in range(9):
                 phys[i, P_J + q] = W[(R_AJ + q) * L + r]
+        if not real:  # ideal sensors: the controllers see the true signals
+            for q in range(3):
+                phys[i, P_MTH + q] = W[(R_TH + q) * L + r]
+                phys[i, P_MTHD + q] = W[(R_THD + q) * L + r]
+                phys[i, P_MTHDD + q] = phys[i, P_THDD + q]
+                phys[i, P_MTAU + q] = phys[i, P_TAU + q]
+                phys[i, P_MPOSE + q] = W[(R_POSE + q) * L + r]
+            if with_j:
+                for q in range(9):
+                    phys[i, P_MJ + q] = phys[i, P_J + q]
+        elif W[R_AST * L + r] == STATUS_OK:
+            st = _sense_one(pk, scfg[i], sst[i], phys[i], W, r, sc, with_j)
+            if st != STATUS_OK:
+                W[R_AST * L + r] = st
 
 
 @njit(**_JIT)
-def _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W):
+def _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, scfg, sst, sc):
     """Measurement and observation of the robots in the lanes (their state in W and in
     ``phys``); leaves each lane's measurement status in R_AST."""
-    _measure_block(pk, phys, istate, dist, idx, n, W, True)
+    _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, True, scfg, sst, sc)
     for r in range(n):
         i = idx[r]
         observe_one(ecfg, phys[i], ctrl[i], istate[i], ref, dist, i, obs[i], out[i],
@@ -302,30 +417,47 @@ def _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W)
 
 
 @njit(**_JIT)
+def _load_block(pk, ecfg, phys, pk_all, X, idx, n, W):
+    """The robots idx[0:n] into the lanes: their plant's parameters (PLANT_PER_LANE) and
+    extras (PLANT_EXTRAS) first, then the state."""
+    plant = int(ecfg[E_PLANT])
+    if plant & PLANT_PER_LANE:
+        load_params_lanes(pk_all, W, idx, n)
+    if plant & PLANT_EXTRAS:
+        load_extras_lanes(X, W, idx, n)
+    load_plant_lanes(pk, W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
+                     phys[:, P_POSE : P_POSE + 3], idx, n, (plant & PLANT_PER_LANE) != 0)  # fmt: skip
+
+
+@njit(**_JIT)
 def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, rec, idx,
-                 n, W, lane):  # fmt: skip
+                 n, W, lane, pk_all, X, scfg, sst, sc):  # fmt: skip
     """One agent step (the loop of the module docstring) of the robots idx[0:n], all in one
-    block of lanes; returns how many failed. ``lane`` (LANES, 10): per lane the clipped
-    action (0:3), base torque (3:6), command (6:9) and effort (9). Scalars and indices in
-    the loop, no array views (numba reference-counts every view)."""
+    block of lanes; returns how many failed. ``lane`` (LANES, 13): per lane the clipped
+    action (0:3), base torque (3:6), command (6:9), effort (9) and applied torque (10:13).
+    Scalars and indices in the loop, no array views (numba reference-counts every view)."""
     L = LANES
     fs = int(ecfg[E_FS])
     dt = ecfg[E_DT]
     gain = ecfg[E_GAIN]
     s_tau = ecfg[E_S_TAU]
+    plant = int(ecfg[E_PLANT])
+    real = ecfg[E_REAL] != 0.0
+    cmd, applied = sc[12], sc[13]
     ref_len = ref.shape[1]
     record = rec.shape[0] > 0
-    load_lanes(pk, W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
-               phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
+    _load_block(pk, ecfg, phys, pk_all, X, idx, n, W)
     for r in range(n):
         for j in range(3):
             lane[r, j] = min(max(action[idx[r], j], -1.0), 1.0)
         lane[r, 9] = 0.0
+        if plant & PLANT_EXTRAS:  # the loaded payload is on: switch it by the step's time
+            payload_active(W, r, istate[idx[r], I_STEP] * dt)
     for s in range(fs):
         if s > 0:
             # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused.
             # Then stage 1 of RK4 (same state) reuses its M, h and J (warm).
-            _measure_block(pk, phys, istate, dist, idx, n, W, False)
+            _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, False, scfg, sst, sc)
             first_failure(W, n, R_AST)
             if record:
                 _unrecord_failed(rec, s - 1, W, idx, n)
@@ -337,15 +469,16 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
             kd = k - istate[i, I_DIST_START]
             row = 0 if ref.shape[0] == 1 else i
             kr = _ref_index(ecfg, istate[i, I_REF_START], ref_len, k)
-            ex = W[R_POSE * L + r] - ref[row, kr, REF_POSE]
-            ey = W[(R_POSE + 1) * L + r] - ref[row, kr, REF_POSE + 1]
+            # the law sees the measured signals (P_M*), the position error of the measured pose
+            ex = phys[i, P_MPOSE] - ref[row, kr, REF_POSE]
+            ey = phys[i, P_MPOSE + 1] - ref[row, kr, REF_POSE + 1]
             b0, b1, b2, st = call_law(
                 law, ccfg, ctrl, i, k * dt,
-                (W[R_TH * L + r], W[(R_TH + 1) * L + r], W[(R_TH + 2) * L + r]),
-                (W[R_THD * L + r], W[(R_THD + 1) * L + r], W[(R_THD + 2) * L + r]),
-                (phys[i, P_THDD], phys[i, P_THDD + 1], phys[i, P_THDD + 2]),
-                (phys[i, P_TAU], phys[i, P_TAU + 1], phys[i, P_TAU + 2]),
-                (W[R_POSE * L + r], W[(R_POSE + 1) * L + r], W[(R_POSE + 2) * L + r]),
+                (phys[i, P_MTH], phys[i, P_MTH + 1], phys[i, P_MTH + 2]),
+                (phys[i, P_MTHD], phys[i, P_MTHD + 1], phys[i, P_MTHD + 2]),
+                (phys[i, P_MTHDD], phys[i, P_MTHDD + 1], phys[i, P_MTHDD + 2]),
+                (phys[i, P_MTAU], phys[i, P_MTAU + 1], phys[i, P_MTAU + 2]),
+                (phys[i, P_MPOSE], phys[i, P_MPOSE + 1], phys[i, P_MPOSE + 2]),
                 (ref[row, kr, REF_THETA], ref[row, kr, REF_THETA + 1], ref[row, kr, REF_THETA + 2]),
                 (ref[row, kr, REF_THETA_DOT], ref[row, kr, REF_THETA_DOT + 1],
                  ref[row, kr, REF_THETA_DOT + 2]),
@@ -358,22 +491,34 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
                 continue
             lane[r, 3], lane[r, 4], lane[r, 5] = b0, b1, b2
             for j in range(3):
-                c = lane[r, 3 + j] + gain * lane[r, j]
-                lane[r, 6 + j] = c
-                W[(R_TAU + j) * L + r] = c + dist[i, kd, j]
+                lane[r, 6 + j] = lane[r, 3 + j] + gain * lane[r, j]
+            if real:  # command latency, torque limit, motor lag
+                for j in range(3):
+                    cmd[j] = lane[r, 6 + j]
+                actuate(scfg[i], sst[i], cmd, applied)
+                for j in range(3):
+                    lane[r, 10 + j] = applied[j]
+            else:
+                for j in range(3):
+                    lane[r, 10 + j] = lane[r, 6 + j]
+            for j in range(3):
+                W[(R_TAU + j) * L + r] = lane[r, 10 + j] + dist[i, kd, j]
             if record:
                 _record_sample(
                     rec, s, i, k, W, r, phys, dist, kd, lane, math.sqrt(ex * ex + ey * ey)
                 )
-        rk4_lanes(pk, W, n, dt, s > 0)
+        if plant == 0:
+            rk4_lanes(pk, W, n, dt, s > 0)
+        else:
+            rk4_plant_lanes(pk, W, n, dt, s > 0, plant)
         for r in range(n):
             if W[R_ST * L + r] != STATUS_OK:
                 continue
             i = idx[r]
-            c0, c1, c2 = lane[r, 6], lane[r, 7], lane[r, 8]
+            c0, c1, c2 = lane[r, 10], lane[r, 11], lane[r, 12]
             lane[r, 9] += ((c0 / s_tau) ** 2 + (c1 / s_tau) ** 2 + (c2 / s_tau) ** 2) / 3.0
             for j in range(3):
-                phys[i, P_TAU + j] = lane[r, 6 + j]
+                phys[i, P_TAU + j] = lane[r, 10 + j]
                 out[i, O_BASE_TORQUE + j] = lane[r, 3 + j]
             istate[i, I_STEP] += 1
             if record:
@@ -382,7 +527,7 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
                 _record_next(rec, s, i, W, r, ref, row, kr)
     store_lanes(W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
                 phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
-    _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W)
+    _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, scfg, sst, sc)
     first_failure(W, n, R_AST)  # a failed end-of-frame measurement fails the step too
     if record:
         _unrecord_failed(rec, fs - 1, W, idx, n)
@@ -418,7 +563,7 @@ def _record_sample(rec, s, i, k, W, r, phys, dist, kd, lane, position_error):
         rec[s, i, REC_POSE + j] = W[(R_POSE + j) * L + r]
         rec[s, i, REC_THETA_DDOT + j] = phys[i, P_THDD + j]
         rec[s, i, REC_DISTURBANCE + j] = dist[i, kd, j]
-        rec[s, i, REC_TORQUE + j] = lane[r, 6 + j]
+        rec[s, i, REC_TORQUE + j] = lane[r, 10 + j]
         rec[s, i, REC_BASE_TORQUE + j] = lane[r, 3 + j]
     rec[s, i, REC_POSITION_ERROR] = position_error
     rec[s, i, REC_PRE_OK] = 1.0
@@ -485,40 +630,45 @@ def _refill_flags(ecfg, istate, ref, dist, flags, due):
 
 @njit(**_JIT)
 def _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, rec, lo,
-                 hi):  # fmt: skip
+                 hi, pk_all, X, scfg, sst):  # fmt: skip
     """:func:`_frame_block` for the running robots among lo..hi-1, LANES at a time; returns
     the number of robots that failed."""
     W = np.zeros(LANES_WS_SIZE)
-    lane = np.zeros((LANES, 10))
+    lane = np.zeros((LANES, 13))
+    sc = scratch()
     idx = np.zeros(LANES, dtype=np.int64)
     live = istate[:, I_STATUS] == STATUS_OK
     failed = 0
     i, n = next_block(live, lo, hi, idx)
     while n > 0:
         failed += _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                               out, rec, idx, n, W, lane)  # fmt: skip
+                               out, rec, idx, n, W, lane, pk_all, X, scfg, sst, sc)  # fmt: skip
         i, n = next_block(live, i, hi, idx)
     return failed
 
 
 @njit(**_JIT)
 def frame_batch(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, rec, flags,
-                due):  # fmt: skip
+                due, pk_all, X, scfg, sst):  # fmt: skip
     """One agent step for every robot whose status is OK (others are skipped). Non-finite
-    actions set flags[F_BAD_ACTION] and return before anything is changed."""
+    actions set flags[F_BAD_ACTION] and return before anything is changed. The plant and
+    the signal chain of ``realism`` (used as ``ecfg[E_PLANT]`` / ``ecfg[E_REAL]`` say):
+    ``pk_all`` (N, NPK) each robot's plant parameters, ``X`` (N, NX) its friction and
+    payload, ``scfg`` (N, CONFIG_SIZE) / ``sst`` (N, STATE_SIZE) its sensors' and
+    actuators' configuration and state (:mod:`rrr3_gym._sensing`); (0, .) when unused."""
     for q in range(FLAGS_SIZE):
         flags[q] = 0
     if not _check_actions(action, istate, flags):
         return
     n = phys.shape[0]
     flags[F_FAILED] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                                   out, rec, 0, n)  # fmt: skip
+                                   out, rec, 0, n, pk_all, X, scfg, sst)  # fmt: skip
     _refill_flags(ecfg, istate, ref, dist, flags, due)
 
 
 @njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
 def frame_batch_parallel(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
-                         rec, flags, due, n_chunks):  # fmt: skip
+                         rec, flags, due, pk_all, X, scfg, sst, n_chunks):  # fmt: skip
     """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks of whole
     lane blocks over the numba threads (bitwise the same result per robot: robots are
     independent)."""
@@ -532,22 +682,23 @@ def frame_batch_parallel(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, act
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(n, n_chunks, c)
         failed[c] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                                 out, rec, lo, hi)  # fmt: skip
+                                 out, rec, lo, hi, pk_all, X, scfg, sst)  # fmt: skip
     flags[F_FAILED] = failed.sum()
     _refill_flags(ecfg, istate, ref, dist, flags, due)
 
 
 @njit(**_JIT)
-def observe_batch(pk, ecfg, phys, ctrl, istate, ref, dist, mask, obs, out):
-    """:func:`observe_one` for the robots in ``mask`` (after a reset); the reward entries are
-    zeroed. A robot whose measurement fails gets that status."""
+def observe_batch(pk, ecfg, phys, ctrl, istate, ref, dist, mask, obs, out, pk_all, X, scfg, sst):
+    """:func:`observe_one` for the robots in ``mask`` (after a reset; the arrays of
+    :func:`frame_batch`); the reward entries are zeroed. A robot whose measurement fails
+    gets that status."""
     W = np.zeros(LANES_WS_SIZE)
     idx = np.zeros(LANES, dtype=np.int64)
+    sc = scratch()
     i, n = next_block(mask, 0, phys.shape[0], idx)
     while n > 0:
-        load_lanes(pk, W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
-                   phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
-        _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W)
+        _load_block(pk, ecfg, phys, pk_all, X, idx, n, W)
+        _observe_block(pk, ecfg, phys, ctrl, istate, ref, dist, idx, n, obs, out, W, scfg, sst, sc)
         for r in range(n):
             j = idx[r]
             for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF):

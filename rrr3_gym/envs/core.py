@@ -30,11 +30,13 @@ from controllers import external as _external_law  # noqa: E402  (a Python contr
 from controllers import registry as law_registry
 from controllers import torque as _torque_law  # noqa: E402  (the law of controller=None)
 from rrr3_gym import _kernels as K
+from rrr3_gym import _noise, _sensing
+from rrr3_gym import realism as _realism
 from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.disturbances import harmonic_coefficients, harmonic_torque, make_disturbance
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.simulator import status_reason
 from rrr3_gym.trajectories import make_trajectory
@@ -52,6 +54,7 @@ INFO_FIELDS = (
     ("tracking_error", FK.O_POSITION_ERROR, 1),
     ("orientation_error", FK.O_ORIENTATION_ERROR, 1),
     ("joint_error", FK.O_JOINT_ERROR, 3),
+    ("measured_joint_error", FK.O_MEASURED_JOINT_ERROR, 3),
     ("torque", FK.O_TORQUE, 3),
     ("disturbance", FK.O_DISTURBANCE, 3),
     ("reward_position", FK.O_R_POS, 1),
@@ -173,6 +176,12 @@ class TrackingCore:
         reward=None,
         initial_inertia=None,
         keep_learned_inertia=None,
+        realism="ideal",
+        sensors=None,
+        actuators=None,
+        friction=None,
+        payload=None,
+        randomize=None,
         parallel=None,
         reference_steps=None,
         **law_options,
@@ -262,6 +271,7 @@ class TrackingCore:
         self.disturbance_spec = make_disturbance(disturbance)
         self.trajectory = make_trajectory(trajectory)
         self._pk = self.params.packed()
+        self._setup_realism(realism, sensors, actuators, friction, payload, randomize)
         self._setup_reference(reference_steps)
 
         obj = self.controller_object
@@ -284,6 +294,7 @@ class TrackingCore:
                 rw.position_weight, rw.orientation_weight, rw.effort_weight,
                 rw.position_scale, rw.orientation_scale, rw.torque_scale,
                 self.phase_period, 1.0 if self.periodic_table else 0.0,
+                1.0 if self._real else 0.0, self._plant,
                 self.obs_size - FK.OBS_BASE_SIZE,
                 *(v for _, src, size, scale, _ in observation
                   for q in range(size) for v in (src + q if src >= 0 else -1, scale)),
@@ -318,6 +329,83 @@ class TrackingCore:
         self.ever_reset = np.zeros(n, dtype=bool)
 
     # ------------------------------------------------------------------ construction
+    def _setup_realism(self, realism, sensors, actuators, friction, payload, randomize) -> None:
+        """The resolved :class:`rrr3_gym.realism.Realism` (:func:`rrr3_gym.realism.resolve`;
+        ``realism`` also a dict of its fields, what ``spec.to_json()`` stores), the kernels'
+        switches (``_real``: the signal chain runs; ``_plant``: the plant flags) and the
+        per-robot arrays they read. Everything is validated here, before the first reset."""
+        if isinstance(realism, dict):
+            names = [f.name for f in fields(_realism.Realism)]
+            unknown = sorted(set(realism) - set(names))
+            if unknown:
+                raise InvalidInputError(
+                    f"realism: unknown field(s) {unknown}; expected some of {names}"
+                )
+            realism = _realism.Realism(**realism)
+        rz = _realism.resolve(realism, sensors=sensors, actuators=actuators, friction=friction,
+                              payload=payload, randomize=randomize)  # fmt: skip
+        rz.check_dt(self.dt)
+        _sensing.config_row(rz.sensors, rz.actuators, self.dt)  # latencies: whole, not too long
+        ra = rz.randomize
+        if ra is not None:
+            for name in ("sensor_latency", "actuator_latency"):
+                span = getattr(ra, name)
+                if span is not None and span[1] > _sensing.MAX_LATENCY_STEPS * self.dt * (1 + 1e-9):
+                    raise InvalidParameterError(
+                        f"Randomization.{name} = {span} s reaches beyond "
+                        f"{_sensing.MAX_LATENCY_STEPS} steps of dt = {self.dt} s"
+                    )
+        self.realism = rz
+        n = self.num_envs
+        # the signal chain runs when the controllers cannot see the true signals: sensors,
+        # actuators, or a drawn robot (its link lengths differ from the nominal FK's)
+        self._real = not (rz.sensors.is_ideal and rz.actuators.is_ideal and ra is None)
+        extras = not (rz.friction.is_zero and rz.payload.is_zero) or (
+            ra is not None and ra.payload_mass is not None
+        )
+        self._plant = (K.PLANT_PER_LANE if ra is not None else 0) | (
+            K.PLANT_EXTRAS if extras else 0
+        )
+        self._pk_all = np.zeros((n if ra is not None else 0, K.NPK))
+        self._X = np.zeros((n if extras else 0, K.NX))
+        if extras:
+            self._X[:] = _realism.plant_extras(rz.friction, rz.payload)
+        size = n if self._real else 0
+        self._scfg = np.zeros((size, _sensing.CONFIG_SIZE))
+        self._sst = np.zeros((size, _sensing.STATE_SIZE))
+        # each robot's episode: its plant and its concrete realism (the draw of its reset)
+        self.episode_params: list = [self.params] * n
+        self.episode_realism: list = [rz if ra is None else None] * n
+
+    def _draw_realism(self, rng) -> tuple:
+        """One robot's episode (Python, at reset; nothing is changed here): the plant's
+        RRR3Params and concrete Realism (:meth:`Randomization.draw`, from ``rng`` after the
+        disturbance and the initial IN), its start (theta, pose) on that plant, its plant
+        extras and sensing configuration (the noise key drawn last, :func:`_noise.episode_key`)."""
+        rz = self.realism
+        plant, ep = self.params, rz
+        if rz.randomize is not None:
+            plant, ep = rz.randomize.draw(rng, self.params, rz, self.dt)
+        start = self._start.copy()
+        pk = plant.packed()
+        if plant is not self.params:
+            # the same motor angles assemble the drawn robot at a (slightly) different pose
+            theta0 = start[FK.P_TH : FK.P_TH + 3].copy()
+            guess = start[FK.P_POSE : FK.P_POSE + 3].copy()
+            pose = np.empty(3)
+            code = K.fk_newton(pk, theta0, guess, pose, K.FK_MAX_JUMP)
+            if code != K.STATUS_OK:
+                raise InvalidParameterError(
+                    f"randomize: the drawn robot cannot be assembled at the start angles "
+                    f"{theta0.tolist()} ({status_reason(code)}); narrow link_length_scale"
+                )
+            start[FK.P_POSE : FK.P_POSE + 3] = pose
+        extras = _realism.plant_extras(ep.friction, ep.payload) if self._X.shape[0] else None
+        cfg = None
+        if self._real:
+            cfg = _sensing.config_row(ep.sensors, ep.actuators, self.dt, _noise.episode_key(rng))
+        return plant, ep, pk, start, extras, cfg
+
     def _law_config(self, options: dict):
         """The law's config from its env keywords (``ENV_OPTIONS``; None -> the default);
         a keyword of another law is an error, an unknown one a TypeError."""
@@ -421,6 +509,7 @@ class TrackingCore:
         self._start = np.zeros(FK.PHYS_SIZE)
         self._start[FK.P_TH : FK.P_TH + 3] = theta0
         self._start[FK.P_POSE : FK.P_POSE + 3] = pose
+        self._start[FK.P_MPOSE : FK.P_MPOSE + 3] = pose  # the first guess of the measured FK
         if self.start == "reference":
             self._start[FK.P_THD : FK.P_THD + 3] = r0[FK.REF_THETA_DOT : FK.REF_THETA_DOT + 3]
 
@@ -471,25 +560,35 @@ class TrackingCore:
     def reset(self, mask: np.ndarray, rngs, reset_learning: bool = False) -> None:
         """Start a new episode for the robots in ``mask`` (N,) bool, drawing their random
         choices from ``rngs`` (one numpy Generator per True entry, in order): first the
-        disturbance (``disturbance.sample(rng)``), then a random initial IN."""
+        disturbance (``disturbance.sample(rng)``), then a random initial IN, then (a
+        non-ideal ``realism``) the robot's episode: :meth:`Randomization.draw` if
+        ``randomize`` is on, then the noise key (:meth:`_draw_realism`)."""
         idx = np.flatnonzero(mask)
         # IN restarts from its initial value unless AFCAIL keeps a learned one
         restore = mask & (~self.ever_reset | (not self.keep_learned_inertia) | reset_learning)
+        # every draw first (an error leaves the robots as they were), then the commit
+        draws, episodes = [], {}
         for k, i in enumerate(idx):
             rng = rngs[k]
             d = self.disturbance_spec.sample(rng)
-            self.disturbances[i] = d
-            coefficients = harmonic_coefficients(d)
-            self._is_harmonic[i] = coefficients is not None
-            if coefficients is not None:
-                self._harmonic[i] = coefficients
+            inertia = None
             if self.has_inertia:
                 if isinstance(self._initial_inertia_spec, str):  # "random": a new draw
                     if restore[i]:
                         lo, hi = self.law.module.random_range(self.law_config)
-                        self.initial_inertia[i] = rng.uniform(lo, hi, size=3)
+                        inertia = rng.uniform(lo, hi, size=3)
                 else:
-                    self.initial_inertia[i] = self._initial_inertia_spec
+                    inertia = self._initial_inertia_spec
+            if not self.realism.is_ideal:  # drawn after the scenario's draws: ideal unchanged
+                episodes[i] = self._draw_realism(rng)
+            draws.append((i, d, harmonic_coefficients(d), inertia))
+        for i, d, coefficients, inertia in draws:
+            self.disturbances[i] = d
+            self._is_harmonic[i] = coefficients is not None
+            if coefficients is not None:
+                self._harmonic[i] = coefficients
+            if inertia is not None:
+                self.initial_inertia[i] = inertia
         if self.has_inertia:
             m = self.law.module
             self.ctrl[mask, m.S_IN0 : m.S_IN0 + 3] = self.initial_inertia[mask]
@@ -500,14 +599,29 @@ class TrackingCore:
         if obj is None or self._python:
             law_registry.token_module(self._token).reset(self.ctrl, mask, self.law_config)
         self.phys[idx] = self._start
+        for i, (plant, ep, pk, start, extras, cfg) in episodes.items():
+            self.episode_params[i], self.episode_realism[i] = plant, ep
+            self.phys[i] = start
+            if self._pk_all.shape[0]:
+                self._pk_all[i] = pk
+            if extras is not None:
+                self._X[i] = extras
+            if cfg is not None:
+                self._scfg[i] = cfg
+                _sensing.reset_state(cfg, self._sst[i], start[FK.P_TAU : FK.P_TAU + 3])
         self.istate[idx] = 0
         self.ever_reset[idx] = True
         self._fill_disturbance(idx)
         self._fill_reference(idx)
         FK.observe_batch(
             self._pk, self.ecfg, self.phys, self.ctrl, self.istate, self.ref, self.dist, mask,
-            self.obs, self.out,
+            self.obs, self.out, *self._plant_arrays,
         )  # fmt: skip
+
+    @property
+    def _plant_arrays(self) -> tuple:
+        """The per-robot arrays of the plant and the signal chain (:func:`FK.frame_batch`)."""
+        return self._pk_all, self._X, self._scfg, self._sst
 
     def step(self, action: np.ndarray, active: np.ndarray | None = None) -> int:
         """One agent step of every running robot under ``action`` (N, 3) (clipped to
@@ -535,7 +649,7 @@ class TrackingCore:
             rec[:] = 0.0
         args = (
             self._pk, self._token, ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
-            self.dist, action, self.obs, self.out, rec, self.flags, self._due,
+            self.dist, action, self.obs, self.out, rec, self.flags, self._due, *self._plant_arrays,
         )  # fmt: skip
         if self._adaptive and not self._both_compiled:
             # the probe alternates the two kernels from the second step on: compile (or load
@@ -586,14 +700,15 @@ class TrackingCore:
             )
             r = row[kr] if self.ref.shape[0] == 1 else row[np.arange(n), kr]
             phys = self.phys
-            pose = phys[:, FK.P_POSE : FK.P_POSE + 3]
+            pose = phys[:, FK.P_MPOSE : FK.P_MPOSE + 3]  # what the controller sees
             pe = np.sqrt(np.sum((pose[:, :2] - r[:, FK.REF_POSE : FK.REF_POSE + 2]) ** 2, axis=1))
             one = obj.num_robots is None
             pick = (lambda a: a[0]) if one else (lambda a: a)  # noqa: E731
             tau = obj(
-                pick(k * self.dt), pick(phys[:, FK.P_TH : FK.P_TH + 3]),
-                pick(phys[:, FK.P_THD : FK.P_THD + 3]), pick(phys[:, FK.P_THDD : FK.P_THDD + 3]),
-                pick(phys[:, FK.P_TAU : FK.P_TAU + 3]),
+                pick(k * self.dt), pick(phys[:, FK.P_MTH : FK.P_MTH + 3]),
+                pick(phys[:, FK.P_MTHD : FK.P_MTHD + 3]),
+                pick(phys[:, FK.P_MTHDD : FK.P_MTHDD + 3]),
+                pick(phys[:, FK.P_MTAU : FK.P_MTAU + 3]),
                 pick(r[:, FK.REF_THETA : FK.REF_THETA + 3]),
                 pick(r[:, FK.REF_THETA_DOT : FK.REF_THETA_DOT + 3]),
                 pick(r[:, FK.REF_THETA_DDOT : FK.REF_THETA_DDOT + 3]),
