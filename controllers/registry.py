@@ -277,12 +277,14 @@ _LISTENERS: list = []
 
 
 def unregister(name: str) -> None:
-    """Remove the law ``name`` (and its entry of ``rrr3_gym.TASKS``; the gym id stays)."""
+    """Remove the law ``name`` (and its entries of ``rrr3_gym.TASKS`` and
+    ``REALISTIC_TASKS``; the gym ids stay)."""
     get(name)
     del _LAWS[name]
-    tasks = getattr(sys.modules.get("rrr3_gym"), "TASKS", None)
-    if tasks is not None:
-        tasks.pop(name, None)
+    for table in ("TASKS", "REALISTIC_TASKS"):
+        tasks = getattr(sys.modules.get("rrr3_gym"), table, None)
+        if tasks is not None:
+            tasks.pop(name, None)
 
 
 def on_register(listener) -> None:

@@ -28,3 +28,11 @@ RRR3TrackPID-v0: *residual
 RRR3Track-v0:
   <<: *residual
   vec_env_wrapper: null
+# realistic tasks (rrr3_gym.REALISTIC_TASKS: realism="realistic", randomize=True): the same
+# settings as their ideal ids
+RRR3TrackAFCAILRealistic-v0: *residual
+RRR3TrackAFCRealistic-v0: *residual
+RRR3TrackPIDRealistic-v0: *residual
+RRR3TrackRealistic-v0:
+  <<: *residual
+  vec_env_wrapper: null

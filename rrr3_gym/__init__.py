@@ -40,6 +40,20 @@ id has fixed spaces: a per-base id passes ``task=<base>`` to the env, which then
 controller (``controller=`` may repeat it; another value is an error). ``RRR3Track-v0``
 still takes any ``controller=`` (compatibility; its spaces then follow)."""
 
+REALISTIC_TASKS: dict = {}
+"""Registered gym id of each task's realistic form, generated with :data:`TASKS`:
+``RRR3TrackRealistic-v0`` (torque action) and ``RRR3Track<NAME>Realistic-v0`` per base, each
+the task with ``realism="realistic"`` and ``randomize=True`` (per-episode draws,
+:data:`rrr3_gym.realism.TYPICAL_RANDOMIZATION`) plus :data:`REALISTIC_OPTIONS`."""
+
+REALISTIC_OPTIONS: dict = {
+    # >>> AFC filter: the realistic AFC / AFCAIL ids switch on the low-pass on the measured
+    # acceleration here once it lands in AFCConfig / AFCAILConfig (branch `afcfilt`; field
+    # name decided there), e.g. "afc": {"afc_config": {"<filter field>": <Hz>}} and the same
+    # for "afcail" with "afcail_config". Until then these ids run the unfiltered laws. <<<
+}
+"""Extra ``gym.make`` kwargs of a base's realistic id (base name -> dict of kwargs)."""
+
 REWARD_THRESHOLD = 462.73
 """``spec.reward_threshold`` of every id: the best return of the paper's controllers over
 one default episode (500 steps, seed 0, the paper's disturbance), here AFC's 462.7261
@@ -48,10 +62,11 @@ every mode, so one number serves every id: an agent above it beats every control
 paper. Recomputed by ``tests/test_conformance.py``."""
 
 
-def task_id(controller: str | None) -> str:
+def task_id(controller: str | None, realistic: bool = False) -> str:
     """The gym id of ``controller``'s task: ``RRR3Track<NAME>-v0`` (``RRR3Track-v0`` for
-    None)."""
-    return "RRR3Track-v0" if controller is None else f"RRR3Track{controller.upper()}-v0"
+    None); ``realistic``: ``RRR3Track<NAME>Realistic-v0`` (``RRR3TrackRealistic-v0``)."""
+    name = "" if controller is None else controller.upper()
+    return f"RRR3Track{name}{'Realistic' if realistic else ''}-v0"
 
 
 def task_of(env_id, name: str = "env_id") -> tuple[str | None, dict]:
@@ -77,14 +92,25 @@ def task_of(env_id, name: str = "env_id") -> tuple[str | None, dict]:
 
 
 def _register_task(controller: str | None) -> None:
-    """Register ``controller``'s id (:data:`TASKS`), with its native batched form for
-    ``gym.make_vec``."""
-    from gymnasium.envs.registration import register, registry
+    """Register ``controller``'s ids (:data:`TASKS`, :data:`REALISTIC_TASKS`), each with its
+    native batched form for ``gym.make_vec``."""
+    from gymnasium.envs.registration import registry
 
-    env_id = task_id(controller)
-    TASKS[controller] = env_id
-    if env_id in registry:  # importlib.reload must not warn about re-registration
-        return
+    base = {} if controller is None else {"task": controller}
+    realistic = {**base, "realism": "realistic", "randomize": True,
+                 **REALISTIC_OPTIONS.get(controller, {})}  # fmt: skip
+    for table, env_id, kwargs in (
+        (TASKS, task_id(controller), base),
+        (REALISTIC_TASKS, task_id(controller, realistic=True), realistic),
+    ):
+        table[controller] = env_id
+        if env_id not in registry:  # importlib.reload must not warn about re-registration
+            _register_id(env_id, kwargs)
+
+
+def _register_id(env_id: str, kwargs: dict) -> None:
+    from gymnasium.envs.registration import register
+
     register(
         id=env_id,
         entry_point="rrr3_gym.envs.rrr3_track:RRR3TrackEnv",
@@ -95,7 +121,7 @@ def _register_task(controller: str | None) -> None:
         # ValueError and a gymnasium ResetNeeded) instead of the wrapper's plain ResetNeeded
         order_enforce=False,
         reward_threshold=REWARD_THRESHOLD,
-        kwargs={} if controller is None else {"task": controller},
+        kwargs=kwargs,
     )
 
 

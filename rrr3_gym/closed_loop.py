@@ -100,6 +100,13 @@ def run_closed_loop(
     *,
     start: str = "rest",
     on_failure: str = "raise",
+    realism="ideal",
+    sensors=None,
+    actuators=None,
+    friction=None,
+    payload=None,
+    randomize=None,
+    seed: int | None = None,
 ) -> dict:
     """Simulate ``controller`` tracking ``trajectory`` under ``disturbance`` for
     ``duration`` seconds (module docstring for the loop).
@@ -120,11 +127,21 @@ def run_closed_loop(
         on_failure: ``"raise"`` the PhysicsError of the first failure, or ``"truncate"``:
             stop there, keep the samples so far and describe the failure in
             ``result["failure"]``.
+        realism, sensors, actuators, friction, payload, randomize: the env's options
+            (:mod:`rrr3_gym.realism`; :func:`rrr3_gym.realism.resolve` merges them): the same
+            compiled signal chain and plant as the env, one physics step per sample. The
+            controller sees the measured signals; ``theta``, ``pose`` and the errors below
+            are the true ones.
+        seed: None: every robot draws its random choices (a random disturbance, the
+            realism's draws and noise key) from ``numpy.random.default_rng(0)``; an int:
+            robot i from ``default_rng(seed + i)`` (the generator of an env seeded
+            ``seed + i``, so robot i runs the episode of that env).
 
     Returns:
         dict of arrays over the samples: ``t`` (T,) [s]; ``theta``, ``theta_dot``,
         ``theta_ddot`` (measured), ``theta_d``, ``theta_dot_d``, ``theta_ddot_d``, ``pose``,
-        ``pose_d``, ``tau`` (controller torque [Nm]), ``disturbance`` [Nm], ``joint_error``
+        ``pose_d``, ``tau`` (controller torque [Nm]), ``applied_torque`` (after the actuators:
+        latency, limit, lag; = ``tau`` when ideal) [Nm], ``disturbance`` [Nm], ``joint_error``
         (theta_d - theta [rad]); ``position_error`` [m] and ``orientation_error``
         (phi - phi_d [rad]) of shape (T,) or (T, N); every entry of the controller's
         ``diagnostics()`` (e.g. ``IN``, ``learning``); and ``failure`` (None, or a dict with
@@ -160,9 +177,15 @@ def run_closed_loop(
     core = TrackingCore(
         n, controller=controller, frame_skip=1, dt=dt, disturbance=disturbance,
         trajectory=traj, params=params, start=start, parallel=False, reference_steps=steps,
+        realism=realism, sensors=sensors, actuators=actuators, friction=friction,
+        payload=payload, randomize=randomize,
     )  # fmt: skip
-    # deterministic disturbances draw nothing; a random one draws from a fixed seed
-    core.reset(np.ones(n, dtype=bool), [np.random.default_rng(0) for _ in range(n)])
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
+                             or seed < 0):  # fmt: skip
+        raise InvalidInputError(f"seed must be None or an int >= 0, got {seed!r}")
+    # deterministic disturbances draw nothing; random draws come from fixed seeds
+    seeds = [0] * n if seed is None else [int(seed) + i for i in range(n)]
+    core.reset(np.ones(n, dtype=bool), [np.random.default_rng(s) for s in seeds])
     core.start_recording()
     action = np.zeros((n, 3))
     diag: dict[str, list] = {}
@@ -190,6 +213,7 @@ def run_closed_loop(
         "theta": field(FK.REC_THETA), "theta_dot": field(FK.REC_THETA_DOT),
         "theta_ddot": field(FK.REC_THETA_DDOT), "pose": field(FK.REC_POSE),
         "tau": field(FK.REC_BASE_TORQUE), "disturbance": field(FK.REC_DISTURBANCE),
+        "applied_torque": field(FK.REC_TORQUE),
     }  # fmt: skip
     out.update({key: np.array(values[:count]) for key, values in diag.items()})
     out["t"] = times[:count]

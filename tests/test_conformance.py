@@ -18,7 +18,14 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
 import rrr3_gym
 from controllers import AFCAILConfig, AFCConfig, PIDGains
-from rrr3_gym import REWARD_THRESHOLD, TASKS, InvalidInputError, ResetNeededError, RRR3Params
+from rrr3_gym import (
+    REALISTIC_TASKS,
+    REWARD_THRESHOLD,
+    TASKS,
+    InvalidInputError,
+    ResetNeededError,
+    RRR3Params,
+)
 from rrr3_gym.envs.core import TrackingReward
 from rrr3_gym.envs.rrr3_track import RRR3TrackEnv
 from rrr3_gym.envs.vector import RRR3TrackVectorEnv
@@ -32,6 +39,8 @@ COPIES = {
 # CTC and ADRC add no observation entries of their own
 OBS_SIZE = {"RRR3Track-v0": 23, "RRR3TrackPID-v0": 26, "RRR3TrackAFC-v0": 30,
             "RRR3TrackAFCAIL-v0": 30, "RRR3TrackCTC-v0": 23, "RRR3TrackADRC-v0": 23}  # fmt: skip
+# a realistic id's spaces are its ideal id's
+OBS_SIZE.update({i.replace("-v0", "Realistic-v0"): size for i, size in OBS_SIZE.items()})
 
 
 def _actions(n: int, shape=(3,), seed=0) -> np.ndarray:
@@ -285,7 +294,7 @@ def test_gymnasium_async_vector_env_equals_in_process(method):
 
 
 # ---------------------------------------------------------------- ids
-@pytest.mark.parametrize("env_id", list(TASKS.values()))
+@pytest.mark.parametrize("env_id", [*TASKS.values(), *REALISTIC_TASKS.values()])
 def test_each_id_has_fixed_spaces_a_vector_entry_point_and_passes_the_checkers(env_id, monkeypatch):
     # headless (the CI): human mode is then not declared, so check_env's defaults pass
     monkeypatch.delenv("DISPLAY", raising=False)
@@ -339,8 +348,13 @@ def test_controller_passed_to_a_per_base_id():
 def test_the_ids_follow_the_controller_table():
     from rrr3_gym.envs.core import controllers
 
-    assert set(TASKS) == set(controllers())
+    assert set(TASKS) == set(controllers()) == set(REALISTIC_TASKS)
     assert all(gym.spec(i).kwargs == ({} if b is None else {"task": b}) for b, i in TASKS.items())
+    for b, i in REALISTIC_TASKS.items():
+        kwargs = {**({} if b is None else {"task": b}), "realism": "realistic", "randomize": True}
+        assert gym.spec(i).kwargs == {**kwargs, **rrr3_gym.REALISTIC_OPTIONS.get(b, {})}
+    assert REALISTIC_TASKS["afcail"] == "RRR3TrackAFCAILRealistic-v0"
+    assert REALISTIC_TASKS[None] == "RRR3TrackRealistic-v0"
 
 
 def test_mistyped_keyword_names_the_class_the_user_called():

@@ -121,8 +121,17 @@ class RRR3EnvSpec(EnvSpec):
 
 def _jsonable(value, configs: tuple):
     """``value`` in its JSON-friendly form; ``configs``: the dataclass option types."""
+    from rrr3_gym import realism
+
     if isinstance(value, RRR3Params):
         return value.to_dict()
+    if isinstance(value, realism.Realism):  # the env takes the dict of its parts' dicts back
+        return {
+            k: v if v is None else _json_friendly(v) for k, v in dataclasses.asdict(value).items()
+        }
+    if isinstance(value, (realism.Sensors, realism.Actuators, realism.Friction, realism.Payload,
+                          realism.Randomization)):  # fmt: skip
+        return _json_friendly(dataclasses.asdict(value))
     if isinstance(value, configs):
         return _json_friendly(dataclasses.asdict(value))
     if isinstance(value, np.ndarray):
@@ -317,6 +326,9 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
     | `afc_config` | `None` | | `controllers.AFCConfig` (the constant IN of `"afc"`) |
     | `afcail_config` | `None` | | `controllers.AFCAILConfig` (learning law of `"afcail"`) |
     | `initial_inertia` | `None` | kg m^2 | IN at the start: `None` (from the config), a (3,) array, or `"random"` (`"afcail"`: uniform in `afcail_config.random_range`, drawn from `np_random` at reset) |
+    | `realism` | `"ideal"` | | a preset of `rrr3_gym.realism.PRESETS` (`"ideal"`, `"realistic"`, `"harsh"`) or a `Realism`: sensors, actuators, friction, payload, randomization (Realism) |
+    | `sensors`, `actuators`, `friction`, `payload` | `None` | SI | a `rrr3_gym.realism.Sensors` / `Actuators` / `Friction` / `Payload` (replaces the preset's part) or a dict of some of its fields (overrides them) |
+    | `randomize` | `None` | | per-episode draws at reset: `None` (the preset's), `False` (off), `True` (`realism.TYPICAL_RANDOMIZATION`), a `Randomization` or a dict of its fields |
     | `keep_learned_inertia` | `None` | | learning memory that survives episodes: `True` keeps AFCAIL's learned IN across resets (`reset(options={"reset_learning": True})` forgets it); `None`: `afcail_config.keep_learned_inertia` (False) |
     | `render_mode` | `None` | | `None`, `"rgb_array"` (a frame per agent step, `render_fps` = 1 / dt) or `"human"` (a window showing every k-th step, `render_fps` = 1 / (k dt) ~ `HUMAN_FPS`; `metadata["render_modes"]` lists it only where a display is available) |
 
@@ -338,6 +350,26 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
     >>> obs, info = env.reset(seed=0)
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
     ```
+
+    ## Realism
+
+    With `realism` (or any of its parts) not ideal, every physics step runs the signal
+    chain of `rrr3_gym.realism` inside the compiled loop: the joints are *measured*
+    (encoder quantization and noise, rate noise, accelerometer noise, bias and low-pass,
+    sensing latency; the record of the applied torque AFC feeds back is as old), the
+    controller computes from those measurements only (its pose and position error from the
+    forward kinematics of the measured angles on the nominal robot), the command (base +
+    residual) passes the actuators (command latency, torque limit, motor lag) and the plant
+    integrates the applied torque with its friction and payload. The observation is built
+    from the measured signals (entries 0-11 and 17-22); the reward, `info`'s errors and the
+    termination from the true state; `info["measured_joint_error"]` is
+    wrap(theta_d - measured theta) (equal to `joint_error` when ideal) and `info["torque"]`
+    the applied torque. With `randomize`, each reset draws the robot (masses, inertias, link
+    lengths: the controllers keep the nominal geometry, a calibration error), payload,
+    friction, noise levels, latencies and torque limit from `np_random` after the
+    scenario's draws (`Randomization.draw` documents the order), then the episode's noise
+    key. The noise of a robot is a function of that key and its step only: a vector env's
+    robot i equals a single env seeded `seed + i`, bitwise.
 
     ## Version History
 
