@@ -75,8 +75,8 @@ def test_spaces_and_info_keys(controller):
     assert env.action_space == gym.spaces.Box(-1, 1, (3,), np.float32)
     obs, reward, term, trunc, info = env.step(np.zeros(3))
     keys = {
-        "tracking_error", "orientation_error", "joint_error", "torque", "disturbance", "t",
-        "reward_position", "reward_orientation", "reward_effort", "termination_reason",
+        "tracking_error", "orientation_error", "joint_error", "measured_joint_error", "torque",
+        "disturbance", "t", "reward_position", "reward_orientation", "reward_effort", "termination_reason",
     }  # fmt: skip
     if controller is not None:
         keys.add("base_torque")

@@ -299,6 +299,7 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
     | `tracking_error` | ||(x, y) - (x_d, y_d)|| at the end of the step | m |
     | `orientation_error` | wrap(phi - phi_d) | rad |
     | `joint_error` | (3,) wrap(theta_d - theta) | rad |
+    | `measured_joint_error` | (3,) wrap(theta_d - measured theta): the controllers' view (= `joint_error` with ideal sensors; Realism) | rad |
     | `torque` | (3,) control torque applied in the last physics step | Nm |
     | `disturbance` | (3,) disturbance torque at `t` (in the measured acceleration) | Nm |
     | `base_torque` | (3,) the base controller's part of `torque` (base controllers only) | Nm |
@@ -327,7 +328,10 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
     | `afcail_config` | `None` | | `controllers.AFCAILConfig` (learning law of `"afcail"`) |
     | `initial_inertia` | `None` | kg m^2 | IN at the start: `None` (from the config), a (3,) array, or `"random"` (`"afcail"`: uniform in `afcail_config.random_range`, drawn from `np_random` at reset) |
     | `realism` | `"ideal"` | | a preset of `rrr3_gym.realism.PRESETS` (`"ideal"`, `"realistic"`, `"harsh"`) or a `Realism`: sensors, actuators, friction, payload, randomization (Realism) |
-    | `sensors`, `actuators`, `friction`, `payload` | `None` | SI | a `rrr3_gym.realism.Sensors` / `Actuators` / `Friction` / `Payload` (replaces the preset's part) or a dict of some of its fields (overrides them) |
+    | `sensors` | `None` | SI | a `rrr3_gym.realism.Sensors` (replaces the preset's sensors) or a dict of some of its fields (overrides them): encoder, rate and accelerometer noise, bias, bandwidth, latency |
+    | `actuators` | `None` | SI | a `realism.Actuators` or a dict of its fields: torque limit, motor lag, command latency |
+    | `friction` | `None` | SI | a `realism.Friction` or a dict of its fields: viscous and smooth Coulomb friction at the motors and passive joints |
+    | `payload` | `None` | SI | a `realism.Payload` or a dict of its fields: mass, inertia, offset on the platform, pick-up time |
     | `randomize` | `None` | | per-episode draws at reset: `None` (the preset's), `False` (off), `True` (`realism.TYPICAL_RANDOMIZATION`), a `Randomization` or a dict of its fields |
     | `keep_learned_inertia` | `None` | | learning memory that survives episodes: `True` keeps AFCAIL's learned IN across resets (`reset(options={"reset_learning": True})` forgets it); `None`: `afcail_config.keep_learned_inertia` (False) |
     | `render_mode` | `None` | | `None`, `"rgb_array"` (a frame per agent step, `render_fps` = 1 / dt) or `"human"` (a window showing every k-th step, `render_fps` = 1 / (k dt) ~ `HUMAN_FPS`; `metadata["render_modes"]` lists it only where a display is available) |
