@@ -423,12 +423,16 @@ def load_runs(runs) -> dict:
     return out
 
 
-def policy_entries(learned: dict | None = None) -> dict[str, tuple[object, dict]]:
+def policy_entries(
+    learned: dict | None = None, task: dict | None = None
+) -> dict[str, tuple[object, dict]]:
     """``{name: (policy, env_kwargs without the disturbance)}``: the paper's controllers
     (:func:`baselines`, zero residual on the built-in base) and the ``learned`` policies
-    ``{name: policy with .env_kwargs}`` (e.g. :func:`agents.load_policy` results)."""
+    ``{name: policy with .env_kwargs}`` (e.g. :func:`agents.load_policy` results).
+    ``task``: the scenario options the baselines run under besides their controller (e.g.
+    ``{"realism": "realistic", "randomize": True}`` of a realistic id; None: none)."""
     entries: dict[str, tuple[object, dict]] = {
-        c: (ZeroResidualPolicy(), {"controller": c}) for c in baselines()
+        c: (ZeroResidualPolicy(), {"controller": c, **(task or {})}) for c in baselines()
     }
     for name, policy in (learned or {}).items():
         kwargs = {k: v for k, v in policy.env_kwargs.items() if k != "disturbance"}
@@ -449,14 +453,15 @@ def compare(entries: dict, disturbance, n_episodes: int = 10, seed: int = 0):
 
 
 def run_comparison(learned: dict, *, disturbance="paper", held_out=(), n_episodes: int = 10,
-                   seed: int = 1000, reference: str | None = None):  # fmt: skip
+                   seed: int = 1000, reference: str | None = None, task: dict | None = None):  # fmt: skip
     """comparison.json's content: the :func:`compare` table of the paper's controllers and
     the ``learned`` policies under ``disturbance`` (top-level keys ``pid``, ``afc``,
     ``afcail``, and the learned names), ``held_out`` ``{name: table}`` for each held-out
     disturbance, and ``meta``. ``reference`` names the learned policy whose RMS position
     error and peak torque are compared with AFCAIL's in ``meta``. Returns
-    ``(comparison, traces)`` (traces of the main table's first episodes)."""
-    entries = policy_entries(learned)
+    ``(comparison, traces)`` (traces of the main table's first episodes). ``task``: the
+    baselines' scenario options (:func:`policy_entries`)."""
+    entries = policy_entries(learned, task)
     table, traces = compare(entries, disturbance, n_episodes, seed)
     held = {d: compare(entries, d, n_episodes, seed)[0] for d in held_out}
     meta: dict = {

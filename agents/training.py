@@ -745,7 +745,10 @@ def main(args: Args, callbacks=()) -> dict:
         n_episodes=args.eval_episodes,
         seed=args.eval_seed,
         reference=name,
-    )
+        # the baselines run the trained task's scenario (a realistic id's realism), not v0's
+        task={k: v for k, v in env_kwargs.items()
+              if k not in ("controller", "residual_scale", "action_scale", "disturbance")},
+    )  # fmt: skip
     comparison["meta"].update(
         trained=name,
         total_timesteps=int(model.num_timesteps),

@@ -15,7 +15,9 @@ one run, not numbers across runs):
   ``frame_skip`` = 10 physics steps per env step; target >= 1x Reacher-v5), the same with
   a Python controller object as its base (``controller=<object>``, called at every physics
   step: the Python-speed path of the controller contract), and the native
-  vector env at N = 1, 16, 256, 1024 (target >= 10x Reacher-v5 at 1024), and at N = 256 on
+  vector env at N = 1, 16, 256, 1024 (target >= 10x Reacher-v5 at 1024; at 1024 also with
+  ``realism="realistic", randomize=True`` interleaved with the ideal env, target >= 0.8x
+  of it), and at N = 256 on
   one core (the cost per robot and env step without threads);
 - PPO end to end: env-steps/s of SB3 PPO training on RRR3Track (native batch through
   ``agents.sb3_vec_env``) and on Pendulum-v1 (``DummyVecEnv``), same PPO settings, run in
@@ -382,6 +384,20 @@ def main(argv=None) -> None:
         )
         if n == 1024:
             print(f"{'':<52s} {r / reacher:>12.2f} x Reacher-v5     target >= 10")
+    # realism (issue 11): the same N = 1024 AFCAIL env with realism="realistic" (signal chain,
+    # friction, per-robot drawn plant), timed interleaved with the ideal one (A/B in turns)
+    steps = max(5, int(20000 * scale) // 1024)
+    pairs = [
+        (vector_env_rate(1024, steps, controller="afcail"),
+         vector_env_rate(1024, steps, controller="afcail", realism="realistic", randomize=True))
+        for _ in range(reps)
+    ]  # fmt: skip
+    ideal = statistics.median(a for a, _ in pairs)
+    real = statistics.median(b for _, b in pairs)
+    rates["RRR3Track-v0 native vector env N=1024, realistic"] = real
+    print(f"{'  the same, realism=realistic, randomize=True':<52s} {real:>12,.0f} env-steps/s "
+          f"(ideal in the same turns: {ideal:,.0f})")  # fmt: skip
+    print(f"{'':<52s} {real / ideal:>12.2f} x the ideal env      target >= 0.8")
     r = row(
         "native vector env N=256, one core (parallel=False)",
         lambda: vector_env_rate(256, max(5, int(20000 * scale) // 256), controller="afcail",
