@@ -16,6 +16,11 @@ from Python at each step). One sample per physics step ``dt`` (the paper's 1 ms 
    theta_dot_d, theta_ddot_d, position_error=...)``;
 4. RK4 step with ``tau_k + d(t_k)`` held over ``[t_k, t_k + dt]`` (zero-order hold of both).
 
+With ``realism`` / ``sensors=`` / ``actuators=`` / ``friction=`` / ``payload=`` /
+``randomize=`` the controller of step 3 sees the measured signals and its torque passes the
+actuators before step 4, on the robot's plant: the env's signal chain, the same kernel
+(:mod:`rrr3_gym.envs._frame_kernel`).
+
 The joint reference comes from the Cartesian trajectory analytically
 (:func:`joint_reference`): ``theta_d`` by inverse kinematics (Eqs. A.1-A.8, unwrapped along time), and the rates
 by differentiating each leg's loop closure ``|C_i - B_i|^2 = l2^2`` once and twice (equal to

@@ -79,7 +79,7 @@ def test_vector_env_equals_single_envs_bitwise_under_every_preset(preset):
 
 
 # ---------------------------------------------------------------- actuators
-@pytest.mark.parametrize("base", [None, *rrr3_gym.TASKS.keys() - {None}])
+@pytest.mark.parametrize("base", [None, *sorted(rrr3_gym.TASKS.keys() - {None})])
 def test_applied_torque_never_exceeds_the_limit(base):
     limit = 25.0
     kw = {} if base is None else {"residual_scale": 40.0}

@@ -13,7 +13,12 @@ controller, RK4) per robot. Around that call, in numpy:
 - each robot's disturbance (sampled at its reset) is evaluated ahead in chunks of
   :data:`CHUNK_FRAMES` frames, vectorized over time (and over robots for harmonic ones).
   A callable disturbance is therefore called ahead of the simulation: it must be a pure
-  function of ``t``.
+  function of ``t``;
+- ``realism`` (:mod:`rrr3_gym.realism`): resolved and validated at construction; at each
+  reset a robot's episode (its drawn plant, friction and payload, its sensors' and
+  actuators' configuration and noise key) goes into per-robot rows the kernel reads
+  (``_pk_all``, ``_X``, ``_scfg``, ``_sst``); ideal, they are empty and the kernel runs the
+  ideal loop bitwise.
 """
 
 from __future__ import annotations
