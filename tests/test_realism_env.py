@@ -321,3 +321,20 @@ def test_run_closed_loop_equals_the_env_rollout_of_the_same_base(preset):
     np.testing.assert_array_equal(r["applied_torque"][:-1], np.array(applied))
     np.testing.assert_array_equal(r["tau"][:-1], np.array(base))
     assert np.max(np.abs(r["applied_torque"] - r["tau"])) > 0  # the actuators acted
+
+
+def test_copies_of_a_realistic_env_continue_bitwise():
+    """The episode's draws, noise key and sensor / actuator rings travel with a copy."""
+    import copy
+    import pickle
+
+    env = gym.make(REALISTIC_TASKS["afcail"])
+    env.reset(seed=3)
+    for _ in range(5):
+        env.step(np.full(3, 0.1))
+    copies = [copy.deepcopy(env), pickle.loads(pickle.dumps(env))]
+    for k in range(5):
+        a = np.full(3, 0.05 * k)
+        obs = env.step(a)[0]
+        for other in copies:
+            np.testing.assert_array_equal(other.step(a)[0], obs)
