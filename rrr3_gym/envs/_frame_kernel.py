@@ -320,7 +320,7 @@ def scratch():
             np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _sense_one(pk, cfg, sst, phys_i, W, r, sc, with_j):
     """Step 2 of ``realism`` for robot lane r: the sensors (:func:`rrr3_gym._sensing.sense`)
     on the true theta, theta_dot (W), theta_ddot and the torque applied over the last step
