@@ -47,10 +47,9 @@ the task with ``realism="realistic"`` and ``randomize=True`` (per-episode draws,
 :data:`rrr3_gym.realism.TYPICAL_RANDOMIZATION`) plus :data:`REALISTIC_OPTIONS`."""
 
 REALISTIC_OPTIONS: dict = {
-    # >>> AFC filter: the realistic AFC / AFCAIL ids switch on the low-pass on the measured
-    # acceleration here once it lands in AFCConfig / AFCAILConfig (branch `afcfilt`; field
-    # name decided there), e.g. "afc": {"afc_config": {"<filter field>": <Hz>}} and the same
-    # for "afcail" with "afcail_config". Until then these ids run the unfiltered laws. <<<
+    # Empty by decision: the realistic preset's accelerometer already low-passes at 200 Hz
+    # (realism.PRESETS), so AFC / AFCAIL run there without their own filter
+    # (AFCConfig.accel_cutoff); a user adds it with afc_config={"accel_cutoff": f}.
 }
 """Extra ``gym.make`` kwargs of a base's realistic id (base name -> dict of kwargs)."""
 

@@ -162,3 +162,16 @@ def test_cutoff_above_nyquist_of_the_step_is_refused():
                 obj(4e-3, Z, Z, Z, Z, Z, Z, Z, position_error=0.0)
             np.testing.assert_array_equal(obj._state, state)
             obj(1e-3, Z, Z, Z, Z, Z, Z, Z, position_error=0.0)  # the same robot at 1 ms: fine
+
+
+@pytest.mark.parametrize("env_id, key", [("RRR3TrackAFC-v0", "afc_config"),
+                                         ("RRR3TrackAFCAIL-v0", "afcail_config")])  # fmt: skip
+def test_env_and_closed_loop_refuse_a_cutoff_above_nyquist_of_their_step(env_id, key):
+    """The env's laws run at its physics step: dt = 4 ms puts Nyquist at 125 Hz, so 200 Hz
+    is refused when the env (or run_closed_loop) is made, 100 Hz is accepted."""
+    gym.make(env_id, dt=4e-3, frame_skip=1, **{key: {"accel_cutoff": 100.0}}).reset(seed=0)
+    with pytest.raises(InvalidParameterError, match="accel_cutoff.*Nyquist.*125 Hz"):
+        gym.make(env_id, dt=4e-3, frame_skip=1, **{key: {"accel_cutoff": 200.0}})
+    law = _objects(200.0)[0 if key == "afc_config" else 1]
+    with pytest.raises(InvalidParameterError, match="accel_cutoff.*Nyquist.*125 Hz"):
+        run_closed_loop(None, law, duration=0.02, dt=4e-3)

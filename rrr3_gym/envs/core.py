@@ -310,6 +310,11 @@ class TrackingCore:
             self.ccfg = self.law.pack(self.law_config, self.params)
         else:
             self.ccfg = obj._cfg if compiled_object else law_module.pack()
+        # the law's configuration against the step it runs at (every physics step), e.g. AFC's
+        # acceleration filter cut-off at most Nyquist: checked before any state exists
+        check_step = getattr(law_module, "check_step", None)
+        if check_step is not None:
+            check_step(self.law_config if self.law is not None else obj._config, self.dt)
 
         self.phys = np.zeros((n, FK.PHYS_SIZE))
         # a compiled object's state is shared: its diagnostics() follow the run
