@@ -80,6 +80,7 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 
+from rrr3_gym._validate import check_int, is_real
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
@@ -162,7 +163,7 @@ def _coerce(key: str, hint, value, where: str):
                 number = float(value)
             except ValueError:
                 raise bad from None
-        if isinstance(number, (bool, np.bool_)) or not isinstance(number, (int, float, np.number)):
+        if not is_real(number):
             raise bad
         if hint is float:
             return float(number)
@@ -322,9 +323,7 @@ def _positive_int(raw: dict, key: str, default, minimum: int = 1):
     value = raw.get(key, default)
     if value is None and default is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise InvalidInputError(f"sweep config: {key!r} must be an int >= {minimum}, got {value!r}")  # fmt: skip
-    return value
+    return check_int(f"sweep config: {key!r}", value, minimum)
 
 
 def _space_domain(key: str, hint, spec):
@@ -432,7 +431,7 @@ def load_config(path: str | Path, *, storage_path: str | None = None,
             asha = {"grace_period": 1, "reduction_factor": 2, "max_t": budget, **asha}
             for key in ASHA_KEYS:
                 value = asha[key]
-                if isinstance(value, bool) or not isinstance(value, (int, float)) or value <= (1 if key == "reduction_factor" else 0):  # fmt: skip
+                if not is_real(value) or value <= (1 if key == "reduction_factor" else 0):
                     raise InvalidInputError(f"sweep config search.asha: {key!r} must be a number > {1 if key == 'reduction_factor' else 0}, got {value!r}")  # fmt: skip
             if asha["grace_period"] > asha["max_t"]:
                 raise InvalidInputError(f"sweep config search.asha: grace_period {asha['grace_period']} exceeds max_t {asha['max_t']}")  # fmt: skip

@@ -48,6 +48,7 @@ from agents.evaluation import HELD_OUT_SET
 from agents.policy import ALGOS, RUN_FILES, startup_gate
 from agents.sb3_vec_env import make_sb3_vec_env
 from rrr3_gym._cli import parse_args, write_json
+from rrr3_gym._validate import is_int
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
@@ -292,7 +293,7 @@ def check_args(args: Args) -> None:
         value = getattr(args, name)
         if value is None and name in optional:
             continue
-        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        if not is_int(value) or value < 1:
             raise InvalidInputError(
                 f"--{name.replace('_', '-')} must be a positive int, got {value!r}"
             )

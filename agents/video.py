@@ -22,12 +22,12 @@ frames is a tenth of that.
 from __future__ import annotations
 
 import math
-import numbers
 from pathlib import Path
 
 import numpy as np
 
 from agents.headroom import ACTION_KEYS, task_kwargs
+from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = ["record_comparison", "LABEL_HEIGHT", "FORMATS"]
@@ -63,7 +63,7 @@ def _labelled(frame: np.ndarray, title: str, line: str, fonts) -> np.ndarray:
 def _positive_int(name: str, value, allow_none: bool = False) -> int | None:
     if value is None and allow_none:
         return None
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+    if not is_int(value) or value < 1:
         kind = "a positive int or None" if allow_none else "a positive int"
         raise InvalidInputError(f"{name} must be {kind}, got {value!r}")
     return int(value)
@@ -99,11 +99,9 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run="agents/pr
         raise InvalidInputError(f"out must end in one of {list(FORMATS)}, got {str(out)!r}")
     every = _positive_int("every", every)
     steps = _positive_int("steps", steps, allow_none=True)
-    if isinstance(scale, bool) or not isinstance(scale, numbers.Real) or not 0 < scale <= 1:
+    if not is_real(scale) or not 0 < scale <= 1:
         raise InvalidInputError(f"scale must be a number in (0, 1], got {scale!r}")
-    if fps is not None and (
-        isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not 0 < fps <= 100
-    ):
+    if fps is not None and (not is_real(fps) or not 0 < fps <= 100):
         raise InvalidInputError(f"fps must be None or a number in (0, 100], got {fps!r}")
     base, _ = task_kwargs(env_id)
     if base is None:

@@ -73,7 +73,7 @@ from controllers.afc import InertiaController, afc_torque
 from controllers.pid import PIDGains, pid_terms
 from rrr3_gym._kernels import STATUS_DIVERGED, STATUS_OK
 from rrr3_gym._layout import offsets
-from rrr3_gym._validate import check_seed
+from rrr3_gym._validate import check_bool, check_seed
 from rrr3_gym.envs._control_kernels import JIT
 from rrr3_gym.errors import InvalidParameterError
 
@@ -140,10 +140,7 @@ class AFCAILConfig:
         check_choice("goal_measure", self.goal_measure, GOAL_MEASURES)
         check_choice("goal_statistic", self.goal_statistic, GOAL_STATISTICS)
         for name in ("descent", "keep_learned_inertia"):
-            if not isinstance(getattr(self, name), bool):
-                raise InvalidParameterError(
-                    f"{name} must be True or False, got {getattr(self, name)!r}"
-                )
+            check_bool(name, getattr(self, name), error=InvalidParameterError)
         if self.inertia_bounds is not None:
             object.__setattr__(
                 self, "inertia_bounds", _range("inertia_bounds", self.inertia_bounds)

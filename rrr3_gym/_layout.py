@@ -13,6 +13,8 @@ observation slices).
 
 from __future__ import annotations
 
+from rrr3_gym._validate import is_int
+
 __all__ = ["offsets", "fields"]
 
 
@@ -20,7 +22,7 @@ def fields(**sizes: int) -> tuple[tuple[str, int, int], ...]:
     """``(name, start, size)`` of each field laid end to end, in keyword order."""
     rows, start = [], 0
     for name, size in sizes.items():
-        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+        if not is_int(size) or size < 1:
             raise ValueError(f"field {name!r} must have a positive int size, got {size!r}")
         rows.append((name, start, size))
         start += size

@@ -23,6 +23,7 @@ import numpy as np
 from numba import njit, uint64
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from rrr3_gym._validate import is_int
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = ["KEY_LIMIT", "episode_key", "splitmix64", "uniform", "normal", "normals"]
@@ -77,11 +78,7 @@ def normals(key: int, stream: int, n: int, step0: int = 0) -> np.ndarray:
 
 
 def _check_key(key) -> int:
-    if (
-        isinstance(key, bool)
-        or not isinstance(key, (int, np.integer))
-        or not (0 <= key < KEY_LIMIT)
-    ):
+    if not is_int(key) or not (0 <= key < KEY_LIMIT):
         raise InvalidInputError(f"key must be an int in [0, 2^53), got {key!r}")
     return int(key)
 

@@ -8,10 +8,12 @@ import numbers
 import numpy as np
 
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
-from rrr3_gym.params import RRR3Params
 
 
-def check_params(p) -> RRR3Params:
+def check_params(p):
+    """``p`` if it is an :class:`~rrr3_gym.params.RRR3Params`, else InvalidParameterError."""
+    from rrr3_gym.params import RRR3Params  # here: params validates its fields with this module
+
     if not isinstance(p, RRR3Params):
         raise InvalidParameterError(f"p must be an RRR3Params, got {type(p).__name__}")
     return p
@@ -93,6 +95,14 @@ def check_int(name: str, value, lo: int | None = None, hi: int | None = None, *,
         )  # fmt: skip
         raise error(f"{name} must be an int{bounds}{what}, got {value!r}")
     return int(value)
+
+
+def check_bool(name: str, value, *, error=InvalidInputError) -> bool:
+    """``value`` if it is True or False (a numpy bool too), or ``error`` naming ``name``
+    (no truthiness: 0, 1, "yes" or None are not flags)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise error(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def check_seed(name: str, value, *, error=InvalidParameterError) -> int | None:

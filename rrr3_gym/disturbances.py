@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rrr3_gym._validate import check_bool, is_real
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
@@ -117,7 +118,7 @@ def _vec3(name: str, value, unit: str) -> np.ndarray:
 
 def _scalar(name: str, value, unit: str, positive: bool = False) -> float:
     """A real, finite (and with ``positive``, > 0) number as a float."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if not is_real(value):
         raise InvalidInputError(f"{name} must be a real number [{unit}], got {value!r}")
     v = float(value)
     if not math.isfinite(v) or (positive and v <= 0.0):
@@ -352,7 +353,7 @@ class CallableDisturbance(Disturbance):
 
 def _as_range(name: str, value, unit: str) -> tuple[float, float]:
     """A number (fixed) or a pair (lo, hi) with lo <= hi."""
-    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+    if is_real(value):
         v = _scalar(name, value, unit)
         return (v, v)
     try:
@@ -397,8 +398,7 @@ class HarmonicRange(Disturbance):
         units = {"amplitude": "Nm", "frequency": "rad/s", "phase": "rad", "offset": "Nm"}
         for name, unit in units.items():
             object.__setattr__(self, name, _as_range(name, getattr(self, name), unit))
-        if not isinstance(self.per_joint, bool):
-            raise InvalidInputError(f"per_joint must be True or False, got {self.per_joint!r}")
+        check_bool("per_joint", self.per_joint)
 
     def sample(self, rng: np.random.Generator) -> Harmonic:
         _check_rng(rng)

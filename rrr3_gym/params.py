@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rrr3_gym._validate import is_real
 from rrr3_gym.errors import InvalidParameterError
 
 __all__ = ["RRR3Params"]
@@ -178,7 +179,7 @@ def _as_float_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _as_positive_scalar(name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real(value):
         raise InvalidParameterError(f"{name} must be a positive number in metres, got {value!r}")
     v = float(value)
     if not math.isfinite(v) or v <= 0.0:

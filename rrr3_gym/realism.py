@@ -88,13 +88,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import numbers
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from rrr3_gym import _kernels as K
+from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
 
@@ -118,7 +118,7 @@ _STEP_TOL = 1e-9  # relative: a latency within this of a whole number of steps i
 
 # ----------------------------------------------------------------------------- checks
 def _number(owner: str, name: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    if not is_real(value):
         raise InvalidParameterError(f"{owner}.{name} must be a real number, got {value!r}")
     v = float(value)
     if math.isnan(v):
@@ -142,7 +142,7 @@ def _check(owner: str, name: str, value, kind: str):
     if kind.startswith("vec"):
         size = 2 if kind == "vec2" else 3
         arr = value
-        if isinstance(value, numbers.Real) and not isinstance(value, bool) and size == 3:
+        if is_real(value) and size == 3:
             arr = (value,) * 3
         try:
             items = tuple(arr)
@@ -177,7 +177,7 @@ def _check(owner: str, name: str, value, kind: str):
             raise InvalidParameterError(f"{owner}.{name} must be > 0, got low {lo}")
         return (lo, hi)
     if kind == "counts":
-        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+        if not is_int(value) or value < 0:
             raise InvalidParameterError(
                 f"{owner}.{name} must be an int >= 0 (counts per revolution, 0: no "
                 f"quantization), got {value!r}"
@@ -504,9 +504,7 @@ _PARTS = {"sensors": Sensors, "actuators": Actuators, "friction": Friction, "pay
 def steps_of(latency: float, dt: float, name: str = "latency") -> int:
     """``latency`` [s] as a whole number of steps of ``dt`` [s]; raises
     InvalidParameterError naming ``name`` otherwise."""
-    if not (
-        isinstance(dt, numbers.Real) and not isinstance(dt, bool) and dt > 0 and math.isfinite(dt)
-    ):
+    if not (is_real(dt) and dt > 0 and math.isfinite(dt)):
         raise InvalidInputError(f"dt must be a positive number of seconds, got {dt!r}")
     k = latency / dt
     if abs(k - round(k)) > _STEP_TOL * max(1.0, k):

@@ -24,6 +24,7 @@ import time
 
 import numpy as np
 
+from rrr3_gym._validate import is_int
 from rrr3_gym.errors import InvalidInputError, RRR3Error
 from rrr3_gym.params import RRR3Params
 
@@ -98,7 +99,7 @@ def _size(size) -> tuple[int, int]:
         width, height = size
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"size must be (width, height) in pixels, got {size!r}") from exc
-    ok = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in (width, height))
+    ok = is_int(width) and is_int(height)
     if not ok or not (16 <= width <= 4096 and 16 <= height <= 4096):
         raise InvalidInputError(f"size must be two integers in 16..4096 (pixels), got {size!r}")
     return int(width), int(height)

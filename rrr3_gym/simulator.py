@@ -10,14 +10,13 @@ and records the reason in :attr:`Simulator.status`) -- never a silent jump.
 
 from __future__ import annotations
 
-import numbers
 from collections.abc import Sequence
 
 import numba
 import numpy as np
 
 from rrr3_gym import _kernels as K
-from rrr3_gym._validate import as_batch
+from rrr3_gym._validate import as_batch, is_int, is_real
 from rrr3_gym.errors import (
     AssemblyModeError,
     DivergenceError,
@@ -89,20 +88,11 @@ class Simulator:
         friction=None,
         payload=None,
     ) -> None:
-        if num_robots is not None and (
-            isinstance(num_robots, bool)
-            or not isinstance(num_robots, (int, np.integer))
-            or num_robots < 1
-        ):
+        if num_robots is not None and (not is_int(num_robots) or num_robots < 1):
             raise InvalidInputError(
                 f"num_robots must be None or a positive int, got {num_robots!r}"
             )
-        if not (
-            isinstance(dt, numbers.Real)
-            and not isinstance(dt, bool)
-            and np.isfinite(dt)
-            and 0.0 < dt <= 0.1
-        ):
+        if not (is_real(dt) and np.isfinite(dt) and 0.0 < dt <= 0.1):
             raise InvalidInputError(f"dt must be a step in seconds in (0, 0.1], got {dt!r}")
         if on_failure not in ("raise", "flag"):
             raise InvalidInputError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
@@ -288,7 +278,7 @@ class Simulator:
         ((3,) or (N, 3)), held constant. Raises the robot's PhysicsError (or flags it)."""
         if not self._ready:
             raise InvalidInputError("Simulator.step called before reset()")
-        if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+        if not is_int(n_steps) or n_steps < 1:
             raise InvalidInputError(f"n_steps must be a positive int, got {n_steps!r}")
         if self.on_failure == "raise" and self._any_failed:
             # a failed robot is frozen: stepping on would silently leave it behind

@@ -32,13 +32,13 @@ both singularity types (parallel sigma_min/sigma_max >= 0.5, serial measure >= 0
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 from fractions import Fraction
 
 import numpy as np
 
 # The time and scalar checks are shared with the disturbances (same messages everywhere).
+from rrr3_gym._validate import is_int
 from rrr3_gym.disturbances import _as_time, _call_elementwise, _scalar
 from rrr3_gym.errors import InvalidInputError
 
@@ -254,7 +254,7 @@ class Lissajous(Trajectory):
                 f"ratio must be two positive integers, got {self.ratio!r}"
             ) from exc
         for n in (nx, ny):
-            if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n <= 0:
+            if not is_int(n) or n <= 0:
                 raise InvalidInputError(f"ratio must be two positive integers, got {self.ratio!r}")
         object.__setattr__(self, "ratio", (int(nx), int(ny)))
         object.__setattr__(self, "period", _scalar("period", self.period, "s", positive=True))
