@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.headroom import ACTION_KEYS, task_kwargs
+from agents.headroom import ACTION_KEYS
+from rrr3_gym import task_of
 from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import InvalidInputError
 
@@ -103,7 +104,7 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run="agents/pr
         raise InvalidInputError(f"scale must be a number in (0, 1], got {scale!r}")
     if fps is not None and (not is_real(fps) or not 0 < fps <= 100):
         raise InvalidInputError(f"fps must be None or a number in (0, 100], got {fps!r}")
-    base, _ = task_kwargs(env_id)
+    base, _ = task_of(env_id)
     if base is None:
         raise InvalidInputError(
             f"env_id must be a task with a base controller (the video shows it alone beside a "

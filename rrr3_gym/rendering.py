@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from rrr3_gym._validate import is_int
+from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import InvalidInputError, RRR3Error
 from rrr3_gym.params import RRR3Params
 
@@ -357,7 +357,7 @@ class HumanWindow:
                 f"is {backend!r} (no display?). Use render_mode='rgb_array', or set MPLBACKEND "
                 "to a GUI backend such as 'TkAgg' or 'QtAgg' on a machine with a display."
             )
-        if fps is not None and not (isinstance(fps, (int, float)) and fps > 0):
+        if fps is not None and not (is_real(fps) and fps > 0):
             raise InvalidInputError(f"fps must be a positive number or None, got {fps!r}")
         import matplotlib.pyplot as plt
 

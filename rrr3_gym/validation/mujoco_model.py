@@ -62,7 +62,8 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from rrr3_gym.closed_loop import wrap_angle
+from rrr3_gym._validate import is_int, is_real
+from rrr3_gym.envs._control_kernels import wrap_angle
 from rrr3_gym.errors import InvalidInputError, UnreachablePoseError
 from rrr3_gym.params import RRR3Params
 
@@ -158,7 +159,7 @@ def build_mjcf(
     payload = Payload.make(payload)
     if not isinstance(p, RRR3Params):
         raise InvalidInputError(f"p must be an RRR3Params, got {type(p).__name__}")
-    if not (isinstance(timestep, (int, float)) and math.isfinite(timestep) and timestep > 0):
+    if not (is_real(timestep) and math.isfinite(timestep) and timestep > 0):
         raise InvalidInputError(f"timestep must be a positive number of seconds, got {timestep!r}")
     if integrator not in _INTEGRATORS:
         raise InvalidInputError(f"integrator must be one of {_INTEGRATORS}, got {integrator!r}")
@@ -170,9 +171,9 @@ def build_mjcf(
     solimp = np.asarray(solimp, dtype=float)
     if solimp.shape not in ((3,), (5,)) or not np.all(np.isfinite(solimp)):
         raise InvalidInputError(f"solimp must be 3 or 5 finite numbers, got {solimp}")
-    if not (isinstance(iterations, int) and iterations > 0):
+    if not (is_int(iterations) and iterations > 0):
         raise InvalidInputError(f"iterations must be a positive int, got {iterations!r}")
-    if not (isinstance(tolerance, (int, float)) and tolerance >= 0):
+    if not (is_real(tolerance) and tolerance >= 0):
         raise InvalidInputError(f"tolerance must be a number >= 0, got {tolerance!r}")
 
     l1, l2, l3 = p.l1, p.l2, p.l3
@@ -621,7 +622,7 @@ def mujoco_step_rate(p: RRR3Params | None = None, n_steps: int = 20000, **option
     dt = 1 ms, the settings of :func:`~rrr3_gym.validation.mujoco_model.build_mjcf`), timed
     over ``n_steps`` steps under a constant torque from the paper's start pose."""
     p = RRR3Params() if p is None else p
-    if not (isinstance(n_steps, int) and n_steps > 0):
+    if not (is_int(n_steps) and n_steps > 0):
         raise InvalidInputError(f"n_steps must be a positive int, got {n_steps!r}")
     model = make_model(p, **options)
     data = mujoco.MjData(model)
