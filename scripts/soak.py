@@ -5,9 +5,11 @@
 Native vector envs (``gym.make_vec(..., vectorization_mode="vector_entry_point")``, NEXT_STEP
 autoreset, the registration's 500-step time limit) share the steps evenly, one per
 trajectory (``"paper"``, ``"circle"``, ``"figure_eight"``) and mode: the torque action
-(``controller=None``) and a residual on each base controller (``"pid"``, ``"afc"``,
-``"afcail"``) at the default ``residual_scale`` of 10 Nm and at 300 Nm (a residual far
-beyond the base controller's authority, so that those modes fail too): 21 vector envs. Each robot draws its disturbance at every reset
+(``controller=None``) and a residual on every registered base controller
+(``controllers.registry.names()``: ``"pid"``, ``"afc"``, ``"afcail"``, ``"ctc"``,
+``"adrc"``, ...) at the default ``residual_scale`` of 10 Nm and at 300 Nm (a residual far
+beyond the base controller's authority, so that those modes fail too): 3 x (1 + 2 x laws)
+vector envs (33 with five laws). Each robot draws its disturbance at every reset
 from all the named scenarios (``rrr3_gym.disturbances.NAMES``: paper, none, random, the
 held-out ones, ...) with equal weights, and the kind of its actions for the episode: 80 %
 of the episodes uniform in [-1, 1]^3 at every step (full scale: +-action_scale = 100 Nm of
@@ -19,7 +21,7 @@ numeric info entry finite; ``terminated`` and ``truncated`` never both; a termin
 has ``info["termination_reason"]`` among the documented reasons, any other has none.
 Printed: terminations by reason per scenario and per disturbance and action kind, the
 wall time and the rate. Exit status 1 if any check failed. Not part of CI
-(``tests/test_soak.py`` runs ``--quick``: 12600 steps).
+(``tests/test_soak.py`` runs ``--quick``: one robot per vector env, ``QUICK_STEPS`` each).
 """
 
 from __future__ import annotations
@@ -33,10 +35,10 @@ import gymnasium as gym
 import numpy as np
 
 import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
+from controllers import registry
 from rrr3_gym import disturbances as D
 from rrr3_gym.simulator import STATUS_ERRORS
 
-CONTROLLERS = (None, "pid", "afc", "afcail")
 RESIDUAL_SCALES = (10.0, 300.0)
 """[Nm] per action unit on top of a base controller (10: the env's default)."""
 TRAJECTORIES = ("paper", "circle", "figure_eight")
@@ -47,6 +49,8 @@ EXTREME_FRACTION = 0.2
 """Share of the episodes driven by one constant corner action."""
 MAX_REPORTED = 10
 """Violations printed in full (all are counted)."""
+QUICK_STEPS = 600
+"""``--quick``: steps of each vector env (one robot), past the 500-step time limit."""
 
 
 def disturbance_label(d, named: dict) -> str:
@@ -58,8 +62,9 @@ def disturbance_label(d, named: dict) -> str:
 
 
 def scenarios() -> list[tuple]:
-    """(controller, residual_scale or None, trajectory) of every vector env."""
-    modes = [(None, None)] + [(c, r) for c in CONTROLLERS[1:] for r in RESIDUAL_SCALES]
+    """(controller, residual_scale or None, trajectory) of every vector env: the torque
+    action and a residual on every registered controller, at each residual scale."""
+    modes = [(None, None)] + [(c, r) for c in registry.names() for r in RESIDUAL_SCALES]
     return [(c, r, t) for c, r in modes for t in TRAJECTORIES]
 
 
@@ -158,16 +163,16 @@ def main(argv=None) -> int:
     parser.add_argument(
         "--quick",
         action="store_true",
-        help="12600 steps, one robot per env: 600 each, past the time limit (the CI smoke run)",
+        help=f"one robot per env, {QUICK_STEPS} steps each: past the time limit (the CI smoke run)",
     )
     args = parser.parse_args(argv)
+    envs = scenarios()
     if args.quick:
-        args.steps, args.num_envs = 12_600, 1
+        args.steps, args.num_envs = QUICK_STEPS * len(envs), 1
     if args.steps < 1 or args.num_envs < 1:
         parser.error(f"--steps and --num-envs must be positive, got {args.steps}, {args.num_envs}")
     assert set(REASONS) == {e.reason for e in STATUS_ERRORS.values()}, "reasons out of date"
 
-    envs = scenarios()
     per_scenario = args.steps // len(envs)
     violations: list[str] = []
 
