@@ -54,11 +54,10 @@ from rrr3_gym._kernels import (
     FK_MAX_JUMP,
     STATUS_DIVERGED,
     STATUS_OK,
-    STATUS_SINGULAR,
-    dynamics_one,
     fk_newton,
 )
 from rrr3_gym._layout import offsets
+from rrr3_gym._model import mass_bias
 from rrr3_gym.envs._control_kernels import JIT, wrap
 from rrr3_gym.errors import InvalidParameterError
 from rrr3_gym.params import RRR3Params
@@ -155,42 +154,28 @@ def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
 
     Reads the measured ``theta`` [rad], ``theta_dot`` [rad/s], ``pose`` (x, y, phi)
     [m, m, rad] and the reference; ``t``, ``theta_ddot``, ``tau_prev`` and
-    ``position_error`` are not used (no memory, no acceleration feedback). Status
-    ``STATUS_SINGULAR`` (zero torque) if the nominal model is singular at the pose,
-    ``STATUS_DIVERGED`` if the torque is not finite.
+    ``position_error`` are not used (no memory, no acceleration feedback). The model is
+    :func:`rrr3_gym._model.mass_bias` on the nominal parameters at ``C_MODEL`` (scalars:
+    nothing is allocated). Status ``STATUS_SINGULAR`` (zero torque) if the nominal model
+    fails the simulator's health check at the pose (near a singularity, where the plant
+    stops too), ``STATUS_DIVERGED`` if the torque is not finite.
     """
+    M00, M01, M02, M11, M12, M22, h0, h1, h2, model_status = mass_bias(
+        cfg, C_MODEL, theta, theta_dot, pose
+    )
+    if model_status != STATUS_OK:
+        return 0.0, 0.0, 0.0, model_status
     kp, kd = cfg[C_KP], cfg[C_KD]
-    th = np.empty(3)
-    thd = np.empty(3)
-    ps = np.empty(3)
-    v = np.empty(3)
-    for j in range(3):
-        th[j] = theta[j]
-        thd[j] = theta_dot[j]
-        ps[j] = pose[j]
-        v[j] = (
-            theta_ddot_d[j]
-            + kd * (theta_dot_d[j] - theta_dot[j])
-            + kp * wrap(theta_d[j] - theta[j])
-        )
-    M = np.empty((3, 3))
-    C = np.empty((3, 3))
-    G = np.empty(3)
-    J = np.empty((3, 3))
-    parallel, _ = dynamics_one(cfg[C_MODEL:], th, thd, ps, M, C, G, J)
-    if parallel == 0.0:
-        return 0.0, 0.0, 0.0, STATUS_SINGULAR
-    tau = np.empty(3)
-    status = STATUS_OK
-    for j in range(3):
-        tau[j] = G[j]
-        for k in range(3):
-            tau[j] += M[j, k] * v[k] + C[j, k] * thd[k]
-        st[i, S_ACCEL + j] = v[j]
-        st[i, S_TAU + j] = tau[j]
-        if not math.isfinite(tau[j]):
-            status = STATUS_DIVERGED
-    return tau[0], tau[1], tau[2], status
+    v0 = theta_ddot_d[0] + kd * (theta_dot_d[0] - theta_dot[0]) + kp * wrap(theta_d[0] - theta[0])
+    v1 = theta_ddot_d[1] + kd * (theta_dot_d[1] - theta_dot[1]) + kp * wrap(theta_d[1] - theta[1])
+    v2 = theta_ddot_d[2] + kd * (theta_dot_d[2] - theta_dot[2]) + kp * wrap(theta_d[2] - theta[2])
+    tau0 = M00 * v0 + M01 * v1 + M02 * v2 + h0
+    tau1 = M01 * v0 + M11 * v1 + M12 * v2 + h1
+    tau2 = M02 * v0 + M12 * v1 + M22 * v2 + h2
+    st[i, S_ACCEL], st[i, S_ACCEL + 1], st[i, S_ACCEL + 2] = v0, v1, v2
+    st[i, S_TAU], st[i, S_TAU + 1], st[i, S_TAU + 2] = tau0, tau1, tau2
+    finite = math.isfinite(tau0) and math.isfinite(tau1) and math.isfinite(tau2)
+    return tau0, tau1, tau2, STATUS_OK if finite else STATUS_DIVERGED
 
 
 @njit(**JIT)

@@ -17,6 +17,7 @@ import numba
 
 _KERNEL_FILES = (
     "_kernels.py",
+    "_model.py",
     "_noise.py",
     "_sensing.py",
     "envs/_control_kernels.py",

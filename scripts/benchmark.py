@@ -389,8 +389,8 @@ def main(argv=None) -> None:
         "env-steps/s",
     )  # fmt: skip
     print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
-    # every other registered law as the base (computed torque evaluates the NOC model with
-    # allocating matrices at each physics step: its cost beside the others)
+    # every other registered law as the base: each law's cost beside AFCAIL's (computed
+    # torque evaluates its model, rrr3_gym._model.mass_bias, at each physics step)
     from controllers import registry as law_registry
 
     for law in (n for n in law_registry.names() if n != "afcail"):
