@@ -34,9 +34,11 @@ sensors, more noise in the torque.
 
 Layout: configuration ``[K_p, K_d, model.packed()]`` (offsets ``C_*``; the model at
 ``C_MODEL``), per-robot state ``S_*`` (the last ``v`` and ``tau``, for diagnostics only:
-the law is memoryless). The model is the readable NOC form
-(:func:`rrr3_gym._kernels.dynamics_one`, which allocates its matrices): about 2.7 us per
-robot and update, against 0.15 us for ADRC.
+the law is memoryless). The model is :func:`rrr3_gym._model.mass_bias`: the simulator's
+own fast form in scalars, read in place from the configuration (nothing allocated). Its cost
+(``scripts/benchmark.py``, N = 256 on one core): 11.7 us per robot and env step (10 physics
+steps) against 9.9 us with AFCAIL and 10.0 us with ADRC as the base; the readable,
+allocating form (:func:`rrr3_gym._kernels.dynamics_one`) took 36 us.
 """
 
 from __future__ import annotations
