@@ -1,6 +1,6 @@
 """Soak test of ``RRR3Track-v0``: a million random-residual environment steps (issue 7).
 
-    python scripts/soak.py [--steps 1000000] [--num-envs 64] [--seed 0] [--quick]
+    python scripts/soak.py [--steps 1000000] [--num-envs 32] [--seed 0] [--quick]
 
 Native vector envs (``gym.make_vec(..., vectorization_mode="vector_entry_point")``, NEXT_STEP
 autoreset, the registration's 500-step time limit) share the steps evenly, one per
@@ -158,7 +158,8 @@ def table(header: list[str], rows: list[list]) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=1_000_000, help="robot-steps in total")
-    parser.add_argument("--num-envs", type=int, default=64, help="robots per vector env")
+    # 32: with 33 vector envs (five laws) each robot runs ~950 steps, past the 500-step limit
+    parser.add_argument("--num-envs", type=int, default=32, help="robots per vector env")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
         "--quick",
