@@ -74,6 +74,8 @@ PAPER_SCENARIO = {"trajectory": "paper", "disturbance": "paper"}
 
 
 def _scaled_friction(scale: float) -> R.Friction:
+    if scale == 0.0:
+        return R.Friction()  # none: the ideal robot (its velocity_scale is then irrelevant)
     f = NOMINAL_FRICTION
     return f.replace(
         viscous=tuple(scale * v for v in f.viscous), coulomb=tuple(scale * v for v in f.coulomb),
@@ -212,7 +214,7 @@ def aggregate(episodes: list[dict]) -> dict:
     done = [e for e in episodes if e["failure"] is None]
     out: dict = {"n_episodes": len(episodes)}
     for key in ("rms_position_mm", "last_second_rms_position_mm", "peak_torque_nm"):
-        values = [e[key] for e in done]
+        values = [e[key] for e in done if e[key] is not None]  # None: ran < 4 s
         out[key] = float(np.mean(values)) if values else None
         out[f"{key}_std"] = float(np.std(values)) if values else None
     out["failures"] = [{"episode": i, **e["failure"]} for i, e in enumerate(episodes)
@@ -386,8 +388,9 @@ def ordering_statement(study: dict) -> list[str]:
     for factor in ("ideal", *(f["name"] for f in study["factors"])):
         mine = [r for r in rows if r["factor"] == factor]
         if mine:
-            parts.append(f"{factor}: " + ", ".join(
-                f"{r['label']} {r['best'].upper()} {_fmt(r['values'][r['best']])}"
+            parts.append(("" if factor == "ideal" else f"{factor}: ") + ", ".join(
+                f"{_where(r) if factor == 'ideal' else r['label']} {r['best'].upper()} "
+                f"{_fmt(r['values'][r['best']])}"
                 for r in mine))  # fmt: skip
     lines.append("Best of all by the whole-run RMS: " + "; ".join(parts) + ".")
     if POLICY in study["controllers"]:

@@ -15,7 +15,13 @@ computed from the paper's cases alone), and writes into ``--out``:
   literally);
 - ``claims.md`` / ``claims.json``: every claim of the paper with the measured numbers and
   "holds" / "does not hold", and a table of RMS / peak position, orientation and joint
-  errors and peak torques per controller, with and without the disturbance.
+  errors and peak torques per controller, with and without the disturbance;
+- the robustness study (:mod:`rrr3_gym.robustness`; ``--no-robustness`` skips it, ~1 min):
+  every registered law and the shipped residual policy under each realism factor alone
+  (torque limit, sensing and actuation latency, accelerometer noise, friction, payload) and
+  the ``"realistic"`` / ``"harsh"`` presets: a section of ``claims.md`` (the table and where
+  the paper's ordering of the errors holds), ``robustness.json`` (the numbers; claims.json
+  is unchanged) and ``robustness.png``.
 
 The cases, the measurements and the claims are the library's
 (:mod:`rrr3_gym.reproduction`); this script parses its arguments, calls it and writes the
@@ -47,6 +53,7 @@ from rrr3_gym.reproduction import (  # noqa: F401  (the library's names, used by
     metrics_table,
     simulate,
 )
+from rrr3_gym.robustness import POLICY, ordering, ordering_statement, run_study
 
 
 @dataclass
@@ -55,6 +62,8 @@ class Args:
     """folder for the PNG figures, claims.md and claims.json (created if missing)"""
     figures: bool = True
     """write the PNG figures too (--no-figures: only claims.md and claims.json)"""
+    robustness: bool = True
+    """run the robustness study (~1 min; --no-robustness: only the paper's cases)"""
 
 
 # --- figures ----------------------------------------------------------------------------------
@@ -287,6 +296,133 @@ def write_figures(results: dict, out: Path) -> list[Path]:
     return written
 
 
+# --- robustness -------------------------------------------------------------------------------
+
+PAPER_COLOURS = {"pid": "tab:red", "afc": "tab:green", "afcail": "tab:blue", POLICY: "black"}
+
+
+def controller_style(names) -> dict:
+    """name -> (label, colour) of the robustness study's columns."""
+    labels = {"afc": "AFC (IN = 0.16)", POLICY: "PPO residual on AFCAIL"}
+    extras = iter(EXTRA_COLOURS)
+    return {n: (labels.get(n, n.upper()), PAPER_COLOURS.get(n) or next(extras)) for n in names}
+
+
+def write_robustness_figure(study: dict, out: Path) -> Path:
+    """robustness.png: one panel per factor, RMS position error vs level (log y), a line
+    per controller; a failure is a cross on the panel's top edge; the randomized presets
+    show the mean and the standard deviation over the episodes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    style = controller_style(study["controllers"])
+    factors = study["factors"]
+    fig, axes = plt.subplots(2, 4, figsize=(16, 8.5), sharey=True, layout="constrained")
+    flat = axes.ravel()
+    offsets = np.linspace(-0.12, 0.12, len(style))  # keep coinciding points apart
+    for ax, factor in zip(flat, factors):
+        x = np.arange(len(factor["cells"]))
+        for k, (name, (label, colour)) in enumerate(style.items()):
+            cells = [c["results"][name] for c in factor["cells"]]
+            y = np.array([np.nan if c["rms_position_mm"] is None else c["rms_position_mm"]
+                          for c in cells])  # fmt: skip
+            err = np.array([c["rms_position_mm_std"] or 0.0 for c in cells])
+            ax.errorbar(x + offsets[k], y, yerr=np.where(err > 0, err, np.nan), color=colour,
+                        marker="o", ms=4, lw=1.3, capsize=3, label=label)  # fmt: skip
+            failed = [i for i, c in enumerate(cells) if c["failures"]]
+            ax.plot(x[failed] + offsets[k], np.full(len(failed), 0.97), "x", color=colour,
+                    ms=9, mew=2, transform=ax.get_xaxis_transform())  # fmt: skip
+        ax.set_yscale("log")
+        ax.set_xticks(x, factor["labels"])
+        ax.set(xlabel=factor["title"])
+        ax.set_title(factor["name"].replace("_", " "), fontsize=11)
+        ax.grid(alpha=0.3, which="both")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("RMS position error [mm]")
+    legend_ax = flat[len(factors)]
+    legend_ax.axis("off")
+    handles, labels = flat[0].get_legend_handles_labels()
+    handles.append(plt.Line2D([], [], color="grey", marker="x", ls="", ms=9, mew=2))
+    labels.append("x at the top: the run fails (any episode)")
+    legend_ax.legend(handles, labels, loc="center", fontsize=10, frameon=False)
+    for ax in flat[len(factors) + 1 :]:
+        ax.axis("off")
+    fig.suptitle(
+        f"Robustness on the paper's scenario ({study['duration']:g} s, 15 sin t Nm): one factor "
+        f"at a time, and the presets ({study['n_episodes_randomized']} randomized episodes, "
+        "mean +- std)"
+    )
+    path = out / "robustness.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _robustness_entry(cell: dict) -> str:
+    """A table cell: RMS [mm] (peak applied torque [Nm]), mean +- std when randomized, and
+    the failures (reason, time)."""
+    n, fails = cell["n_episodes"], cell["failures"]
+    text = ""
+    if cell["rms_position_mm"] is not None:
+        text = f"{cell['rms_position_mm']:.2f}"
+        if n > 1:
+            text += f" ± {cell['rms_position_mm_std']:.2f}"
+        text += f" ({cell['peak_torque_nm']:.0f} Nm)"
+    if fails:
+        times = [f["t"] for f in fails]
+        when = f"{min(times):.2f}" + (f"-{max(times):.2f}" if len(fails) > 1 else "")
+        reasons = "/".join(sorted({f["reason"] for f in fails}))
+        count = f"{len(fails)}/{n} " if n > 1 else ""
+        text += ("; " if text else "") + f"**{count}fails**: {reasons} at {when} s"
+    return text
+
+
+def robustness_markdown(study: dict) -> list[str]:
+    """The robustness section of claims.md: how it was run, the table, the ordering."""
+    style = controller_style(study["controllers"])
+    lines = [
+        "## Robustness",
+        "",
+        f"Paper scenario ({study['duration']:g} s, 15 sin t Nm on each joint, start at rest), "
+        "one realism factor at a time, then the presets (`rrr3_gym.robustness`; numbers in "
+        "`robustness.json`). Every registered law with its default configuration and a zero "
+        "residual (`run_closed_loop`), and the shipped PPO residual on AFCAIL (trained on the "
+        "ideal robot; run in the env with the same options). Each entry: RMS position error "
+        "[mm] over 0 < t <= 5 s (peak applied torque [Nm]); a run that ends in a physics "
+        "failure is reported as such, with its reason and time. Friction *nominal* = the "
+        "`realistic` preset's (motors 0.05 Nm s/rad + 0.5 Nm Coulomb, passive joints 0.001 "
+        "Nm s/rad + 0.01 Nm), 2x doubles it; payload: a point mass at the platform centre "
+        "from the start; accelerometer noise: white, no low-pass. Presets: randomization on "
+        f"(`randomize=True`), {study['n_episodes_randomized']} episodes seeded "
+        f"{study['seed']}..{study['seed'] + study['n_episodes_randomized'] - 1}, mean ± std "
+        "(ddof 0) over the episodes that completed. "
+        f"Ran in {study['seconds']:.0f} s.",
+        "",
+    ]
+    if study.get("policy_note"):
+        lines += [f"**{study['policy_note']}**", ""]
+    by_cell = {(r["factor"], r["label"]): r for r in ordering(study)}
+    last = {(r["factor"], r["label"]): r for r in ordering(study, "last_second_rms_position_mm")}
+    head = [style[c][0] for c in study["controllers"]]
+    lines += [
+        "| factor | level | " + " | ".join(head) + " | PID > AFC > AFCAIL (whole run / last s) |",
+        "|---|---|" + "---|" * len(head) + "---|",
+    ]
+    for factor in study["factors"]:
+        for cell in factor["cells"]:
+            key = ("ideal", "robot") if cell["ideal"] else (factor["name"], cell["label"])
+            verdict = " / ".join("holds" if d[key]["holds"] else "breaks" for d in (by_cell, last))
+            entries = [_robustness_entry(cell["results"][c]) for c in study["controllers"]]
+            lines.append(f"| {factor['title']} | {cell['label']} | " + " | ".join(entries)
+                         + f" | {verdict} |")  # fmt: skip
+    lines += ["", "Where the paper's ordering of the errors (PID worst, AFCAIL best) holds:", ""]
+    lines += [f"- {sentence}" for sentence in ordering_statement(study)]
+    lines += ["", "![robustness](robustness.png)", ""]
+    return lines
+
+
 # --- report -----------------------------------------------------------------------------------
 
 
@@ -294,8 +430,11 @@ def _fmt_list(values, digits=1) -> str:
     return "[" + ", ".join(f"{v:.{digits}f}" for v in values) + "]"
 
 
-def write_report(claims: list[dict], table: list[dict], figures: list[Path], out: Path) -> None:
-    """claims.md (tables + figures) and claims.json."""
+def write_report(claims: list[dict], table: list[dict], figures: list[Path], out: Path,
+                 robustness: dict | None = None) -> None:  # fmt: skip
+    """claims.md (tables + figures) and claims.json; with ``robustness`` (a
+    :func:`rrr3_gym.robustness.run_study` result) its section after the claims and
+    robustness.json."""
     lines = [
         "# Reproduction of the paper's claims",
         "",
@@ -313,6 +452,8 @@ def write_report(claims: list[dict], table: list[dict], figures: list[Path], out
         cells = [c["id"], c["figure"], c["claim"], c["criterion"], c["measured"]]
         cells = [cell.replace("|", "\\|") for cell in cells]  # |torque| inside a table cell
         lines.append("| " + " | ".join(cells) + f" | **{c['verdict']}** |")
+    if robustness is not None:
+        lines += ["", *robustness_markdown(robustness)]
     lines += [
         "",
         "## Errors and torques per controller",
@@ -340,11 +481,15 @@ def write_report(claims: list[dict], table: list[dict], figures: list[Path], out
     (out / "claims.md").write_text("\n".join(lines) + "\n")
     payload = {"claims": claims, "metrics": table}
     write_json(out / "claims.json", payload)
+    if robustness is not None:
+        write_json(out / "robustness.json", robustness)
 
 
-def main(args: Args, results: dict | None = None) -> dict:
-    """Simulate every case (unless ``results`` of :func:`simulate` are given), write the
-    figures and the claims; returns the claims, the metrics and the figure paths."""
+def main(args: Args, results: dict | None = None, robustness: dict | None = None) -> dict:
+    """Simulate every case (unless ``results`` of :func:`simulate` are given) and, with
+    ``args.robustness``, the robustness study (unless ``robustness``, a
+    :func:`~rrr3_gym.robustness.run_study` result, is given); write the figures and the
+    claims; returns the claims, the metrics, the figure paths and the study (or None)."""
     start = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
     if results is None:
@@ -352,13 +497,24 @@ def main(args: Args, results: dict | None = None) -> dict:
         results = simulate(verbose=True)
     claims = evaluate_claims(results)
     table = metrics_table(results)
+    if args.robustness and robustness is None:
+        print("robustness study ...")
+        robustness = run_study(verbose=True)
+        print(f"  robustness study: {robustness['seconds']:.1f} s")
+    if not args.robustness:
+        robustness = None
     figures = write_figures(results, args.out) if args.figures else []
-    write_report(claims, table, figures, args.out)
+    if robustness is not None and args.figures:
+        write_robustness_figure(robustness, args.out)  # shown in its own section
+    write_report(claims, table, figures, args.out, robustness)
     for c in claims:
         print(f"  {c['id']:5s} {c['verdict']:14s} {c['measured']}")
     print(f"wrote {len(figures)} figures, claims.md, claims.json to {args.out} "
           f"in {time.perf_counter() - start:.1f} s")  # fmt: skip
-    return {"claims": claims, "metrics": table, "figures": figures}
+    if robustness is not None:
+        for sentence in ordering_statement(robustness):
+            print(f"  {sentence}")
+    return {"claims": claims, "metrics": table, "figures": figures, "robustness": robustness}
 
 
 def parse_args(argv=None) -> Args:

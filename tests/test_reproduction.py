@@ -140,7 +140,7 @@ def test_claims_have_numbers_and_a_verdict(results):
 
 
 def test_main_writes_the_figures_and_the_claims(results, tmp_path):
-    out = reproduce.main(reproduce.Args(out=tmp_path), results=results)
+    out = reproduce.main(reproduce.Args(out=tmp_path, robustness=False), results=results)
     names = {p.name for p in out["figures"]}
     for fig in range(10, 19):
         assert any(n.startswith(f"fig{fig}_") for n in names), fig
@@ -158,7 +158,7 @@ CLAIMS_SHA256 = "1b024c077c1dea26423bd296cfe4fc6fa5d04e03224327de9e2a0b1c13310e2
 def test_claims_json_is_bitwise_unchanged(results, tmp_path):
     # the paper's cases (a law registered later adds its own rows beside them)
     paper = {name: r for name, r in results.items() if name in reproduce.CASES}
-    reproduce.main(reproduce.Args(out=tmp_path, figures=False), results=paper)
+    reproduce.main(reproduce.Args(out=tmp_path, figures=False, robustness=False), results=paper)
     digest = hashlib.sha256((tmp_path / "claims.json").read_bytes()).hexdigest()
     assert digest == CLAIMS_SHA256
 
