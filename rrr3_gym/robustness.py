@@ -19,11 +19,16 @@ The cells (:data:`FACTORS`; the first level of each factor is the ideal robot):
   joints 0.001 Nm s/rad + 0.01 Nm); 2x doubles its four coefficients (not the smoothing
   ``velocity_scale``);
 - ``payload``: 0 / +1 / +3 kg, a point mass at the platform's centre from the start;
-- ``preset``: ``"ideal"`` / ``"realistic"`` / ``"harsh"``, each with its per-episode
-  randomization on (``randomize=True``: :data:`rrr3_gym.realism.TYPICAL_RANDOMIZATION`, as
-  ``RRR3TrackRealistic-v0``), :data:`N_EPISODES` episodes seeded ``SEED + i``; a cell
-  gives the mean and the standard deviation (ddof 0) over the episodes that completed.
-  (``"ideal"`` has nothing to draw: one episode.)
+- ``preset``: ``"ideal"``, ``"realistic"``, ``"harsh"`` as the presets define them, and
+  ``"realistic+rand"``: ``"realistic"`` with its per-episode randomization
+  (``randomize=True``: :data:`rrr3_gym.realism.TYPICAL_RANDOMIZATION`, the setting of
+  ``RRR3TrackRealistic-v0``: masses, inertias, link lengths against the nominal
+  reference, payload 0-1 kg, friction, noise levels, 0-2 ms latencies, 80-120 Nm limit).
+  Each runs :data:`N_EPISODES` episodes seeded ``SEED + i`` (the noise differs per seed; with
+  ``+rand`` the robot too); a cell gives the mean and the standard deviation (ddof 0) over
+  the episodes that completed. (``"ideal"`` draws nothing: one episode.) No ``"harsh"``
+  with randomization: ``TYPICAL_RANDOMIZATION``'s ranges are absolute, so its torque limit
+  and latencies would replace the harsh ones (50 Nm, 3 / 2 ms) by milder draws.
 
 The laws (:mod:`controllers.registry`, default configurations, zero residual) run through
 :func:`rrr3_gym.closed_loop.run_closed_loop` with the cell's ``sensors=`` / ``actuators=`` /
@@ -63,7 +68,8 @@ __all__ = [
 ]  # fmt: skip
 
 N_EPISODES = 10
-"""Episodes of a randomized cell (the presets)."""
+"""Seeded episodes of a preset's cell (noise, and with ``+rand`` the robot, differ per
+seed)."""
 SEED = 0
 """Seed of episode 0; episode i is seeded ``SEED + i``."""
 POLICY = "residual"
@@ -113,9 +119,11 @@ FACTORS: tuple[Factor, ...] = (
            lambda v: {"friction": _scaled_friction(v)}),
     Factor("payload", "payload at the platform centre [kg]", (0.0, 1.0, 3.0),
            ("0", "+1", "+3"), lambda v: {"payload": {"mass": v}}),
-    Factor("preset", f"preset (randomized, {N_EPISODES} episodes)", ("ideal", "realistic", "harsh"),
-           ("ideal", "realistic", "harsh"),
-           lambda v: {"realism": v, "randomize": v != "ideal"}, randomized=True),
+    Factor("preset", f"preset ({N_EPISODES} seeded episodes)",
+           ("ideal", "realistic", "harsh", "realistic+rand"),
+           ("ideal", "realistic", "harsh", "realistic+rand"),
+           lambda v: {"realism": v.split("+")[0], "randomize": v.endswith("+rand")},
+           randomized=True),
 )  # fmt: skip
 """The study's factors, each level's first one the ideal robot (module docstring)."""
 

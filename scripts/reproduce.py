@@ -351,7 +351,7 @@ def write_robustness_figure(study: dict, out: Path) -> Path:
         ax.axis("off")
     fig.suptitle(
         f"Robustness on the paper's scenario ({study['duration']:g} s, 15 sin t Nm): one factor "
-        f"at a time, and the presets ({study['n_episodes_randomized']} randomized episodes, "
+        f"at a time, and the presets ({study['n_episodes_randomized']} seeded episodes, "
         "mean +- std)"
     )
     path = out / "robustness.png"
@@ -394,10 +394,14 @@ def robustness_markdown(study: dict) -> list[str]:
         "failure is reported as such, with its reason and time. Friction *nominal* = the "
         "`realistic` preset's (motors 0.05 Nm s/rad + 0.5 Nm Coulomb, passive joints 0.001 "
         "Nm s/rad + 0.01 Nm), 2x doubles it; payload: a point mass at the platform centre "
-        "from the start; accelerometer noise: white, no low-pass. Presets: randomization on "
-        f"(`randomize=True`), {study['n_episodes_randomized']} episodes seeded "
-        f"{study['seed']}..{study['seed'] + study['n_episodes_randomized'] - 1}, mean ± std "
-        "(ddof 0) over the episodes that completed. "
+        "from the start; accelerometer noise: white, no low-pass. Presets as defined, and "
+        "*realistic+rand* with its per-episode randomization (`randomize=True`, as "
+        "`RRR3TrackRealistic-v0`), each over "
+        f"{study['n_episodes_randomized']} episodes seeded "
+        f"{study['seed']}..{study['seed'] + study['n_episodes_randomized'] - 1} (the noise "
+        "differs per seed; with +rand the robot too): mean ± std (ddof 0) over the episodes "
+        "that completed. No randomized *harsh*: the randomization's ranges are absolute (its "
+        "80-120 Nm limit and 0-2 ms latencies would replace harsh's 50 Nm and 3 / 2 ms). "
         f"Ran in {study['seconds']:.0f} s.",
         "",
     ]

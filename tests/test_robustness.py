@@ -104,7 +104,7 @@ def test_env_with_zero_residual_equals_run_closed_loop():
     class ZeroOnAFCAIL(ZeroResidualPolicy):
         env_kwargs = {"controller": "afcail"}
 
-    options = FACTOR["preset"].options("harsh")  # noise, latencies, limits, randomization
+    options = FACTOR["preset"].options("realistic+rand")  # noise, latencies, limit, draws
     env = RB.run_policy(ZeroOnAFCAIL(), options, n_episodes=2, duration=0.3)
     law = RB.run_law("afcail", options, n_episodes=2, duration=0.3)
     assert env == law
