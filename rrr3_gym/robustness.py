@@ -201,9 +201,12 @@ def run_policy(policy, options: dict, n_episodes: int = 1, duration: float = DUR
     from agents.evaluation import evaluate
 
     env_kwargs = {**policy.env_kwargs, **PAPER_SCENARIO, **options}
-    steps = int(round(duration / (DT * 10)))  # the env's agent step: frame_skip 10 x 1 ms
-    if not math.isclose(steps * DT * 10, duration):
-        raise InvalidInputError(f"duration must be a multiple of 0.01 s, got {duration!r}")
+    agent_dt = DT * env_kwargs.get("frame_skip", 10)  # the env's agent step (default 10 ms)
+    steps = int(round(duration / agent_dt))
+    if steps < 1 or not math.isclose(steps * agent_dt, duration):
+        raise InvalidInputError(
+            f"duration must be a positive multiple of the agent step {agent_dt} s, got {duration!r}"
+        )
     evaluation = evaluate(policy, env_kwargs, n_episodes=n_episodes, seed=SEED,
                           max_episode_steps=steps)  # fmt: skip
     out = []
