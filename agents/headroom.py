@@ -34,10 +34,23 @@ exactly either: the env starts at rest on a moving reference. A random disturban
 drawn per episode (seed ``seed + i``, as the evaluation's episodes): the perfect tracker's
 return is then the mean over the same draws.
 
-The torque comes from the task's robot (``params``), trajectory, disturbance and reward
-only. Plant terms an env adds beyond those (friction, a payload, actuator dynamics: the
-realism presets) are not in it; the feed-forward check then shows them as errors far
-above the micrometres of the ideal tasks, and the bound needs those terms added.
+**Realistic ids** (:data:`rrr3_gym.REALISTIC_TASKS`: ``realism="realistic"``,
+``randomize=True``): "perfect" means that the *true* state tracks the reference exactly
+(the reward, the errors and the termination use the true state; what the sensors report
+does not matter to a tracker that is perfect). Each episode draws its robot from the seed
+(masses, inertias, link lengths, payload, friction: ``core.episode_params`` and
+``core.episode_realism``), so the torque is that plant's, the same way as above:
+:func:`plant_tracker_torque` solves the forward dynamics with that robot's friction and
+payload for the torque that gives the reference's acceleration at the mid-step, along the
+drawn robot's own joint reference (its inverse kinematics), less the disturbance. The
+effort term is then the reward's effort of the robot's applied torques, which is this
+torque: the command latency and the motor lag are known and invertible, so a tracker that
+knows the reference ahead issues the command that makes the applied torque this one. What
+it cannot undo is the torque limit: ``within_torque_limit`` says whether every episode's
+torque stays inside its drawn limit (it does on the paper's path: 28 Nm against 80-120 Nm);
+were it not, exact tracking would be out of reach. The feed-forward check drives the
+episode's plant (masses, inertias, payload, friction) with that torque through ideal
+actuators and nominal link lengths (:func:`feed_forward_run`): micrometres again.
 """
 
 from __future__ import annotations
@@ -55,6 +68,8 @@ from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
     "TASK_IDS",
+    "task_ids",
+    "plant_tracker_torque",
     "baseline_names",
     "task_kwargs",
     "perfect_tracker_torque",
@@ -65,8 +80,24 @@ __all__ = [
     "ACTION_KEYS",
 ]
 
-TASK_IDS = ("RRR3Track-v0", "RRR3TrackPID-v0", "RRR3TrackAFC-v0", "RRR3TrackAFCAIL-v0")
-"""The default task ids of :func:`headroom` (the ideal tasks registered today)."""
+
+def task_ids() -> tuple[str, ...]:
+    """The ids of every registered task with a base controller, each ideal then realistic
+    (:data:`rrr3_gym.TASKS`, :data:`rrr3_gym.REALISTIC_TASKS`, registration order); the
+    torque-action ids (no base) are left out: no classical controller acts in them."""
+    import rrr3_gym
+
+    return tuple(
+        env_id
+        for base in rrr3_gym.TASKS
+        if base is not None
+        for env_id in (rrr3_gym.TASKS[base], rrr3_gym.REALISTIC_TASKS[base])
+    )
+
+
+TASK_IDS = task_ids()
+"""The default task ids of :func:`headroom` (:func:`task_ids` at import; a law registered
+later joins :func:`task_ids`)."""
 
 PERFECT = "perfect tracker"
 """The perfect tracker's row name."""
@@ -117,6 +148,51 @@ def perfect_tracker_torque(params, trajectory, disturbance, t: np.ndarray, dt: f
     return tau_id - np.broadcast_to(disturbance(t), tau_id.shape)
 
 
+def plant_tracker_torque(plant, friction, payload, trajectory, disturbance, t: np.ndarray,
+                         dt: float) -> np.ndarray:  # fmt: skip
+    """(T, 3) motor torque [Nm] that makes the *true* robot of a realistic episode track the
+    reference exactly over the physics steps starting at ``t`` (T,) [s]: its joint reference
+    (the inverse kinematics of the drawn ``plant``, not the nominal robot's), and the torque
+    whose forward dynamics (Eq. 5 with the ``friction`` at the reference rates and the
+    ``payload``, :func:`rrr3_gym.dynamics.forward_dynamics`, the plant the env integrates)
+    give the reference's acceleration at the mid-step ``t + dt/2``, less the disturbance
+    ``d(t)``. The forward dynamics are affine in the torque (friction depends on the rates
+    only), ``acc = A tau + b``: four evaluations give ``A`` and ``b`` and the torque is
+    ``A^-1 (acc_d - b)`` exactly. The payload counts from its pick-up time ``at`` on (the
+    kernels' rule: a step starting within ``PAYLOAD_AT_TOL`` before it carries it)."""
+    from rrr3_gym._kernels import PAYLOAD_AT_TOL
+    from rrr3_gym.dynamics import forward_dynamics
+
+    t = np.asarray(t, dtype=np.float64)
+    mid = t + 0.5 * dt
+    pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(plant, trajectory, mid)
+    carried = t >= payload.at - PAYLOAD_AT_TOL
+    tau = np.empty_like(theta_d)
+    for on in (True, False):
+        k = carried if on else ~carried
+        if not np.any(k):
+            continue
+        args = (plant, theta_d[k], theta_dot_d[k])
+        extra = {"friction": friction, "payload": payload if on else None}
+        b = forward_dynamics(*args, np.zeros((k.sum(), 3)), pose_d[k], **extra)
+        A = np.stack([forward_dynamics(*args, np.broadcast_to(e, (k.sum(), 3)), pose_d[k],
+                                       **extra) - b for e in np.eye(3)], axis=-1)  # fmt: skip
+        tau[k] = np.linalg.solve(A, (theta_ddot_d[k] - b)[..., None])[..., 0]
+    return tau - np.broadcast_to(disturbance(t), tau.shape)
+
+
+def _episode_torque(core, t: np.ndarray) -> np.ndarray:
+    """The perfect tracker's torque for robot 0's current episode of ``core`` (after its
+    reset): the nominal robot's inverse dynamics on an ideal plant (bitwise what it was),
+    else that of the episode's drawn plant, friction and payload."""
+    plant, ep = core.episode_params[0], core.episode_realism[0]
+    if plant is core.params and ep.friction.is_zero and ep.payload.is_zero:
+        return perfect_tracker_torque(core.params, core.trajectory, core.disturbances[0], t,
+                                      core.dt)  # fmt: skip
+    return plant_tracker_torque(plant, ep.friction, ep.payload, core.trajectory,
+                                core.disturbances[0], t, core.dt)  # fmt: skip
+
+
 def _task_env(env_id: str, **overrides):
     """The task's env with its registration's options, ``overrides`` on top."""
     import gymnasium as gym
@@ -135,25 +211,32 @@ def _return_from_torque(core, tau: np.ndarray, steps: int) -> tuple[np.ndarray, 
 
 
 def perfect_tracker(env_id: str, *, n_episodes: int = 1, seed: int = 0,
-                    max_episode_steps: int | None = None) -> dict:  # fmt: skip
-    """The perfect tracker's return in task ``env_id`` from the dynamics alone (module
-    docstring), one episode per seed ``seed + i``, ``i < n_episodes`` (the disturbance of
-    each is the env's draw from that seed). Returns ``return`` (mean), ``returns``,
+                    max_episode_steps: int | None = None, options: dict | None = None,
+                    ) -> dict:  # fmt: skip
+    """The perfect tracker's return in task ``env_id`` (``options``: ``gym.make`` kwargs on
+    top of the id's) from the dynamics alone (module docstring), one episode per seed
+    ``seed + i``, ``i < n_episodes`` (the disturbance and, with ``randomize``, the robot of
+    each are the env's draws from that seed). Returns ``return`` (mean), ``returns``,
     ``rms_position_error_mm`` (0 by definition), ``peak_torque_nm`` (max over episodes),
-    ``tau`` (first episode, (steps * frame_skip, 3) [Nm]) and ``t`` [s]."""
+    ``torque_limit_nm`` (the lowest motor limit of the episodes; inf: none),
+    ``within_torque_limit`` (every episode's torque within its motors' limit: else exact
+    tracking is out of reach and the return is not attainable), ``tau`` (first episode,
+    (steps * frame_skip, 3) [Nm]) and ``t`` [s]."""
     if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
         raise InvalidInputError(f"n_episodes must be a positive int, got {n_episodes!r}")
     steps = _episode_steps(env_id, max_episode_steps)
-    env = _task_env(env_id)
+    env = _task_env(env_id, **(options or {}))
     core = env.unwrapped.core
     t = np.arange(steps * core.frame_skip) * core.dt
-    returns, peak, first = [], 0.0, None
+    returns, peak, limit, within, first = [], 0.0, math.inf, True, None
     for i in range(n_episodes):
-        env.reset(seed=seed + i)  # draws this episode's disturbance from np_random
-        tau = perfect_tracker_torque(core.params, core.trajectory, core.disturbances[0], t,
-                                     core.dt)  # fmt: skip
+        env.reset(seed=seed + i)  # draws this episode's disturbance (and robot) from np_random
+        tau = _episode_torque(core, t)
         returns.append(_return_from_torque(core, tau, steps)[1])
+        ep_limit = np.asarray(core.episode_realism[0].actuators.torque_limit, dtype=float)
+        within &= bool(np.all(np.max(np.abs(tau), axis=0) <= ep_limit))
         peak = max(peak, float(np.max(np.abs(tau))))
+        limit = min(limit, float(np.min(ep_limit)))
         first = tau if first is None else first
     env.close()
     return {
@@ -161,40 +244,71 @@ def perfect_tracker(env_id: str, *, n_episodes: int = 1, seed: int = 0,
         "returns": returns,
         "rms_position_error_mm": 0.0,
         "peak_torque_nm": peak,
+        "torque_limit_nm": limit,
+        "within_torque_limit": within,
         "tau": first,
         "t": t,
     }
 
 
-def feed_forward_run(env_id: str, tau: np.ndarray, *, seed: int = 0,
+_CHECK_RANDOMIZATION_OFF = ("link_length_scale", "actuator_latency", "torque_limit")
+"""Ranges the feed-forward check turns off in a randomized task (each still consumes its
+draws, so every other quantity of the episode is drawn the same): the drawn link lengths
+assemble the robot off the reference at t = 0, and the actuators' latency, lag and limit
+are what a perfect tracker pre-compensates (module docstring), not what it checks."""
+
+
+def feed_forward_run(env_id: str, tau: np.ndarray | None = None, *, seed: int = 0,
                      max_episode_steps: int | None = None) -> dict:  # fmt: skip
     """Drive the torque-action form of task ``env_id`` (its options, ``controller=None``)
     with the torques ``tau`` (steps * frame_skip, 3) [Nm] as a pure feed-forward, one
     action per physics step (``frame_skip=1``), from the reference (``start="reference"``),
-    seeded ``seed``. The episode's return at the task's ``frame_skip`` is rebuilt from the
-    reward terms in ``info``: the tracking terms at the end of each frame, the effort term
-    averaged over its physics steps (the env's definition).
+    seeded ``seed``; ``tau=None``: the perfect tracker's torque of that env's own episode
+    (:func:`plant_tracker_torque` of its drawn plant). On a non-ideal robot the check env's
+    actuators pass the torque through (no latency, lag or limit) and its randomization
+    keeps the nominal link lengths (:data:`_CHECK_RANDOMIZATION_OFF`), so what it checks is
+    the torque of the plant: masses, inertias, payload, friction. The episode's return at
+    the task's ``frame_skip`` is rebuilt from the reward terms in ``info``: the tracking
+    terms at the end of each frame, the effort term averaged over its physics steps (the
+    env's definition).
 
     Returns ``return``, ``max_position_error_m``, ``max_orientation_error_rad``,
     ``rms_position_error_mm`` (over the physics steps), ``tracking_shortfall`` (the sum
     over frames of ``w_p e_p / s_p + w_o |e_o| / s_o``, an upper bound on how far below a
     zero-error return the errors put it, since 1 - exp(-x) <= x), ``effort_return`` (the
-    summed effort terms) and ``termination_reason``."""
+    summed effort terms), ``computed_return`` (the perfect tracker's return from ``tau``)
+    and ``termination_reason``."""
     steps = _episode_steps(env_id, max_episode_steps)
     probe = _task_env(env_id)
     frame_skip, rw = probe.unwrapped.core.frame_skip, probe.unwrapped.core.reward
+    rz = probe.unwrapped.core.realism
     probe.close()
-    tau = np.asarray(tau, dtype=np.float64)
     n = steps * frame_skip
+    overrides: dict = {}
+    if not rz.is_ideal:
+        overrides["actuators"] = {"latency": 0.0, "time_constant": 0.0, "torque_limit": math.inf}
+        if rz.randomize is not None:
+            ranges = {f: getattr(rz.randomize, f) for f in type(rz.randomize).__dataclass_fields__}
+            overrides["randomize"] = {**ranges, **dict.fromkeys(_CHECK_RANDOMIZATION_OFF)}
+    check = {"task": None, "controller": None, "start": "reference", "frame_skip": 1,
+             "max_episode_steps": n, **overrides}  # fmt: skip
+    if tau is None:  # this episode's draws: the same seed as the run below
+        env = _task_env(env_id, **check)
+        env.reset(seed=seed)
+        tau = _episode_torque(env.unwrapped.core, np.arange(n) * env.unwrapped.core.dt)
+        env.close()
+    tau = np.asarray(tau, dtype=np.float64)
     if tau.shape != (n, 3) or not np.all(np.isfinite(tau)):
         raise InvalidInputError(
             f"tau must be finite with shape ({n}, 3) (steps x frame_skip physics steps), "
             f"got shape {tau.shape}"
         )
+    effort = np.mean(np.square(tau / rw.torque_scale), axis=1).reshape(steps, frame_skip)
+    computed = float(np.sum(rw.position_weight + rw.orientation_weight
+                            - rw.effort_weight * effort.mean(axis=1)))  # fmt: skip
     # one action unit above the largest torque, so nothing is clipped
     scale = 1.001 * max(float(np.max(np.abs(tau))), 1e-9)
-    env = _task_env(env_id, task=None, controller=None, start="reference", frame_skip=1,
-                    action_scale=scale, max_episode_steps=n)  # fmt: skip
+    env = _task_env(env_id, action_scale=scale, **check)
     env.reset(seed=seed)
     terms = np.full((n, 3), np.nan)  # reward_position, reward_orientation, reward_effort
     errors = np.full((n, 2), np.nan)  # position [m], orientation [rad]
@@ -224,6 +338,7 @@ def feed_forward_run(env_id: str, tau: np.ndarray, *, seed: int = 0,
                 + rw.orientation_weight * np.abs(end[:, 1]) / rw.orientation_scale
             )
         ),
+        "computed_return": computed,
         "termination_reason": reason,
     }
 
@@ -282,21 +397,29 @@ def headroom(env_ids=TASK_IDS, runs=(), *, n_episodes: int = 10, seed: int = 100
             "base": base,
             "options": options,
             "perfect_tracker": {
-                k: perfect[k] for k in ("return", "rms_position_error_mm", "peak_torque_nm")
-            },
+                k: perfect[k]
+                for k in (
+                    "return",
+                    "rms_position_error_mm",
+                    "peak_torque_nm",
+                    "torque_limit_nm",
+                    "within_torque_limit",
+                )
+            },  # fmt: skip
         }
+        if not math.isfinite(perfect["torque_limit_nm"]):  # JSON: null, no motor limit
+            entry["perfect_tracker"]["torque_limit_nm"] = None
         if check:
-            entry["perfect_tracker"]["feed_forward_check"] = feed_forward_run(
-                env_id, perfect["tau"], seed=seed
-            )
+            # its own episode's torque (a realistic check env keeps nominal link lengths)
+            entry["perfect_tracker"]["feed_forward_check"] = feed_forward_run(env_id, seed=seed)
         entry["baselines"] = {
             name: score(ZeroResidualPolicy(), "baseline", {**options, "controller": name})
             for name in baseline_names()
         }
         learned = {}
         for run, policy in policies:
-            if policy.env_kwargs.get("controller") != base:
-                continue
+            if _trained_task(policy.env_kwargs) != {"controller": base, **options}:
+                continue  # each policy joins the task it was trained in
             used.add(run)
             action = {k: policy.env_kwargs[k] for k in ACTION_KEYS if k in policy.env_kwargs}
             label = _learned_label(run, policy)
@@ -314,13 +437,22 @@ def headroom(env_ids=TASK_IDS, runs=(), *, n_episodes: int = 10, seed: int = 100
             "definitions": {
                 "return": "episode reward (sum over the agent steps), mean over the episodes",
                 "rms_position_error_mm": "RMS ||(x, y) - (x_d, y_d)|| over the 1 ms samples [mm]",
-                "perfect_tracker": "zero error; effort of tau_ID(t_k + dt/2) - d(t_k) along "
-                "the reference (agents.headroom)",
+                "perfect_tracker": "zero error of the true state; effort of tau_ID(t_k + dt/2) "
+                "- d(t_k) along the reference, tau_ID the inverse dynamics of each episode's "
+                "robot (on a realistic id its drawn plant, friction and payload; "
+                "agents.headroom)",
                 "gap_closed": "(best learned - best classical) / (perfect - best classical)",
             },
         },
         "tasks": out,
     }
+
+
+def _trained_task(env_kwargs: dict) -> dict:
+    """A run's task: its env_kwargs without its action units (:data:`ACTION_KEYS`) and
+    without the paper's disturbance (every registered task's, not one of its options)."""
+    return {k: v for k, v in env_kwargs.items()
+            if k not in ACTION_KEYS and not (k == "disturbance" and v == "paper")}  # fmt: skip
 
 
 def _best(table: dict) -> str | None:
@@ -360,8 +492,9 @@ def headroom_markdown(data: dict) -> str:
         "",
         f"Return (episode reward, mean over {meta['n_episodes']} seeded episodes from seed "
         f"{meta['seed']}) and RMS position error [mm] at the 1 ms physics rate. Perfect "
-        "tracker: zero error, the effort of the inverse-dynamics torque along the reference "
-        "minus the disturbance (agents/headroom.py). Gap closed: (best learned - best "
+        "tracker: zero error of the true state, the effort of the inverse-dynamics torque of "
+        "each episode's robot (a realistic id: its drawn plant, friction and payload) along "
+        "the reference minus the disturbance (agents/headroom.py). Gap closed: (best learned - best "
         "classical) / (perfect - best classical).",
         "",
         "| task | perfect tracker return | best classical | return | RMS pos [mm] "
@@ -384,12 +517,19 @@ def headroom_markdown(data: dict) -> str:
             lines.append(f"| {name} (zero residual on the built-in base) | {_cell(s)} |")
         for name, s in e["learned"].items():
             lines.append(f"| {name} | {_cell(s)} |")
+        limit = p.get("torque_limit_nm") or math.inf
+        lines += ["", f"Perfect tracker's peak torque {p['peak_torque_nm']:.1f} Nm"
+                  + ("" if not math.isfinite(limit) else
+                     f" (lowest motor limit of the episodes {limit:.1f} Nm: "
+                     + ("within it" if p.get("within_torque_limit", True)
+                        else "exceeds it, exact tracking is out of reach") + ")") + "."]  # fmt: skip
         ff = p.get("feed_forward_check")
         if ff is not None:
             lines += [
                 "",
                 f"Feed-forward check: the perfect tracker's torque driving the env from the "
-                f"reference gives return {ff['return']:.2f} (computed {p['return']:.2f}), "
+                f"reference gives return {ff['return']:.2f} (computed "
+                f"{ff['computed_return']:.2f}), "
                 f"errors up to {1e6 * ff['max_position_error_m']:.2f} um and "
                 f"{1e6 * ff['max_orientation_error_rad']:.2f} urad"
                 + (f", ended early: {ff['termination_reason']}" if ff["termination_reason"]

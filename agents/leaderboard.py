@@ -37,7 +37,7 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -48,10 +48,12 @@ from agents.evaluation import baselines as registered_baselines
 from agents.policy import RUN_FILES, load_policy
 from rrr3_gym.disturbances import HELD_OUT
 from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.realism import TYPICAL_RANDOMIZATION
 
 __all__ = [
     "SCENARIOS",
     "DEFAULT_SUITE",
+    "scenario_kwargs",
     "iqm",
     "interval_estimates",
     "time_to_threshold",
@@ -62,15 +64,49 @@ __all__ = [
     "write_leaderboard",
 ]
 
+REALISM_KEYS = ("realism", "sensors", "actuators", "friction", "payload", "randomize")
+"""``gym.make`` keywords of the robot's realism (:mod:`rrr3_gym.realism`): a realism scenario
+replaces all of them (none of a policy's own realism survives into it)."""
+
+_HARSH_RANDOMIZATION = {
+    **{f.name: getattr(TYPICAL_RANDOMIZATION, f.name) for f in fields(TYPICAL_RANDOMIZATION)},
+    # the typical draw is 80-120 Nm, around the realistic preset's 100 Nm motors; around the
+    # harsh preset's 50 Nm ones the same +-20 % (randomize=True would give them 80-120 Nm)
+    "torque_limit": (40.0, 60.0),
+}
+
 SCENARIOS: dict[str, dict] = {
     "paper": {"disturbance": "paper"},
     **{name: {"disturbance": name} for name in HELD_OUT},
     "random": {"disturbance": "random"},
+    # the paper's disturbance on a realistic robot drawn per episode: exactly the options of
+    # the realistic ids (rrr3_gym.REALISTIC_TASKS), so a policy trained there is scored in
+    # its own task, and one trained on the ideal task is scored on the robot it would meet
+    "realistic": {"disturbance": "paper", "realism": "realistic", "randomize": True},
+    "harsh": {"disturbance": "paper", "realism": "harsh", "randomize": _HARSH_RANDOMIZATION},
 }
-"""Scenario name -> ``gym.make`` keyword arguments laid over each policy's task."""
+"""Scenario name -> ``gym.make`` keyword arguments laid over each policy's task
+(:func:`scenario_kwargs`)."""
 
-DEFAULT_SUITE = ("paper", *HELD_OUT, "random")
+DEFAULT_SUITE = ("paper", *HELD_OUT, "random", "realistic", "harsh")
 """The scenarios of ``scripts/leaderboard.py`` by default."""
+
+
+def scenario_kwargs(task: dict, scenario: str) -> dict:
+    """The env kwargs of a policy whose task is ``task`` (its env_kwargs) in ``scenario``:
+    the scenario's keys replace the task's; a scenario that sets ``realism`` replaces every
+    realism keyword of the task (:data:`REALISM_KEYS`: the preset and its overrides), so
+    a realistic task in ``"realistic"`` keeps exactly its kwargs and one in ``"harsh"`` is
+    on the harsh robot alone (no part of the realistic one carried over); the
+    disturbance scenarios keep the task's realism (a realistic policy is scored on its
+    realistic robot under each disturbance)."""
+    if scenario not in SCENARIOS:
+        raise InvalidInputError(f"scenario must be one of {list(SCENARIOS)}, got {scenario!r}")
+    kwargs = SCENARIOS[scenario]
+    if "realism" in kwargs:
+        task = {k: v for k, v in task.items() if k not in REALISM_KEYS}
+    return {**task, **kwargs}
+
 
 REFERENCE = "afcail"
 """The baseline of the normalized scores and of the time-to-threshold."""
@@ -135,34 +171,20 @@ def time_to_threshold(curve: dict, threshold_mm: float) -> dict:
     return {"steps": float(curve["timesteps"][i]), "wall_seconds": float(curve["wall_seconds"][i])}
 
 
-def perfect_tracker_return(env_kwargs: dict, episode_steps: int = 500) -> float | None:
-    """Upper bound on an episode's return in the task ``env_kwargs`` (its disturbance,
-    trajectory, robot and reward; ``None`` for a random disturbance): the tracking terms at
-    their maximum at every step (zero error from t = 0, which the robot starting at rest
-    cannot reach) minus the effort of the only torque that tracks exactly,
-    :func:`agents.headroom.perfect_tracker_torque` (the inverse dynamics along the
-    reference less the disturbance, Eq. 5)."""
-    from agents.headroom import perfect_tracker_torque
-    from rrr3_gym import RRR3Params
-    from rrr3_gym.disturbances import make_disturbance
-    from rrr3_gym.envs.core import TrackingReward
-    from rrr3_gym.trajectories import make_trajectory
+def perfect_tracker_return(env_kwargs: dict, n_episodes: int = 1, seed: int = 0,
+                           episode_steps: int = 500) -> float:  # fmt: skip
+    """Reference return of an episode in the task ``env_kwargs`` (``RRR3Track-v0``'s kwargs:
+    its disturbance, trajectory, robot, realism and reward):
+    :func:`agents.headroom.perfect_tracker` over the episodes seeded ``seed + i``,
+    ``i < n_episodes`` (the leaderboard's: a random disturbance or a randomized robot is
+    drawn as in its evaluations), i.e. the tracking terms at their maximum at every step
+    (zero error from t = 0, which the robot starting at rest cannot reach) minus the effort
+    of the only torque that tracks exactly (the inverse dynamics of the episode's robot
+    along the reference less the disturbance, Eq. 5)."""
+    from agents.headroom import perfect_tracker
 
-    disturbance = make_disturbance(env_kwargs.get("disturbance", "paper"))
-    if disturbance.is_random:
-        return None
-    reward = env_kwargs.get("reward") or TrackingReward()
-    reward = TrackingReward(**reward) if isinstance(reward, dict) else reward
-    params = env_kwargs.get("params") or RRR3Params()
-    params = RRR3Params(**params) if isinstance(params, dict) else params
-    trajectory = make_trajectory(env_kwargs.get("trajectory", "paper"))
-    frame_skip, dt = int(env_kwargs.get("frame_skip", 10)), float(env_kwargs.get("dt", 1e-3))
-    t = np.arange(episode_steps * frame_skip) * dt
-    tau = perfect_tracker_torque(params, trajectory, disturbance, t, dt)
-    effort = np.mean(np.square(tau / reward.torque_scale), axis=1).reshape(episode_steps, -1)
-    per_step = (reward.position_weight + reward.orientation_weight
-                - reward.effort_weight * effort.mean(axis=1))  # fmt: skip
-    return float(per_step.sum())
+    return perfect_tracker("RRR3Track-v0", n_episodes=n_episodes, seed=seed,
+                           max_episode_steps=episode_steps, options=env_kwargs)["return"]  # fmt: skip
 
 
 # --- run folders ------------------------------------------------------------------------------
@@ -291,35 +313,40 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
     groups = [PolicyGroup(c, "baseline", {"controller": c, **task}) for c in baselines]
     groups += group_runs(find_runs(run_paths))
 
+    zero: dict[str, dict] = {}  # zero-residual evaluations by their env kwargs: each once
+
+    def zero_residual(kwargs: dict) -> dict:
+        key = json.dumps(kwargs, sort_keys=True, default=str)
+        if key not in zero:
+            zero[key] = _episode_stats(evaluate(ZeroResidualPolicy(), kwargs,
+                                                n_episodes=n_episodes, seed=seed))  # fmt: skip
+        return zero[key]
+
     # per run and scenario: the episodes' mean scores
     table: dict[str, dict] = {}
     for g in groups:
-        policies = (
-            [ZeroResidualPolicy()] if g.kind == "baseline" else [load_policy(r) for r in g.runs]
-        )
         cells = {}
-        for s in scenarios:
-            runs = [_episode_stats(evaluate(p, {**g.env_kwargs, **SCENARIOS[s]},
-                                            n_episodes=n_episodes, seed=seed)) for p in policies]  # fmt: skip
-            cells[s] = runs
+        if g.kind == "baseline":
+            for s in scenarios:
+                cells[s] = [zero_residual(scenario_kwargs(g.env_kwargs, s))]
+        else:
+            policies = [load_policy(r) for r in g.runs]
+            for s in scenarios:
+                kwargs = scenario_kwargs(g.env_kwargs, s)
+                cells[s] = [_episode_stats(evaluate(p, kwargs, n_episodes=n_episodes, seed=seed))
+                            for p in policies]  # fmt: skip
         table[g.label] = cells
 
     entries: dict[str, dict] = {}
     normalized: dict[str, np.ndarray] = {}
-    references: dict[str, float] = {}  # AFCAIL's RMS error on each policy's task x scenario
 
     def reference(task: dict, s: str) -> float:
+        """AFCAIL's RMS error on the policy's task x scenario (its action options dropped:
+        a zero residual does not depend on them)."""
         task = {k: v for k, v in task.items() if k not in ("controller", "residual_scale",
                                                             "action_scale")}  # fmt: skip
-        key = json.dumps([task, s], sort_keys=True, default=str)
-        if key not in references:
-            if task == _registered_task(baseline_task):  # the baselines' own evaluation
-                references[key] = table[REFERENCE][s][0]["rms_position_error_mm"]
-            else:
-                result = evaluate(ZeroResidualPolicy(), {**task, "controller": REFERENCE,
-                                  **SCENARIOS[s]}, n_episodes=n_episodes, seed=seed)  # fmt: skip
-                references[key] = _episode_stats(result)["rms_position_error_mm"]
-        return references[key]
+        kwargs = scenario_kwargs({**task, "controller": REFERENCE}, s)
+        return zero_residual(kwargs)["rms_position_error_mm"]
 
     for g in groups:
         cells = table[g.label]
@@ -373,8 +400,8 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
                 best[kind] = {"policy": top, "reward_iqm": cell["reward"]["iqm"],
                               "rms_position_error_mm_iqm": cell["rms_position_error_mm"]["iqm"]}  # fmt: skip
         task = {k: v for k, v in groups[0].env_kwargs.items() if k != "controller"}
-        headroom[s] = {"perfect_tracker_return": perfect_tracker_return({**task, **SCENARIOS[s]}),
-                       **best}  # fmt: skip
+        perfect = perfect_tracker_return(scenario_kwargs(task, s), n_episodes, seed)
+        headroom[s] = {"perfect_tracker_return": perfect, **best}
     return {
         "meta": {
             "scenarios": {s: SCENARIOS[s] for s in scenarios},
@@ -540,15 +567,16 @@ def leaderboard_markdown(board: dict) -> str:
                      f"| {_fmt_time(t['iqm_wall_seconds'], 's')} |")  # fmt: skip
     lines += [
         "",
-        "## Headroom: return of a perfect tracker (an upper bound: zero error from t = 0, the "
-        "inverse-dynamics torque's effort), of the best baseline and of the best learned policy",
+        "## Headroom: return of a perfect tracker (zero error from t = 0, the effort of the "
+        "inverse-dynamics torque of each episode's robot; agents.headroom), of the best "
+        "baseline and of the best learned policy",
         "",
         "| scenario | perfect tracker | best baseline | best learned |",
         "|---|---|---|---|",
     ]
     for s, h in board.get("headroom", {}).items():
         perfect = h["perfect_tracker_return"]
-        cells = [f"{perfect:.1f}" if perfect is not None else "- (random)"]
+        cells = [f"{perfect:.1f}"]
         for kind in ("baseline", "learned"):
             b = h.get(kind)
             cells.append(f"{b['policy']}: {b['reward_iqm']:.1f} ({b['rms_position_error_mm_iqm']:.3f} mm)"

@@ -4,7 +4,8 @@
 :func:`record_comparison` runs two copies of one registered task (``env_id``, e.g.
 ``RRR3TrackAFCAIL-v0``; a realistic id works the same way) with
 ``render_mode="rgb_array"``, both reset with the same seed, so they see the same
-disturbance (and the same per-episode draws): the left robot gets the zero action (the
+disturbance and, on a randomized (realistic) id, the same robot: the same draw of masses,
+friction, payload, latencies, torque limit and noise levels (checked after the reset): the left robot gets the zero action (the
 task's base controller alone), the right one the policy's actions. Every ``every``-th agent
 step (and the last) the two env frames (:mod:`rrr3_gym.rendering`, each with the env's own
 box of t, e_p, e_phi) are put side by side under a label band: the policy's name and the
@@ -69,6 +70,17 @@ def _positive_int(name: str, value, allow_none: bool = False) -> int | None:
     return int(value)
 
 
+def _episode_draw(core) -> str:
+    """Robot 0's episode of ``core`` after its reset, as text: its disturbance's
+    coefficients, its plant (the drawn masses, inertias, link lengths) and concrete realism
+    (friction, payload, latencies, torque limit, noise levels) and its sensing row (with
+    the episode's noise key)."""
+    d = core.disturbances[0]
+    noise = core._scfg[0].tolist() if core._scfg.shape[0] else None  # holds the noise key
+    return repr((core._harmonic[0].tolist() if core._is_harmonic[0] else repr(d),
+                 core.episode_params[0], core.episode_realism[0], noise))  # fmt: skip
+
+
 def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
                       seed: int = 1000, steps: int | None = None, every: int = 5,
                       scale: float = 0.6, fps: float | None = None) -> dict:  # fmt: skip
@@ -88,7 +100,8 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
     Returns:
         ``path``, ``frames`` (count), ``shape`` (height, width, 3) of a frame, ``fps``,
         ``bytes`` (file size), ``labels`` (left, right), ``rms_position_error_mm`` (left,
-        right; over the agent steps), ``termination_reason`` (left, right).
+        right; over the agent steps), ``termination_reason`` (left, right), ``episode_draw`` (the episode both robots
+        ran, checked equal: :func:`_episode_draw`).
     """
     import gymnasium as gym
     from PIL import Image
@@ -112,7 +125,8 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
             f"env_id must be a task with a base controller (the video shows it alone beside a "
             f"residual on it), got {env_id!r} (torque action)"
         )
-    policy = load_policy(pretrained() if run is None else run)
+    run = pretrained() if run is None else run
+    policy = load_policy(run)
     if policy.env_kwargs.get("controller") != base:
         raise InvalidInputError(
             f"run {str(run)!r} is a policy for controller={policy.env_kwargs.get('controller')!r}"
@@ -123,6 +137,9 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
     envs = [gym.make(env_id, render_mode="rgb_array", max_episode_steps=steps, **kwargs)
             for _ in range(2)]  # fmt: skip
     obs = [env.reset(seed=seed)[0] for env in envs]
+    draws = [_episode_draw(env.unwrapped.core) for env in envs]
+    if draws[0] != draws[1]:  # the comparison is only fair on one robot and disturbance
+        raise RuntimeError(f"the two envs of seed {seed} drew different episodes: {draws}")
     labels = (f"{base.upper()} alone",
               f"{base.upper()} + {policy.args.get('algo', 'ppo').upper()} residual ({Path(run).name})")  # fmt: skip
     fonts = (_font(17, bold=True), _font(15))
@@ -171,6 +188,7 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
         "labels": labels,
         "rms_position_error_mm": (rms_mm(0), rms_mm(1)),
         "termination_reason": tuple(reasons),
+        "episode_draw": draws[0],
     }
 
 

@@ -1,7 +1,7 @@
 """Headroom of each task's reward: the return and RMS position error of a perfect tracker,
 of the best classical controller and of the best learned policy, per task id.
 
-    python scripts/headroom.py                                   # the four ideal ids, shipped policy
+    python scripts/headroom.py                      # every base's ideal and realistic id, shipped models
     python scripts/headroom.py --env-ids RRR3TrackAFCAIL-v0 --runs runs/ppo_* --out results/headroom
 
 Writes ``<out>.md`` and ``<out>.json`` (:mod:`agents.headroom` defines every number) and
@@ -20,15 +20,16 @@ if str(ROOT) not in sys.path:  # runnable from a checkout without installing
     sys.path.insert(0, str(ROOT))
 
 from agents.headroom import TASK_IDS, headroom, headroom_markdown  # noqa: E402
+from agents.policy import PRETRAINED  # noqa: E402
 from rrr3_gym._cli import parse_args, write_json  # noqa: E402
 
 
 @dataclass
 class Args:
     env_ids: tuple[str, ...] = TASK_IDS
-    """registered task ids to measure"""
-    runs: tuple[str, ...] = (str(ROOT / "agents" / "pretrained" / "ppo" / "RRR3TrackAFCAIL-v0"),)
-    """run folders of learned policies (each joins the tasks whose base controller it uses)"""
+    """registered task ids to measure (default: each base controller's ideal and realistic id, agents.headroom.task_ids())"""
+    runs: tuple[str, ...] = tuple(str(m.parent) for m in sorted(PRETRAINED.glob("*/*/model.zip")))
+    """run folders of learned policies, each joining the task it was trained in (default: the shipped models, agents/pretrained/<algo>/<env id>)"""
     episodes: int = 10
     """seeded episodes per policy"""
     seed: int = 1000

@@ -122,3 +122,88 @@ def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
     )
     assert headroom_markdown(data) == text
     assert out.with_suffix(".json").is_file()
+
+
+def test_task_ids_are_every_base_ideal_and_realistic():
+    import gymnasium as gym
+
+    from agents.headroom import task_ids
+
+    registered = {i for i in gym.registry if i.startswith("RRR3Track") and i.endswith("-v0")}
+    with_base = registered - {"RRR3Track-v0", "RRR3TrackRealistic-v0"}
+    assert set(task_ids()) == with_base
+    assert {"RRR3TrackAFCAIL-v0", "RRR3TrackAFCAILRealistic-v0", "RRR3TrackPID-v0"} <= with_base
+    ids = task_ids()
+    assert ids.index("RRR3TrackAFCAILRealistic-v0") == ids.index("RRR3TrackAFCAIL-v0") + 1
+
+
+def test_realistic_perfect_tracker_is_the_drawn_robots_inverse_dynamics():
+    """On a realistic id: the forward dynamics of the episode's own plant (drawn masses,
+    link lengths, payload, friction) under tau + d give its joint reference's acceleration;
+    the env driven by the torque (its plant, ideal actuators) stays within micrometres."""
+    import gymnasium as gym
+
+    from agents.headroom import perfect_tracker_torque, plant_tracker_torque
+    from rrr3_gym.realism import Friction, Payload
+
+    env_id = "RRR3TrackAFCAILRealistic-v0"
+    perfect = perfect_tracker(env_id, n_episodes=2, seed=7)
+    env = gym.make(env_id)
+    env.reset(seed=7)
+    core = env.unwrapped.core
+    plant, ep = core.episode_params[0], core.episode_realism[0]
+    assert plant.l1 != RRR3Params().l1 and ep.payload.mass > 0 and not ep.friction.is_zero
+    t, tau = perfect["t"], perfect["tau"]
+    k = np.arange(0, 5000, 97)
+    mid = t[k] + 0.5e-3
+    pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(plant, "paper", mid)
+    d = 15.0 * np.sin(t[k])[:, None] * np.ones(3)
+    acc = forward_dynamics(plant, theta_d, theta_dot_d, tau[k] + d, pose_d,
+                           friction=ep.friction, payload=ep.payload)  # fmt: skip
+    np.testing.assert_allclose(acc, theta_ddot_d, rtol=1e-9, atol=1e-8)
+    # the friction and the payload matter: the nominal robot's torque is off by > 0.1 Nm
+    nominal = perfect_tracker_torque(RRR3Params(), core.trajectory, core.disturbances[0], t, 1e-3)
+    assert np.max(np.abs(nominal - tau)) > 0.1
+    # with neither, the affine solve is the M, C, G inverse dynamics (another formulation)
+    bare = plant_tracker_torque(plant, Friction(), Payload(), core.trajectory,
+                                core.disturbances[0], t[k], 1e-3)  # fmt: skip
+    np.testing.assert_allclose(
+        bare,
+        perfect_tracker_torque(plant, core.trajectory, core.disturbances[0], t[k], 1e-3),
+        rtol=1e-9,
+        atol=1e-9,
+    )
+    rw = TrackingReward()
+    effort = np.mean(np.square(tau / rw.torque_scale), axis=1).reshape(500, 10).mean(axis=1)
+    assert perfect["returns"][0] == pytest.approx(500.0 - rw.effort_weight * effort.sum())
+    assert perfect["returns"][0] != perfect["returns"][1]  # another robot per seed
+    # within the drawn torque limits (80-120 Nm) on the paper's path
+    assert perfect["within_torque_limit"] and 80.0 <= perfect["torque_limit_nm"] <= 120.0
+    assert perfect["peak_torque_nm"] < perfect["torque_limit_nm"]
+    run = feed_forward_run(env_id, seed=7)
+    assert run["termination_reason"] is None
+    assert run["max_position_error_m"] < 1e-5 and run["max_orientation_error_rad"] < 2e-5
+    shortfall = run["computed_return"] - run["return"]
+    assert 0.0 <= shortfall <= run["tracking_shortfall"] < 0.2
+
+
+def test_a_policy_joins_the_task_it_was_trained_in(tmp_path):
+    """The shipped PPO (ideal task) joins RRR3TrackAFCAIL-v0 only; the same weights whose
+    run folder says realistic join RRR3TrackAFCAILRealistic-v0 only."""
+    import json
+    import shutil
+
+    real = tmp_path / "real"
+    shutil.copytree(PRETRAINED, real)
+    kwargs = json.loads((real / "env_kwargs.json").read_text())
+    (real / "env_kwargs.json").write_text(json.dumps({**kwargs, "realism": "realistic",
+                                                      "randomize": True}))  # fmt: skip
+    data = headroom(("RRR3TrackAFCAIL-v0", "RRR3TrackAFCAILRealistic-v0"), (PRETRAINED, real),
+                    n_episodes=1, check=False)  # fmt: skip
+    ideal, realistic = (data["tasks"][i]["learned"] for i in ("RRR3TrackAFCAIL-v0",
+                                                               "RRR3TrackAFCAILRealistic-v0"))  # fmt: skip
+    assert [k.endswith("RRR3TrackAFCAIL-v0)") for k in ideal] == [True]
+    assert [k.endswith("real)") for k in realistic] == [True]
+    assert data["meta"]["runs_in_no_task"] == []
+    base = data["tasks"]["RRR3TrackAFCAILRealistic-v0"]["baselines"]["afcail"]["return"]
+    assert base < data["tasks"]["RRR3TrackAFCAIL-v0"]["baselines"]["afcail"]["return"]

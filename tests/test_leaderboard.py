@@ -140,7 +140,10 @@ def test_perfect_tracker_bounds_every_return(board):
     bound = perfect_tracker_return({"disturbance": "paper"})
     # the effort of the inverse-dynamics torque: mean (tau / 100 Nm)^2 is small but > 0
     assert 495.0 < bound < 500.0
-    assert perfect_tracker_return({"disturbance": "random"}) is None
+    # a random disturbance: the mean over the evaluation's draws (seeds 5, 6), each its own
+    two = [perfect_tracker_return({"disturbance": "random"}, 1, seed) for seed in (5, 6)]
+    assert perfect_tracker_return({"disturbance": "random"}, 2, 5) == pytest.approx(np.mean(two))
+    assert two[0] != two[1] and 495.0 < min(two)
     _, result = board
     head = result["headroom"]["paper"]
     assert head["perfect_tracker_return"] == pytest.approx(bound, rel=1e-12)
@@ -156,3 +159,52 @@ def test_a_per_base_task_gives_the_baselines_its_kwargs_without_its_controller()
     # RRR3TrackAFCAIL-v0 registers task="afcail": the baselines replace the controller
     assert _registered_task("RRR3TrackAFCAIL-v0") == {}
     assert _registered_task("RRR3Track-v0") == {}
+
+
+def test_realism_scenarios_reach_the_env(monkeypatch):
+    """The harsh scenario's motors (a limit drawn per episode in 40-60 Nm) clip AFCAIL's
+    start-up torque, which peaks at 164 Nm on the ideal robot: each episode's peak sits just
+    under the limit the env drew for that seed (the 5 ms motor lag approaches it from
+    below); the realistic scenario is exactly the realistic id's options for a policy of
+    either task."""
+    import gymnasium as gym
+
+    import agents.leaderboard as lb
+    import rrr3_gym
+    from agents.evaluation import evaluate
+
+    seen = []
+
+    def spy(policy, kwargs, **kw):
+        seen.append((kwargs, evaluate(policy, kwargs, **kw)))
+        return seen[-1][1]
+
+    monkeypatch.setattr(lb, "evaluate", spy)
+    board = lb.build_leaderboard((), ("paper", "harsh"), baselines=("afcail",), n_episodes=2,
+                                 seed=3, reps=200)  # fmt: skip
+    (ideal,) = [r for k, r in seen if "realism" not in k]
+    ((harsh_kwargs, harsh),) = [(k, r) for k, r in seen if k.get("realism") == "harsh"]
+    assert min(np.max(np.abs(e.torque)) for e in ideal.episodes) > 160.0
+    limits = []
+    for i, e in enumerate(harsh.episodes):
+        env = gym.make("RRR3Track-v0", **harsh_kwargs)
+        env.reset(seed=3 + i)
+        limits.append(env.unwrapped.core.episode_realism[0].actuators.torque_limit[0])
+        assert 40.0 <= limits[i] <= 60.0
+        assert 0.99 * limits[i] < np.max(np.abs(e.torque)) <= limits[i]
+    assert limits[0] != limits[1]  # drawn per episode
+    assert board["meta"]["scenarios"]["harsh"]["realism"] == "harsh"
+    # AFCAIL on the harsh robot is the reference there: it normalizes to exactly 1
+    assert board["policies"]["afcail"]["normalized_score"]["iqm"] == 1.0
+
+    _, realistic = rrr3_gym.task_of(rrr3_gym.REALISTIC_TASKS["afcail"])
+    trained_ideal = {"controller": "afcail", "residual_scale": 10.0, "disturbance": "paper"}
+    trained_real = {**trained_ideal, **realistic, "sensors": {"latency": 2e-3}}
+    for task in (trained_ideal, trained_real):
+        assert lb.scenario_kwargs(task, "realistic") == {**trained_ideal, **realistic}
+        harsh = lb.scenario_kwargs(task, "harsh")
+        assert harsh["realism"] == "harsh" and "sensors" not in harsh
+    # a disturbance scenario keeps the task's realism
+    assert lb.scenario_kwargs(trained_real, "heldout_step")["sensors"] == {"latency": 2e-3}
+    with pytest.raises(InvalidInputError, match="scenario must be one of"):
+        lb.scenario_kwargs(trained_ideal, "gale")

@@ -86,3 +86,34 @@ def test_bad_input(tmp_path, kwargs, match):
     kwargs = {"out": tmp_path / "v.gif", "run": PRETRAINED, "steps": 2, **kwargs}
     with pytest.raises(InvalidInputError, match=match):
         record_comparison(**kwargs)
+
+
+def test_realistic_task_same_draw_on_both_sides(tmp_path):
+    """On RRR3TrackAFCAILRealistic-v0 both robots run the episode the seed draws (robot,
+    friction, payload, latencies, noise key, disturbance), that of an env made directly;
+    the left label's error is that env's under the zero action."""
+    import json
+    import shutil
+
+    from agents.video import _episode_draw
+
+    real_id = "RRR3TrackAFCAILRealistic-v0"
+    run = tmp_path / "real"  # the shipped weights in a run folder of the realistic task
+    shutil.copytree(PRETRAINED, run)
+    kwargs = json.loads((run / "env_kwargs.json").read_text())
+    (run / "env_kwargs.json").write_text(json.dumps({**kwargs, "realism": "realistic",
+                                                     "randomize": True}))  # fmt: skip
+    info = record_comparison(tmp_path / "r.gif", env_id=real_id, run=run, seed=5, steps=6,
+                             every=3, scale=0.3)  # fmt: skip
+    draws = {}
+    for seed in (5, 6):
+        env = gym.make(real_id)
+        env.reset(seed=seed)
+        draws[seed] = _episode_draw(env.unwrapped.core)
+        if seed == 5:
+            errors = [env.step(np.zeros(3))[4]["tracking_error"] for _ in range(6)]
+    assert info["episode_draw"] == draws[5] != draws[6]
+    assert "payload=Payload(mass=0." in draws[5]  # a drawn payload: the realistic robot
+    left, right = info["rms_position_error_mm"]
+    assert left == pytest.approx(1e3 * np.sqrt(np.mean(np.square(errors))), rel=1e-12)
+    assert left != pytest.approx(right, rel=1e-6)
