@@ -61,6 +61,7 @@ __all__ = [
     "group_runs",
     "build_leaderboard",
     "leaderboard_markdown",
+    "scenarios_markdown",
     "write_leaderboard",
 ]
 
@@ -68,11 +69,16 @@ REALISM_KEYS = ("realism", "sensors", "actuators", "friction", "payload", "rando
 """``gym.make`` keywords of the robot's realism (:mod:`rrr3_gym.realism`): a realism scenario
 replaces all of them (none of a policy's own realism survives into it)."""
 
+_HARSH_CENTRED = {"torque_limit": (40.0, 60.0), "sensor_latency": (2e-3, 4e-3),
+                  "actuator_latency": (1e-3, 3e-3)}  # fmt: skip
+"""The typical ranges of the absolute quantities are centred on the realistic preset (80-120
+Nm around its 100 Nm motors, 0-2 ms around its 1 ms latencies): ``randomize=True`` would
+give the harsh robot those. Around the harsh preset's 50 Nm, 3 ms sensing and 2 ms command
+latency, the same widths (+-20 %, +-1 ms); the factors (masses, friction, noise) stay."""
+
 _HARSH_RANDOMIZATION = {
     **{f.name: getattr(TYPICAL_RANDOMIZATION, f.name) for f in fields(TYPICAL_RANDOMIZATION)},
-    # the typical draw is 80-120 Nm, around the realistic preset's 100 Nm motors; around the
-    # harsh preset's 50 Nm ones the same +-20 % (randomize=True would give them 80-120 Nm)
-    "torque_limit": (40.0, 60.0),
+    **_HARSH_CENTRED,
 }
 
 SCENARIOS: dict[str, dict] = {
@@ -585,6 +591,25 @@ def leaderboard_markdown(board: dict) -> str:
     lines += ["", "Figures: performance_profile.png, probability_of_improvement.png, "
               "learning_curves.png.", ""]  # fmt: skip
     return "\n".join(lines)
+
+
+def _short(value) -> str:
+    """A scenario value for the table: a randomization dict as its changes to the typical."""
+    if isinstance(value, dict) and set(value) == {f.name for f in fields(TYPICAL_RANDOMIZATION)}:
+        changed = {k: v for k, v in value.items() if v != getattr(TYPICAL_RANDOMIZATION, k)}
+        return "typical with " + ", ".join(f"{k}={v!r}" for k, v in changed.items())
+    return repr(value)
+
+
+def scenarios_markdown(names=None) -> str:
+    """The scenario suite as a Markdown table: name, ``gym.make`` kwargs laid over each
+    policy's task (:func:`scenario_kwargs`), in the default suite or not."""
+    names = list(SCENARIOS) if names is None else list(names)
+    lines = ["| scenario | kwargs over each policy's task | default |", "|---|---|---|"]
+    for name in names:
+        kwargs = ", ".join(f"{k}={_short(v)}" for k, v in scenario_kwargs({}, name).items())
+        lines.append(f"| `{name}` | `{kwargs}` | {'yes' if name in DEFAULT_SUITE else 'no'} |")
+    return "\n".join(lines) + "\n"
 
 
 def _json_safe(o):

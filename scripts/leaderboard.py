@@ -4,6 +4,7 @@ with rliable's statistics over training seeds (agents.leaderboard).
     python scripts/leaderboard.py                        # the run folders under runs/
     python scripts/leaderboard.py runs/ppo_s* agents/pretrained/*/* --out leaderboard
     python scripts/leaderboard.py runs --scenarios paper random --episodes 3
+    python scripts/leaderboard.py --list-scenarios       # the scenario suite, as Markdown
 
 Writes OUT/leaderboard.md, OUT/leaderboard.json, OUT/performance_profile.png,
 OUT/probability_of_improvement.png and OUT/learning_curves.png.
@@ -23,7 +24,12 @@ if str(ROOT) not in sys.path:  # runnable from a checkout without installing
     sys.path.insert(0, str(ROOT))
 
 from agents.evaluation import baselines as registered_baselines  # noqa: E402
-from agents.leaderboard import DEFAULT_SUITE, build_leaderboard, write_leaderboard  # noqa: E402
+from agents.leaderboard import (  # noqa: E402
+    DEFAULT_SUITE,
+    build_leaderboard,
+    scenarios_markdown,
+    write_leaderboard,
+)
 from rrr3_gym._cli import parse_args  # noqa: E402
 
 
@@ -34,7 +40,7 @@ class Args:
     out: str = "leaderboard"
     """folder for leaderboard.md, leaderboard.json and the figures"""
     scenarios: tuple[str, ...] = DEFAULT_SUITE
-    """scenario names (agents.leaderboard.SCENARIOS): the paper's, the held-out disturbances, 'random' episodes"""
+    """scenario names (agents.leaderboard.SCENARIOS): the paper's, the held-out disturbances, 'random' episodes, the 'realistic' and 'harsh' robots"""
     baselines: tuple[str, ...] = registered_baselines()
     """scripted baselines: registered controllers with a zero residual (default: every registered one, agents.evaluation.baselines(); must include afcail, the reference)"""
     task: str = "RRR3Track-v0"
@@ -47,9 +53,14 @@ class Args:
     """bootstrap resamplings of the 95 % confidence intervals (rliable)"""
     threshold: float = 0.5
     """time to threshold: until the evaluation RMS error is <= threshold x AFCAIL's"""
+    list_scenarios: bool = False
+    """print the scenario suite (every name of agents.leaderboard.SCENARIOS, its kwargs) as Markdown and exit"""
 
 
-def main(args: Args) -> dict:
+def main(args: Args) -> dict | None:
+    if args.list_scenarios:
+        print(scenarios_markdown(), end="")
+        return None
     start = time.perf_counter()
     runs = [r for r in args.runs if Path(r).exists() or r != "runs"]  # no runs/ yet: baselines
     board = build_leaderboard(runs, tuple(args.scenarios), baselines=tuple(args.baselines), baseline_task=args.task,

@@ -189,7 +189,11 @@ def test_realism_scenarios_reach_the_env(monkeypatch):
     for i, e in enumerate(harsh.episodes):
         env = gym.make("RRR3Track-v0", **harsh_kwargs)
         env.reset(seed=3 + i)
-        limits.append(env.unwrapped.core.episode_realism[0].actuators.torque_limit[0])
+        episode = env.unwrapped.core.episode_realism[0]
+        limits.append(episode.actuators.torque_limit[0])
+        # the latencies drawn around the harsh preset's 3 ms / 2 ms, not the typical 0-2 ms
+        assert 2e-3 - 1e-12 <= episode.sensors.latency <= 4e-3 + 1e-12
+        assert 1e-3 - 1e-12 <= episode.actuators.latency <= 3e-3 + 1e-12
         assert 40.0 <= limits[i] <= 60.0
         assert 0.99 * limits[i] < np.max(np.abs(e.torque)) <= limits[i]
     assert limits[0] != limits[1]  # drawn per episode
@@ -208,3 +212,13 @@ def test_realism_scenarios_reach_the_env(monkeypatch):
     assert lb.scenario_kwargs(trained_real, "heldout_step")["sensors"] == {"latency": 2e-3}
     with pytest.raises(InvalidInputError, match="scenario must be one of"):
         lb.scenario_kwargs(trained_ideal, "gale")
+
+
+def test_list_scenarios(capsys):
+    assert leaderboard.main(leaderboard.Args(list_scenarios=True)) is None
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| `")]
+    from agents.leaderboard import DEFAULT_SUITE, SCENARIOS
+
+    assert [r.split("`")[1] for r in rows] == list(SCENARIOS)
+    assert {"realistic", "harsh"} <= set(DEFAULT_SUITE) and set(DEFAULT_SUITE) == set(SCENARIOS)
+    assert "realism='realistic', randomize=True" in rows[list(SCENARIOS).index("realistic")]
