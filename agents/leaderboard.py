@@ -154,6 +154,11 @@ def interval_estimates(scores: dict[str, np.ndarray], reps: int = 50_000, seed: 
         if s.ndim != 2 or s.shape[0] < 1 or not np.all(np.isfinite(s)):
             raise InvalidInputError(f"scores[{name!r}] must be a finite (runs, scenarios) "
                                     f"array, got {s!r}")  # fmt: skip
+    if all(s.shape[0] == 1 for s in scores.values()):
+        # one run (a deterministic baseline): every resampling is that run, so the interval
+        # is the point; rliable would spend ~1 s per 2000 resamplings to say so
+        point = {k: float(metrics.aggregate_iqm(s)) for k, s in scores.items()}
+        return {k: {"iqm": v, "ci": [v, v]} for k, v in point.items()}
     point, ci = _quiet(
         rly.get_interval_estimates,
         scores,

@@ -222,3 +222,18 @@ def test_list_scenarios(capsys):
     assert [r.split("`")[1] for r in rows] == list(SCENARIOS)
     assert {"realistic", "harsh"} <= set(DEFAULT_SUITE) and set(DEFAULT_SUITE) == set(SCENARIOS)
     assert "realism='realistic', randomize=True" in rows[list(SCENARIOS).index("realistic")]
+
+
+def test_one_run_interval_is_rliables():
+    """The one-run shortcut gives what rliable's bootstrap gives (every resampling is the
+    run): the IQM over its scenarios, a zero-width interval."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores = np.array([[1.0, 4.0, 2.0, 8.0, 3.0]])
+    point, ci = rly.get_interval_estimates(
+        {"a": scores}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=300
+    )
+    est = interval_estimates({"a": scores}, reps=300)["a"]
+    assert est["iqm"] == point["a"][0] == pytest.approx(np.mean([2.0, 3.0, 4.0]))
+    assert est["ci"] == [ci["a"][0, 0], ci["a"][1, 0]] == [est["iqm"]] * 2
