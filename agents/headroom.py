@@ -62,6 +62,7 @@ import numpy as np
 
 from agents.evaluation import BASELINES, ZeroResidualPolicy, evaluate
 from agents.scripted import controllers as scripted_controllers
+from rrr3_gym._validate import is_int
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.dynamics import joint_space_dynamics
 from rrr3_gym.errors import InvalidInputError
@@ -125,11 +126,7 @@ def _episode_steps(env_id: str, max_episode_steps: int | None) -> int:
 
     if max_episode_steps is None:
         max_episode_steps = gym.spec(env_id).max_episode_steps
-    if (
-        isinstance(max_episode_steps, bool)
-        or not isinstance(max_episode_steps, int)
-        or max_episode_steps < 1
-    ):
+    if not is_int(max_episode_steps) or max_episode_steps < 1:
         raise InvalidInputError(
             f"max_episode_steps must be a positive int or None (the id's), got {max_episode_steps!r}"
         )
@@ -222,7 +219,7 @@ def perfect_tracker(env_id: str, *, n_episodes: int = 1, seed: int = 0,
     ``within_torque_limit`` (every episode's torque within its motors' limit: else exact
     tracking is out of reach and the return is not attainable), ``tau`` (first episode,
     (steps * frame_skip, 3) [Nm]) and ``t`` [s]."""
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
+    if not is_int(n_episodes) or n_episodes < 1:
         raise InvalidInputError(f"n_episodes must be a positive int, got {n_episodes!r}")
     steps = _episode_steps(env_id, max_episode_steps)
     env = _task_env(env_id, **(options or {}))
