@@ -22,8 +22,8 @@ from controllers import registry as law_registry
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.disturbances import Harmonic, Sum, Zero
+from rrr3_gym.envs import _conventions
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs import rrr3_track
 from rrr3_gym.envs.core import TrackingCore, TrackingReward
 from rrr3_gym.envs.rrr3_track import RRR3TrackEnv
 from rrr3_gym.trajectories import PAPER as PAPER_PATH
@@ -481,7 +481,7 @@ def test_docstring_argument_defaults_match_the_code():
     }
     env_sig = inspect.signature(RRR3TrackEnv.__init__).parameters
     # left out, controller is the id's base (``task``), else None (the torque action)
-    assert env_sig["controller"].default is rrr3_track._NOT_GIVEN
+    assert env_sig["controller"].default is _conventions.NOT_GIVEN
     defaults["controller"] = None
     defaults["task"] = env_sig["task"].default
     for name in ("pid", "afc", "afcail"):  # the documented laws' keywords (None: default)

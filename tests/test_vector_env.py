@@ -194,3 +194,27 @@ def test_vector_rgb_array_render():
     assert len(frames) == 2 and all(f.shape == (480, 480, 3) for f in frames)
     assert frames[0].dtype == np.uint8
     env.close()
+
+
+def test_core_step_active_mask_leaves_the_others_untouched():
+    """core.step(active=mask): the robots outside the mask keep every array row (state,
+    controller, outputs, clock) and the others step exactly as without the mask."""
+    from rrr3_gym.envs.core import TrackingCore
+    from rrr3_gym.errors import InvalidInputError
+
+    cores = [TrackingCore(3, controller="afcail") for _ in range(2)]
+    for core in cores:
+        core.reset(np.ones(3, dtype=bool), [np.random.default_rng(s) for s in range(3)])
+    action = np.full((3, 3), 0.3)
+    masked, full = cores
+    frozen = {k: getattr(masked, k)[1].copy() for k in ("phys", "ctrl", "istate", "obs", "out")}
+    for _ in range(3):
+        masked.step(action, active=np.array([True, False, True]))
+        full.step(action)
+    for key, row in frozen.items():
+        np.testing.assert_array_equal(getattr(masked, key)[1], row)
+    for key in ("phys", "ctrl", "istate", "obs", "out"):
+        np.testing.assert_array_equal(getattr(masked, key)[[0, 2]], getattr(full, key)[[0, 2]])
+    assert masked.istate[0, 1] == 30 and masked.istate[1, 1] == 0  # physics steps done
+    with pytest.raises(InvalidInputError, match="active must be None or a bool array"):
+        masked.step(action, active=np.array([1, 0, 1]))

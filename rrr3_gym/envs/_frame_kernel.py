@@ -599,9 +599,9 @@ def _unrecord_failed(rec, s, W, idx, n):
 
 
 @njit(**_JIT)
-def _check_actions(action, istate, flags):
+def _check_actions(action, active, istate, flags):
     for i in range(action.shape[0]):
-        if istate[i, I_STATUS] != STATUS_OK:
+        if not active[i] or istate[i, I_STATUS] != STATUS_OK:
             continue
         for j in range(3):
             if not math.isfinite(action[i, j]):
@@ -611,13 +611,14 @@ def _check_actions(action, istate, flags):
 
 
 @njit(**_JIT)
-def _refill_flags(ecfg, istate, ref, dist, flags, due):
-    """``due`` bits of every running robot whose next frame (steps k .. k + fs) would read
-    past its reference or disturbance chunk, and flags[F_*_REFILL] if any robot's is set."""
+def _refill_flags(ecfg, active, istate, ref, dist, flags, due):
+    """``due`` bits of every running robot of this step (``active``) whose next frame (steps
+    k .. k + fs) would read past its reference or disturbance chunk, and flags[F_*_REFILL]
+    if any robot's is set."""
     fs = int(ecfg[E_FS])
     for i in range(istate.shape[0]):
         due[i] = 0
-        if istate[i, I_STATUS] != STATUS_OK:
+        if not active[i] or istate[i, I_STATUS] != STATUS_OK:
             continue
         k = istate[i, I_STEP]
         if ecfg[E_REF_PERIODIC] == 0.0 and k + fs - istate[i, I_REF_START] >= ref.shape[1]:
@@ -629,15 +630,15 @@ def _refill_flags(ecfg, istate, ref, dist, flags, due):
 
 
 @njit(**_JIT)
-def _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, rec, lo,
-                 hi, pk_all, X, scfg, sst):  # fmt: skip
-    """:func:`_frame_block` for the running robots among lo..hi-1, LANES at a time; returns
-    the number of robots that failed."""
+def _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, active, obs, out,
+                 rec, lo, hi, pk_all, X, scfg, sst):  # fmt: skip
+    """:func:`_frame_block` for the running robots among lo..hi-1 that are ``active``,
+    LANES at a time; returns the number of robots that failed."""
     W = np.zeros(LANES_WS_SIZE)
     lane = np.zeros((LANES, 13))
     sc = scratch()
     idx = np.zeros(LANES, dtype=np.int64)
-    live = istate[:, I_STATUS] == STATUS_OK
+    live = active & (istate[:, I_STATUS] == STATUS_OK)
     failed = 0
     i, n = next_block(live, lo, hi, idx)
     while n > 0:
@@ -648,9 +649,10 @@ def _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
 
 
 @njit(**_JIT)
-def frame_batch(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out, rec, flags,
-                due, pk_all, X, scfg, sst):  # fmt: skip
-    """One agent step for every robot whose status is OK (others are skipped). Non-finite
+def frame_batch(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, active, obs, out, rec,
+                flags, due, pk_all, X, scfg, sst):  # fmt: skip
+    """One agent step for every robot whose status is OK and ``active`` (N,) bool is True
+    (the others are left as they are, e.g. robots the vector env resets after). Non-finite
     actions set flags[F_BAD_ACTION] and return before anything is changed. The plant and
     the signal chain of ``realism`` (used as ``ecfg[E_PLANT]`` / ``ecfg[E_REAL]`` say):
     ``pk_all`` (N, NPK) each robot's plant parameters, ``X`` (N, NX) its friction and
@@ -658,33 +660,33 @@ def frame_batch(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
     actuators' configuration and state (:mod:`rrr3_gym._sensing`); (0, .) when unused."""
     for q in range(FLAGS_SIZE):
         flags[q] = 0
-    if not _check_actions(action, istate, flags):
+    if not _check_actions(action, active, istate, flags):
         return
     n = phys.shape[0]
-    flags[F_FAILED] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                                   out, rec, 0, n, pk_all, X, scfg, sst)  # fmt: skip
-    _refill_flags(ecfg, istate, ref, dist, flags, due)
+    flags[F_FAILED] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action,
+                                   active, obs, out, rec, 0, n, pk_all, X, scfg, sst)  # fmt: skip
+    _refill_flags(ecfg, active, istate, ref, dist, flags, due)
 
 
 @njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
-def frame_batch_parallel(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs, out,
-                         rec, flags, due, pk_all, X, scfg, sst, n_chunks):  # fmt: skip
+def frame_batch_parallel(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, active, obs,
+                         out, rec, flags, due, pk_all, X, scfg, sst, n_chunks):  # fmt: skip
     """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks of whole
     lane blocks over the numba threads (bitwise the same result per robot: robots are
     independent)."""
     for q in range(FLAGS_SIZE):
         flags[q] = 0
-    if not _check_actions(action, istate, flags):
+    if not _check_actions(action, active, istate, flags):
         return
     n = phys.shape[0]
     n_chunks = max(1, min((n + LANES - 1) // LANES, n_chunks))
     failed = np.zeros(n_chunks, dtype=np.int64)
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(n, n_chunks, c)
-        failed[c] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs,
-                                 out, rec, lo, hi, pk_all, X, scfg, sst)  # fmt: skip
+        failed[c] = _frame_range(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action,
+                                 active, obs, out, rec, lo, hi, pk_all, X, scfg, sst)  # fmt: skip
     flags[F_FAILED] = failed.sum()
-    _refill_flags(ecfg, istate, ref, dist, flags, due)
+    _refill_flags(ecfg, active, istate, ref, dist, flags, due)
 
 
 @njit(**_JIT)

@@ -83,8 +83,6 @@ PARALLEL_MIN_ENVS = 16
 probe then keeps whichever is faster. Threads split the robots in whole blocks of
 ``rrr3_gym._kernels.LANES``, so one block cannot use two (measured here per robot-frame,
 AFCAIL: 8 robots 6.7 us serial vs 8.1 with threads; 16 robots 5.3 vs 4.1)."""
-_HOLD = -2
-"""istate status of a robot left out of one core step (``step(active=...)``)."""
 PROBE_STEPS = 3
 """``parallel=None``: steps timed with and without threads before choosing."""
 REPROBE_EVERY = 2000
@@ -337,6 +335,7 @@ class TrackingCore:
         self._is_harmonic = np.zeros(n, dtype=bool)
         self.initial_inertia = np.zeros((n, 3))  # IN at the start of an episode [kg m^2]
         self.ever_reset = np.zeros(n, dtype=bool)
+        self._all = np.ones(n, dtype=bool)  # ``step(active=None)``: every robot
 
     # ------------------------------------------------------------------ construction
     def _setup_realism(self, realism, sensors, actuators, friction, payload, randomize) -> None:
@@ -639,27 +638,26 @@ class TrackingCore:
         keep their state and outputs, e.g. robots being autoreset). Returns the number of
         robots that failed in this step. Raises InvalidInputError for non-finite actions,
         changing nothing."""
-        status = self.istate[:, FK.I_STATUS]
-        held = None if active is None else ~np.asarray(active, dtype=bool)
-        if held is not None:
-            saved = status[held].copy()
-            status[held] = _HOLD  # not OK: the kernels skip the robot
-        try:
-            if self._python:
-                failed = self._step_python(action)
-            else:
-                failed = self._step_kernel(action, self.ecfg, self._rec)
-        finally:
-            if held is not None:
-                status[held] = saved
-        return failed
+        if active is None:
+            active = self._all
+        else:
+            active = np.asarray(active)
+            if active.dtype != np.bool_ or active.shape != (self.num_envs,):
+                raise InvalidInputError(
+                    f"active must be None or a bool array of shape ({self.num_envs},), got "
+                    f"{active!r}"
+                )
+        if self._python:
+            return self._step_python(action, active)
+        return self._step_kernel(action, active, self.ecfg, self._rec)
 
-    def _step_kernel(self, action, ecfg, rec) -> int:
+    def _step_kernel(self, action, active, ecfg, rec) -> int:
         if rec.shape[0]:
             rec[:] = 0.0
         args = (
             self._pk, self._token, ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
-            self.dist, action, self.obs, self.out, rec, self.flags, self._due, *self._plant_arrays,
+            self.dist, action, active, self.obs, self.out, rec, self.flags, self._due,
+            *self._plant_arrays,
         )  # fmt: skip
         if self._adaptive and not self._both_compiled:
             # the probe alternates the two kernels from the second step on: compile (or load
@@ -691,13 +689,13 @@ class TrackingCore:
             self._records.append(rec.copy())
         return int(flags[FK.F_FAILED])
 
-    def _step_python(self, action) -> int:
+    def _step_python(self, action, active) -> int:
         """A Python controller object (:attr:`controller_object`): one kernel call per
         physics step, the object called before each with the measurement of that step; the
         reward's effort term is the mean over the frame (as the compiled frame's)."""
         obj, n = self.controller_object, self.num_envs
         if not np.all(np.isfinite(np.asarray(action, dtype=np.float64))):
-            self._step_kernel(action, self._ecfg_one, self._rec[:1])  # raises, changes nothing
+            self._step_kernel(action, active, self._ecfg_one, self._rec[:1])  # raises
         effort = np.zeros(n)
         failed = 0
         rec = np.zeros((1 if self._records is not None else 0, n, FK.REC_SIZE))
@@ -731,12 +729,12 @@ class TrackingCore:
                     f"shape {(3,) if one else (n, 3)}"
                 )
             self.ctrl[:, _external_law.S_TORQUE : _external_law.S_TORQUE + 3] = tau
-            failed += self._step_kernel(action, self._ecfg_one, rec)
+            failed += self._step_kernel(action, active, self._ecfg_one, rec)
             effort += self.out[:, FK.O_R_EFF]
             if rec.shape[0]:
                 frame.append(rec[0].copy())
         r_eff = effort / self.frame_skip
-        ok = self.status == K.STATUS_OK
+        ok = active & (self.status == K.STATUS_OK)
         self.out[ok, FK.O_R_EFF] = r_eff[ok]
         self.out[ok, FK.O_REWARD] = self.out[ok, FK.O_R_POS] + self.out[ok, FK.O_R_ORI] + r_eff[ok]
         if self._records is not None:

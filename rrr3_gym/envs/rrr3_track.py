@@ -2,26 +2,28 @@
 
 from __future__ import annotations
 
-import copy
-import dataclasses
-import inspect
-import json
-import numbers
-
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.envs.registration import EnvSpec
 
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs.core import TrackingCore, TrackingReward
+from rrr3_gym.envs._conventions import (
+    NOT_GIVEN,
+    RENDER_SIZE,
+    EnvConventions,
+    RRR3EnvSpec,
+    as_action,
+    check_seed,
+    env_options,
+    renderer_and_path,
+    reset_options,
+    robot_frame,
+)
+from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.errors import InvalidInputError, ResetNeededError
-from rrr3_gym.params import RRR3Params
 
 __all__ = ["RRR3TrackEnv", "RRR3EnvSpec", "RENDER_SIZE", "HUMAN_FPS"]
 
-RENDER_SIZE = (480, 480)
-"""(width, height) of rendered frames [pixels]."""
 HUMAN_FPS = 20.0
 """[frames/s] target rate of the ``"human"`` window: drawing one 480 x 480 frame takes
 ~40 ms on an idle core (the window showed 21 frames/s when it drew every step), so the
@@ -29,158 +31,8 @@ window shows every k-th agent step, k = round(agent rate / HUMAN_FPS) (k = 5 at 
 paced to the wall clock; ``metadata["render_fps"]`` of a human-mode env is the rate it
 shows (agent rate / k), kept while a frame draws in under 1 / HUMAN_FPS."""
 
-_NOT_GIVEN = object()  # ``controller`` left out (a per-base id then fills in its own)
-_CORE_OPTIONS = tuple(
-    name
-    for name, p in inspect.signature(TrackingCore.__init__).parameters.items()
-    if name not in ("self", "num_envs", "controller", "parallel", "reference_steps")
-    and p.kind is not inspect.Parameter.VAR_KEYWORD
-)
-"""Keyword arguments the envs pass on to :class:`TrackingCore` (besides the laws')."""
 
-
-def _config_types() -> dict:
-    """Options that take a dataclass and also accept the dict of its fields (what
-    ``spec.to_json()`` stores; ``EnvSpec.from_json`` gives the dict back): ``params``,
-    ``reward`` and every registered law's configuration (``pid_gains``, ``afcail_config``,
-    ...; :mod:`controllers.registry`, so a law registered later is included)."""
-    from controllers import registry
-
-    types = {"params": RRR3Params, "reward": TrackingReward}
-    for name in registry.names():
-        types.update(registry.get(name).options)
-    return types
-
-
-def _options() -> tuple:
-    """Keyword arguments the envs pass on to :class:`TrackingCore`, the laws' included."""
-    return _CORE_OPTIONS + tuple(k for k in _config_types() if k not in _CORE_OPTIONS)
-
-
-class _EnvConventions:
-    """What both envs share beyond the core: copies that are independent envs, and a
-    ``spec`` whose kwargs are JSON-friendly.
-
-    The whole state lives in the core's arrays and numpy generators, so a deepcopy or a
-    pickle continues bitwise as the original would. The matplotlib figure of
-    ``rgb_array`` and the window of ``human`` mode cannot travel: a copy drops them and
-    opens its own at its first frame. ``copy.copy`` is a deepcopy too: a shallow copy would
-    drive the original's core (two envs stepping one robot)."""
-
-    _spec = None
-
-    def __getstate__(self) -> dict:
-        state = self.__dict__.copy()
-        state["_renderer"] = None
-        if "_window" in state:
-            state["_window"] = None
-        return state
-
-    def __copy__(self):
-        return copy.deepcopy(self)
-
-    @property
-    def spec(self):
-        """The registration this env was made from (``gym.make`` sets it), with the
-        dataclass options (``params=RRR3Params(...)``, the controllers' configs,
-        ``reward``) as dicts of their fields and arrays as lists, so that
-        ``spec.to_json()`` works and ``gym.make(EnvSpec.from_json(...))`` rebuilds the env.
-        A disturbance or trajectory given as an object or callable has no JSON form:
-        ``to_json`` then raises InvalidInputError naming it (pass it by name instead)."""
-        return self._spec
-
-    @spec.setter
-    def spec(self, value) -> None:
-        if value is not None:
-            fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value) if f.init}
-            configs = tuple(_config_types().values())
-            fields["kwargs"] = {k: _jsonable(v, configs) for k, v in value.kwargs.items()}
-            value = RRR3EnvSpec(**fields)
-        self._spec = value
-
-
-class RRR3EnvSpec(EnvSpec):
-    """Gymnasium's ``EnvSpec`` whose ``to_json`` names the kwargs that have no JSON form
-    (instead of ``json``'s bare TypeError)."""
-
-    def to_json(self) -> str:
-        bad = []
-        for key, value in self.kwargs.items():
-            try:
-                json.dumps(value)
-            except (TypeError, ValueError):
-                bad.append(key)
-        if bad:
-            raise InvalidInputError(
-                f"spec.to_json(): kwargs {bad} of {self.id} have no JSON form (objects or "
-                "callables); pass disturbance and trajectory by name, RRR3Params and the "
-                "controllers' configs as such (they are stored as dicts), arrays as arrays"
-            )
-        return super().to_json()
-
-
-def _jsonable(value, configs: tuple):
-    """``value`` in its JSON-friendly form; ``configs``: the dataclass option types."""
-    from rrr3_gym import realism
-
-    if isinstance(value, RRR3Params):
-        return value.to_dict()
-    if isinstance(value, realism.Realism):  # the env takes the dict of its parts' dicts back
-        return {
-            k: v if v is None else _json_friendly(v) for k, v in dataclasses.asdict(value).items()
-        }
-    if isinstance(value, (realism.Sensors, realism.Actuators, realism.Friction, realism.Payload,
-                          realism.Randomization)):  # fmt: skip
-        return _json_friendly(dataclasses.asdict(value))
-    if isinstance(value, configs):
-        return _json_friendly(dataclasses.asdict(value))
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return value
-
-
-def _json_friendly(d: dict) -> dict:
-    """Tuples as lists (what a JSON round trip gives back)."""
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-
-def _env_options(cls_name: str, own: tuple, controller, task, options: dict) -> tuple[object, dict]:
-    """The controller and the core's keyword arguments of an env ``cls_name`` (whose own
-    keywords are ``own``) made with ``controller``, ``task`` (the base a per-base id fixes,
-    or None) and ``options``. Unknown keywords raise TypeError naming ``cls_name``; dicts of
-    a dataclass option's fields become the dataclass."""
-    from rrr3_gym import TASKS
-
-    accepted = _options()
-    unknown = sorted(set(options) - set(accepted))
-    if unknown:
-        raise TypeError(
-            f"{cls_name} got unexpected keyword argument(s) {unknown}; accepted: "
-            f"{['controller', 'task', *own, *accepted]}"
-        )
-    if task is not None:
-        if not isinstance(task, str) or task not in TASKS:
-            bases = [k for k in TASKS if k is not None]
-            raise InvalidInputError(f"task must be None or one of {bases}, got {task!r}")
-        if controller is _NOT_GIVEN:
-            controller = task
-        elif controller != task:
-            other = TASKS.get(controller) if isinstance(controller, (str, type(None))) else None
-            hint = f" (that task is {other})" if other else ""
-            raise InvalidInputError(
-                f"{TASKS[task]} runs controller={task!r}; got controller={controller!r}"
-                f"{hint}. RRR3Track-v0 takes any controller=."
-            )
-    elif controller is _NOT_GIVEN:
-        controller = None
-    options = dict(options)
-    for name, cls in _config_types().items():
-        if isinstance(options.get(name), dict):
-            options[name] = cls(**options[name])
-    return controller, options
-
-
-class RRR3TrackEnv(_EnvConventions, gym.Env):
+class RRR3TrackEnv(EnvConventions, gym.Env):
     """
     ## Description
 
@@ -383,7 +235,7 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
 
-    def __init__(self, controller=_NOT_GIVEN, *, task=None, render_mode=None, **options) -> None:
+    def __init__(self, controller=NOT_GIVEN, *, task=None, render_mode=None, **options) -> None:
         """Arguments: see the class docstring; ``options`` are the keyword arguments of
         :class:`~rrr3_gym.envs.core.TrackingCore` (where the defaults live)."""
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -391,7 +243,7 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        controller, options = _env_options(
+        controller, options = env_options(
             "RRR3TrackEnv", ("render_mode",), controller, task, options
         )
         self.core = TrackingCore(1, controller=controller, parallel=False, **options)
@@ -442,8 +294,8 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=_check_seed("seed", seed))
-        reset_learning = _reset_options(options)
+        super().reset(seed=check_seed("seed", seed))
+        reset_learning = reset_options(options)
         self.core.reset(self._mask, [self.np_random], reset_learning=reset_learning)
         self._done = False
         self._trace = [self._out[FK.O_POSE : FK.O_POSE + 2].copy()]
@@ -459,7 +311,7 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
                 "step() after the episode terminated "
                 f"({self.core.termination_reason(0)}); call reset() first"
             )
-        a = _as_action("action", action, "Box(-1, 1, (3,))")
+        a = as_action("action", action, "Box(-1, 1, (3,))")
         if a.shape != (3,):
             raise InvalidInputError(
                 f"action must have shape (3,) (Box(-1, 1, (3,))), got shape {a.shape}"
@@ -509,14 +361,14 @@ class RRR3TrackEnv(_EnvConventions, gym.Env):
 
     def _frame(self) -> np.ndarray:
         if self._renderer is None:
-            self._renderer, self._path = _renderer_and_path(self.core)
+            self._renderer, self._path = renderer_and_path(self.core)
         out = self._out
         text = (
             f"t = {self.core.time[0]:5.2f} s\n"
             f"e_p = {1e3 * out[FK.O_POSITION_ERROR]:6.2f} mm\n"
             f"e_phi = {out[FK.O_ORIENTATION_ERROR]:+.4f} rad"
         )
-        return _robot_frame(self.core, self._renderer, self._path, 0, self._trace, text)
+        return robot_frame(self.core, self._renderer, self._path, 0, self._trace, text)
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -533,64 +385,3 @@ def _render_modes(declared) -> list:
     from rrr3_gym.rendering import display_available
 
     return [m for m in declared if m != "human" or display_available()]
-
-
-def _check_seed(name: str, seed) -> int | None:
-    """A seed for ``gymnasium.utils.seeding.np_random``: None or an int >= 0."""
-    if seed is None:
-        return None
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise InvalidInputError(f"{name} must be None or an int >= 0, got {seed!r}")
-    return int(seed)
-
-
-def _as_action(name: str, value, space: str) -> np.ndarray:
-    """``value`` as a float64 array (its shape and finiteness are checked by the caller)."""
-    try:
-        return np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be a float array ({space}), got {value!r}") from exc
-
-
-def _reset_options(options) -> bool:
-    """``reset(options=...)``: ``{"reset_learning": bool}``; anything else is an error."""
-    if options is None:
-        return False
-    if not isinstance(options, dict):
-        raise InvalidInputError(f"options must be a dict or None, got {type(options).__name__}")
-    unknown = set(options) - {"reset_learning"}
-    if unknown:
-        raise InvalidInputError(
-            f"unknown reset option(s) {sorted(unknown)}; accepted: ['reset_learning']"
-        )
-    value = options.get("reset_learning", False)
-    if not isinstance(value, bool):
-        raise InvalidInputError(f"options['reset_learning'] must be True or False, got {value!r}")
-    return value
-
-
-def _renderer_and_path(core: TrackingCore):
-    """A Renderer for the core's robot and the desired path to draw (built on first use)."""
-    from rrr3_gym.rendering import Renderer
-
-    return Renderer(core.params, RENDER_SIZE), _desired_path(core)
-
-
-def _robot_frame(core: TrackingCore, renderer, path, i: int, trace: list, text: str):
-    """The frame of robot i of the core: its legs and platform, the desired path, its
-    trace (list of (x, y), may be empty) and the desired position."""
-    from rrr3_gym.kinematics import leg_points
-
-    phys = core.phys[i]
-    theta, pose = phys[FK.P_TH : FK.P_TH + 3], phys[FK.P_POSE : FK.P_POSE + 3]
-    B, C = leg_points(core.params, theta, pose)
-    return renderer.frame(
-        B, C, pose, path, np.array(trace) if trace else None,
-        core.out[i, FK.O_POSE_D : FK.O_POSE_D + 2], text,
-    )  # fmt: skip
-
-
-def _desired_path(core: TrackingCore) -> np.ndarray:
-    """(n, 2) desired path over one period (5 s if the trajectory has none) [m]."""
-    t = np.linspace(0.0, core.phase_period, 501)
-    return core.trajectory.pose(t)[:, :2]

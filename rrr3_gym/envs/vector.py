@@ -16,23 +16,23 @@ from gymnasium.vector.utils import batch_space
 
 from rrr3_gym import _kernels as K
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs.core import TrackingCore
-from rrr3_gym.envs.rrr3_track import (
-    _NOT_GIVEN,
-    _as_action,
-    _check_seed,
-    _env_options,
-    _EnvConventions,
-    _renderer_and_path,
-    _reset_options,
-    _robot_frame,
+from rrr3_gym.envs._conventions import (
+    NOT_GIVEN,
+    EnvConventions,
+    as_action,
+    check_seed,
+    env_options,
+    renderer_and_path,
+    reset_options,
+    robot_frame,
 )
+from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.errors import InvalidInputError, ResetNeededError
 
 __all__ = ["RRR3TrackVectorEnv"]
 
 
-class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
+class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
     """N independent ``RRR3Track-v0`` robots in one batched step (physics and base
     controllers of all robots in one numba call).
 
@@ -69,7 +69,7 @@ class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        controller=_NOT_GIVEN,
+        controller=NOT_GIVEN,
         *,
         task=None,
         max_episode_steps=None,
@@ -91,7 +91,7 @@ class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
             raise InvalidInputError(
                 f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}"
             )
-        controller, options = _env_options(
+        controller, options = env_options(
             "RRR3TrackVectorEnv",
             ("num_envs", "max_episode_steps", "render_mode", "parallel"),
             controller,
@@ -127,7 +127,7 @@ class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
     def reset(self, *, seed=None, options=None):
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
-        reset_learning = _reset_options(options)
+        reset_learning = reset_options(options)
         n = self.num_envs
         if mask is None:
             mask = self._all.copy()
@@ -153,12 +153,12 @@ class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
         if seed is None:
             return [None] * n
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            return [_check_seed("seed", seed) + i for i in range(n)]
+            return [check_seed("seed", seed) + i for i in range(n)]
         if not isinstance(seed, (list, tuple, np.ndarray)) or len(seed) != n:
             raise InvalidInputError(
                 f"seed must be None, an int >= 0, or a list of {n} seeds, got {seed!r}"
             )
-        return [_check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
+        return [check_seed(f"seed[{i}]", s) for i, s in enumerate(seed)]
 
     def step(self, actions):
         obs, rewards, terminated, truncated = self.step_arrays(actions)
@@ -170,7 +170,7 @@ class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
         if not self.core.ever_reset.all():
             never = np.flatnonzero(~self.core.ever_reset).tolist()
             raise ResetNeededError(f"step() before reset() of robots {never}; call reset() first")
-        a = _as_action("actions", actions, "Box(-1, 1, (3,)) per robot")
+        a = as_action("actions", actions, "Box(-1, 1, (3,)) per robot")
         n = self.num_envs
         if a.shape != (n, 3):
             raise InvalidInputError(
@@ -241,9 +241,9 @@ class RRR3TrackVectorEnv(_EnvConventions, VectorEnv):
             raise ResetNeededError("render() before reset(); call reset() first")
         core = self.core
         if self._renderer is None:
-            self._renderer, self._path = _renderer_and_path(core)
+            self._renderer, self._path = renderer_and_path(core)
         return tuple(
-            _robot_frame(
+            robot_frame(
                 core,
                 self._renderer,
                 self._path,
