@@ -3,8 +3,9 @@
 Numba's on-disk cache (``cache=True``) is invalidated only by a change of the decorated
 function's own file: a kernel that calls a function of another file keeps its stale
 machine code when only that other file changes (observed here: the frame kernel kept running
-an old ``_kernels.py``). Keying the cache folder by a hash of every kernel file makes any
-change compile afresh. A user's ``NUMBA_CACHE_DIR`` is left alone.
+an old ``_kernels.py``; the kernels call across the modules of the ``_kernels`` package
+too). Keying the cache folder by a hash of every kernel file makes any change compile
+afresh. A user's ``NUMBA_CACHE_DIR`` is left alone.
 """
 
 from __future__ import annotations
@@ -16,7 +17,14 @@ from pathlib import Path
 import numba
 
 _KERNEL_FILES = (
-    "_kernels.py",
+    "_kernels/__init__.py",
+    "_kernels/closure.py",
+    "_kernels/noc.py",
+    "_kernels/fast.py",
+    "_kernels/layout.py",
+    "_kernels/plant.py",
+    "_kernels/lanes.py",
+    "_kernels/batch.py",
     "_noise.py",
     "_sensing.py",
     "envs/_control_kernels.py",

@@ -1,5 +1,5 @@
 """The numba cache folder is keyed by every kernel file, so a change to any of them (say
-_kernels.py, called by the frame kernel) cannot leave stale machine code behind."""
+_kernels/lanes.py, called by the frame kernel) cannot leave stale machine code behind."""
 
 import hashlib
 from pathlib import Path
