@@ -119,7 +119,7 @@ def reset_state(cfg, st, tau0):
             st[S_CRING + 3 * k + j] = v
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)  # per robot and physics step: no call, no refcounts
 def sense(cfg, st, x, out):
     """One physics step of the sensors (module docstring): x (12,) = true theta [rad],
     theta_dot [rad/s], theta_ddot [rad/s^2], applied torque [Nm]; out (12,) = the same,
@@ -157,7 +157,7 @@ def sense(cfg, st, x, out):
     st[S_SCOUNT] = k + 1
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)  # per robot and physics step: no call, no refcounts
 def actuate(cfg, st, command, out):
     """One physics step of the actuators (module docstring): the torque command (3,) [Nm]
     -> the applied torque out (3,) [Nm], |out_j| <= torque_limit_j always."""

@@ -15,7 +15,8 @@ one run, not numbers across runs):
   ``frame_skip`` = 10 physics steps per env step; target >= 1x Reacher-v5), the same with
   a Python controller object as its base (``controller=<object>``, called at every physics
   step: the Python-speed path of the controller contract), and the native
-  vector env at N = 1, 16, 256, 1024 (target >= 10x Reacher-v5 at 1024; at 1024 also with
+  vector env at N = 1, 16, 256, 1024, each timed over at least ``VECTOR_MIN_STEPS`` steps
+  (target >= 10x Reacher-v5 at 1024; at 1024 also with
   ``realism="realistic", randomize=True`` interleaved with the ideal env, target >= 0.8x
   of it), and at N = 256 on
   one core (the cost per robot and env step without threads);
@@ -45,6 +46,10 @@ START = np.array([0.5, 0.3, -np.pi / 2])
 PPO_SETTINGS = dict(n_steps=256, batch_size=256, n_epochs=4, learning_rate=3e-4, gamma=0.99)
 """The PPO hyperparameters of both end-to-end rows (8 envs, MlpPolicy, torch 1 thread)."""
 PPO_ENVS = 8
+VECTOR_MIN_STEPS = 100
+"""Timed steps of a vector env row at least: two refills of the disturbance chunks
+(``rrr3_gym.envs.core.CHUNK_FRAMES`` = 50 frames), so that a rate is a mean over steps
+with their stalls included."""
 
 
 def gym_env_rate(env_id: str, n_steps: int, **kwargs) -> float:
@@ -327,6 +332,10 @@ def main(argv=None) -> None:
     scale = 0.1 if args.quick else 1.0
     rates: dict[str, float] = {}
 
+    def steps_of(num_envs: int) -> int:
+        """Timed steps of a vector env row of ``num_envs`` robots."""
+        return max(VECTOR_MIN_STEPS, int(20000 * scale) // num_envs)
+
     def row(name: str, fn, unit: str = "steps/s", note: str = "") -> float:
         rate = statistics.median(fn() for _ in range(reps))
         rates[name] = rate
@@ -376,7 +385,7 @@ def main(argv=None) -> None:
         note="(Python speed: one call per physics step)",
     )
     for n in (1, 16, 256, 1024):
-        steps = max(5, int(20000 * scale) // n)
+        steps = steps_of(n)
         r = row(
             f"RRR3Track-v0 native vector env N={n}",
             lambda n=n, s=steps: vector_env_rate(n, s, controller="afcail"),
@@ -386,7 +395,7 @@ def main(argv=None) -> None:
             print(f"{'':<52s} {r / reacher:>12.2f} x Reacher-v5     target >= 10")
     # realism (issue 11): the same N = 1024 AFCAIL env with realism="realistic" (signal chain,
     # friction, per-robot drawn plant), timed interleaved with the ideal one (A/B in turns)
-    steps = max(5, int(20000 * scale) // 1024)
+    steps = steps_of(1024)
     pairs = [
         (vector_env_rate(1024, steps, controller="afcail"),
          vector_env_rate(1024, steps, controller="afcail", realism="realistic", randomize=True))
@@ -400,8 +409,7 @@ def main(argv=None) -> None:
     print(f"{'':<52s} {real / ideal:>12.2f} x the ideal env      target >= 0.8")
     r = row(
         "native vector env N=256, one core (parallel=False)",
-        lambda: vector_env_rate(256, max(5, int(20000 * scale) // 256), controller="afcail",
-                                parallel=False),
+        lambda: vector_env_rate(256, steps_of(256), controller="afcail", parallel=False),
         "env-steps/s",
     )  # fmt: skip
     print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
@@ -412,16 +420,14 @@ def main(argv=None) -> None:
     for law in (n for n in law_registry.names() if n != "afcail"):
         r = row(
             f"  the same, base {law}",
-            lambda law=law: vector_env_rate(256, max(5, int(20000 * scale) // 256),
-                                            controller=law, parallel=False),
+            lambda law=law: vector_env_rate(256, steps_of(256), controller=law, parallel=False),
             "env-steps/s",
         )  # fmt: skip
         print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
     for law in ("ctc", "adrc"):
         row(
             f"RRR3Track-v0 native vector env N=1024, base {law}",
-            lambda law=law: vector_env_rate(1024, max(5, int(20000 * scale) // 1024),
-                                            controller=law),
+            lambda law=law: vector_env_rate(1024, steps_of(1024), controller=law),
             "env-steps/s",
         )  # fmt: skip
     first, second, rest = cold_start()

@@ -194,7 +194,7 @@ def _newton_step(geo, x, y, cp, sp, bx0, by0, bx1, by1, bx2, by2):
     return dx, dy, dp, (f0 == f0 and f1 == f1 and f2 == f2), det
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def fk_newton(pk, th, guess, pose, max_jump):
     """Forward kinematics by Newton's method on the loop closures
     f_i = |C_i(pose) - B_i(th)|^2 - l2^2 = 0 (Eq. A.19 for all legs at once), from ``guess``.
@@ -210,7 +210,7 @@ def fk_newton(pk, th, guess, pose, max_jump):
     )  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _fk_core(pk, gx, gy, gphi, out, max_jump, bx0, by0, bx1, by1, bx2, by2):
     """:func:`fk_newton` from the guess (gx, gy, gphi), given the elbow positions B_i;
     the pose is written to out[0:3]. (The simulator's own, SIMD form is :func:`fk_lanes`.)"""

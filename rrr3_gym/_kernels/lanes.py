@@ -75,7 +75,7 @@ from rrr3_gym._kernels.plant import (
 )
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def accel_lanes(pk, W, n):
     """:func:`_accel_body` for every lane: reads rows R_AS, R_APOSE (x, y), R_ACS, R_ATHD,
     R_ATAU; writes R_AOUT (theta_ddot), R_AJ, R_APB, R_AMH (M, h for :func:`solve_lanes`)
@@ -129,7 +129,7 @@ def _solve_lane(W, r):
     return st
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def solve_lanes(W, n):
     """theta_ddot = M^-1 (tau - h) into R_AOUT with M, h left in R_AMH by the last
     :func:`accel_lanes` and tau in R_ATAU (a second torque at the same state: one 3x3
@@ -139,7 +139,7 @@ def solve_lanes(W, n):
         W[R_AST * LANES + r] = _solve_lane(W, r)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def resolve_lanes(W, n):
     """:func:`solve_lanes` after (M, h) in R_AMH were changed at the same state (payload,
     passive friction): keeps a failure status already in R_AST (e.g. the health check)."""
@@ -163,7 +163,7 @@ def _rotate(c, s, d):
     return c * cd - s * sd, s * cd + c * sd, not (abs(d) <= SERIES_MAX_ANGLE)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def fk_lanes(pk, W, n, max_jump):
     """Forward kinematics of every lane by Newton's method on the loop closures
     f_i = |C_i(pose) - B_i|^2 - l2^2 = 0 (Eq. A.19 for all legs at once, Jacobian 2 A),
@@ -248,7 +248,7 @@ def fk_plant_lanes(pk, W, n, max_jump, per_lane):
             W[R_FDONE * L + r] = 1.0
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def load_lanes(pk, W, th, thd, pose, idx, n):
     """Copy robots idx[0:n] (rows of th, thd, pose (N, 3)) into lanes 0..n-1 with exact
     l1 (cos, sin) theta and l3 (cos, sin) phi, status OK (shared parameters ``pk``)."""
@@ -324,7 +324,7 @@ def accel_plant_lanes(pk, W, n, plant):
         resolve_lanes(W, n)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def measure_lanes(pk, W, n):
     """:func:`accel_lanes` at each lane's committed state (R_TH.., exact trig) under the
     torque in R_ATAU: the measured acceleration, J and bias of that state."""
@@ -351,7 +351,7 @@ def measure_plant_lanes(pk, W, n, plant):
         accel_plant_lanes(pk, W, n, plant)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def first_failure(W, n, row):
     """R_ST = the status in ``row`` for the lanes that had none yet (the first failure of a
     robot is the one it keeps)."""
@@ -362,7 +362,7 @@ def first_failure(W, n, row):
             W[R_ST * L + r] = W[row * L + r]
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def rk4_lanes(pk, W, n, dt, warm):
     """One classical RK4 step of (theta, theta_dot) of every lane under the torque R_TAU
     held over ``dt`` [s]; the pose is re-solved by FK at every stage, so the loop closures

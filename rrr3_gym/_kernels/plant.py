@@ -83,7 +83,7 @@ def load_extras_lanes(X, W, idx, n):
         W[R_XON * L + r] = 1.0
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def payload_active(W, r, t):
     """R_XON of lane r for a physics step starting at ``t`` [s]: the payload is on from its
     pick-up time ``at`` (X_PAT) on (the plant's parameters change at that step)."""

@@ -239,7 +239,7 @@ DUE_REF, DUE_DIST = 1, 2
 _JIT = JIT
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _ref_index(ecfg, ref_start, ref_len, k):
     """Row of the reference table for physics step k (``ref_start``: istate's I_REF_START)."""
     if ecfg[E_REF_PERIODIC] != 0.0:
@@ -361,7 +361,7 @@ def _sense_one(pk, cfg, sst, phys_i, W, r, sc, with_j):
     return STATUS_OK
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, with_j, scfg, sst, sc):
     """Step 2 for the robots in the lanes: theta_ddot of the plant under the previous
     applied torque plus the disturbance at their step, at their committed state, into
