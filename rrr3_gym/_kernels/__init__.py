@@ -19,8 +19,8 @@ each other:
 
 All take a flat parameter vector ``pk`` (:meth:`RRR3Params.packed`). The public,
 validated, batched API is in :mod:`rrr3_gym.kinematics`, :mod:`rrr3_gym.dynamics` and
-:mod:`rrr3_gym.simulator`. This module re-exports every part's names (callers import
-``rrr3_gym._kernels``).
+:mod:`rrr3_gym.simulator`. This module re-exports every part's names, the private helpers too
+(callers import ``rrr3_gym._kernels``, as when it was one file).
 
 Packed layout of ``pk``::
 
@@ -50,7 +50,9 @@ Python layer.
 
 from __future__ import annotations
 
-from rrr3_gym._kernels.batch import (  # noqa: F401
+from rrr3_gym._kernels.batch import (  # noqa: F401  # noqa: F401
+    _rk4_range,
+    _rk4_span,
     accel_batch,
     accel_plant_batch,
     chunk_bounds,
@@ -64,6 +66,7 @@ from rrr3_gym._kernels.batch import (  # noqa: F401
     rk4_plant_batch_parallel,
 )
 from rrr3_gym._kernels.closure import (  # noqa: F401
+    _JIT,
     FK_MAX_JUMP,
     FK_MAXIT,
     FK_NEAR_SINGULAR,
@@ -76,6 +79,12 @@ from rrr3_gym._kernels.closure import (  # noqa: F401
     STATUS_OK,
     STATUS_SINGULAR,
     STATUS_UNREACHABLE,
+    _closure_terms,
+    _cross,
+    _fk_consts,
+    _fk_core,
+    _fk_failure,
+    _newton_step,
     closure,
     fk_newton,
     geometry,
@@ -85,10 +94,15 @@ from rrr3_gym._kernels.closure import (  # noqa: F401
     solve3,
 )
 from rrr3_gym._kernels.fast import (  # noqa: F401
+    _accel_body,
+    _consts,
+    _distal,
+    _solve_body,
     accel_fast,
 )
 from rrr3_gym._kernels.lanes import (  # noqa: F401
     _rotate,
+    _solve_lane,
     accel_lanes,
     accel_plant_lanes,
     accel_rows,
@@ -161,6 +175,12 @@ from rrr3_gym._kernels.noc import (  # noqa: F401
     noc_matrices,
 )
 from rrr3_gym._kernels.plant import (  # noqa: F401
+    _extras_needed,
+    _lane_consts,
+    _lane_fk_consts,
+    _passive_lane,
+    _payload_lane,
+    _smooth_friction,
     friction_lanes,
     lane_pk,
     load_extras_lanes,
