@@ -42,6 +42,7 @@ from numba import njit
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
 from rrr3_gym._layout import offsets
 from rrr3_gym._noise import KEY_LIMIT, normal
+from rrr3_gym._validate import is_int
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 
 __all__ = [
@@ -81,7 +82,7 @@ def config_row(sensors, actuators, dt: float, key: int = 0) -> np.ndarray:
     from rrr3_gym.realism import Actuators, Sensors, steps_of
 
     s, a = Sensors.make(sensors), Actuators.make(actuators)
-    if isinstance(key, bool) or not isinstance(key, (int, np.integer)) or not 0 <= key < KEY_LIMIT:
+    if not is_int(key) or not 0 <= key < KEY_LIMIT:
         raise InvalidInputError(f"key must be an int in [0, 2^53), got {key!r}")
     cfg = np.zeros(CONFIG_SIZE)
     cfg[C_COUNTS] = s.encoder_counts

@@ -11,11 +11,11 @@ import copy
 import dataclasses
 import inspect
 import json
-import numbers
 
 import numpy as np
 from gymnasium.envs.registration import EnvSpec
 
+from rrr3_gym import _validate
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.core import TrackingCore, TrackingReward
 from rrr3_gym.errors import InvalidInputError
@@ -189,11 +189,7 @@ def env_options(cls_name: str, own: tuple, controller, task, options: dict) -> t
 
 def check_seed(name: str, seed) -> int | None:
     """A seed for ``gymnasium.utils.seeding.np_random``: None or an int >= 0."""
-    if seed is None:
-        return None
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise InvalidInputError(f"{name} must be None or an int >= 0, got {seed!r}")
-    return int(seed)
+    return _validate.check_seed(name, seed, error=InvalidInputError)
 
 
 def as_action(name: str, value, space: str) -> np.ndarray:
@@ -215,10 +211,7 @@ def reset_options(options) -> bool:
         raise InvalidInputError(
             f"unknown reset option(s) {sorted(unknown)}; accepted: ['reset_learning']"
         )
-    value = options.get("reset_learning", False)
-    if not isinstance(value, bool):
-        raise InvalidInputError(f"options['reset_learning'] must be True or False, got {value!r}")
-    return value
+    return _validate.check_bool("options['reset_learning']", options.get("reset_learning", False))
 
 
 def renderer_and_path(core: TrackingCore):

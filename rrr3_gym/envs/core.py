@@ -240,7 +240,7 @@ class TrackingCore:
                 )
         self.law_config = self._law_config(law_options)
         if keep_learned_inertia is not None and self.law is not None:
-            if not isinstance(keep_learned_inertia, bool):
+            if not isinstance(keep_learned_inertia, (bool, np.bool_)):  # None is handled above
                 raise InvalidInputError(
                     f"keep_learned_inertia must be True, False or None, got {keep_learned_inertia!r}"
                 )

@@ -15,6 +15,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from rrr3_gym import _kernels as K
+from rrr3_gym._validate import is_int
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs._conventions import (
     NOT_GIVEN,
@@ -84,9 +85,7 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
                 f"render_mode must be None or 'rgb_array' for the vector env, got {render_mode!r}"
             )
         if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, (int, np.integer))
-            or max_episode_steps < 1
+            not is_int(max_episode_steps) or max_episode_steps < 1
         ):
             raise InvalidInputError(
                 f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}"
@@ -152,7 +151,7 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         n = self.num_envs
         if seed is None:
             return [None] * n
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        if is_int(seed):
             return [check_seed("seed", seed) + i for i in range(n)]
         if not isinstance(seed, (list, tuple, np.ndarray)) or len(seed) != n:
             raise InvalidInputError(
