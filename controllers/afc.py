@@ -254,7 +254,7 @@ def reset(state: np.ndarray, mask: np.ndarray, config=None) -> None:
     state[mask, S_ACCEL_PRIMED] = 0.0
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")  # no call, no array refcounts per robot step
 def filtered_acceleration(cfg, st, i, dt, theta_ddot):
     """The acceleration the estimate uses [rad/s^2] (3-tuple): the low-pass of
     ``theta_ddot`` over the step ``dt`` [s] (module docstring), initialised with the
@@ -270,7 +270,7 @@ def filtered_acceleration(cfg, st, i, dt, theta_ddot):
     return y
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")  # no call, no array refcounts per robot step
 def afc_torque(cfg, st, i, u, dt, theta_ddot, tau_prev):
     """Eq. 11 with the one-sample delay: ``tau_PID + tau_applied,prev - IN y`` [Nm] with
     robot i's current IN and y the (optionally low-passed, :func:`filtered_acceleration`)

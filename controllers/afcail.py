@@ -291,7 +291,7 @@ def restore_inertia(state: np.ndarray, mask: np.ndarray) -> None:
     state[mask, S_ERR_INT : S_ERR_INT + 3] = 0.0
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")  # no call, no array refcounts per robot step
 def _clear_memory(st, i):
     for j in range(3):
         st[i, S_TE_SUM + j] = 0.0
@@ -300,7 +300,7 @@ def _clear_memory(st, i):
     st[i, S_HAS_PREV] = 0.0
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")  # no call, no array refcounts per robot step
 def _project(cfg, st, i):
     """Clip IN to the bounds; STATUS_DIVERGED if it became non-finite."""
     if cfg[C_HAS_BOUNDS] != 0.0:
@@ -319,7 +319,7 @@ def _project(cfg, st, i):
     return STATUS_OK
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")  # no call, no array refcounts per robot step
 def _learn_interval(cfg, st, i, dt, e, measure):
     """Eq. 13 over learning intervals (``mode="interval"``, module docstring)."""
     st[i, S_ELAPSED] += dt
@@ -364,7 +364,7 @@ def _learn_interval(cfg, st, i, dt, e, measure):
     return status
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")  # no call, no array refcounts per robot step
 def _learn_per_sample(cfg, st, i, dt, e, r, measure):
     """``mode="literal"`` (Eq. 13 at every call, e = joint error, r = rate error) and
     ``"continuous"`` (its rate x dt)."""

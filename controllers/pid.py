@@ -81,7 +81,7 @@ def reset(state: np.ndarray, mask: np.ndarray, config=None) -> None:
     state[mask, :STATE_SIZE] = 0.0
 
 
-@njit(**JIT)
+@njit(**JIT, inline="always")  # no call, no array refcounts per robot step
 def pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d):
     """Advance robot i's clock and integral; returns ``(u, e, r, dt)``: the PID torque u
     [Nm], the wrapped joint error e [rad], the rate error r [rad/s] (3-tuples) and the time
