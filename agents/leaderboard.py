@@ -697,6 +697,8 @@ def _figures(board: dict, out: Path, reps: int) -> list[Path]:
             ax.fill_between(steps, curve[key]["ci_low"], curve[key]["ci_high"],
                             color=line.get_color(), alpha=0.2)  # fmt: skip
     ax_rms.set_ylabel("evaluation RMS position error [mm] (100 Hz)")
+    if ax_rms.lines:
+        ax_rms.set_yscale("log")  # residuals (~1 mm) and from-scratch runs (~100 mm) on one axis
     ax_ret.set_ylabel("evaluation return")
     for ax in (ax_rms, ax_ret):
         ax.set_xlabel("environment steps")
