@@ -304,23 +304,15 @@ def accel_plant_lanes(pk, W, n, plant):
     if motor:
         friction_lanes(W, n, R_ATAU)
     accel_rows(pk, W, n, per_lane)
-    if payload:
-        if per_lane:
-            for r in range(n):
-                _payload_lane(_lane_consts(W, r), W, r)
-        else:
-            c = _consts(pk)
-            for r in range(n):
-                _payload_lane(c, W, r)
-    if passive:
-        if per_lane:
-            for r in range(n):
-                _passive_lane(_lane_consts(W, r), W, r)
-        else:
-            c = _consts(pk)
-            for r in range(n):
-                _passive_lane(c, W, r)
     if payload or passive:
+        # lane by lane (each writes only its own lane): its parameters read once for both
+        c = _consts(pk)
+        for r in range(n):
+            cr = _lane_consts(W, r) if per_lane else c
+            if payload:
+                _payload_lane(cr, W, r)
+            if passive:
+                _passive_lane(cr, W, r)
         resolve_lanes(W, n)
 
 
