@@ -48,7 +48,7 @@ from agents.evaluation import baselines as registered_baselines
 from agents.policy import RUN_FILES, load_policy
 from rrr3_gym.disturbances import HELD_OUT
 from rrr3_gym.errors import InvalidInputError
-from rrr3_gym.realism import TYPICAL_RANDOMIZATION
+from rrr3_gym.realism import HARSH_RANDOMIZATION, TYPICAL_RANDOMIZATION
 
 __all__ = [
     "SCENARIOS",
@@ -69,16 +69,9 @@ REALISM_KEYS = ("realism", "sensors", "actuators", "friction", "payload", "rando
 """``gym.make`` keywords of the robot's realism (:mod:`rrr3_gym.realism`): a realism scenario
 replaces all of them (none of a policy's own realism survives into it)."""
 
-_HARSH_CENTRED = {"torque_limit": (40.0, 60.0), "sensor_latency": (2e-3, 4e-3),
-                  "actuator_latency": (1e-3, 3e-3)}  # fmt: skip
-"""The typical ranges of the absolute quantities are centred on the realistic preset (80-120
-Nm around its 100 Nm motors, 0-2 ms around its 1 ms latencies): ``randomize=True`` would
-give the harsh robot those. Around the harsh preset's 50 Nm, 3 ms sensing and 2 ms command
-latency, the same widths (+-20 %, +-1 ms); the factors (masses, friction, noise) stay."""
-
+# as a dict of its fields (the scenario's kwargs go into leaderboard.json's meta as they are)
 _HARSH_RANDOMIZATION = {
-    **{f.name: getattr(TYPICAL_RANDOMIZATION, f.name) for f in fields(TYPICAL_RANDOMIZATION)},
-    **_HARSH_CENTRED,
+    f.name: getattr(HARSH_RANDOMIZATION, f.name) for f in fields(HARSH_RANDOMIZATION)
 }
 
 SCENARIOS: dict[str, dict] = {

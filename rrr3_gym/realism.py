@@ -107,6 +107,7 @@ __all__ = [
     "Realism",
     "PRESETS",
     "TYPICAL_RANDOMIZATION",
+    "HARSH_RANDOMIZATION",
     "resolve",
     "steps_of",
     "plant_extras",
@@ -531,6 +532,18 @@ TYPICAL_RANDOMIZATION = Randomization(
 tolerances), +-0.5 % link lengths (2-3 mm of calibration error on 0.4-0.6 m links), up to
 1 kg of payload, friction 0.5-1.5x (it varies with temperature and lubrication), noise
 0.5-1.5x, 0-2 ms of each latency, a torque limit of 80-120 Nm."""
+
+HARSH_RANDOMIZATION = dataclasses.replace(
+    TYPICAL_RANDOMIZATION,
+    torque_limit=(40.0, 60.0),
+    sensor_latency=(2e-3, 4e-3),
+    actuator_latency=(1e-3, 3e-3),
+)
+"""The typical ranges with the absolute ones centred on the ``"harsh"`` preset instead of the
+realistic one: around its 50 Nm motors, 3 ms sensing and 2 ms command latency, the same
+widths (+-20 %, +-1 ms); the factors (masses, friction, noise) as typical. (``randomize=True``
+means :data:`TYPICAL_RANDOMIZATION` whatever the preset, which would give the harsh robot
+80-120 Nm motors and 0-2 ms latencies.)"""
 
 PRESETS: dict[str, Realism] = {
     "ideal": Realism(),
