@@ -1,13 +1,16 @@
-"""Bitwise identity of the default outputs across refactors: SHA-256 digests of
+"""Identity of the default outputs across refactors: SHA-256 digests of
 
 - ``RRR3Track-v0`` rollouts of every registered task (seeded random actions, resets on
   termination), and of the native vector env with autoresets;
 - :func:`rrr3_gym.closed_loop.run_closed_loop` runs of PID, AFC and AFCAIL;
-- the shipped policy's comparison against the paper's controllers (one seeded episode each
-  under the paper's disturbance, the ``agents.evaluation`` path of ``make demo``).
+- the classical entries of the shipped policy's comparison against the paper's controllers
+  (one seeded episode each under the paper's disturbance, the ``agents.evaluation`` path of
+  ``make demo``); the policy's own entries go through torch and are held to a tolerance.
 
-The digests were recorded from the code before the controller refactor of issue 12 (the
-compiled laws moved into ``controllers/``): a change of any bit of these outputs fails here.
+What is bitwise: everything computed by the numba kernels, compiled without fast-math, so
+LLVM keeps IEEE operations in program order (no reassociation, no FMA contraction) on any
+x86-64 CPU. What is not: torch's float32 matrix products (MKL picks its sgemm kernel by CPU
+vendor and ISA). The rollout digests were recorded on an AVX2 machine and hold on AVX-512.
 ``tests/test_reproduction.py`` holds the digest of ``claims.json``.
 """
 
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -106,22 +110,118 @@ def test_closed_loop_runs_are_bitwise_unchanged(name):
     assert digest_arrays([r[k] for k in keys + extra]) == CLOSED_LOOP[name]
 
 
-COMPARISON = "e7103daf26a08517480cc74749bb0c9f8bab04ba98665ab7b5fb4f740f127284"
-"""The whole comparison before issue 12 (it held PID, AFC, AFCAIL and the policy only)."""
+# --- the shipped policy's comparison -----------------------------------------------------
+# Its classical entries come from the numba kernels alone (no fast-math: IEEE operations in
+# program order, the same bits on every x86-64 CPU) and keep a digest. The policy's entries
+# go through torch's float32 MLP, whose matrix products run in MKL's sgemm: MKL picks its
+# kernel by the CPU's vendor and ISA at run time, so the last bits of every action, and
+# through the closed loop every metric, differ between machines. They are compared with a
+# stated tolerance against values recorded on one machine.
+
+POLICY = "ppo_residual"
+COMPARISON_CLASSICAL = "c1ae4b77cefee88eaad9a5e518c8063669dea27333094539f27f85055aa79959"
+"""PID, AFC and AFCAIL entries, held-out entries and meta, without what the policy sets."""
+
+POLICY_REFERENCE = Path(__file__).parent / "data" / "shipped_comparison_policy.json"
+"""The policy's entries, recorded on an AMD EPYC (AVX-512) with MKL's default code path."""
+
+POLICY_RTOL = 1e-5
+"""Across MKL's code paths on one machine (MKL_CBWR=COMPATIBLE, AVX2, AVX512, default) and
+torch thread counts the policy's metrics moved by at most 1.3e-7 relative (peak torque after
+start-up; RMS errors 6e-9): 1e-5 leaves a margin of ~80 for other CPUs while a change of the
+env, the laws or the policy (>= 1e-4 on these metrics) still fails."""
 
 
-def test_shipped_comparison_is_bitwise_unchanged():
+def shipped_comparison() -> dict:
     from agents.evaluation import run_comparison
     from agents.policy import load_policy
 
     policy = load_policy(rrr3_gym_root() / "agents" / "pretrained" / "ppo" / "RRR3TrackAFCAIL-v0")
-    comparison, _ = run_comparison(
-        {"ppo_residual": policy}, n_episodes=1, seed=1000, reference="ppo_residual"
-    )
-    assert digest_json(paper_entries(comparison)) == COMPARISON
+    comparison, _ = run_comparison({POLICY: policy}, n_episodes=1, seed=1000, reference=POLICY)
+    return paper_entries(comparison)
 
 
-PAPER = ("pid", "afc", "afcail", "ppo_residual")
+def split_policy_part(entries: dict) -> tuple[dict, dict]:
+    """(classical, policy): the entries that torch never touches, and those it does (the
+    policy's metrics and the meta fields computed from them)."""
+    classical = json.loads(json.dumps(entries))
+    policy = {POLICY: classical.pop(POLICY)}
+    meta = classical["meta"]
+    for key in [
+        k for k in meta if k.startswith(("ratio_", "held_out_ratio_", "peak_torque_minus_"))
+    ]:
+        policy["meta/" + key] = meta.pop(key)
+    for name, table in classical["held_out"].items():
+        policy[f"held_out/{name}"] = table.pop(POLICY)
+    return classical, policy
+
+
+def assert_close_tree(actual, expected, path="", rtol=POLICY_RTOL, atol=1e-9):
+    """Floats within rtol (atol for zeros), everything else equal, the same keys."""
+    if isinstance(expected, dict):
+        assert isinstance(actual, dict) and sorted(actual) == sorted(expected), path
+        for k in expected:
+            assert_close_tree(actual[k], expected[k], f"{path}/{k}", rtol, atol)
+    elif isinstance(expected, list):
+        assert isinstance(actual, list) and len(actual) == len(expected), path
+        for i, (a, e) in enumerate(zip(actual, expected)):
+            assert_close_tree(a, e, f"{path}[{i}]", rtol, atol)
+    elif isinstance(expected, float):
+        assert actual == pytest.approx(expected, rel=rtol, abs=atol), path
+    else:
+        assert actual == expected, path
+
+
+def test_shipped_comparison_classical_entries_are_bitwise_unchanged():
+    classical, _ = split_policy_part(shipped_comparison())
+    assert digest_json(classical) == COMPARISON_CLASSICAL
+
+
+def test_shipped_comparison_policy_entries_within_tolerance():
+    _, policy = split_policy_part(shipped_comparison())
+    assert_close_tree(policy, json.loads(POLICY_REFERENCE.read_text()))
+
+
+def test_tolerance_check_fails_on_a_real_change():
+    """The tolerance is not so loose that a changed metric passes."""
+    expected = json.loads(POLICY_REFERENCE.read_text())
+    changed = json.loads(json.dumps(expected))
+    changed[POLICY]["rms_position_error_mm_mean"] *= 1 + 1e-4
+    with pytest.raises(AssertionError, match="rms_position_error_mm_mean"):
+        assert_close_tree(changed, expected)
+
+
+_SUBPROCESS = """
+import json, sys
+sys.path.insert(0, {tests!r})
+import test_golden as g
+print("RESULT " + json.dumps(g.split_policy_part(g.shipped_comparison())[1]))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "setting",
+    [{"MKL_CBWR": "COMPATIBLE"}, {"MKL_CBWR": "AVX2"}, {"OMP_NUM_THREADS": "1"}],
+    ids=lambda s: "-".join(f"{k}={v}" for k, v in s.items()),
+)
+def test_policy_entries_hold_on_every_mkl_code_path(setting):
+    """What caught the CPU dependence: MKL_CBWR makes MKL take another sgemm kernel, as
+    another CPU would. A digest of the policy's entries fails here (its bits change), the
+    stated tolerance holds."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, **setting}
+    code = _SUBPROCESS.format(tests=str(Path(__file__).parent))
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True, cwd=rrr3_gym_root()).stdout  # fmt: skip
+    line = next(row for row in out.splitlines() if row.startswith("RESULT "))
+    assert_close_tree(json.loads(line[len("RESULT ") :]), json.loads(POLICY_REFERENCE.read_text()))
+
+
+PAPER = ("pid", "afc", "afcail", POLICY)
 
 
 def paper_entries(comparison: dict) -> dict:
@@ -134,6 +234,4 @@ def paper_entries(comparison: dict) -> dict:
 
 
 def rrr3_gym_root():
-    from pathlib import Path
-
     return Path(__file__).resolve().parents[1]
