@@ -359,15 +359,29 @@ def test_the_ids_follow_the_controller_table():
 
 def test_mistyped_keyword_names_the_class_the_user_called():
     with pytest.raises(
-        TypeError, match=r"RRR3TrackEnv got unexpected keyword argument\(s\) \['frame_skp'\]"
+        TypeError,
+        match=r"^RRR3TrackEnv.__init__\(\) got an unexpected keyword argument 'frame_skp' \(accepted: ",
     ):
         gym.make("RRR3TrackPID-v0", frame_skp=5)
     with pytest.raises(
-        TypeError, match=r"RRR3TrackVectorEnv got unexpected keyword argument\(s\) \['bogus'\]"
+        TypeError,
+        match=r"^RRR3TrackVectorEnv.__init__\(\) got an unexpected keyword argument 'bogus' \(accepted: ",
     ):
         gym.make_vec("RRR3Track-v0", 2, vectorization_mode="vector_entry_point", bogus=1)
-    with pytest.raises(TypeError, match="RRR3TrackEnv got .*'parallel'"):
+    with pytest.raises(
+        TypeError, match=r"RRR3TrackEnv.__init__\(\) got an unexpected keyword argument 'parallel'"
+    ):
         RRR3TrackEnv(parallel=True)
+
+
+def test_unknown_keyword_uses_pythons_wording_that_clients_match():
+    """TorchRL's GymEnv retries without ``frameskip`` only when the message reads Python's
+    own ``unexpected keyword argument 'frameskip'``; a second unknown name is listed too."""
+    with pytest.raises(TypeError) as err:
+        gym.make("RRR3TrackAFCAIL-v0", frameskip=1)
+    assert "got an unexpected keyword argument 'frameskip'" in str(err.value)
+    with pytest.raises(TypeError, match=r"argument 'aa'; also unknown: \['zz'\] \(accepted: "):
+        RRR3TrackEnv(zz=1, aa=2)
 
 
 # ---------------------------------------------------------------- dt, threshold, json
@@ -437,3 +451,17 @@ def test_spec_to_json_round_trips_the_kwargs_users_pass():
     ):
         callable_env.spec.to_json()
     assert rrr3_gym.envs.rrr3_track.RRR3EnvSpec  # the spec class that says so
+
+
+@pytest.mark.parametrize("env_id", sorted([*TASKS.values(), *REALISTIC_TASKS.values()]))
+def test_observation_names_are_public_on_both_envs(env_id):
+    env = gym.make(env_id)
+    names = env.unwrapped.observation_names
+    assert isinstance(names, tuple) and all(isinstance(n, str) for n in names)
+    assert len(names) == env.observation_space.shape[0] == len(set(names))
+    assert names[:3] == ("joint_error[0]", "joint_error[1]", "joint_error[2]")
+    assert names[8] == "orientation_error"  # the docstring's table: entry 8
+    vec = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point")
+    assert vec.unwrapped.observation_names == names
+    env.close()
+    vec.close()

@@ -161,9 +161,12 @@ def env_options(cls_name: str, own: tuple, controller, task, options: dict) -> t
     accepted = _options()
     unknown = sorted(set(options) - set(accepted))
     if unknown:
+        # Python's own wording for the first one: clients that probe for optional kwargs
+        # (TorchRL's GymEnv passes frameskip) match "unexpected keyword argument 'name'"
+        more = f"; also unknown: {unknown[1:]}" if len(unknown) > 1 else ""
         raise TypeError(
-            f"{cls_name} got unexpected keyword argument(s) {unknown}; accepted: "
-            f"{['controller', 'task', *own, *accepted]}"
+            f"{cls_name}.__init__() got an unexpected keyword argument {unknown[0]!r}{more} "
+            f"(accepted: {['controller', 'task', *own, *accepted]})"
         )
     if task is not None:
         if not isinstance(task, str) or task not in TASKS:

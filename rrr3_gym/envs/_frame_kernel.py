@@ -137,6 +137,17 @@ def obs_fields(law_observation=()) -> tuple[tuple[str, int, int, float, str], ..
     )
 
 
+def observation_names(fields_=None) -> tuple[str, ...]:
+    """One name per observation entry, in order: ``name`` for a field of size 1,
+    ``name[i]`` (i from 0) for each entry of a longer one; ``fields_`` as :func:`obs_fields`
+    returns them (default: AFC's / AFCAIL's observation)."""
+    return tuple(
+        name if size == 1 else f"{name}[{i}]"
+        for name, _, size, _, _ in (OBS_FIELDS if fields_ is None else fields_)
+        for i in range(size)
+    )
+
+
 def _paper_law_observation():
     from controllers import afcail
 

@@ -97,8 +97,9 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     | 29 | 1 while AFCAIL learns IN, else 0 (`"afc"`, `"afcail"`) | 1 | - |
 
     Entries 17-22 are what AFC measures; with them (and its own clock) a scripted controller
-    can act from the observation alone (`agents.scripted`). The slices are
-    `rrr3_gym.envs._frame_kernel.OBS_FIELDS`.
+    can act from the observation alone (`agents.scripted`). `env.unwrapped.observation_names`
+    names every entry of this task's observation, in order (`"joint_error[0]"`, ...,
+    `"orientation_error"`, ...; `name[i]` for the i-th entry of a field, from 0).
 
     ## Rewards
 
@@ -265,6 +266,8 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
         }
         self.action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (core.obs_size,), np.float64)
+        self.observation_names: tuple[str, ...] = FK.observation_names(core.obs_fields)
+        """One name per observation entry (``name`` or ``name[i]``; the class docstring's table)."""
         self._action = np.zeros((1, 3))
         self._mask = np.ones(1, dtype=bool)
         self._done = True

@@ -112,6 +112,8 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         self.render_mode = render_mode
         self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (core.obs_size,), np.float64)
+        self.observation_names: tuple[str, ...] = FK.observation_names(core.obs_fields)
+        """One name per entry of a robot's observation (``name`` or ``name[i]``)."""
         self.action_space = batch_space(self.single_action_space, n)
         self.observation_space = batch_space(self.single_observation_space, n)
         self._rngs: list = [None] * n
