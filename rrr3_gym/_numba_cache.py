@@ -5,7 +5,8 @@ function's own file: a kernel that calls a function of another file keeps its st
 machine code when only that other file changes (observed here: the frame kernel kept running
 an old ``_kernels.py``; the kernels call across the modules of the ``_kernels`` package
 too). Keying the cache folder by a hash of every kernel file makes any change compile
-afresh. A user's ``NUMBA_CACHE_DIR`` is left alone.
+afresh. A user's ``NUMBA_CACHE_DIR`` is the root under which that keyed folder goes
+(``$NUMBA_CACHE_DIR/rrr3_gym/numba-<hash>``), so it cannot serve stale kernels either.
 """
 
 from __future__ import annotations
@@ -42,12 +43,14 @@ def kernel_files() -> list[Path]:
 
 
 def _configure() -> None:
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
     digest = hashlib.sha1()
     for path in kernel_files():
         digest.update(path.read_bytes())
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    base = Path(
+        os.environ.get("NUMBA_CACHE_DIR")
+        or os.environ.get("XDG_CACHE_HOME")
+        or Path.home() / ".cache"
+    )
     numba.config.CACHE_DIR = str(base / "rrr3_gym" / f"numba-{digest.hexdigest()[:16]}")
 
 

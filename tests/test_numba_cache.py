@@ -31,8 +31,10 @@ def test_cache_folder_is_keyed_by_all_kernel_sources(monkeypatch, tmp_path):
     assert (root.parent / "controllers" / "afcail.py").resolve() in kernel_files
 
 
-def test_a_user_cache_dir_is_left_alone(monkeypatch):
-    monkeypatch.setenv("NUMBA_CACHE_DIR", "/somewhere")
-    monkeypatch.setattr(numba.config, "CACHE_DIR", "/somewhere")
+def test_a_user_cache_dir_keeps_the_source_keyed_subfolder(monkeypatch, tmp_path):
+    """NUMBA_CACHE_DIR is the root: a kernel file's change still compiles afresh there."""
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
     nc._configure()
-    assert numba.config.CACHE_DIR == "/somewhere"
+    key = hashlib.sha1(b"".join(p.read_bytes() for p in nc.kernel_files())).hexdigest()[:16]
+    assert numba.config.CACHE_DIR == str(tmp_path / "rrr3_gym" / f"numba-{key}")
