@@ -134,7 +134,7 @@ def _quiet(func, *args, **kwargs):
         return func(*args, **kwargs)
 
 
-def interval_estimates(scores: dict[str, np.ndarray], reps: int = 50_000, seed: int = 0,
+def interval_estimates(scores: dict[str, np.ndarray], reps: int = 2000, seed: int = 0,
                        ) -> dict[str, dict]:  # fmt: skip
     """``{name: {"iqm", "ci": [low, high]}}`` of ``{name: (runs, scenarios) scores}``: the IQM
     over runs and scenarios, and its 95 % stratified-bootstrap percentile interval (rliable:
@@ -297,7 +297,7 @@ def _agent_rate_rms_mm(result) -> float:
 
 def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
                       baseline_task: str = "RRR3Track-v0",
-                      n_episodes: int = 10, seed: int = 1000, reps: int = 50_000,
+                      n_episodes: int = 10, seed: int = 1000, reps: int = 2000,
                       threshold: float = 0.5) -> dict:  # fmt: skip
     """leaderboard.json's content (module docstring) for the run folders found in
     ``run_paths`` and the ``baselines`` on the ``scenarios`` (names of :data:`SCENARIOS`);

@@ -49,8 +49,10 @@ class Args:
     """seeded evaluation episodes per run and scenario (seeds seed + i)"""
     seed: int = 1000
     """seed of the first evaluation episode"""
-    reps: int = 50_000
-    """bootstrap resamplings of the 95 % confidence intervals (rliable)"""
+    reps: int = 2000
+    """bootstrap resamplings of the 95 % confidence intervals (rliable); the committed
+    leaderboards used 2000 (with 5 runs, 50,000 moved one realistic CI bound by 7 % of its
+    width and left the others unchanged)"""
     threshold: float = 0.5
     """time to threshold: until the evaluation RMS error is <= threshold x AFCAIL's"""
     list_scenarios: bool = False
