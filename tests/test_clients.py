@@ -1,6 +1,6 @@
-"""The clients users run, on this project's envs (issue 15): the wrapper chain of a
-CleanRL-style PPO script over a Gymnasium vector env, RecordVideo, FrameStackObservation,
-SB3's SubprocVecEnv + VecNormalize under PPO, and rl-zoo3's train and enjoy."""
+"""The clients users run, on this project's envs: the wrapper chain of a CleanRL-style PPO
+script over a Gymnasium vector env, RecordVideo, FrameStackObservation, SB3's SubprocVecEnv
++ VecNormalize under PPO, TorchRL's GymEnv, and rl-zoo3's train and enjoy."""
 
 from __future__ import annotations
 
@@ -133,6 +133,23 @@ def test_sb3_subproc_vec_env_vec_normalize_ppo():
     assert np.all(venv.obs_rms.var > 1e-6)  # all 26 entries of the PID task vary
 
 
+@pytest.mark.parametrize("env_id", [ID, "RRR3TrackAFCAILRealistic-v0"])
+def test_torchrl_gym_env_passes_check_env_specs(env_id):
+    """TorchRL's GymEnv probes ``frameskip`` and retries without it on Python's own
+    TypeError wording; then its spec check and a short rollout."""
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.utils import check_env_specs
+
+    env = GymEnv(env_id)
+    check_env_specs(env, seed=0)
+    td = env.rollout(4)
+    assert td["observation"].shape == (4, 30) and td["next", "reward"].shape == (4, 1)
+    assert bool((td["next", "reward"] <= 1.0).all())  # the per-step reward's bound
+    env.close()
+
+
+@pytest.mark.slow
 def test_rl_zoo3_train_and_enjoy(tmp_path, monkeypatch, capsys):
     """rl-zoo3's train on an id without kwargs (its hyperparameters from a yml, a 512-step
     budget), then its enjoy on the saved model; enjoy's return is that of the saved policy
