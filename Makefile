@@ -1,19 +1,33 @@
-# Two entry points for a fresh clone (see README): `make demo` and `make test`.
-# Each creates the virtual environment on first use with everything: the package, its
-# learning stack (the [rl] extra) and the test tools ([test] includes [rl]); torch pinned
-# to the CPU build by constraints.txt.
+# Entry points for a fresh clone (see README): `make demo`, `make test`, `make test-all`.
+# Each creates the virtual environment on first use with what it needs, torch pinned to the
+# CPU build by constraints.txt: the demo the package and its learning stack (the [rl] extra);
+# the tests add the test tools ([test]); test-all adds Ray Tune ([sweep]) and the docs site
+# ([docs]).
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+PIP := $(BIN)/pip install -q -c constraints.txt
 STAMP := $(VENV)/.installed
+STAMP_TEST := $(VENV)/.installed-test
+STAMP_ALL := $(VENV)/.installed-all
 
-.PHONY: demo test train leaderboard runs gif reproduce bench soak lint clean
+.PHONY: demo test test-all train leaderboard runs gif reproduce bench soak lint clean
 
-$(STAMP): pyproject.toml constraints.txt
+$(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -c constraints.txt -e ".[test,sweep]"
+
+$(STAMP): pyproject.toml constraints.txt | $(BIN)/python
+	$(PIP) -e ".[rl]"
 	touch $(STAMP)
+
+$(STAMP_TEST): $(STAMP)
+	$(PIP) -e ".[test]"
+	touch $(STAMP_TEST)
+
+$(STAMP_ALL): $(STAMP_TEST)
+	$(PIP) -e ".[test,sweep,docs]"
+	touch $(STAMP_ALL)
 
 demo: $(STAMP)  ## the main job on its embedded default: the shipped policy vs PID/AFC/AFCAIL
 	$(BIN)/python scripts/evaluate_pretrained.py
@@ -50,7 +64,10 @@ RUN ?= agents/pretrained/ppo/RRR3TrackAFCAIL-v0
 gif: $(STAMP)  ## one episode as episode.gif: the base controller alone beside RUN's residual policy
 	$(BIN)/python scripts/make_video.py --env-id $(TASK) --run $(RUN) --out episode.gif
 
-test: $(STAMP)  ## the test suite (what CI runs)
+test: $(STAMP_TEST)  ## the fast tier: no trainings past a smoke step, no Ray, rl-zoo3 or MuJoCo
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-all: $(STAMP_ALL)  ## every test (what CI runs)
 	$(BIN)/python -m pytest -q
 
 reproduce: $(STAMP)  ## the paper's figures and claims table
@@ -62,7 +79,7 @@ bench: $(STAMP)  ## speed beside Gymnasium's own envs
 soak: $(STAMP)  ## 10^6 random full-scale env steps (not part of CI)
 	$(BIN)/python scripts/soak.py
 
-lint: $(STAMP)
+lint: $(STAMP_TEST)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
 
 clean:
