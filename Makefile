@@ -29,8 +29,8 @@ $(STAMP_ALL): $(STAMP_TEST)
 	$(PIP) -e ".[test,sweep,docs]"
 	touch $(STAMP_ALL)
 
-demo: $(STAMP)  ## the main job on its embedded default: the shipped policy vs PID/AFC/AFCAIL
-	$(BIN)/python scripts/evaluate_pretrained.py
+demo: $(STAMP)  ## the main job on its embedded default: every controller and the shipped residuals, ideal and realistic
+	$(BIN)/python scripts/demo.py
 
 train: $(STAMP)  ## train the PPO residual policy on AFCAIL with the defaults (~3-4 min here)
 	$(BIN)/python train.py

@@ -1,35 +1,141 @@
-"""The main job's embedded default: the paper's scenario (pulsating path, 15 sin t Nm on
-every joint, 5 s) under PID, AFC and AFCAIL, printing the tracking errors.
+"""The main job on its embedded default (``make demo``): every classical controller and the
+shipped PPO residuals on the ideal task and on the realistic one, where the methods part
+ways.
 
-    python scripts/demo.py
+    python scripts/demo.py                 # 5 seeded episodes per policy and task
+    python scripts/demo.py --episodes 10   # the leaderboards' count
+
+Ideal: the paper's robot, sensors and actuators, under the paper's disturbance
+(``RRR3Track<Base>-v0``). Realistic: a robot drawn per episode (masses, links, friction,
+latency, torque limit) with noisy, quantized, delayed sensing (``RRR3Track<Base>Realistic-v0``).
+Each policy runs the same seeded episodes through SB3's ``evaluate_policy``
+(``agents.evaluation.evaluate``); the RMS Cartesian position error is measured at the 1 ms
+physics rate, its spread is over the episodes.
 """
 
 from __future__ import annotations
 
+import argparse
+import sys
 import time
+from pathlib import Path
 
-import numpy as np
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # runnable from a checkout without installing
+    sys.path.insert(0, str(ROOT))
 
-from controllers import AFC, AFCAIL, PID
-from rrr3_gym import RRR3Params
-from rrr3_gym.closed_loop import run_closed_loop, summarize
+import numpy as np  # noqa: E402
+
+from agents.evaluation import ZeroResidualPolicy, baselines, evaluate  # noqa: E402
+from agents.leaderboard import REALISM_KEYS, SCENARIOS  # noqa: E402
+from agents.policy import load_policy, pretrained  # noqa: E402
+from rrr3_gym import REALISTIC_OPTIONS, REALISTIC_TASKS, TASKS  # noqa: E402
+
+TASK_KWARGS = {
+    "ideal": {"disturbance": "paper"},
+    "realistic": SCENARIOS["realistic"],
+}
+"""The two tasks: env kwargs laid over each policy's base controller."""
+
+SHIPPED = (("ppo", "RRR3TrackAFCAIL-v0"), ("ppo", "RRR3TrackAFCAILRealistic-v0"))
+"""The shipped residual policies shown: (algo, the id each was trained on)."""
+
+NEXT = """next:
+  make test                    the fast test tier; make test-all runs every test
+  make reproduce               the paper's figures and claims (results/claims.md)
+  python train.py --algo ppo --env-id RRR3TrackAFCAILRealistic-v0 --seed 1 --out runs/mine
+  python scripts/demo.py --episodes 10
+  python scripts/leaderboard.py runs --out leaderboard     # your runs beside the baselines"""
 
 
-def main() -> None:
-    p = RRR3Params()
-    print("rrr3-gym: paper scenario, 5 s, disturbance 15 sin(t) Nm on each joint, RK4 at 1 ms\n")
-    print(
-        f"{'controller':<10s} {'RMS pos [mm]':>13s} {'peak pos [mm]':>14s} {'RMS phi [mrad]':>15s} {'RMS joint [mrad]':>17s} {'peak |tau| [Nm]':>16s}"
+def policies() -> list[tuple[str, str, object, dict]]:
+    """(name, trained on, policy, env kwargs without the task's) of every row."""
+    rows: list[tuple[str, str, object, dict]] = [
+        (base.upper(), "-", ZeroResidualPolicy(), {"controller": base}) for base in baselines()
+    ]
+    for algo, env_id in SHIPPED:
+        policy = load_policy(pretrained(algo, env_id))
+        kwargs = {
+            k: v
+            for k, v in policy.env_kwargs.items()
+            if k not in REALISM_KEYS and k != "disturbance"
+        }
+        base = kwargs.get("controller")
+        rows.append((f"{algo.upper()} residual on {str(base).upper()}", env_id, policy, kwargs))
+    return rows
+
+
+def task_kwargs(task: str, kwargs: dict) -> dict:
+    """A row's env kwargs on ``task``: a realistic id's options of its base law too."""
+    extra = REALISTIC_OPTIONS.get(kwargs.get("controller"), {}) if task == "realistic" else {}
+    return {**kwargs, **extra, **TASK_KWARGS[task]}
+
+
+def run(n_episodes: int, seed: int) -> dict[str, list[dict]]:
+    """``{task: [row, ...]}``: per policy its RMS position error [mm] per episode."""
+    table: dict[str, list[dict]] = {}
+    for task in TASK_KWARGS:
+        table[task] = []
+        for name, trained_on, policy, kwargs in policies():
+            result = evaluate(policy, task_kwargs(task, kwargs), n_episodes=n_episodes, seed=seed)
+            s = result.summary()
+            table[task].append(
+                {
+                    "name": name,
+                    "trained_on": trained_on,
+                    "rms_mm": np.asarray(s["per_episode"]["rms_position_error_mm"]),
+                    "reward": s["reward_mean"],
+                    "failures": s["failures"],
+                }
+            )
+    return table
+
+
+def report(table: dict[str, list[dict]], n_episodes: int, seed: int) -> str:
+    ids = {"ideal": TASKS, "realistic": REALISTIC_TASKS}
+    lines = []
+    for task, rows in table.items():
+        example = ids[task]["afcail"]
+        lines += [
+            f"{task} task ({example} and its siblings), {n_episodes} episodes, seeds "
+            f"{seed}..{seed + n_episodes - 1}:",
+            f"  {'policy':<22s} {'trained on':<28s} {'RMS position error [mm]':>26s}"
+            f"  {'reward':>7s}  failed",
+        ]
+        best = min(np.nanmean(r["rms_mm"]) for r in rows)
+        for r in rows:
+            rms = r["rms_mm"]
+            cell = f"{np.nanmean(rms):6.2f} ± {np.nanstd(rms):4.2f} [{np.nanmin(rms):.2f}, {np.nanmax(rms):.2f}]"
+            mark = " *" if np.nanmean(rms) == best else "  "
+            lines.append(
+                f"  {r['name']:<22s} {r['trained_on']:<28s} {cell:>26s}{mark}"
+                f"{r['reward']:7.1f}  {r['failures']}"
+            )
+        lines.append("")
+    lines.append("mean ± std over the episodes [min, max]; * the lowest mean")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--episodes", type=int, default=5, help="seeded episodes per policy and task"
     )
+    parser.add_argument("--seed", type=int, default=1000, help="seed of the first episode")
+    args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    import torch
+
+    # batches of a few robots through a 64-unit MLP: a second thread only adds its
+    # hand-over (measured 13 ms per layer call with 2 threads on a loaded 2-core machine)
+    torch.set_num_threads(1)
     start = time.perf_counter()
-    for name, ctrl in (("PID", PID()), ("AFC", AFC()), ("AFCAIL", AFCAIL())):
-        s = summarize(run_closed_loop(p, ctrl, "paper", "paper", duration=5.0))
-        print(
-            f"{name:<10s} {1e3 * s['rms_position_error']:>13.2f} "
-            f"{1e3 * s['peak_position_error']:>14.2f} {1e3 * s['rms_orientation_error']:>15.2f} "
-            f"{1e3 * s['rms_joint_error']:>17.2f} {np.max(s['peak_torque_per_joint']):>16.1f}"
-        )
-    print(f"\n3 closed-loop runs of 5000 steps in {time.perf_counter() - start:.1f} s")
+    table = run(args.episodes, args.seed)
+    print(report(table, args.episodes, args.seed))
+    print(f"\nevaluated in {time.perf_counter() - start:.1f} s\n")
+    print(NEXT)
+    return table
 
 
 if __name__ == "__main__":

@@ -54,7 +54,8 @@ def main(argv: list[str] | None = None) -> dict:
         seed=args.seed,
         reference=name,
     )
-    print(f"policy: {args.run}  (trained in RRR3Track-v0 with {policy.env_kwargs})\n")
+    trained_on = policy.args.get("env_id") or f"RRR3Track-v0 with {policy.env_kwargs}"
+    print(f"policy: {args.run}  (trained on {trained_on})\n")
     print(comparison_report(comparison))
     print(f"evaluated in {time.perf_counter() - start:.1f} s")
     if args.json:
