@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import load_script
 
 demo = load_script("scripts/demo.py")
