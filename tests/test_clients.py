@@ -111,6 +111,7 @@ def test_frame_stack_observation():
     assert np.array_equal(stacked, np.stack(seen))
 
 
+@pytest.mark.slow
 def test_sb3_subproc_vec_env_vec_normalize_ppo():
     """make_vec_env with SubprocVecEnv (forkserver, SB3's default here) + VecNormalize,
     2048 PPO steps: four 500-step episodes arrive, and the normalizer saw observations that

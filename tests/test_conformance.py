@@ -248,6 +248,7 @@ def _thunks():
     return [lambda: premade, lambda: gym.make("rrr3_gym:" + ID, **KW)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["forkserver", "spawn"])
 def test_sb3_subproc_vec_env_equals_in_process(method):
     actions = _actions(14, (2, 3), seed=4)

@@ -74,6 +74,7 @@ def _assert_bitwise_equal(a: dict, b: dict) -> None:
             np.testing.assert_array_equal(a[key], b[key], err_msg=key, strict=True)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_native_vector_env_equals_async_subprocess_envs(name):
     kw = SCENARIOS[name]

@@ -87,6 +87,7 @@ def board(tmp_path_factory):
     return root, leaderboard.main(args)
 
 
+@pytest.mark.slow
 def test_leaderboard_files_and_statistics(board):
     root, result = board
     out = root / "board"
@@ -132,6 +133,7 @@ def test_leaderboard_files_and_statistics(board):
     assert "| ppo_residual | 0/2 | not reached | not reached |" in text
 
 
+@pytest.mark.slow
 def test_perfect_tracker_bounds_every_return(board):
     from agents.leaderboard import perfect_tracker_return
 

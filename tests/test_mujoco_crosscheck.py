@@ -21,6 +21,8 @@ import math
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # MuJoCo: make test-all
+
 mujoco = pytest.importorskip("mujoco")
 
 from rrr3_gym.dynamics import forward_dynamics, joint_space_dynamics  # noqa: E402

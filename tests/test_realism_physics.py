@@ -178,6 +178,7 @@ PAYLOADS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("payload", PAYLOADS, ids=["centred", "offset"])
 def test_payload_accelerations_against_mujoco_rigid_limit(payload):
     p = RRR3Params()
@@ -190,6 +191,7 @@ def test_payload_accelerations_against_mujoco_rigid_limit(payload):
     assert mm.relative_errors(bare, theirs).min() > 1e-3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("payload", PAYLOADS, ids=["centred", "offset"])
 def test_payload_driven_run_against_mujoco(payload):
     """1 s under the probe torque with the extra body: <= 1e-8 m; the offset load is not a

@@ -41,6 +41,7 @@ def test_registered_names_are_the_env_controllers_and_the_gym_ids():
     assert rrr3_gym.task_id("adrc") == "RRR3TrackADRC-v0"
 
 
+@pytest.mark.slow
 def test_a_user_law_is_one_module_and_one_registration(example):
     """The example P law in the env equals PID with ki = kd = 0 (same torques, same
     trajectory), through its own gym id, with its config keyword and observation entry."""
@@ -91,6 +92,7 @@ def test_registration_errors():
         gym.make("RRR3Track-v0", controller="nonesuch")
 
 
+@pytest.mark.slow
 def test_kernels_are_cached_per_law_and_nothing_compiles_after_the_first_step():
     """Two fresh processes on the package's cache folder: the second loads the frame kernel
     of each law from the cache (numba's cache hits, no miss), and neither compiles anything

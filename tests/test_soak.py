@@ -9,6 +9,7 @@ import sys
 from collections import Counter
 
 import numpy as np
+import pytest
 from conftest import ROOT, load_script
 
 from controllers import registry
@@ -16,6 +17,7 @@ from controllers import registry
 soak = load_script("scripts/soak.py")
 
 
+@pytest.mark.slow
 def test_quick_soak_passes_and_counts_every_episode_end():
     run = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / "soak.py"), "--quick"],

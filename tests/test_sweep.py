@@ -166,6 +166,7 @@ def test_the_script_names_a_bad_config(tmp_path):
         script.main([str(tmp_path / "missing.yaml")])
 
 
+@pytest.mark.slow
 def test_a_search_config(tmp_path):
     path = write_config(tmp_path, "search", search={
         "num_samples": 3, "space": {"learning_rate": {"loguniform": ["1e-5", 1e-3]},
@@ -219,6 +220,7 @@ def sweep_with_a_worker_killed(path: Path, trial: str) -> tuple[list[dict], int]
     return rows, killed["pid"]
 
 
+@pytest.mark.slow
 def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_path):
     # one sweep for both (Ray's start-up dominates): trial 0's worker process is killed
     # once its first checkpoint is stored; trial 1 runs undisturbed
@@ -267,6 +269,7 @@ def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_
         run_sweep(path, verbose=0)
 
 
+@pytest.mark.slow
 def test_a_search_with_optuna_and_asha(tmp_path):
     path = write_config(tmp_path, "search", args={**TINY, "total_timesteps": 3072}, search={
         "num_samples": 2, "seed": 0, "space": {"learning_rate": {"loguniform": [1.0e-5, 1.0e-3]}},
@@ -286,6 +289,7 @@ def test_a_search_with_optuna_and_asha(tmp_path):
             assert row["reward"] is None and row["run"] == ""
 
 
+@pytest.mark.slow
 def test_a_grid_over_the_algorithm_with_the_sac_worker_killed(tmp_path):
     from stable_baselines3.common.save_util import load_from_pkl
 
@@ -338,6 +342,7 @@ def test_a_grid_over_the_algorithm_with_the_sac_worker_killed(tmp_path):
     assert (buffer.n_envs, buffer.pos, buffer.full) == (4, restored // 4 - 1, False)
 
 
+@pytest.mark.slow
 def test_two_trial_sweep_on_a_two_node_cluster(tmp_path):
     from ray.cluster_utils import Cluster
 
@@ -360,6 +365,7 @@ def test_two_trial_sweep_on_a_two_node_cluster(tmp_path):
         assert {r["node_id"] for r in results_of(experiment / row["trial"])} == {row["node_id"]}
 
 
+@pytest.mark.slow
 def test_a_killed_driver_resumes_without_rerunning_finished_trials(tmp_path):
     from ray.tune import ExperimentAnalysis
 
@@ -406,6 +412,7 @@ def test_a_killed_driver_resumes_without_rerunning_finished_trials(tmp_path):
     assert json.loads((long / "args.json").read_text())["resume"] == str(long)
 
 
+@pytest.mark.slow
 def test_a_trial_finished_after_tunes_last_save_is_not_trained_again(tmp_path):
     # Tune saves its state at the start only (TUNE_GLOBAL_CHECKPOINT_S: an hour); the driver
     # dies once the short trial finished: the resumed sweep hands it out again, and the trial

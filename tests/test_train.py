@@ -206,6 +206,7 @@ def test_scratch_ablation_joins_the_comparison(smoke_run, tmp_path):
     assert {"ppo_residual", "ppo_scratch"} <= set(both)
 
 
+@pytest.mark.slow
 def test_batched_and_dummy_vec_envs_train_the_same_policy(tmp_path):
     """train.py's default SB3 VecEnv (one batched env) and DummyVecEnv of gym.make envs
     give the same rollouts, hence the same PPO updates and parameters."""
@@ -310,6 +311,7 @@ def afcail_agent_rate_rms_mm(seed: int) -> float:
     return 1e3 * float(np.sqrt(np.mean(np.square(errors))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", ["sac", "td3"])
 def test_off_policy_training_run(algo, tmp_path):
     out = tmp_path / algo
@@ -334,6 +336,7 @@ def test_off_policy_training_run(algo, tmp_path):
     assert args["algo"] == algo and args["resolved_hyperparams"]["buffer_size"] == 2000
 
 
+@pytest.mark.slow
 def test_rl_zoo3_trains_with_the_hyperparameter_file(tmp_path):
     """rl-zoo3 reads hyperparams/sac.yml: the start-up gate and the zero-initialized residual
     come through its vec_env_wrapper and callback (no update before learning_starts, so the
@@ -360,6 +363,7 @@ def test_rl_zoo3_trains_with_the_hyperparameter_file(tmp_path):
 # --- run folders: resume in place, never overwrite unasked --------------------------------
 
 
+@pytest.mark.slow
 def test_resume_finishes_in_its_own_folder_and_nothing_is_overwritten(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the default --out runs/ppo_residual lies here
     small = {**SMOKE, "total_timesteps": 1024, "eval_freq": 512, "checkpoint_freq": 512,
