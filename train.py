@@ -1,6 +1,6 @@
 """Train a policy (PPO, SAC or TD3 from stable-baselines3; by default PPO learning a
 residual torque on top of AFCAIL), evaluate it against the paper's controllers and print
-the comparison (issue 5: the project's main job).
+the comparison (the project's main job).
 
     python train.py                                   # the headline: PPO residual on AFCAIL
     python train.py --algo sac                        # SAC residual (hyperparams/sac.yml)

@@ -1,4 +1,4 @@
-"""Score scripted and learned policies identically: the comparison of issue 5.
+"""Score scripted and learned policies identically: the comparison of ``train.py`` and ``make demo``.
 
 Every policy is an object with SB3's ``predict(obs, state, episode_start, deterministic)``
 paired with the ``RRR3Track-v0`` keyword arguments it acts in. :func:`evaluate` runs it with
@@ -406,7 +406,7 @@ def plot_errors(traces: dict[str, EpisodeTrace], path) -> None:
     plt.close(fig)
 
 
-# --- the comparison of issue 5 ------------------------------------------------------------------
+# --- the comparison of train.py -----------------------------------------------------------------
 
 
 def load_runs(runs) -> dict:

@@ -1,4 +1,4 @@
-"""How much room each task's reward leaves above today's controllers (issue 13, item 5).
+"""How much room each task's reward leaves above today's controllers.
 
 Per registered task id, three returns (episode reward, the env's :class:`TrackingReward`,
 the same function in every mode) and RMS Cartesian position errors:

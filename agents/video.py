@@ -1,5 +1,4 @@
-"""One episode as an animation: a base controller alone beside a residual policy on it
-(issue 13, item 4).
+"""One episode as an animation: a base controller alone beside a residual policy on it.
 
 :func:`record_comparison` runs two copies of one registered task (``env_id``, e.g.
 ``RRR3TrackAFCAIL-v0``; a realistic id works the same way) with

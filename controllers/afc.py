@@ -8,7 +8,7 @@ joint acceleration (Eq. 11), with a diagonal estimated inertia ``IN`` [kg m^2]::
 
 Choices the paper leaves open, made here and kept visible:
 
-- **The PID output is a torque** [Nm] (SPEC §1 gives the gains in Nm), added to the
+- **The PID output is a torque** [Nm] (the paper gives the PID gains in Nm, Section 4), added to the
   estimated disturbance; it is not an acceleration command scaled by ``IN``.
 - **The algebraic loop is broken by a one-sample delay.** ``tau_d*`` at sample ``k`` uses the
   torque applied during the previous sample, ``tau_{k-1}``, and the acceleration measured at

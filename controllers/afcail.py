@@ -10,7 +10,7 @@ once the error is within the goal and restarts when it leaves it (e.g. a new dis
 The paper leaves open what ``k`` counts and how ``TE_k`` is formed. Taken literally (``k`` =
 every 1 ms sample, ``TE_k`` = the signed joint error) the printed gains move IN by up to
 ~0.05 kg m^2 per millisecond with an oscillating sign, and the loop goes unstable within the
-5 s run; as a continuous-time law (gains x dt) IN barely moves (SPEC §4). Both stay
+5 s run; as a continuous-time law (gains x dt) IN barely moves. Both stay
 available (``mode="literal"``, ``mode="continuous"``), the default is the reading below.
 
 Default reading, ``mode="interval"`` (what the paper's "considering a fixed time interval"

@@ -29,8 +29,8 @@ the diagonal of ``M`` at the start of the paper's path) and well inside the 1 ms
 (``omega_n dt = 0.02``: the hold's phase lag ``omega_n dt / 2`` at ``omega_n`` is 0.01
 rad); in torque terms ``M_jj K_p ~ 380 Nm/rad`` and ``M_jj K_d ~ 38 Nm s/rad``, about
 the PID's ``K_d = 40 Nm s/rad``. A higher ``omega_n`` tracks a disturbance
-better (``e ~ 1/omega_n^2``) at the price of larger torques and, with the realism issue's
-sensors, more noise in the torque.
+better (``e ~ 1/omega_n^2``) at the price of larger torques and, with realistic
+sensors (:mod:`rrr3_gym.realism`), more noise in the torque.
 
 Layout: configuration ``[K_p, K_d, model.packed()]`` (offsets ``C_*``; the model at
 ``C_MODEL``), per-robot state ``S_*`` (the last ``v`` and ``tau``, for diagnostics only:

@@ -393,7 +393,7 @@ def main(argv=None) -> None:
         )
         if n == 1024:
             print(f"{'':<52s} {r / reacher:>12.2f} x Reacher-v5     target >= 10")
-    # realism (issue 11): the same N = 1024 AFCAIL env with realism="realistic" (signal chain,
+    # realism: the same N = 1024 AFCAIL env with realism="realistic" (signal chain,
     # friction, per-robot drawn plant), timed interleaved with the ideal one (A/B in turns)
     steps = steps_of(1024)
     pairs = [

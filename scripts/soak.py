@@ -1,4 +1,4 @@
-"""Soak test of ``RRR3Track-v0``: a million random-residual environment steps (issue 7).
+"""Soak test of ``RRR3Track-v0``: a million random-residual environment steps.
 
     python scripts/soak.py [--steps 1000000] [--num-envs 32] [--seed 0] [--quick]
 

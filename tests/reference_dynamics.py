@@ -5,7 +5,7 @@ This module shares no code with :mod:`rrr3_gym.kinematics` or :mod:`rrr3_gym.dyn
 :class:`rrr3_gym.params.RRR3Params`. It is deliberately plain, unbatched numpy, written for
 clarity rather than speed, so that it can referee the NOC implementation.
 
-Model (SPEC §1). Seven planar rigid bodies, numbered as in the paper: 0-2 proximal links,
+Model (the readings of the paper in docs/model.md). Seven planar rigid bodies, numbered as in the paper: 0-2 proximal links,
 3-5 distal links, 6 the platform (0-based here). Body k has the maximal coordinates
 ``q[3k:3k+3] = (x_k, y_k, a_k)``: its centre of mass and its absolute angle, so ``q`` has 21
 entries. The body-fixed x axis of a proximal link points from O_i to B_i, that of a distal
@@ -183,7 +183,7 @@ def maximal_accelerations(p, q, qdot, tau) -> tuple[np.ndarray, np.ndarray]:
 
 
 def reference_inverse_kinematics(p, pose) -> np.ndarray:
-    """Own IK (SPEC §1, Eq. A.1): theta_i = atan2(y2i, x2i) + branch_i acos((l1^2 - l2^2 + r^2)
+    """Own IK (Eq. A.1, the "+" branch): theta_i = atan2(y2i, x2i) + branch_i acos((l1^2 - l2^2 + r^2)
     / (2 l1 r)), (x2i, y2i) = C_i - O_i; theta (3,) [rad]."""
     pose = _vector("pose", pose, 3)
     theta = np.empty(3)

@@ -1,4 +1,4 @@
-"""Audit of bad input at every public entry point (issue 7, item 2).
+"""Audit of bad input at every public entry point.
 
 Every case is one call a user can make with one bad argument (NaN/inf, a wrong shape or
 type, an unreachable pose, a non-physical parameter, an unknown name or keyword, a NaN

@@ -1,4 +1,4 @@
-"""The clients users run, on this project's envs (issue 15): the wrapper chain of a
+"""The clients users run, on this project's envs: the wrapper chain of a
 CleanRL-style PPO script over a Gymnasium vector env, RecordVideo, FrameStackObservation,
 SB3's SubprocVecEnv + VecNormalize under PPO, and rl-zoo3's train and enjoy."""
 

@@ -1,4 +1,4 @@
-"""Conformance with Gymnasium's and SB3's conventions (issue 15): copies and pickles that
+"""Conformance with Gymnasium's and SB3's conventions: copies and pickles that
 continue bitwise, shipped to subprocesses; one id per task with fixed spaces; ``dt`` the
 agent step; ``reward_threshold``; ``spec.to_json``; the checkers; error messages."""
 
@@ -113,7 +113,7 @@ def test_single_env_copies_continue_bitwise(kind, moment):
     b = _rollout(other, actions)
     a = _rollout(env, actions)
     assert a == b
-    # and not trivially: the observations move (the issue's copies returned frozen zeros)
+    # and not trivially: the observations move (copies once returned frozen zeros)
     obs = np.array([np.frombuffer(row[0]) for row in a])
     assert np.all(np.ptp(obs[:, :12], axis=0) > 0)
 
@@ -404,7 +404,7 @@ def test_reward_threshold_is_the_best_return_of_the_papers_controllers():
     assert returns["afc"] > returns["afcail"] > returns["pid"]
     best = max(returns.values())
     assert 0.0 < REWARD_THRESHOLD - best < 0.01
-    assert returns["afcail"] == pytest.approx(458.9119, abs=1e-4)  # the issue's measurement
+    assert returns["afcail"] == pytest.approx(458.9119, abs=1e-4)  # as measured
 
 
 def test_spec_to_json_round_trips_the_kwargs_users_pass():

@@ -1,6 +1,6 @@
 """Unit tests of controllers/ (PID, AFC, AFCAIL) on synthetic measurements and on a stand-in
 plant: a constant, coupled joint-space inertia ``M theta_ddot = tau + d`` (M is the paper
-robot's mass matrix at P = (0.5, 0.3), phi = -pi/2, SPEC §1). The stand-in keeps these tests
+robot's mass matrix at P = (0.5, 0.3), phi = -pi/2, docs/model.md). The stand-in keeps these tests
 independent of the NOC model; the closed loop on the real robot is tested in
 tests/test_reproduction.py.
 """
@@ -27,7 +27,7 @@ from rrr3_gym import InvalidInputError, InvalidParameterError, RRR3Params
 DT = 1e-3
 M_STANDIN = np.array(
     [[0.967, -0.320, -0.300], [-0.320, 0.963, -0.297], [-0.300, -0.297, 0.944]]
-)  # kg m^2 (SPEC §1)
+)  # kg m^2 (at P = (0.5, 0.3), phi = -pi/2)
 M_INV = np.linalg.inv(M_STANDIN)
 ZERO = np.zeros(3)
 

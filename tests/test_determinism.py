@@ -1,4 +1,4 @@
-"""Determinism across processes (issue 7, item 5): the same seed and actions give the same
+"""Determinism across processes: the same seed and actions give the same
 rollout, bit for bit,
 
 - in the native vector env in this process and in Gymnasium's ``AsyncVectorEnv`` of

@@ -25,7 +25,7 @@ GRAVITY_CASES = {"no_gravity": (0.0, 0.0), "in_plane_gravity": (0.0, -9.81)}
 
 
 def _random_pose(rng: np.random.Generator) -> np.ndarray:
-    """A platform pose in the box around the paper's path (SPEC §1, phi_d = -pi/2)."""
+    """A platform pose in the box around the paper's path (phi_d = -pi/2)."""
     return np.array(
         [rng.uniform(0.45, 0.75), rng.uniform(0.15, 0.45), -math.pi / 2 + rng.uniform(-0.2, 0.2)]
     )
@@ -85,7 +85,7 @@ def paper_robot() -> RRR3Params:
 
 
 def test_reference_mass_matrix_matches_spec_value(paper_robot):
-    # SPEC §1 quotes M at P = (0.5, 0.3), phi = -pi/2 to three decimals.
+    # M at P = (0.5, 0.3), phi = -pi/2, to three decimals, from an independent computation.
     pose = np.array([0.5, 0.3, -math.pi / 2])
     mass = ref.reference_mass_matrix(
         paper_robot, ref.reference_inverse_kinematics(paper_robot, pose), pose

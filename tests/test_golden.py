@@ -6,8 +6,8 @@
 - the shipped policy's comparison against the paper's controllers (one seeded episode each
   under the paper's disturbance, the ``agents.evaluation`` path of ``make demo``).
 
-The digests were recorded from the code before the controller refactor of issue 12 (the
-compiled laws moved into ``controllers/``): a change of any bit of these outputs fails here.
+The digests were recorded from the code before the controllers' refactor (the compiled
+laws moved into ``controllers/``): a change of any bit of these outputs fails here.
 ``tests/test_reproduction.py`` holds the digest of ``claims.json``.
 """
 
@@ -107,7 +107,7 @@ def test_closed_loop_runs_are_bitwise_unchanged(name):
 
 
 COMPARISON = "e7103daf26a08517480cc74749bb0c9f8bab04ba98665ab7b5fb4f740f127284"
-"""The whole comparison before issue 12 (it held PID, AFC, AFCAIL and the policy only)."""
+"""The whole comparison before the controllers' refactor (it held PID, AFC, AFCAIL and the policy only)."""
 
 
 def test_shipped_comparison_is_bitwise_unchanged():

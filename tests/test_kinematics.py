@@ -133,8 +133,8 @@ def test_passive_joint_angles_rebuild_the_chain(paper_params):
 
 
 def test_singularity_measures_along_the_paper_path(paper_params):
-    """SPEC §1: over the path sigma_min/sigma_max of A stays >= 0.54 and the serial measure
-    >= 0.81 (the figures were measured independently when the spec was written)."""
+    """Over the path sigma_min/sigma_max of A stays >= 0.54 and the serial measure
+    >= 0.81 (figures measured independently of this code)."""
     t = np.linspace(0, 5, 2001)
     poses = np.column_stack(
         [0.6 - 0.1 * np.cos(0.4 * np.pi * t), 0.3 - 0.1 * np.sin(2 * np.pi * t), -np.pi / 2 + 0 * t]

@@ -108,7 +108,7 @@ def test_leaderboard_files_and_statistics(board):
         assert min(cell["per_run"]) - 1e-12 <= cell["ci"][0] <= cell["ci"][1] <= max(
             cell["per_run"]) + 1e-12  # fmt: skip
         assert ppo["scenarios"][s]["failures"] == 0 and ppo["scenarios"][s]["episodes"] == 2
-    # the baselines: SPEC's measured facts, and AFCAIL normalizes to exactly 1
+    # the baselines: an independent prototype's measured facts, and AFCAIL normalizes to exactly 1
     paper = {n: policies[n]["scenarios"]["paper"]["rms_position_error_mm"]["iqm"] for n in policies}
     assert paper["pid"] == pytest.approx(14.9, abs=0.1)
     assert paper["afcail"] == pytest.approx(2.21, abs=0.02)

@@ -75,7 +75,7 @@ def test_set_state_closes_loops_and_reads_back(paper):
 
 
 def test_mass_matrix_matches_joint_space_dynamics(paper):
-    """M^-1 from MuJoCo's accelerations under unit torques at rest, vs Eq. 6 and SPEC §1."""
+    """M^-1 from MuJoCo's accelerations under unit torques at rest, vs Eq. 6 and the mass matrix of docs/model.md."""
     model = mm.make_model(paper)
     data = mujoco.MjData(model)
     pose = np.array(mm.PAPER_START_POSE)

@@ -15,7 +15,7 @@ def test_defaults_are_the_papers_robot(paper_params):
     np.testing.assert_allclose(p.platform_angles, [np.pi / 6, 5 * np.pi / 6, -np.pi / 2])
     np.testing.assert_array_equal(p.gravity, [0, 0])
     np.testing.assert_array_equal(p.branch, [1, 1, 1])
-    # Proximal inertia is the slender-rod value about the centre of mass (SPEC §1).
+    # Proximal inertia is the slender-rod value about the centre of mass (docs/model.md).
     assert p.inertias[0] == pytest.approx(p.masses[0] * p.l1**2 / 12)
 
 

@@ -1,4 +1,4 @@
-"""Realism in the env and the closed loop (issue 11): the signal chain and the plant of
+"""Realism in the env and the closed loop: the signal chain and the plant of
 ``rrr3_gym.realism`` inside the compiled frame loop.
 
 Batching (vector = single envs, bitwise, any thread split) under every preset; the torque

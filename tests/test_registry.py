@@ -1,4 +1,4 @@
-"""The controller registry (issue 12, item 4): a law is one module plus one ``register``;
+"""The controller registry: a law is one module plus one ``register``;
 the env, its gym id and the batched update then run it; the kernels are cached per law."""
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ PATH = TR.PAPER.pose(np.linspace(0.0, 5.0, 501))[:, :2]
 
 
 def _legs(p, pose):
-    """B, C (3, 2) from the geometry of COMMON.md (independent of rrr3_gym.kinematics)."""
+    """B, C (3, 2) from the geometry of Eqs. A.4-A.8 (independent of rrr3_gym.kinematics)."""
     x, y, phi = pose
     a = phi + p.platform_angles
     C = np.array([x, y]) - p.l3 * np.stack([np.cos(a), np.sin(a)], -1)

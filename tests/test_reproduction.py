@@ -38,7 +38,7 @@ def rms_joint(result, t_from=0.0, t_to=None) -> float:
     return float(summarize(result, t_from, t_to)["rms_joint_error"])
 
 
-# --- the measured outcomes of the issue (paper scenario, 5 s, 15 sin t) -----------------------
+# --- the measured outcomes (paper scenario, 5 s, 15 sin t) -----------------------
 
 
 def test_disturbance_shows_under_pid(results):
@@ -114,7 +114,7 @@ def test_continuous_eq13_barely_moves_in(results):
 
 
 def test_pid_matches_the_independent_prototype(results):
-    """SPEC §4: PID alone gives about 15 mm RMS with or without the disturbance; constant IN
+    """An independent prototype's measurements: PID alone gives about 15 mm RMS with or without the disturbance; constant IN
     = [1, 0.2, 0.3] about 5 mm."""
     for case in ("pid_none", "pid_paper"):
         assert 0.012 < summarize(results[case])["rms_position_error"] < 0.018
@@ -152,7 +152,7 @@ def test_main_writes_the_figures_and_the_claims(results, tmp_path):
 
 
 CLAIMS_SHA256 = "1b024c077c1dea26423bd296cfe4fc6fa5d04e03224327de9e2a0b1c13310e20"
-"""claims.json of ``scripts/reproduce.py`` (recorded before issue 12's refactor): bitwise."""
+"""claims.json of ``scripts/reproduce.py`` (recorded before the controllers became compiled laws): bitwise."""
 
 
 def test_claims_json_is_bitwise_unchanged(results, tmp_path):

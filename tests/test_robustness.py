@@ -1,4 +1,4 @@
-"""The robustness study (rrr3_gym.robustness, issue 11 "Measure and report"): its cells are
+"""The robustness study (rrr3_gym.robustness): its cells are
 what they say, failures are reported as failures, the env with a zero residual gives the
 numbers of run_closed_loop, the ordering statement follows the numbers, and
 scripts/reproduce.py writes the section. Short runs (<= 1 s of simulated time) except two

@@ -155,7 +155,7 @@ def test_comparison_schema(smoke_run):
         assert entry["n_episodes"] == 2 and entry["seeds"] == [1000, 1001]
     assert set(on_disk["held_out"]) == {"heldout_step"}
     assert set(on_disk["held_out"]["heldout_step"]) == {*laws, "ppo_residual"}
-    # the measured facts of SPEC §4 come out of the same evaluation loop
+    # an independent prototype's measured facts come out of the same evaluation loop
     assert on_disk["pid"]["rms_position_error_mm_mean"] == pytest.approx(14.9, abs=0.1)
     assert on_disk["afcail"]["rms_position_error_mm_mean"] == pytest.approx(2.21, abs=0.02)
     text = (out / "comparison.md").read_text()

@@ -70,7 +70,7 @@ def test_periods():
 
 
 def _leg_geometry(p, pose):
-    """Reaches r_i = |C_i - O_i| and the SPEC §1 singularity measures (from COMMON.md)."""
+    """Reaches r_i = |C_i - O_i| and the singularity measures of docs/model.md."""
     P, phi = pose[..., None, :2], pose[..., 2:3]
     a = phi + p.platform_angles
     C = P - p.l3 * np.stack([np.cos(a), np.sin(a)], -1)
@@ -101,7 +101,7 @@ def test_named_trajectories_are_reachable_and_far_from_singularities(name):
 
 
 def test_paper_path_singularity_numbers_match_spec():
-    # SPEC §1: over the path sigma_min/sigma_max >= 0.54 and the serial measure >= 0.81
+    # over the path sigma_min/sigma_max >= 0.54 and the serial measure >= 0.81
     _, parallel, serial = _leg_geometry(RRR3Params(), TR.PAPER.pose(np.linspace(0, 5, 5001)))
     assert parallel.min() == pytest.approx(0.538, abs=2e-3)
     assert serial.min() == pytest.approx(0.809, abs=2e-3)
