@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test train leaderboard runs gif reproduce bench soak lint clean
+.PHONY: demo test train leaderboard runs gif reproduce bench soak lint docs clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -24,7 +24,7 @@ train: $(STAMP)  ## train the PPO residual policy on AFCAIL with the defaults (~
 leaderboard: $(STAMP)  ## baselines and the run folders under runs/ x the scenario suite
 	$(BIN)/python scripts/leaderboard.py runs --out leaderboard
 
-# issue 13's runs on one task (hours on 2 cores): PPO residual over PPO_SEEDS, SAC residual
+# The multi-seed runs of one task (hours on 2 cores): PPO residual over PPO_SEEDS, SAC residual
 # over SAC_SEEDS, PPO and SAC from scratch at the same budget, then their leaderboard.
 # A finished run (comparison.json present) is skipped; a killed one stops the target:
 # continue it with `python train.py --resume DIR` and run `make runs` again. TRAIN_ARGS and
@@ -62,8 +62,11 @@ bench: $(STAMP)  ## speed beside Gymnasium's own envs
 soak: $(STAMP)  ## 10^6 random full-scale env steps (not part of CI)
 	$(BIN)/python scripts/soak.py
 
+docs: $(STAMP)  ## the documentation site into site/ (mkdocs serve: the same, live)
+	$(BIN)/python -m mkdocs build --strict
+
 lint: $(STAMP)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
 
 clean:
-	rm -rf $(VENV) results runs .pytest_cache
+	rm -rf $(VENV) results runs site .pytest_cache
