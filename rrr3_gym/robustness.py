@@ -1,4 +1,4 @@
-"""The robustness study of the reproduction (issue 11, "Measure and report"): every
+"""The robustness study of the reproduction: every
 registered law and the shipped residual policy on the paper's scenario (5 s, paper path,
 15 sin t Nm on each joint, start at rest) under one realism factor at a time, and under the
 ``"realistic"`` and ``"harsh"`` presets.

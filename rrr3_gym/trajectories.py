@@ -14,7 +14,7 @@ Named trajectories (:data:`NAMES`, resolved by :func:`make_trajectory`):
 
 =======================  ========================================================================
 ``"paper"``              :class:`Pulsating`: ``x = 0.6 - 0.1 cos(0.4 pi t)``,
-``"pulsating"``          ``y = 0.3 - 0.1 sin(2 pi t)``, ``phi = -pi/2`` (Eqs. 14-15, SPEC §1);
+``"pulsating"``          ``y = 0.3 - 0.1 sin(2 pi t)``, ``phi = -pi/2`` (Eqs. 14-15);
                          period 5 s, repeats after that
 ``"circle"``             :class:`Circle`: radius 0.1 m about (0.6, 0.3), one turn in 5 s
 ``"figure_eight"``       :class:`Lissajous` 1:2 with amplitudes (0.1, 0.08) m about (0.6, 0.3)
@@ -25,7 +25,7 @@ Named trajectories (:data:`NAMES`, resolved by :func:`make_trajectory`):
 All named trajectories stay in the workspace around (0.5..0.7, 0.2..0.4) m with phi near
 -pi/2, where every leg of the paper's robot reaches its platform joint with margin
 (``0.45 <= |C_i - O_i| <= 0.9`` m, inside ``(|l1 - l2|, l1 + l2) = (0.2, 1.0)`` m) and far from
-both singularity types (parallel sigma_min/sigma_max >= 0.5, serial measure >= 0.75, SPEC §1);
+both singularity types (parallel sigma_min/sigma_max >= 0.5, serial measure >= 0.75);
 ``tests/test_trajectories.py`` checks this.
 """
 
@@ -56,7 +56,7 @@ __all__ = [
 ]
 
 PHI_DESIRED = -math.pi / 2.0
-"""Desired platform orientation [rad] (SPEC §1: the paper gives none; with phi = 0 the path
+"""Desired platform orientation [rad] (the paper gives none; with phi = 0 the path
 of Eqs. 14-15 is unreachable)."""
 
 _MEANING = {
@@ -127,7 +127,7 @@ def _stack(x, y, phi) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Pulsating(Trajectory):
-    """The paper's pulsating closed path (Eqs. 14-15), with the constant orientation of SPEC §1:
+    """The paper's pulsating closed path (Eqs. 14-15), at a constant orientation:
 
         x(t)   = c_x - a_x cos(w_x t)
         y(t)   = c_y - a_y sin(w_y t)

@@ -1,7 +1,7 @@
 """The 3-RRR as a MuJoCo model: an independent engine to cross-check our dynamics.
 
 The model and the state mapping import nothing of :mod:`rrr3_gym.kinematics` or
-:mod:`rrr3_gym.dynamics`; the geometry (SPEC §1, IK included) is recomputed from
+:mod:`rrr3_gym.dynamics`; the geometry (Eqs. A.1-A.8, IK included) is recomputed from
 :class:`~rrr3_gym.params.RRR3Params` alone, so an agreement with
 :func:`rrr3_gym.dynamics.forward_dynamics` (paper Eqs. 5-8, NOC) is a real check. Only
 :func:`our_trajectory`, the comparison's other side, imports :mod:`rrr3_gym.simulator`.
@@ -273,7 +273,7 @@ def _vector(name: str, value, size: int = 3) -> np.ndarray:
 
 
 def _leg_points(p: RRR3Params, theta: np.ndarray, pose: np.ndarray):
-    """(O, B, C), each (3, 2): motors, elbows and platform joints (SPEC §1)."""
+    """(O, B, C), each (3, 2): motors, elbows and platform joints (Eqs. A.1-A.8)."""
     centre, phi = pose[:2], pose[2]
     heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
     elbows = p.base + p.l1 * heading
@@ -462,7 +462,7 @@ def joint_accelerations(
 
 
 def inverse_kinematics(p: RRR3Params, pose) -> np.ndarray:
-    """theta (3,) [rad] for ``pose`` on the params' branches (SPEC §1; our own copy so the
+    """theta (3,) [rad] for ``pose`` on the params' branches (Eq. A.1; our own copy so the
     cross-check does not lean on :mod:`rrr3_gym.kinematics`)."""
     pose = _vector("pose", pose)
     _, _, joints = _leg_points(p, np.zeros(3), pose)
