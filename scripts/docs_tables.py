@@ -103,20 +103,22 @@ def results_table(task: str, scenario: str = "paper") -> str:
 
 
 def observations_table(task: str) -> str:
-    """The observation layout of ``task``: entry indices, name, scale and unit (raw value =
-    observation entry x scale)."""
+    """The observation layout of ``task``: entry indices, their ``observation_names``, scale
+    and unit (raw value = observation entry x scale)."""
     import gymnasium as gym
 
     import rrr3_gym  # noqa: F401  (registers the ids)
 
     env = gym.make(task)
     rows = []
-    # (name, start, size, scale, unit) per field: observation_names holds one name per entry
-    for name, start, size, scale, unit in env.unwrapped.core.obs_fields:
+    names = env.unwrapped.observation_names
+    # (name, start, size, scale, unit) per field; observation_names has one name per entry
+    for _, start, size, scale, unit in env.unwrapped.core.obs_fields:
         index = str(start) if size == 1 else f"{start}-{start + size - 1}"
-        rows.append([index, f"`{name}`", f"{scale:g}", unit])
+        shown = f"`{names[start]}`" + (f" … `{names[start + size - 1]}`" if size > 1 else "")
+        rows.append([index, shown, f"{scale:g}", unit])
     env.close()
-    return _table(["entries", "name", "scale", "unit"], rows)
+    return _table(["entries", "observation_names", "scale", "unit"], rows)
 
 
 @functools.cache
