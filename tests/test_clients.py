@@ -1,9 +1,10 @@
 """The clients users run, on this project's envs: the wrapper chain of a CleanRL-style PPO
 script over a Gymnasium vector env, RecordVideo, FrameStackObservation, SB3's SubprocVecEnv
-+ VecNormalize under PPO, TorchRL's GymEnv, and rl-zoo3's train and enjoy."""
++ VecNormalize under PPO, TorchRL's GymEnv, and rl-zoo3's train, enjoy and record_video."""
 
 from __future__ import annotations
 
+import subprocess
 import sys
 
 import gymnasium as gym
@@ -153,7 +154,7 @@ def test_torchrl_gym_env_passes_check_env_specs(env_id):
 def test_rl_zoo3_train_and_enjoy(tmp_path, monkeypatch, capsys):
     """rl-zoo3's train on an id without kwargs (its hyperparameters from a yml, a 512-step
     budget), then its enjoy on the saved model; enjoy's return is that of the saved policy
-    run here on a bare env."""
+    run here on a bare env; then record_video, run as the README says, writes the MP4."""
     pytest.importorskip("rl_zoo3")
     pytest.importorskip("requests")  # rl_zoo3.enjoy imports it
     from rl_zoo3 import enjoy, train
@@ -189,3 +190,16 @@ def test_rl_zoo3_train_and_enjoy(tmp_path, monkeypatch, capsys):
         obs, r, *_ = env.step(model.predict(obs, deterministic=True)[0])
         total += r
     assert float(line.split(":")[1]) == pytest.approx(total, abs=0.006)
+    # record_video has no --gym-packages: the README's command imports rrr3_gym first
+    pytest.importorskip("moviepy")  # VecVideoRecorder writes the MP4 with it
+    import_first = (
+        "import rrr3_gym, runpy; runpy.run_module('rl_zoo3.record_video', run_name='__main__')"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", import_first, "--algo", "ppo", "--env", env_id, "-f", "logs",
+         "--exp-id", "1", "-n", "100", "-o", "videos"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-2000:]
+    videos = list((tmp_path / "videos").glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
