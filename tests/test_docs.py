@@ -99,6 +99,7 @@ def _mkdocs_ready() -> bool:
     return all(importlib.util.find_spec(m) for m in ("mkdocs", "material", "mkdocstrings_handlers"))
 
 
+@pytest.mark.slow  # the [docs] extra is installed by make test-all
 @pytest.mark.skipif(not _mkdocs_ready(), reason="needs the [docs] extra")
 def test_mkdocs_build_strict(tmp_path):
     done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path)],
