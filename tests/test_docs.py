@@ -72,6 +72,16 @@ def test_readme_is_short():
     assert size <= README_LIMIT, f"README.md is {size} bytes, limit {README_LIMIT}"
 
 
+def test_readme_links_and_figure_exist():
+    """Every relative link and image of the README points at a file or folder of the repo
+    (the docs pages' own links are checked by mkdocs build --strict)."""
+    targets = re.findall(r"\]\(([^)#\s]+)[^)]*\)", (ROOT / "README.md").read_text())
+    relative = [t for t in targets if "://" not in t]
+    assert "docs/figures/env_frame.png" in relative and "docs/environment.md" in relative
+    missing = [t for t in relative if not (ROOT / t).exists()]
+    assert not missing, f"README links to missing files: {missing}"
+
+
 def test_generated_tables_are_current():
     """Every table between ``<!-- generated: ... -->`` markers is what
     ``scripts/docs_tables.py`` prints now (``--write`` refreshes them)."""
