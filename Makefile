@@ -11,7 +11,7 @@ STAMP := $(VENV)/.installed
 STAMP_TEST := $(VENV)/.installed-test
 STAMP_ALL := $(VENV)/.installed-all
 
-.PHONY: demo test test-all train leaderboard runs gif reproduce bench soak lint clean
+.PHONY: demo test test-all train leaderboard runs gif reproduce bench soak lint docs clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -38,7 +38,7 @@ train: $(STAMP)  ## train the PPO residual policy on AFCAIL with the defaults (~
 leaderboard: $(STAMP)  ## baselines and the run folders under runs/ x the scenario suite
 	$(BIN)/python scripts/leaderboard.py runs --out leaderboard
 
-# issue 13's runs on one task (hours on 2 cores): PPO residual over PPO_SEEDS, SAC residual
+# The multi-seed runs of one task (hours on 2 cores): PPO residual over PPO_SEEDS, SAC residual
 # over SAC_SEEDS, PPO and SAC from scratch at the same budget, then their leaderboard.
 # A finished run (comparison.json present) is skipped; a killed one stops the target:
 # continue it with `python train.py --resume DIR` and run `make runs` again. TRAIN_ARGS and
@@ -79,8 +79,11 @@ bench: $(STAMP)  ## speed beside Gymnasium's own envs
 soak: $(STAMP)  ## 10^6 random full-scale env steps (not part of CI)
 	$(BIN)/python scripts/soak.py
 
+docs: $(STAMP_ALL)  ## the documentation site into site/ (mkdocs serve: the same, live)
+	$(BIN)/python -m mkdocs build --strict
+
 lint: $(STAMP_TEST)
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .
 
 clean:
-	rm -rf $(VENV) results runs .pytest_cache
+	rm -rf $(VENV) results runs site .pytest_cache
