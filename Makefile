@@ -6,8 +6,11 @@
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-PIP := $(BIN)/pip install -q -c constraints.txt
+# --no-compile: pip would byte-compile every file of torch (~50 s here); Python compiles on
+# first import only the modules a command uses
+PIP := $(BIN)/pip install -q --no-compile -c constraints.txt
 STAMP := $(VENV)/.installed
+STAMP_TOOLS := $(VENV)/.installed-tools
 STAMP_TEST := $(VENV)/.installed-test
 STAMP_ALL := $(VENV)/.installed-all
 
@@ -21,7 +24,11 @@ $(STAMP): pyproject.toml constraints.txt | $(BIN)/python
 	$(PIP) -e ".[rl]"
 	touch $(STAMP)
 
-$(STAMP_TEST): $(STAMP)
+$(STAMP_TOOLS): $(STAMP)
+	$(PIP) -e ".[tools]"
+	touch $(STAMP_TOOLS)
+
+$(STAMP_TEST): $(STAMP_TOOLS)
 	$(PIP) -e ".[test]"
 	touch $(STAMP_TEST)
 
@@ -35,7 +42,7 @@ demo: $(STAMP)  ## the main job on its embedded default: every controller and th
 train: $(STAMP)  ## train the PPO residual policy on AFCAIL with the defaults (~3-4 min here)
 	$(BIN)/python train.py
 
-leaderboard: $(STAMP)  ## baselines and the run folders under runs/ x the scenario suite
+leaderboard: $(STAMP_TOOLS)  ## baselines and the run folders under runs/ x the scenario suite
 	$(BIN)/python scripts/leaderboard.py runs --out leaderboard
 
 # The multi-seed runs of one task (hours on 2 cores): PPO residual over PPO_SEEDS, SAC residual
@@ -49,7 +56,7 @@ SAC_SEEDS ?= 0 1 2
 TRAIN_ARGS ?=
 LEADERBOARD_ARGS ?=
 RUNS_DIR := runs/$(TASK)
-runs: $(STAMP)  ## multi-seed runs on TASK and their leaderboard (make runs TASK=<registered id>)
+runs: $(STAMP_TOOLS)  ## multi-seed runs on TASK and their leaderboard (make runs TASK=<registered id>)
 	@set -e; \
 	train() { out=$$1; shift; \
 	  if [ -f $$out/comparison.json ]; then echo "$$out: done"; \
@@ -61,7 +68,7 @@ runs: $(STAMP)  ## multi-seed runs on TASK and their leaderboard (make runs TASK
 	$(BIN)/python scripts/leaderboard.py $(RUNS_DIR) --task $(TASK) --out leaderboard/$(TASK) $(LEADERBOARD_ARGS)
 
 RUN ?= agents/pretrained/ppo/RRR3TrackAFCAIL-v0
-gif: $(STAMP)  ## one episode as episode.gif: the base controller alone beside RUN's residual policy
+gif: $(STAMP_TOOLS)  ## one episode as episode.gif: the base controller alone beside RUN's residual policy
 	$(BIN)/python scripts/make_video.py --env-id $(TASK) --run $(RUN) --out episode.gif
 
 test: $(STAMP_TEST)  ## the fast tier: no trainings past a smoke step, no Ray, rl-zoo3 or MuJoCo

@@ -1,7 +1,8 @@
 """Scripted policies and learned (PPO, SAC, TD3) agents: the learning stack of rrr3-gym.
 
-Needs the ``rl`` extra (stable-baselines3, torch, tensorboard, rliable, rl-zoo3); the
-simulator, the controllers and the env (``rrr3_gym``, ``controllers``) do not.
+Needs the ``rl`` extra (stable-baselines3, torch, tensorboard; the leaderboard's statistics,
+rl-zoo3 and videos need the ``tools`` extra); the simulator, the controllers and the env
+(``rrr3_gym``, ``controllers``) do not.
 """
 
 try:

@@ -139,8 +139,12 @@ def interval_estimates(scores: dict[str, np.ndarray], reps: int = 2000, seed: in
     """``{name: {"iqm", "ci": [low, high]}}`` of ``{name: (runs, scenarios) scores}``: the IQM
     over runs and scenarios, and its 95 % stratified-bootstrap percentile interval (rliable:
     ``reps`` resamplings of the runs within each scenario)."""
-    from rliable import library as rly
-    from rliable import metrics
+    try:
+        from rliable import library as rly
+        from rliable import metrics
+    except ImportError as exc:
+        raise ImportError(f"the leaderboard's intervals need rliable ({exc}): install the "
+                          "'tools' extra, pip install -c constraints.txt -e '.[tools]'") from exc  # fmt: skip
 
     scores = {k: np.atleast_2d(np.asarray(v, dtype=float)) for k, v in scores.items()}
     for name, s in scores.items():

@@ -191,7 +191,11 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
 
 
 def _write(out: Path, frames: list[np.ndarray], fps: float) -> None:
-    import imageio.v3 as iio
+    try:
+        import imageio.v3 as iio
+    except ImportError as exc:
+        raise ImportError(f"writing a video needs imageio ({exc}): install the 'tools' extra, "
+                          "pip install -c constraints.txt -e '.[tools]'") from exc  # fmt: skip
 
     out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix.lower() == ".gif":
