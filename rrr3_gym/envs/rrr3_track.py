@@ -39,7 +39,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     A 3-RRR planar parallel manipulator (three motors at the corners of a triangle, each
     driving a proximal link; distal links close the chain at a triangular platform) tracks
     the pulsating path of the paper, x = 0.6 - 0.1 cos(0.4 pi t), y = 0.3 - 0.1 sin(2 pi t)
-    [m] at the constant orientation phi_d = -pi/2 (Eqs. 14-15, SPEC §1), under the
+    [m] at the constant orientation phi_d = -pi/2 (Eqs. 14-15; the paper gives no phi_d, see the model docs), under the
     disturbance torque 15 sin(t) Nm on each joint (Section 4). The robot is simulated
     exactly (Natural Orthogonal Complement dynamics, Eqs. 5-8; RK4 at `physics_dt` = 1 ms,
     the pose re-solved at every stage, so the closed chain never drifts).
@@ -79,7 +79,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     `Box(-inf, inf, (n,), float64)` with n = 23 (`controller=None`), 26 (`"pid"`) or 30
     (`"afc"`, `"afcail"`), at the end of the step. Each entry is the quantity divided by
     the scale shown (so typical values are of order 1). Errors are desired minus actual in
-    joint space (the controllers' convention), actual minus desired in task space (SPEC §3).
+    joint space (the controllers' convention), actual minus desired in task space.
 
     | Num | Observation | Scale | Unit |
     |-----|-------------|-------|------|
@@ -128,7 +128,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     ## Starting State
 
     At the trajectory's start pose (0.5, 0.3, -pi/2) on the "+" working mode, at rest
-    (`start="rest"`, SPEC §1) or moving at the reference joint rates
+    (`start="rest"`, the paper's start) or moving at the reference joint rates
     (`start="reference"`). There is no random initial state: randomness (a `"random"`
     disturbance, a random initial IN) is drawn from `self.np_random` at reset, disturbance
     first.
