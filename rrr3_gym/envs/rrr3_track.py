@@ -39,8 +39,9 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     A 3-RRR planar parallel manipulator (three motors at the corners of a triangle, each
     driving a proximal link; distal links close the chain at a triangular platform) tracks
     the pulsating path of the paper, x = 0.6 - 0.1 cos(0.4 pi t), y = 0.3 - 0.1 sin(2 pi t)
-    [m] at the constant orientation phi_d = -pi/2 (Eqs. 14-15; the paper gives no phi_d, see the model docs), under the
-    disturbance torque 15 sin(t) Nm on each joint (Section 4). The robot is simulated
+    [m] at the constant orientation phi_d = -pi/2 (Eqs. 14-15; the paper gives no phi_d:
+    the one that keeps every leg reachable, see the model docs), under the disturbance
+    torque 15 sin(t) Nm on each joint (Section 4). The robot is simulated
     exactly (Natural Orthogonal Complement dynamics, Eqs. 5-8; RK4 at `physics_dt` = 1 ms,
     the pose re-solved at every stage, so the closed chain never drifts).
 
