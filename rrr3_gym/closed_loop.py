@@ -143,8 +143,10 @@ def run_closed_loop(
             ``seed + i``, so robot i runs the episode of that env).
 
     Returns:
-        dict of arrays over the samples: ``t`` (T,) [s]; ``theta``, ``theta_dot``,
-        ``theta_ddot`` (measured), ``theta_d``, ``theta_dot_d``, ``theta_ddot_d``, ``pose``,
+        dict of arrays over the samples: ``t`` (T,) [s]; ``theta``, ``theta_dot`` (true),
+        ``theta_ddot`` (the true joint acceleration at t_k under tau_{k-1} + d(t_k), the
+        reading of an ideal accelerometer; with ``realism`` the controller saw it through
+        the sensors: bias, noise, low-pass, latency), ``theta_d``, ``theta_dot_d``, ``theta_ddot_d``, ``pose``,
         ``pose_d``, ``tau`` (controller torque [Nm]), ``applied_torque`` (after the actuators:
         latency, limit, lag; = ``tau`` when ideal) [Nm], ``disturbance`` [Nm], ``joint_error``
         (theta_d - theta [rad]); ``position_error`` [m] and ``orientation_error``

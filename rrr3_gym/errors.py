@@ -12,6 +12,7 @@ __all__ = [
     "RRR3Error",
     "InvalidParameterError",
     "InvalidInputError",
+    "StiffFrictionError",
     "ResetNeededError",
     "PhysicsError",
     "UnreachablePoseError",
@@ -27,6 +28,11 @@ class RRR3Error(Exception):
 
 class InvalidParameterError(RRR3Error, ValueError):
     """A non-physical robot parameter (e.g. a negative length or a wrong shape)."""
+
+
+class StiffFrictionError(InvalidParameterError):
+    """Friction too stiff for the RK4 step: it would pump energy into the robot
+    (:func:`rrr3_gym.realism.check_friction_stiffness`)."""
 
 
 class InvalidInputError(RRR3Error, ValueError):

@@ -95,7 +95,7 @@ import numpy as np
 
 from rrr3_gym import _kernels as K
 from rrr3_gym._validate import is_int, is_real
-from rrr3_gym.errors import InvalidInputError, InvalidParameterError
+from rrr3_gym.errors import InvalidInputError, InvalidParameterError, StiffFrictionError
 from rrr3_gym.params import RRR3Params
 
 __all__ = [
@@ -111,6 +111,8 @@ __all__ = [
     "resolve",
     "steps_of",
     "plant_extras",
+    "check_friction_stiffness",
+    "MAX_FRICTION_STIFFNESS_DT",
 ]
 
 _INF = math.inf
@@ -137,6 +139,7 @@ def _check(owner: str, name: str, value, kind: str):
     - ``"vec3_nonneg"`` / ``"vec3_positive_inf"`` / ``"vec3"``: a number or 3 numbers
       (a tuple of 3 floats), each checked like the scalar kind;
     - ``"vec2"``: 2 finite floats;
+    - ``"choice:a,b"``: one of the strings a, b;
     - ``"range"``: None or (low, high) finite floats with low <= high;
       ``"range_nonneg"``: also low >= 0; ``"range_positive"``: low > 0.
     """
@@ -177,6 +180,11 @@ def _check(owner: str, name: str, value, kind: str):
         if kind == "range_positive" and lo <= 0.0:
             raise InvalidParameterError(f"{owner}.{name} must be > 0, got low {lo}")
         return (lo, hi)
+    if kind.startswith("choice:"):
+        choices = kind[len("choice:") :].split(",")
+        if value not in choices:
+            raise InvalidParameterError(f"{owner}.{name} must be one of {choices}, got {value!r}")
+        return value
     if kind == "counts":
         if not is_int(value) or value < 0:
             raise InvalidParameterError(
@@ -314,9 +322,10 @@ class Actuators(_Part):
 class Friction(_Part):
     """Joint friction in the plant, evaluated at every RK4 stage from that stage's rates.
 
-    At motor i with rate w: tau_f,i = -viscous_i w - coulomb_i tanh(w / velocity_scale), the
-    smooth Coulomb model (|tanh| < 1 reaches 0.96 of the Coulomb level at 2 velocity_scale;
-    a sign function would make the ODE discontinuous for RK4). At each passive joint (the
+    At motor i with rate w: tau_f,i = -viscous_i w - coulomb_i s(w / velocity_scale), the
+    smooth Coulomb model with the algebraic sigmoid s(x) = x / sqrt(1 + x^2) (|s| < 1, slope 1
+    at 0 like tanh; it reaches 0.89 of the Coulomb level at 2 velocity_scale, 0.98 at 5; a
+    sign function would make the ODE discontinuous for RK4). At each passive joint (the
     three elbows B_i and the three platform joints C_i) with relative rate w_rel, the same law
     with ``passive_viscous`` and ``passive_coulomb``; its generalized torque on the motors is
     (d w_rel / d theta_dot)^T tau_f (virtual work). Power dissipated: sum tau_f w <= 0.
@@ -327,7 +336,8 @@ class Friction(_Part):
     coulomb: tuple = _f((0.0, 0.0, 0.0), "vec3_nonneg")
     """Coulomb friction level at each motor [Nm]."""
     velocity_scale: float = _f(0.01, "positive")
-    """Rate of the tanh approximation [rad/s] (smaller: closer to sign(w), stiffer ODE)."""
+    """Rate scale of the sigmoid [rad/s] (smaller: closer to sign(w), stiffer ODE; bounded
+    by :func:`check_friction_stiffness`)."""
     passive_viscous: float = _f(0.0, "nonneg")
     """Viscous coefficient at each passive joint [Nm s/rad]."""
     passive_coulomb: float = _f(0.0, "nonneg")
@@ -349,7 +359,13 @@ class Payload(_Part):
     whose x axis is at the absolute angle phi), so an offset load moves with the platform's
     rotation: the plant adds its NOC rows exactly (twist omega = phi_dot, v = P_dot +
     phi_dot E R(phi) offset), not only a parallel-axis inertia. Present for the physics
-    steps starting at t >= ``at`` (a pick-up; at = 0: from the start)."""
+    steps starting at t >= ``at`` (a pick-up; at = 0: from the start).
+
+    A pick-up at ``at`` > 0 catches a part at rest: with ``pickup="momentum"`` (the default)
+    the joint rates jump so that the generalized momentum is conserved,
+    M+ theta_dot+ = M- theta_dot- (an inelastic impact whose impulse acts through the closed
+    chain; the kinetic energy drops); with ``pickup="velocity"`` the joint rates are kept
+    (a part already moving with the platform; the kinetic energy jumps)."""
 
     mass: float = _f(0.0, "nonneg")
     """Mass [kg]."""
@@ -359,6 +375,8 @@ class Payload(_Part):
     """Centre of mass in the platform frame, from P [m]."""
     at: float = _f(0.0, "time")
     """Time of the pick-up [s] (0: carried from the start)."""
+    pickup: str = _f("momentum", "choice:momentum,velocity")
+    """What a pick-up (``at`` > 0) keeps: ``"momentum"`` (generalized) or the ``"velocity"``."""
 
     @property
     def is_zero(self) -> bool:
@@ -489,14 +507,49 @@ class Realism:
         return self.randomize is None and all(getattr(self, n).is_ideal for n in _PARTS)
 
     def check_dt(self, dt: float) -> None:
-        """Raise InvalidParameterError unless both latencies are whole numbers of ``dt``."""
+        """Raise InvalidParameterError unless both latencies are whole numbers of ``dt``, and
+        StiffFrictionError if the friction (at its largest randomization) is too stiff for
+        RK4 at ``dt`` (:func:`check_friction_stiffness`)."""
         steps_of(self.sensors.latency, dt, "Sensors.latency")
         steps_of(self.actuators.latency, dt, "Actuators.latency")
+        scale = self.randomize.friction_scale if self.randomize is not None else None
+        check_friction_stiffness(self.friction, dt, 1.0 if scale is None else scale[1])
         if self.randomize is not None:
             for name in ("sensor_latency", "actuator_latency"):
                 rng_range = getattr(self.randomize, name)
                 if rng_range is not None:
                     _latency_draw(np.random.default_rng(0), rng_range, 0.0, dt, name)
+
+
+MAX_FRICTION_STIFFNESS_DT = {"motor": 0.25, "passive": 0.125}
+"""Bounds on k dt [kg m^2] of :func:`check_friction_stiffness`, k = viscous + coulomb /
+velocity_scale [Nm s/rad] the friction law's largest slope (at w = 0). A stiff damper on a
+joint of effective inertia I decays at k / I, and RK4 is stable only for k dt / I < 2.785;
+beyond it the step pumps energy in. Measured on the paper's robot from its start pose at
+dt = 1 ms (free run from 0.6, -0.4, 0.3 rad/s): energy gain from k = 950 at the motors and
+from k = 525 at the passive joints. The bounds keep a factor 4 below (250 and 125 Nm s/rad at
+1 ms); the presets lie at 25-150 (randomized) at the motors and 0.5-3 at the passive joints."""
+
+
+def check_friction_stiffness(friction, dt: float, factor: float = 1.0, name: str = "friction"):
+    """Raise StiffFrictionError unless ``factor`` x the stiffness of ``friction`` (a
+    :class:`Friction` or a dict) at the motors and at the passive joints, times the step
+    ``dt`` [s], is within :data:`MAX_FRICTION_STIFFNESS_DT` (``factor``: the largest
+    randomization factor)."""
+    fr = Friction.make(friction)
+    for where, k in (
+        ("motor", max(v + c / fr.velocity_scale for v, c in zip(fr.viscous, fr.coulomb))),
+        ("passive", fr.passive_viscous + fr.passive_coulomb / fr.velocity_scale),
+    ):
+        limit = MAX_FRICTION_STIFFNESS_DT[where] / dt
+        if factor * k > limit * (1.0 + 1e-12):
+            scaled = f" x {factor} (randomization)" if factor != 1.0 else ""
+            raise StiffFrictionError(
+                f"{name}: the {where} friction's stiffness viscous + coulomb / velocity_scale = "
+                f"{k:.6g}{scaled} Nm s/rad is beyond {limit:.6g} Nm s/rad, the bound for "
+                f"RK4 at dt = {dt} s (MAX_FRICTION_STIFFNESS_DT[{where!r}] / dt): raise "
+                "velocity_scale or lower coulomb"
+            )
 
 
 _PARTS = {"sensors": Sensors, "actuators": Actuators, "friction": Friction, "payload": Payload}
@@ -691,4 +744,5 @@ def plant_extras(friction=None, payload=None) -> np.ndarray:
     row[K.X_PINERTIA] = pl.inertia
     row[K.X_POFFSET : K.X_POFFSET + 2] = pl.offset
     row[K.X_PAT] = pl.at
+    row[K.X_PMOMENTUM] = 1.0 if pl.pickup == "momentum" else 0.0
     return row

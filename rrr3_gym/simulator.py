@@ -26,7 +26,7 @@ from rrr3_gym.errors import (
     UnreachablePoseError,
 )
 from rrr3_gym.params import RRR3Params
-from rrr3_gym.realism import Friction, Payload, plant_extras
+from rrr3_gym.realism import Friction, Payload, check_friction_stiffness, plant_extras
 
 __all__ = ["Simulator", "STATUS_ERRORS", "status_reason"]
 
@@ -160,6 +160,8 @@ class Simulator:
                     f"sequence of num_robots={self.num_robots} of them, got {value!r}"
                 )
         self.friction, self.payload = rows[0], rows[1]
+        for f in rows[0]:
+            check_friction_stiffness(f, self.dt)
         if all(f.is_zero for f in rows[0]) and all(p.is_zero for p in rows[1]):
             return None
         return np.ascontiguousarray(np.stack([plant_extras(f, p) for f, p in zip(*rows)]))

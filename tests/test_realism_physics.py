@@ -14,7 +14,7 @@ import reference_dynamics as ref
 from rrr3_gym import RRR3Params
 from rrr3_gym import _kernels as K
 from rrr3_gym.dynamics import forward_dynamics, kinetic_energy
-from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.realism import Friction, Payload, plant_extras
 from rrr3_gym.simulator import Simulator
 
@@ -129,7 +129,8 @@ def test_friction_work_energy_balance_over_2s():
     th, thd, pose = traj[:, 0:3], traj[:, 3:6], traj[:, 6:9]
 
     def law(c, v, w):
-        return -c * w - v * np.tanh(w / fr.velocity_scale)
+        x = w / fr.velocity_scale
+        return -c * w - v * x / np.sqrt(1.0 + x * x)
 
     power = np.empty(len(traj))
     for k in range(len(traj)):
@@ -236,3 +237,85 @@ def test_simulator_rejects_bad_realism_arguments():
         Simulator(num_robots=2, payload=[Payload()] * 3)
     with pytest.raises(InvalidInputError, match="Friction: unknown field"):
         Simulator(friction={"viscosity": 1.0})
+
+
+def _zero(t):
+    return np.zeros(3)
+
+
+def _mass_matrix(p, th, pose, payload=None):
+    """M (3, 3) [kg m^2] from forward dynamics at rest without gravity (h = 0 there):
+    column j of M^-1 is the acceleration under a unit torque on joint j."""
+    inv = np.stack(
+        [forward_dynamics(p, th, np.zeros(3), np.eye(3)[j], pose, payload=payload)
+         for j in range(3)], axis=1,
+    )  # fmt: skip
+    return np.linalg.inv(inv)
+
+
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.06, -0.04)])
+def test_pick_up_conserves_generalized_momentum(offset):
+    """The default pick-up: M+ theta_dot+ = M- theta_dot- at the pick-up step (to 1e-12),
+    checked by stepping the loaded robot from the state the momentum balance predicts."""
+    p, at = RRR3Params(), 0.2
+    load = Payload(mass=3.0, inertia=0.05, offset=offset, at=at)
+    assert load.pickup == "momentum"
+    k = round(at / 1e-3)
+    before = _run(Simulator(), k, torque=_zero, theta_dot=RATES)[-1]  # the state at t = at
+    th, thd, pose = before[0:3], before[3:6], before[6:9]
+    m_minus = _mass_matrix(p, th, pose)
+    m_plus = _mass_matrix(p, th, pose, payload=load.replace(at=0.0))
+    thd_plus = np.linalg.solve(m_plus, m_minus @ thd)
+    picked = _run(Simulator(payload=load), k + 1, torque=_zero, theta_dot=RATES)
+    assert np.array_equal(picked[k], before)  # nothing changes before the step of the pick-up
+    expect = _run(
+        Simulator(payload=load.replace(at=0.0)), 1, torque=_zero, pose=pose, theta_dot=thd_plus
+    )[-1]
+    np.testing.assert_allclose(picked[k + 1], expect, rtol=0.0, atol=1e-12)
+    # an inelastic catch: the kinetic energy drops; keeping the rates raises it instead
+    e_minus = 0.5 * thd @ m_minus @ thd
+    assert 0.5 * thd_plus @ m_plus @ thd_plus < e_minus
+    assert 0.5 * thd @ m_plus @ thd > e_minus
+    kept = _run(Simulator(payload=load.replace(pickup="velocity")), k + 1, _zero, theta_dot=RATES)
+    same = _run(Simulator(payload=load.replace(at=0.0)), 1, _zero, pose=pose, theta_dot=thd)[-1]
+    np.testing.assert_allclose(kept[k + 1], same, rtol=0.0, atol=1e-12)
+    assert np.abs(kept[k + 1] - picked[k + 1]).max() > 1e-3
+
+
+def test_pick_up_mode_is_validated():
+    with pytest.raises(InvalidParameterError, match=r"Payload.pickup must be one of"):
+        Payload(mass=1.0, pickup="keep")
+
+
+def test_friction_stiffness_is_bounded_at_the_rk4_limit():
+    """At the bound (motor k dt = 0.25 kg m^2, passive 0.125) the friction is accepted and
+    the free run loses energy at every step; a hair beyond it is a named error."""
+    from rrr3_gym.errors import StiffFrictionError
+    from rrr3_gym.realism import MAX_FRICTION_STIFFNESS_DT, Randomization, Realism
+
+    vs, dt = 0.02, 1e-3
+    motor = MAX_FRICTION_STIFFNESS_DT["motor"] / dt
+    passive = MAX_FRICTION_STIFFNESS_DT["passive"] / dt
+    at_bound = Friction(viscous=0.5 * motor, coulomb=0.5 * motor * vs, velocity_scale=vs,
+                        passive_coulomb=passive * vs)  # fmt: skip
+    sim = Simulator(friction=at_bound)
+    sim.reset(pose=START, theta_dot=RATES)
+    p, energy = RRR3Params(), []
+    for _ in range(300):
+        sim.step(np.zeros(3))
+        energy.append(kinetic_energy(p, sim.theta, sim.theta_dot, sim.pose))
+    assert np.all(np.diff(energy) <= 0.0)
+    for beyond, where in (
+        (at_bound.replace(coulomb=0.5 * motor * vs * 1.001), "motor"),
+        (at_bound.replace(passive_coulomb=passive * vs * 1.001), "passive"),
+    ):
+        with pytest.raises(StiffFrictionError, match=f"the {where} friction's stiffness"):
+            Simulator(friction=beyond)
+    # a smaller step allows more; randomization's largest factor counts
+    Simulator(friction=at_bound.replace(coulomb=2 * motor * vs), dt=dt / 4)
+    with pytest.raises(StiffFrictionError, match=r"x 1.5 \(randomization\)"):
+        Realism(friction=at_bound, randomize=Randomization(friction_scale=(0.5, 1.5))).check_dt(dt)
+    with pytest.raises(StiffFrictionError, match="motor"):
+        import gymnasium as gym
+
+        gym.make("RRR3Track-v0", friction={"coulomb": 10.0, "velocity_scale": 0.01})

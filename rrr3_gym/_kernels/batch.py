@@ -13,6 +13,7 @@ from rrr3_gym._kernels.fast import accel_fast
 from rrr3_gym._kernels.lanes import (
     load_plant_lanes,
     measure_plant_lanes,
+    pickup_lanes,
     rk4_lanes,
     rk4_plant_lanes,
     store_lanes,
@@ -79,7 +80,8 @@ def _rk4_range(pk, pk_all, X, plant, th, thd, pose, tau, dt, n_steps, status, t,
             else:
                 if extras:
                     for r in range(n):
-                        payload_active(W, r, t[idx[r]])
+                        payload_active(W, r, t[idx[r]], dt)
+                    pickup_lanes(pk, W, n, plant)
                 rk4_plant_lanes(pk, W, n, dt, False, plant)
             alive = 0
             for r in range(n):
@@ -194,7 +196,7 @@ def accel_plant_batch(pk, X, th, thd, pose, tau, t, thdd, status):
         if plant & PLANT_EXTRAS:
             load_extras_lanes(X, W, idx, n)
             for r in range(n):
-                payload_active(W, r, t[idx[r]])
+                payload_active(W, r, t[idx[r]], 0.0)  # an evaluation: no pick-up
         load_plant_lanes(shared, W, th, thd, pose, idx, n, pk.ndim == 2)
         for r in range(n):
             for q in range(3):

@@ -61,6 +61,8 @@ from rrr3_gym._kernels.layout import (
     R_TAU,
     R_TH,
     R_THD,
+    R_XON,
+    R_XPICK,
     SERIES_MAX_ANGLE,
     STATUS_CLASSIFY,
 )
@@ -72,6 +74,7 @@ from rrr3_gym._kernels.plant import (
     _payload_lane,
     friction_lanes,
     lane_pk,
+    payload_mass,
 )
 
 
@@ -341,6 +344,50 @@ def measure_plant_lanes(pk, W, n, plant):
         accel_lanes(pk, W, n)
     else:
         accel_plant_lanes(pk, W, n, plant)
+
+
+@njit(**_JIT)
+def pickup_lanes(pk, W, n, plant):
+    """The momentum-conserving pick-up of the lanes whose R_XPICK is set (by
+    :func:`payload_active`): a part at rest caught by the platform is an inelastic impact
+    whose impulse acts through the closed chain only, so the generalized momentum is
+    conserved, M+ theta_dot+ = M- theta_dot- (M-: the robot, M+ = M- + the payload's
+    share, :func:`payload_mass`, at the same configuration). Writes theta_dot+ to R_THD
+    and clears R_XPICK; R_ATAU and the dynamics rows are left stale (the caller measures
+    next). A lane whose configuration is singular keeps its rates (its step fails)."""
+    n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
+    L = LANES
+    picks = 0
+    for r in range(n):
+        if W[R_XPICK * L + r] != 0.0:
+            W[R_XON * L + r] = 0.0  # M- first: the robot alone
+            picks += 1
+    if picks == 0:
+        return
+    measure_plant_lanes(pk, W, n, plant)
+    c = _consts(pk)
+    per_lane = (plant & PLANT_PER_LANE) != 0
+    for r in range(n):
+        if W[R_XPICK * L + r] == 0.0:
+            continue
+        W[R_XPICK * L + r] = 0.0
+        W[R_XON * L + r] = 1.0
+        if W[R_AST * L + r] != STATUS_OK:
+            continue
+        m = payload_mass(_lane_consts(W, r) if per_lane else c, W, r)
+        m00, m01, m02 = W[R_AMH * L + r], W[(R_AMH + 1) * L + r], W[(R_AMH + 2) * L + r]
+        m11, m12, m22 = W[(R_AMH + 3) * L + r], W[(R_AMH + 4) * L + r], W[(R_AMH + 5) * L + r]
+        t0, t1, t2 = W[R_THD * L + r], W[(R_THD + 1) * L + r], W[(R_THD + 2) * L + r]
+        o0, o1, o2, st = _solve_body(
+            m00 + m[0], m01 + m[1], m02 + m[2], m11 + m[3], m12 + m[4], m22 + m[5],
+            m00 * t0 + m01 * t1 + m02 * t2,
+            m01 * t0 + m11 * t1 + m12 * t2,
+            m02 * t0 + m12 * t1 + m22 * t2,
+        )  # fmt: skip
+        if st == STATUS_OK:
+            W[R_THD * L + r] = o0
+            W[(R_THD + 1) * L + r] = o1
+            W[(R_THD + 2) * L + r] = o2
 
 
 @njit(inline="always", **_JIT)

@@ -13,14 +13,14 @@ from rrr3_gym._layout import offsets
 
 NPK = 37
 """Length of the packed parameter vector (:meth:`RRR3Params.packed`)."""
-# The plant extras of one robot, a flat row (:func:`rrr3_gym.simulator.plant_extras`):
-# friction at the motors [Nm s/rad, Nm], the tanh rate [rad/s], at the passive joints, and
-# the payload (mass [kg], inertia about its CoM [kg m^2], CoM offset in the platform frame
-# [m], pick-up time [s]).
+# The plant extras of one robot, a flat row (:func:`rrr3_gym.realism.plant_extras`):
+# friction at the motors [Nm s/rad, Nm], the sigmoid's rate scale [rad/s], at the passive
+# joints, and the payload (mass [kg], inertia about its CoM [kg m^2], CoM offset in the
+# platform frame [m], pick-up time [s], 1.0 if a pick-up conserves the generalized momentum).
 (X_VISCOUS, X_COULOMB, X_VSCALE, X_PVISCOUS, X_PCOULOMB, X_PMASS, X_PINERTIA, X_POFFSET,
- X_PAT, NX) = offsets(viscous=3, coulomb=3, velocity_scale=1, passive_viscous=1,
-                      passive_coulomb=1, payload_mass=1, payload_inertia=1, payload_offset=2,
-                      payload_at=1)  # fmt: skip
+ X_PAT, X_PMOMENTUM, NX) = offsets(
+    viscous=3, coulomb=3, velocity_scale=1, passive_viscous=1, passive_coulomb=1,
+    payload_mass=1, payload_inertia=1, payload_offset=2, payload_at=1, payload_momentum=1)  # fmt: skip
 PLANT_PER_LANE = 1  # flag: each lane's parameters in rows R_PK (robots differ in a block)
 PLANT_EXTRAS = 2  # flag: friction and payload of each lane in rows R_X
 PAYLOAD_AT_TOL = 1e-9  # [s]: a step starting within this before ``at`` carries the payload
@@ -47,7 +47,8 @@ R_FDONE, R_FST, R_FIX = 112, 113, 114  # FK: lane finished, its status, trig to 
 R_PK = 115  # NPK rows: the packed parameter vector of each lane (PLANT_PER_LANE)
 R_X = R_PK + NPK  # NX rows: the plant extras of each lane (layout X_*, PLANT_EXTRAS)
 R_XON = R_X + NX  # 1.0 while the payload is on the platform (Payload.at), else 0.0
-N_ROWS = R_XON + 1
+R_XPICK = R_XON + 1  # 1.0 at the step of a momentum-conserving pick-up (until it is done)
+N_ROWS = R_XPICK + 1
 LANES_WS_SIZE = N_ROWS * LANES
 
 STATUS_CLASSIFY = 99  # FK lanes: failed to converge or jumped; classified by _fk_failure

@@ -30,11 +30,13 @@ from rrr3_gym._kernels.layout import (
     R_PK,
     R_X,
     R_XON,
+    R_XPICK,
     X_COULOMB,
     X_PAT,
     X_PCOULOMB,
     X_PINERTIA,
     X_PMASS,
+    X_PMOMENTUM,
     X_POFFSET,
     X_PVISCOUS,
     X_VISCOUS,
@@ -84,23 +86,28 @@ def load_extras_lanes(X, W, idx, n):
 
 
 @njit(inline="always", **_JIT)
-def payload_active(W, r, t):
-    """R_XON of lane r for a physics step starting at ``t`` [s]: the payload is on from its
-    pick-up time ``at`` (X_PAT) on (the plant's parameters change at that step)."""
+def payload_active(W, r, t, dt):
+    """R_XON of lane r for a physics step of ``dt`` [s] starting at ``t`` [s]: the payload is
+    on from its pick-up time ``at`` (X_PAT) on (the plant's parameters change at that step).
+    R_XPICK = 1 if this is the step of a pick-up (at > 0) that conserves the generalized
+    momentum (X_PMOMENTUM): :func:`rrr3_gym._kernels.lanes.pickup_lanes` then changes the
+    joint rates before the step."""
     L = LANES
-    W[R_XON * L + r] = 1.0 if t >= W[(R_X + X_PAT) * L + r] - PAYLOAD_AT_TOL else 0.0
+    at = W[(R_X + X_PAT) * L + r] - PAYLOAD_AT_TOL
+    on = t >= at
+    W[R_XON * L + r] = 1.0 if on else 0.0
+    first = on and t - dt < at and at > 0.0
+    W[R_XPICK * L + r] = 1.0 if (first and W[(R_X + X_PMOMENTUM) * L + r] != 0.0) else 0.0
 
 
 @njit(inline="always", **_JIT)
 def _smooth_friction(viscous, coulomb, scale, w):
-    """Friction torque [Nm] at a joint turning at w [rad/s]: -viscous w - coulomb
-    tanh(w / scale) (the smooth Coulomb law of :class:`rrr3_gym.realism.Friction`), with
-    tanh(x) = -sign(x) e / (2 + e), e = expm1(-2 |x|) (within 2 ulp of tanh, and 1.7x
-    faster than libm's tanh here: this is called 3-9 times per RK4 stage)."""
-    if coulomb == 0.0:
-        return -viscous * w
-    e = math.expm1(-2.0 * abs(w / scale))
-    return -viscous * w - coulomb * math.copysign(-e / (2.0 + e), w)
+    """Friction torque [Nm] at a joint turning at w [rad/s]: -viscous w - coulomb s(w / scale)
+    with the algebraic sigmoid s(x) = x / sqrt(1 + x^2) (the smooth Coulomb law of
+    :class:`rrr3_gym.realism.Friction`). Branch-free, one sqrt and one division: SIMD lanes
+    evaluate it as vector instructions (a libm tanh or expm1 is a scalar call per lane)."""
+    x = w / scale
+    return -viscous * w - coulomb * (x / math.sqrt(1.0 + x * x))
 
 
 @njit(**_JIT)
@@ -119,22 +126,16 @@ def friction_lanes(W, n, src):
 
 
 @njit(inline="always", **_JIT)
-def _payload_lane(c, W, r):
-    """Adds to lane r's (M, h) in R_AMH (left by :func:`accel_lanes`) the payload's NOC
-    terms: an 8th rigid body on the platform, mass mp, inertia Ip, CoM at P + r_c with
-    r_c = R(phi) offset. Twist columns omega_j = J_phi,j, v_j = J_p,j + J_phi,j E r_c; bias
-    acceleration a_c = a_p + aphi E r_c - phid^2 r_c (a_p, aphi: the platform's at
-    theta_ddot = 0, R_APB), so M += Ip J_phi J_phi^T + mp v v^T and
-    h += J_phi Ip aphi + v . mp (a_c - g) (Eqs. 5-8 for one more body: exact for any
-    offset). Off (R_XON = 0) it adds exact zeros."""
-    gx, gy, l3 = c[29], c[30], c[8]
+def _payload_columns(c, W, r):
+    """Lane r's payload twist columns (omega_j = J_phi,j; v_j = J_p,j + J_phi,j E r_c) and its
+    (mass, inertia), zero while it is off (R_XON = 0): (j2 (3), vx (3), vy (3), rc (2), mp,
+    Ip), from J in R_AJ and l3 (cos, sin) phi in R_ACS."""
+    l3 = c[8]
     L = LANES
     j00, j01, j02 = W[R_AJ * L + r], W[(R_AJ + 1) * L + r], W[(R_AJ + 2) * L + r]
     j10, j11, j12 = W[(R_AJ + 3) * L + r], W[(R_AJ + 4) * L + r], W[(R_AJ + 5) * L + r]
     j20, j21, j22 = W[(R_AJ + 6) * L + r], W[(R_AJ + 7) * L + r], W[(R_AJ + 8) * L + r]
-    t0, t1, t2 = W[R_ATHD * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r]
     cp, sp = W[R_ACS * L + r], W[(R_ACS + 1) * L + r]
-    phid = j20 * t0 + j21 * t1 + j22 * t2
     on = W[R_XON * L + r]
     mp = on * W[(R_X + X_PMASS) * L + r]
     Ip = on * W[(R_X + X_PINERTIA) * L + r]
@@ -143,16 +144,47 @@ def _payload_lane(c, W, r):
     rcy = (sp * ofx + cp * ofy) / l3
     vx0, vx1, vx2 = j00 - j20 * rcy, j01 - j21 * rcy, j02 - j22 * rcy
     vy0, vy1, vy2 = j10 + j20 * rcx, j11 + j21 * rcx, j12 + j22 * rcx
+    return (j20, j21, j22), (vx0, vx1, vx2), (vy0, vy1, vy2), (rcx, rcy), mp, Ip
+
+
+@njit(inline="always", **_JIT)
+def payload_mass(c, W, r):
+    """The payload's share of lane r's mass matrix, Ip J_phi J_phi^T + mp v v^T: its
+    entries (00, 01, 02, 11, 12, 22) [kg m^2]."""
+    (j20, j21, j22), (vx0, vx1, vx2), (vy0, vy1, vy2), _, mp, Ip = _payload_columns(c, W, r)
+    return (
+        Ip * j20 * j20 + mp * (vx0 * vx0 + vy0 * vy0),
+        Ip * j20 * j21 + mp * (vx0 * vx1 + vy0 * vy1),
+        Ip * j20 * j22 + mp * (vx0 * vx2 + vy0 * vy2),
+        Ip * j21 * j21 + mp * (vx1 * vx1 + vy1 * vy1),
+        Ip * j21 * j22 + mp * (vx1 * vx2 + vy1 * vy2),
+        Ip * j22 * j22 + mp * (vx2 * vx2 + vy2 * vy2),
+    )
+
+
+@njit(inline="always", **_JIT)
+def _payload_lane(c, W, r):
+    """Adds to lane r's (M, h) in R_AMH (left by :func:`accel_lanes`) the payload's NOC
+    terms: an 8th rigid body on the platform, mass mp, inertia Ip, CoM at P + r_c with
+    r_c = R(phi) offset. Twist columns omega_j = J_phi,j, v_j = J_p,j + J_phi,j E r_c; bias
+    acceleration a_c = a_p + aphi E r_c - phid^2 r_c (a_p, aphi: the platform's at
+    theta_ddot = 0, R_APB), so M += Ip J_phi J_phi^T + mp v v^T and
+    h += J_phi Ip aphi + v . mp (a_c - g) (Eqs. 5-8 for one more body: exact for any
+    offset). Off (R_XON = 0) it adds exact zeros."""
+    gx, gy = c[29], c[30]
+    L = LANES
+    (j20, j21, j22), (vx0, vx1, vx2), (vy0, vy1, vy2), (rcx, rcy), mp, Ip = _payload_columns(
+        c, W, r
+    )
+    t0, t1, t2 = W[R_ATHD * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r]
+    phid = j20 * t0 + j21 * t1 + j22 * t2
     axp, ayp, aphi = W[R_APB * L + r], W[(R_APB + 1) * L + r], W[(R_APB + 2) * L + r]
     fx = mp * (axp - aphi * rcy - phid * phid * rcx - gx)
     fy = mp * (ayp + aphi * rcx - phid * phid * rcy - gy)
     fw = Ip * aphi
-    W[R_AMH * L + r] += Ip * j20 * j20 + mp * (vx0 * vx0 + vy0 * vy0)
-    W[(R_AMH + 1) * L + r] += Ip * j20 * j21 + mp * (vx0 * vx1 + vy0 * vy1)
-    W[(R_AMH + 2) * L + r] += Ip * j20 * j22 + mp * (vx0 * vx2 + vy0 * vy2)
-    W[(R_AMH + 3) * L + r] += Ip * j21 * j21 + mp * (vx1 * vx1 + vy1 * vy1)
-    W[(R_AMH + 4) * L + r] += Ip * j21 * j22 + mp * (vx1 * vx2 + vy1 * vy2)
-    W[(R_AMH + 5) * L + r] += Ip * j22 * j22 + mp * (vx2 * vx2 + vy2 * vy2)
+    m = payload_mass(c, W, r)
+    for q in range(6):
+        W[(R_AMH + q) * L + r] += m[q]
     W[(R_AMH + 6) * L + r] += j20 * fw + vx0 * fx + vy0 * fy
     W[(R_AMH + 7) * L + r] += j21 * fw + vx1 * fx + vy1 * fy
     W[(R_AMH + 8) * L + r] += j22 * fw + vx2 * fx + vy2 * fy
@@ -206,7 +238,7 @@ def _passive_lane(c, W, r):
 @njit(**_JIT)
 def _extras_needed(W, n):
     """(motor friction, payload, passive friction) present in any of lanes 0..n-1: the
-    passes that block needs (each costs a loop over the lanes, tanh calls)."""
+    passes that block needs (each costs a loop over the lanes)."""
     L = LANES
     motor = payload = passive = False
     for r in range(n):

@@ -88,6 +88,7 @@ from rrr3_gym._kernels import (
     measure_plant_lanes,
     next_block,
     payload_active,
+    pickup_lanes,
     rk4_lanes,
     rk4_plant_lanes,
     solve3,
@@ -212,7 +213,7 @@ law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2
  REC_NEXT_ORIENTATION_ERROR, REC_NEXT_JOINT_ERROR, REC_NEXT_POSE_D, REC_NEXT_OK, REC_SIZE) = offsets(
     step=1,  # physics step k of the sample (t_k = k dt)
     theta=3, theta_dot=3, pose=3,  # the state at t_k [rad, rad/s, (m, m, rad)]
-    theta_ddot=3,  # measured at t_k under tau_{k-1} + d(t_k), as the law saw it [rad/s^2]
+    theta_ddot=3,  # true at t_k under tau_{k-1} + d(t_k) (the law saw it through the sensors)
     disturbance=3,  # d(t_k) [Nm]
     torque=3,  # applied torque tau_k (base + action after the actuators) [Nm]
     base_torque=3,  # the base controller's part [Nm]
@@ -370,13 +371,15 @@ def _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, with_j, scfg, sst, s
     left in W's R_AST row."""
     L = LANES
     plant = int(ecfg[E_PLANT])
+    if plant & PLANT_EXTRAS:
+        for r in range(n):
+            payload_active(W, r, istate[idx[r], I_STEP] * ecfg[E_DT], ecfg[E_DT])
+        pickup_lanes(pk, W, n, plant)
     for r in range(n):
         i = idx[r]
         kd = istate[i, I_STEP] - istate[i, I_DIST_START]
         for q in range(3):
             W[(R_ATAU + q) * L + r] = phys[i, P_TAU + q] + dist[i, kd, q]
-        if plant & PLANT_EXTRAS:
-            payload_active(W, r, istate[i, I_STEP] * ecfg[E_DT])
     if plant == 0:
         measure_lanes(pk, W, n)
     else:
@@ -452,7 +455,9 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
             lane[r, j] = min(max(action[idx[r], j], -1.0), 1.0)
         lane[r, 9] = 0.0
         if plant & PLANT_EXTRAS:  # the loaded payload is on: switch it by the step's time
-            payload_active(W, r, istate[idx[r], I_STEP] * dt)
+            payload_active(W, r, istate[idx[r], I_STEP] * dt, dt)
+    if plant & PLANT_EXTRAS:
+        pickup_lanes(pk, W, n, plant)
     for s in range(fs):
         if s > 0:
             # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused.
