@@ -4,9 +4,14 @@ A shared generator would make a robot's noise depend on how many robots drew bef
 (batching, thread split). Here each draw hashes its coordinates instead, so robot i of a
 vector env equals a single env with the same key, bitwise, whatever the batch:
 
-    h = splitmix64(splitmix64(splitmix64(key) ^ step) ^ (2 stream + j)),   j = 0, 1
+    b = splitmix64(splitmix64(key) ^ step)                (once per step: :func:`step_base`)
+    h_j = splitmix64(b ^ (2 pair + j)),   j = 0, 1
     u_j = ((h_j >> 11) + 1) 2^-53  in (0, 1]            (53 random bits, never 0)
-    n = sqrt(-2 ln u_0) cos(2 pi u_1)                   (Box-Muller, one normal per draw)
+    r = sqrt(-2 ln u_0)
+    n_{2 pair} = r cos(2 pi u_1),   n_{2 pair + 1} = r sin(2 pi u_1)   (Box-Muller: a pair)
+
+so stream s is component s mod 2 of pair s // 2, and the two normals of a pair cost one log,
+one sqrt and one sincos.
 
 splitmix64 is the finaliser of Steele, Lea and Flood (2014, "Fast splittable pseudorandom
 number generators", the seeding generator of xoshiro): a bijection of 64-bit words whose
@@ -26,7 +31,16 @@ import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys 
 from rrr3_gym._validate import is_int
 from rrr3_gym.errors import InvalidInputError
 
-__all__ = ["KEY_LIMIT", "episode_key", "splitmix64", "uniform", "normal", "normals"]
+__all__ = [
+    "KEY_LIMIT",
+    "episode_key",
+    "splitmix64",
+    "step_base",
+    "uniform",
+    "normal_pair",
+    "normal",
+    "normals",
+]
 
 _JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
@@ -49,19 +63,40 @@ def splitmix64(x):
 
 
 @njit(inline="always", **_JIT)
+def step_base(key, step):
+    """The hash b of the coordinates (key, step) (ints >= 0) that every draw of that step
+    starts from."""
+    return splitmix64(splitmix64(uint64(key)) ^ uint64(step))
+
+
+@njit(inline="always", **_JIT)
+def _unit(base, counter):
+    h = splitmix64(base ^ uint64(counter))
+    return float((h >> uint64(11)) + uint64(1)) * _TWO_M53
+
+
+@njit(inline="always", **_JIT)
 def uniform(key, step, counter):
     """A uniform draw in (0, 1] of the coordinates (key, step, counter) (ints >= 0)."""
-    h = splitmix64(splitmix64(splitmix64(uint64(key)) ^ uint64(step)) ^ uint64(counter))
-    return float((h >> uint64(11)) + uint64(1)) * _TWO_M53
+    return _unit(step_base(key, step), counter)
+
+
+@njit(inline="always", **_JIT)
+def normal_pair(base, pair):
+    """Two independent standard normals (streams 2 pair and 2 pair + 1) of the step whose
+    :func:`step_base` is ``base``, by Box-Muller from the uniforms of counters 2 pair and
+    2 pair + 1."""
+    r = math.sqrt(-2.0 * math.log(_unit(base, 2 * pair)))
+    a = 2.0 * math.pi * _unit(base, 2 * pair + 1)
+    return r * math.cos(a), r * math.sin(a)
 
 
 @njit(**_JIT)
 def normal(key, step, stream):
-    """A standard normal draw of (key, step, stream) by Box-Muller from the uniforms of
-    counters 2 stream and 2 stream + 1."""
-    u0 = uniform(key, step, 2 * stream)
-    u1 = uniform(key, step, 2 * stream + 1)
-    return math.sqrt(-2.0 * math.log(u0)) * math.cos(2.0 * math.pi * u1)
+    """The standard normal of (key, step, stream): component stream mod 2 of
+    :func:`normal_pair` ``stream // 2``."""
+    n0, n1 = normal_pair(step_base(key, step), stream // 2)
+    return n0 if stream % 2 == 0 else n1
 
 
 @njit(**_JIT)

@@ -10,7 +10,8 @@ order (module docstring of :mod:`rrr3_gym.realism` for the whole step):
 - :func:`actuate` (cfg, st, command, out): the command (3,) [Nm] -> the applied torque (3,).
 
 Sensor model (per joint j, step k; n = counter-based white noise, :mod:`rrr3_gym._noise`,
-stream 0-2 encoder, 3-5 rate, 6-8 accelerometer, keyed by (key, k)):
+keyed by (key, k): joint j's rate and accelerometer noises are the two normals of one
+Box-Muller pair, streams 2 j and 2 j + 1; the encoders' are streams 6-8):
 
     theta_m     = q round(theta / q) + encoder_noise n,   q = 2 pi / encoder_counts
     theta_dot_m = theta_dot + rate_noise n
@@ -41,7 +42,7 @@ from numba import njit
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
 from rrr3_gym._layout import offsets
-from rrr3_gym._noise import KEY_LIMIT, normal
+from rrr3_gym._noise import KEY_LIMIT, normal_pair, step_base
 from rrr3_gym._validate import is_int
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 
@@ -130,19 +131,26 @@ def sense(cfg, st, x, out):
     counts = cfg[C_COUNTS]
     alpha = cfg[C_ACC_ALPHA]
     base = S_SRING + SIGNALS * (k % RING)  # this step's slot of the ring
+    b = step_base(key, k)
+    e0 = e1 = e2 = 0.0
+    if cfg[C_ENC_NOISE] > 0.0:
+        e0, e1 = normal_pair(b, 3)
+        e2 = normal_pair(b, 4)[0]
+    rate_or_acc = cfg[C_RATE_NOISE] > 0.0 or cfg[C_ACC_NOISE] > 0.0
     for j in range(3):
         th = x[j]
         if counts > 0.0:
             q = 2.0 * math.pi / counts
             th = q * math.floor(th / q + 0.5)
         if cfg[C_ENC_NOISE] > 0.0:
-            th += cfg[C_ENC_NOISE] * normal(key, k, j)
+            th += cfg[C_ENC_NOISE] * (e0 if j == 0 else (e1 if j == 1 else e2))
+        n_rate, n_acc = normal_pair(b, j) if rate_or_acc else (0.0, 0.0)
         thd = x[3 + j]
         if cfg[C_RATE_NOISE] > 0.0:
-            thd += cfg[C_RATE_NOISE] * normal(key, k, 3 + j)
+            thd += cfg[C_RATE_NOISE] * n_rate
         acc = x[6 + j] + cfg[C_ACC_BIAS + j]
         if cfg[C_ACC_NOISE] > 0.0:
-            acc += cfg[C_ACC_NOISE] * normal(key, k, 6 + j)
+            acc += cfg[C_ACC_NOISE] * n_acc
         if k > 0 and alpha < 1.0:
             acc = st[S_ACC + j] + alpha * (acc - st[S_ACC + j])
         st[S_ACC + j] = acc

@@ -92,6 +92,9 @@ def test_sensor_noise_levels_bias_and_quantization():
     assert np.array_equal(meas[:, 9:12], true[:, 9:12])  # the torque record is exact
     # the joints' noises are independent of each other
     assert abs(np.corrcoef(err[:, 6], err[:, 7])[0, 1]) < bound
+    # nor are a joint's rate and accelerometer noises (the two normals of one pair)
+    assert abs(np.corrcoef(err[:, 3], err[:, 6])[0, 1]) < bound
+    assert abs(np.corrcoef(err[:, 0], err[:, 1])[0, 1]) < bound
     # quantization alone: a multiple of q = 2 pi / counts, within q/2
     cfg, state = _rows(Sensors(encoder_counts=4096))
     angles = np.random.default_rng(0).uniform(-3, 3, (500, 12))
