@@ -30,6 +30,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from controllers._dispatch import kernel_law, update_batch
 from rrr3_gym._kernels import STATUS_OK
 from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import DivergenceError, InvalidInputError, InvalidParameterError
@@ -197,9 +198,7 @@ class CompiledController(BatchedController):
     """The law module (``controllers.pid`` ...)."""
 
     def _init_state(self) -> None:
-        from controllers.registry import token_of
-
-        self._token = token_of(self.law)
+        self._token = kernel_law(self.law)
         self._state = np.zeros((self._n, int(self.law.STATE_SIZE)))
         self._torque = np.zeros((self._n, 3))
         self._status = np.zeros(self._n, dtype=np.int64)
@@ -254,8 +253,6 @@ class CompiledController(BatchedController):
         except InvalidParameterError:
             self._t_prev = t_prev  # a refused sample changes nothing
             raise
-        from controllers.registry import update_batch
-
         update_batch(
             self._token, self._cfg, self._state, np.ascontiguousarray(times),
             *(np.ascontiguousarray(a) for a in args), pe, self._torque, self._status,

@@ -97,10 +97,10 @@ import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys 
 from controllers import pid as _pid
 from controllers._base import CompiledController, check_joint_triple, check_positive_finite
 from controllers.pid import PIDGains, pid_terms
+from rrr3_gym._jit import JIT
 from rrr3_gym._kernels import STATUS_OK
 from rrr3_gym._layout import offsets
 from rrr3_gym._validate import as_batch, broadcast_batches
-from rrr3_gym.envs._control_kernels import JIT
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
 

@@ -76,10 +76,10 @@ from controllers import afc as _afc
 from controllers._base import check_choice, check_joint_triple, check_positive_finite
 from controllers.afc import InertiaController, afc_torque, check_accel_cutoff
 from controllers.pid import PIDGains, pid_terms
+from rrr3_gym._jit import JIT
 from rrr3_gym._kernels import STATUS_DIVERGED, STATUS_OK
 from rrr3_gym._layout import offsets
 from rrr3_gym._validate import check_bool, check_seed
-from rrr3_gym.envs._control_kernels import JIT
 from rrr3_gym.errors import InvalidParameterError
 
 __all__ = ["AFCAILConfig", "AFCAIL", "pack", "reset", "update", "restore_inertia"]

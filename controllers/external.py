@@ -9,9 +9,9 @@ import numpy as np
 from numba import njit
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from rrr3_gym._jit import JIT
 from rrr3_gym._kernels import STATUS_OK
 from rrr3_gym._layout import offsets
-from rrr3_gym.envs._control_kernels import JIT
 
 S_TORQUE, STATE_SIZE = offsets(torque=3)  # the object's torque for this step [Nm]
 OBSERVATION = ()

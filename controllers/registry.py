@@ -27,28 +27,29 @@ and optionally
   ``keeps_learned_inertia(config)`` and ``with_keep_learned_inertia(config, value)``
   (the env's ``initial_inertia="random"`` and ``keep_learned_inertia``).
 
-How the env's frame kernel reaches a registered law: each law gets a token (:class:`Law`)
-whose numba type (:class:`LawType`) names the law and a digest of its module's source;
-:func:`call_law` is overloaded on that type to call the law's ``update``. A kernel that
-takes the token is therefore compiled once per law, calling the law's update as a direct
-(statically linked) call, and cached on disk like any other kernel (the token's type is the
-same in every process; a change of the law's file changes the type: a fresh compile).
+How the env's frame kernel reaches a law: :mod:`controllers._dispatch`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import importlib
-import inspect
 import sys
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
-from numba.core import types
-from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
 
+from controllers._base import CompiledController, LawController
+from controllers._dispatch import (  # noqa: F401  (the dispatch's names, here too)
+    BUILTIN_LAWS,
+    UPDATE_SIGNATURE,
+    Law,
+    LawType,
+    call_law,
+    kernel_law,
+    token_module,
+    token_of,
+    update_batch,
+)
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 
 __all__ = [
@@ -60,56 +61,12 @@ __all__ = [
     "LawSpec",
     "Law",
     "call_law",
+    "kernel_law",
+    "BUILTIN_LAWS",
     "update_batch",
 ]
 
-UPDATE_SIGNATURE = (
-    "update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, "
-    "theta_dot_d, theta_ddot_d, position_error) -> (tau0, tau1, tau2, status)"
-)
-"""The compiled update of a law (see :mod:`controllers._base`)."""
-
 _REQUIRED = ("STATE_SIZE", "pack", "reset", "update")
-
-
-class LawType(types.Dummy):
-    """numba type of a :class:`Law` token: one per law (name + source digest)."""
-
-    def __init__(self, law: str, digest: str) -> None:
-        self.law = law
-        self.digest = digest
-        super().__init__(name=f"Law({law}:{digest})")
-
-
-class Law:
-    """The token the kernels are specialized on (its numba type is :class:`LawType`)."""
-
-    def __init__(self, name: str, digest: str) -> None:
-        self.name = name
-        self.digest = digest
-        # read by numba's dispatcher on every call (the typeof_impl fallback costs ~5 us)
-        self._numba_type_ = LawType(name, digest)
-
-    def __repr__(self) -> str:
-        return f"Law({self.name!r})"
-
-    def __reduce__(self):
-        # copies and pickles of an env carry the token by its module's import name (a
-        # module object cannot be pickled); the same token object comes back
-        return (_token_by_name, (self.name,))
-
-
-@typeof_impl.register(Law)
-def _typeof_law(val, c):
-    return LawType(val.name, val.digest)
-
-
-register_model(LawType)(models.OpaqueModel)
-
-
-@unbox(LawType)
-def _unbox_law(typ, obj, c):
-    return NativeValue(c.context.get_dummy_value())
 
 
 @dataclass(frozen=True)
@@ -159,8 +116,6 @@ class LawSpec:
         make = getattr(self.module, "make_controller", None)
         if make is not None:
             return make(config, num_robots=num_robots, **kwargs)
-        from controllers._base import CompiledController
-
         found = [
             v for v in vars(self.module).values()
             if isinstance(v, type) and issubclass(v, CompiledController)
@@ -172,46 +127,11 @@ class LawSpec:
                 f"module (found {len(found)} CompiledController classes)"
             )
         if not found:  # the generic wrapper of the module's update
-            from controllers._base import LawController
-
             return LawController(self.module, config, num_robots=num_robots, **kwargs)
         return found[0](config, num_robots=num_robots, **kwargs)
 
 
 _LAWS: dict[str, LawSpec] = {}
-
-
-def _source_digest(module) -> str:
-    try:
-        source = inspect.getsource(module)
-    except (OSError, TypeError):
-        source = repr(sorted(vars(module)))
-    return hashlib.sha1(source.encode()).hexdigest()[:12]
-
-
-_TOKENS: dict[str, Law] = {}
-
-
-def token_of(module) -> Law:
-    """The kernel token of a law module (one per module: its import name and the digest of
-    its source)."""
-    name = module.__name__
-    token = _TOKENS.get(name)
-    if token is None or token_module(token) is not module:
-        token = _TOKENS[name] = Law(name, _source_digest(module))
-        token.module = module
-    return token
-
-
-def _token_by_name(module_name: str) -> Law:
-    """The token of the law module ``module_name`` (unpickling a :class:`Law`)."""
-    import importlib
-
-    return token_of(importlib.import_module(module_name))
-
-
-def token_module(token: Law):
-    return getattr(token, "module", None)
 
 
 def _config_class(name: str, module):
@@ -305,51 +225,3 @@ def get(name: str) -> LawSpec:
 def names() -> list[str]:
     """The registered law names, in registration order."""
     return list(_LAWS)
-
-
-# --- the compiled dispatch ---------------------------------------------------------------------
-
-
-def call_law(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
-             theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
-    """In compiled code: the ``update`` of the law whose token is ``law``."""
-    raise NotImplementedError("call_law is only callable from numba-compiled code")
-
-
-@overload(call_law, jit_options=dict(cache=True, nogil=True, fastmath=False, error_model="numpy"))
-def _overload_call_law(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
-                       theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
-    if not isinstance(law, LawType):
-        return None
-    update = _update_of(law)
-
-    def impl(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
-             theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
-        return update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
-                      theta_dot_d, theta_ddot_d, position_error)  # fmt: skip
-
-    return impl
-
-
-def _update_of(law: LawType):
-    module = importlib.import_module(law.law)
-    if token_of(module).digest != law.digest:
-        raise InvalidInputError(f"the source of law module {law.law!r} changed since {law}")
-    return module.update
-
-
-@njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
-def update_batch(law, cfg, st, t, th, thd, thdd, tau, pose, th_d, thd_d, thdd_d, pe, out, status):
-    """The law's update for every robot i (arrays (N, 3); t and pe (N,)): torques into
-    ``out`` (N, 3), status codes into ``status`` (N,). The batched objects' one loop."""
-    for i in range(th.shape[0]):
-        o0, o1, o2, code = call_law(
-            law, cfg, st, i, t[i],
-            (th[i, 0], th[i, 1], th[i, 2]), (thd[i, 0], thd[i, 1], thd[i, 2]),
-            (thdd[i, 0], thdd[i, 1], thdd[i, 2]), (tau[i, 0], tau[i, 1], tau[i, 2]),
-            (pose[i, 0], pose[i, 1], pose[i, 2]), (th_d[i, 0], th_d[i, 1], th_d[i, 2]),
-            (thd_d[i, 0], thd_d[i, 1], thd_d[i, 2]), (thdd_d[i, 0], thdd_d[i, 1], thdd_d[i, 2]),
-            pe[i],
-        )  # fmt: skip
-        out[i, 0], out[i, 1], out[i, 2] = o0, o1, o2
-        status[i] = code

@@ -8,8 +8,8 @@ import numpy as np
 from numba import njit
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from rrr3_gym._jit import JIT
 from rrr3_gym._kernels import STATUS_OK
-from rrr3_gym.envs._control_kernels import JIT
 
 STATE_SIZE = 1  # (numpy needs a non-empty row)
 CFG_SIZE = 1

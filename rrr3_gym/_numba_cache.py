@@ -25,10 +25,10 @@ _KERNEL_FILES = (
     "_kernels/plant.py",
     "_kernels/lanes.py",
     "_kernels/batch.py",
+    "_jit.py",
     "_model.py",
     "_noise.py",
     "_sensing.py",
-    "envs/_control_kernels.py",
     "envs/_frame_kernel.py",
 )
 """Kernel files of this package; every ``controllers/*.py`` (the compiled laws and their

@@ -10,15 +10,6 @@ import numpy as np
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 
 
-def check_params(p):
-    """``p`` if it is an :class:`~rrr3_gym.params.RRR3Params`, else InvalidParameterError."""
-    from rrr3_gym.params import RRR3Params  # here: params validates its fields with this module
-
-    if not isinstance(p, RRR3Params):
-        raise InvalidParameterError(f"p must be an RRR3Params, got {type(p).__name__}")
-    return p
-
-
 def as_batch(name: str, value, tail: tuple[int, ...]) -> tuple[np.ndarray, tuple[int, ...]]:
     """``value`` as a C-contiguous float64 array of shape (N, *tail) plus the original
     leading batch shape. Raises InvalidInputError naming ``name`` for wrong shapes, non-numeric

@@ -34,65 +34,17 @@ import math
 import numpy as np
 
 from rrr3_gym import _kernels as K
+from rrr3_gym._jit import wrap_angle
 from rrr3_gym._validate import is_real
-from rrr3_gym.envs._control_kernels import wrap_angle
-from rrr3_gym.errors import InvalidInputError, UnreachablePoseError
-from rrr3_gym.kinematics import inverse_kinematics, leg_points
+from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs.core import TrackingCore
+from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.params import RRR3Params
+from rrr3_gym.reference import joint_reference
 from rrr3_gym.simulator import STATUS_ERRORS
 from rrr3_gym.trajectories import make_trajectory
 
 __all__ = ["joint_reference", "run_closed_loop", "summarize", "wrap_angle"]
-
-
-def joint_reference(params: RRR3Params, trajectory, t) -> tuple[np.ndarray, ...]:
-    """Joint reference of a Cartesian trajectory at times ``t`` (shape (T,) or scalar) [s].
-
-    Returns ``(pose_d, theta_d, theta_dot_d, theta_ddot_d)``, each ``t.shape + (3,)``.
-    Per leg, with ``u = C - B``, ``e = (cos theta, sin theta)``, ``n = (-sin theta, cos theta)``
-    and the platform joint's velocity and acceleration ``C_dot``, ``C_ddot`` from the pose
-    rates (``C = P - l3 e(phi + a_i)``)::
-
-        theta_dot  = u . C_dot / (l1 u . n)                              (= J^-1 xdot)
-        theta_ddot = (u . C_ddot + l1 theta_dot^2 u . e + |C_dot - B_dot|^2) / (l1 u . n)
-
-    (first and second time derivatives of ``|C - B|^2 = l2^2``, ``B_dot = l1 theta_dot n``).
-    """
-    traj = make_trajectory(trajectory)
-    t = np.asarray(t, dtype=np.float64)
-    pose = traj.pose(t)
-    vel = traj.velocity(t)
-    acc = traj.acceleration(t)
-    try:
-        theta = inverse_kinematics(params, pose)
-    except UnreachablePoseError as exc:
-        # the user's argument is the trajectory (or the robot), not a pose
-        raise UnreachablePoseError(
-            f"trajectory {traj!r} leaves the workspace of the robot: {exc}"
-        ) from exc
-    if theta.ndim > 1:
-        # IK returns angles in (-pi, pi]; joint 2 crosses pi on the paper's path. A motor angle
-        # is continuous, so the reference is unwrapped along time.
-        theta = np.unwrap(theta, axis=0)
-    elbow, joint = leg_points(params, theta, pose)
-    u = joint - elbow
-    ang = pose[..., 2:3] + params.platform_angles
-    ea = np.stack([np.cos(ang), np.sin(ang)], axis=-1)  # e(phi + a_i)
-    na = np.stack([-np.sin(ang), np.cos(ang)], axis=-1)
-    phid, phidd = vel[..., 2:3, None], acc[..., 2:3, None]
-    c_dot = vel[..., None, :2] - params.l3 * phid * na
-    c_ddot = acc[..., None, :2] - params.l3 * phidd * na + params.l3 * phid**2 * ea
-    e = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-    n = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
-    u_n = params.l1 * np.sum(u * n, axis=-1)
-    theta_dot = np.sum(u * c_dot, axis=-1) / u_n
-    u_dot = c_dot - params.l1 * theta_dot[..., None] * n
-    theta_ddot = (
-        np.sum(u * c_ddot, axis=-1)
-        + params.l1 * theta_dot**2 * np.sum(u * e, axis=-1)
-        + np.sum(u_dot**2, axis=-1)
-    ) / u_n
-    return pose, theta, theta_dot, theta_ddot
 
 
 def run_closed_loop(
@@ -154,30 +106,9 @@ def run_closed_loop(
         ``diagnostics()`` (e.g. ``IN``, ``learning``); and ``failure`` (None, or a dict with
         ``t``, ``reason``, ``message``).
     """
-    from rrr3_gym.envs import _frame_kernel as FK
-    from rrr3_gym.envs.core import TrackingCore
-
-    params = RRR3Params() if params is None else params
-    if not isinstance(params, RRR3Params):
-        raise InvalidInputError(
-            f"params must be an RRR3Params or None, got {type(params).__name__}"
-        )
-    traj = make_trajectory(trajectory)
-    if not (callable(controller) and callable(getattr(controller, "reset", None))):
-        raise InvalidInputError(
-            "controller must be a controller of `controllers` (PID, AFC, AFCAIL) or an object "
-            f"with reset() and the same call, got {controller!r}"
-        )
-    if not is_real(duration) or not math.isfinite(duration) or duration <= 0:
-        raise InvalidInputError(f"duration must be a positive number of seconds, got {duration!r}")
-    if start not in ("rest", "reference"):
-        raise InvalidInputError(f"start must be 'rest' or 'reference', got {start!r}")
-    if on_failure not in ("raise", "truncate"):
-        raise InvalidInputError(f"on_failure must be 'raise' or 'truncate', got {on_failure!r}")
+    params, traj = _checked(params, controller, trajectory, duration, dt, start, on_failure)
     num_robots = getattr(controller, "num_robots", None)
     n = 1 if num_robots is None else num_robots
-    if not (is_real(dt) and math.isfinite(dt) and 0 < dt <= 0.01):
-        raise InvalidInputError(f"dt must be a step in seconds in (0, 0.01], got {dt!r}")
     steps = int(round(duration / dt))
     times = np.arange(steps + 1) * dt
     pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(params, traj, times)
@@ -210,7 +141,37 @@ def run_closed_loop(
         raise failure.pop("error")
     if failure is not None:
         failure.pop("error")
-    rows = rows[:count]
+    reference = (pose_d, theta_d, theta_dot_d, theta_ddot_d)
+    return _outputs(rows[:count], diag, times[:count], reference, num_robots, n, failure)
+
+
+def _checked(params, controller, trajectory, duration, dt, start, on_failure):
+    """(params, trajectory) of :func:`run_closed_loop` after its argument checks."""
+    params = RRR3Params() if params is None else params
+    if not isinstance(params, RRR3Params):
+        raise InvalidInputError(
+            f"params must be an RRR3Params or None, got {type(params).__name__}"
+        )
+    traj = make_trajectory(trajectory)
+    if not (callable(controller) and callable(getattr(controller, "reset", None))):
+        raise InvalidInputError(
+            "controller must be a controller of `controllers` (PID, AFC, AFCAIL) or an object "
+            f"with reset() and the same call, got {controller!r}"
+        )
+    if not is_real(duration) or not math.isfinite(duration) or duration <= 0:
+        raise InvalidInputError(f"duration must be a positive number of seconds, got {duration!r}")
+    if start not in ("rest", "reference"):
+        raise InvalidInputError(f"start must be 'rest' or 'reference', got {start!r}")
+    if on_failure not in ("raise", "truncate"):
+        raise InvalidInputError(f"on_failure must be 'raise' or 'truncate', got {on_failure!r}")
+    if not (is_real(dt) and math.isfinite(dt) and 0 < dt <= 0.01):
+        raise InvalidInputError(f"dt must be a step in seconds in (0, 0.01], got {dt!r}")
+    return params, traj
+
+
+def _outputs(rows, diag, times, reference, num_robots, n, failure) -> dict:
+    """The result dict of :func:`run_closed_loop` from its kept record rows (T, N, REC_SIZE),
+    the controller's diagnostics, the times (T,) and the joint reference tables."""
     batch = (slice(None), 0) if num_robots is None else (slice(None), slice(None))
 
     def field(start: int, size: int = 3) -> np.ndarray:
@@ -222,13 +183,12 @@ def run_closed_loop(
         "tau": field(FK.REC_BASE_TORQUE), "disturbance": field(FK.REC_DISTURBANCE),
         "applied_torque": field(FK.REC_TORQUE),
     }  # fmt: skip
+    count = len(rows)
     out.update({key: np.array(values[:count]) for key, values in diag.items()})
-    out["t"] = times[:count]
+    out["t"] = times
     batch = (slice(None),) if num_robots is None else (slice(None), None)
-    out["pose_d"] = pose_d[:count][batch]
-    out["theta_d"] = theta_d[:count][batch]
-    out["theta_dot_d"] = theta_dot_d[:count][batch]
-    out["theta_ddot_d"] = theta_ddot_d[:count][batch]
+    for key, table in zip(("pose_d", "theta_d", "theta_dot_d", "theta_ddot_d"), reference):
+        out[key] = table[:count][batch]
     if num_robots is not None:
         for key in ("pose_d", "theta_d", "theta_dot_d", "theta_ddot_d"):
             out[key] = np.broadcast_to(out[key], (count, n, 3)).copy()

@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from rrr3_gym import _kernels as K
-from rrr3_gym._validate import check_params, triple_batches
+from rrr3_gym._validate import triple_batches
 from rrr3_gym.errors import DivergenceError, SingularityError
-from rrr3_gym.params import RRR3Params
+from rrr3_gym.params import RRR3Params, check_params
 from rrr3_gym.realism import plant_extras
 
 __all__ = [

@@ -12,14 +12,14 @@ import numpy as np
 from scipy.optimize import brentq
 
 from rrr3_gym import _kernels as K
-from rrr3_gym._validate import as_batch, check_params, triple_batches
+from rrr3_gym._validate import as_batch, triple_batches
 from rrr3_gym.errors import (
     AssemblyModeError,
     InvalidInputError,
     SingularityError,
     UnreachablePoseError,
 )
-from rrr3_gym.params import RRR3Params
+from rrr3_gym.params import RRR3Params, check_params
 
 __all__ = [
     "inverse_kinematics",

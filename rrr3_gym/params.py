@@ -153,8 +153,15 @@ class RRR3Params:
             ]
         )
 
+    @classmethod
+    def from_dict(cls, data: dict) -> RRR3Params:
+        """The parameters of a :meth:`to_dict` dict (unknown keys raise)."""
+        from rrr3_gym.config import from_dict
+
+        return from_dict(cls, data)
+
     def to_dict(self) -> dict:
-        """JSON-friendly dict (lists for arrays); ``RRR3Params(**d)`` rebuilds it."""
+        """JSON-friendly dict (lists for arrays); :meth:`from_dict` rebuilds it."""
         return {
             f.name: (
                 getattr(self, f.name).tolist() if "shape" in f.metadata else getattr(self, f.name)
@@ -185,3 +192,10 @@ def _as_positive_scalar(name: str, value) -> float:
     if not math.isfinite(v) or v <= 0.0:
         raise InvalidParameterError(f"{name} must be a positive finite length in metres, got {v}")
     return v
+
+
+def check_params(p):
+    """``p`` if it is an :class:`RRR3Params`, else InvalidParameterError."""
+    if not isinstance(p, RRR3Params):
+        raise InvalidParameterError(f"p must be an RRR3Params, got {type(p).__name__}")
+    return p

@@ -254,6 +254,19 @@ class _Part:
             f"{type(value).__name__} {value!r}"
         )
 
+    def to_dict(self) -> dict:
+        """The fields as plain data (:func:`rrr3_gym.config.to_dict`)."""
+        from rrr3_gym.config import to_dict
+
+        return to_dict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict):
+        """The instance of ``data`` (:func:`rrr3_gym.config.from_dict`)."""
+        from rrr3_gym.config import from_dict
+
+        return from_dict(cls, data)
+
     def replace(self, **changes):
         """A copy with some fields changed (validated; unknown names raise)."""
         return type(self).make({**dataclasses.asdict(self), **changes})
@@ -365,7 +378,8 @@ class Payload(_Part):
     the joint rates jump so that the generalized momentum is conserved,
     M+ theta_dot+ = M- theta_dot- (an inelastic impact whose impulse acts through the closed
     chain; the kinetic energy drops); with ``pickup="velocity"`` the joint rates are kept
-    (a part already moving with the platform; the kinetic energy jumps)."""
+    (a part already moving with the platform; the kinetic energy jumps). The jump is at the
+    start of the step from ``at``: a recorded run's sample of that time holds the new rates."""
 
     mass: float = _f(0.0, "nonneg")
     """Mass [kg]."""
@@ -500,6 +514,9 @@ class Realism:
             object.__setattr__(self, name, cls.make(getattr(self, name)))
         if self.randomize is not None:
             object.__setattr__(self, "randomize", Randomization.make(self.randomize))
+
+    to_dict = _Part.to_dict
+    from_dict = classmethod(_Part.from_dict.__func__)
 
     @property
     def is_ideal(self) -> bool:

@@ -6,7 +6,7 @@ Simulates the paper's cases on the exact closed-chain model (RK4 at 1 ms, Sectio
 pulsating path of Eqs. 14-15 at phi_d = -pi/2, the disturbance 15 sin t Nm on each joint,
 start at rest on the path) with PID, AFC (crude constant IN) and AFCAIL (IN learned by
 Eq. 13 with the stopping criterion), and beside them every other registered law with its
-default configuration (computed torque, ADRC: :func:`rrr3_gym.reproduction.law_cases`;
+default configuration (computed torque, ADRC: :func:`studies.reproduction.law_cases`;
 additions to the table and to ``extra_error_comparison.png``, the paper's claims are
 computed from the paper's cases alone), and writes into ``--out``:
 
@@ -16,7 +16,7 @@ computed from the paper's cases alone), and writes into ``--out``:
 - ``claims.md`` / ``claims.json``: every claim of the paper with the measured numbers and
   "holds" / "does not hold", and a table of RMS / peak position, orientation and joint
   errors and peak torques per controller, with and without the disturbance;
-- the robustness study (:mod:`rrr3_gym.robustness`; ``--no-robustness`` skips it, ~1 min):
+- the robustness study (:mod:`studies.robustness`; ``--no-robustness`` skips it, ~1 min):
   every registered law and the shipped residual policy under each realism factor alone
   (torque limit, sensing and actuation latency, accelerometer noise, friction, payload) and
   the ``"realistic"`` / ``"harsh"`` presets: a section of ``claims.md`` (the table and where
@@ -24,7 +24,7 @@ computed from the paper's cases alone), and writes into ``--out``:
   is unchanged) and ``robustness.png``.
 
 The cases, the measurements and the claims are the library's
-(:mod:`rrr3_gym.reproduction`); this script parses its arguments, calls it and writes the
+(:mod:`studies.reproduction`); this script parses its arguments, calls it and writes the
 files. The controller choices (how the AFC loop is broken, how Eq. 13 is discretized) are
 documented in :mod:`controllers.afc` and :mod:`controllers.afcail`.
 """
@@ -41,7 +41,7 @@ from rrr3_gym._cli import parse_args as parse_dataclass_args
 from rrr3_gym._cli import write_json
 from rrr3_gym.closed_loop import summarize
 from rrr3_gym.disturbances import RETRIGGER_TIME
-from rrr3_gym.reproduction import (  # noqa: F401  (the library's names, used by the tests)
+from studies.reproduction import (  # noqa: F401  (the library's names, used by the tests)
     CASES,
     GOAL,
     LAST_SECOND,
@@ -53,7 +53,7 @@ from rrr3_gym.reproduction import (  # noqa: F401  (the library's names, used by
     metrics_table,
     simulate,
 )
-from rrr3_gym.robustness import POLICY, ordering, ordering_statement, run_study
+from studies.robustness import POLICY, ordering, ordering_statement, run_study
 
 
 @dataclass
@@ -214,7 +214,7 @@ def write_figures(results: dict, out: Path) -> list[Path]:
 
     fig, axes = plt.subplots(2, 2, figsize=(13, 7), sharex=True)
     # the paper's controllers, then every other registered law that was simulated
-    # (rrr3_gym.reproduction.law_cases: CTC, ADRC, ...)
+    # (studies.reproduction.law_cases: CTC, ADRC, ...)
     others = [c.removesuffix("_none") for c in law_cases() if c.endswith("_none")]
     curves = [
         ("pid", "PID", "tab:red"),
@@ -386,7 +386,7 @@ def robustness_markdown(study: dict) -> list[str]:
         "## Robustness",
         "",
         f"Paper scenario ({study['duration']:g} s, 15 sin t Nm on each joint, start at rest), "
-        "one realism factor at a time, then the presets (`rrr3_gym.robustness`; numbers in "
+        "one realism factor at a time, then the presets (`studies.robustness`; numbers in "
         "`robustness.json`). Every registered law with its default configuration and a zero "
         "residual (`run_closed_loop`), and the shipped PPO residual on AFCAIL (trained on the "
         "ideal robot; run in the env with the same options). Each entry: RMS position error "
@@ -437,7 +437,7 @@ def _fmt_list(values, digits=1) -> str:
 def write_report(claims: list[dict], table: list[dict], figures: list[Path], out: Path,
                  robustness: dict | None = None) -> None:  # fmt: skip
     """claims.md (tables + figures) and claims.json; with ``robustness`` (a
-    :func:`rrr3_gym.robustness.run_study` result) its section after the claims and
+    :func:`studies.robustness.run_study` result) its section after the claims and
     robustness.json."""
     lines = [
         "# Reproduction of the paper's claims",
@@ -492,7 +492,7 @@ def write_report(claims: list[dict], table: list[dict], figures: list[Path], out
 def main(args: Args, results: dict | None = None, robustness: dict | None = None) -> dict:
     """Simulate every case (unless ``results`` of :func:`simulate` are given) and, with
     ``args.robustness``, the robustness study (unless ``robustness``, a
-    :func:`~rrr3_gym.robustness.run_study` result, is given); write the figures and the
+    :func:`~studies.robustness.run_study` result, is given); write the figures and the
     claims; returns the claims, the metrics, the figure paths and the study (or None)."""
     start = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -15,7 +15,7 @@ import numpy as np
 
 from controllers import AFCAILConfig, AFCConfig, PIDGains
 from controllers._base import BatchedController  # shapes and masks only, no law
-from rrr3_gym.envs._control_kernels import wrap_angle
+from rrr3_gym._jit import wrap_angle
 from rrr3_gym.errors import DivergenceError, InvalidInputError
 
 __all__ = ["PID", "AFC", "AFCAIL"]

@@ -92,9 +92,10 @@ def test_registration_errors():
 
 
 def test_kernels_are_cached_per_law_and_nothing_compiles_after_the_first_step():
-    """Two fresh processes on the package's cache folder: the second loads the frame kernel
-    of each law from the cache (numba's cache hits, no miss), and neither compiles anything
-    after the first step (the signatures stay those of the first step)."""
+    """Two fresh processes on the package's cache folder: the built-in laws share one
+    compiled frame kernel (one specialization for both), the second process loads it from
+    the cache (numba's cache hit, no miss), and neither compiles anything after the first
+    step (the signatures stay those of the first step)."""
     script = textwrap.dedent(
         """
         import json, sys
@@ -103,7 +104,7 @@ def test_kernels_are_cached_per_law_and_nothing_compiles_after_the_first_step():
         import rrr3_gym
         from rrr3_gym.envs import _frame_kernel as FK
         out = {}
-        for name in ("pid", "afcail"):  # two laws: two specializations of one kernel
+        for name in ("pid", "afcail"):  # two built-in laws: one compiled kernel
             env = gym.make_vec(rrr3_gym.TASKS[name], num_envs=2,
                                vectorization_mode="vector_entry_point", parallel=False)
             env.reset(seed=0)
@@ -127,8 +128,9 @@ def test_kernels_are_cached_per_law_and_nothing_compiles_after_the_first_step():
     first, second = runs
     for name in ("pid", "afcail"):
         assert first[name][0] == first[name][1] and second[name][0] == second[name][1]
-    assert first["hits"] + first["misses"] == 2  # one specialization per law
-    assert second["hits"] == 2 and second["misses"] == 0  # both loaded from the cache
+    assert first["pid"][0] == first["afcail"][0] == 1  # the second law compiled nothing
+    assert first["hits"] + first["misses"] == 1  # one specialization for both laws
+    assert second["hits"] == 1 and second["misses"] == 0  # loaded from the cache
 
 
 class PythonProportional(Controller):
@@ -180,7 +182,7 @@ def test_a_python_controller_runs_as_the_envs_base_and_matches_the_compiled_law(
 def test_a_registered_law_joins_the_reproduction_and_the_comparison(example):
     """Beside PID/AFC/AFCAIL: its cases in the reproduction's table, its baseline entry."""
     from agents.evaluation import baselines, policy_entries
-    from rrr3_gym import reproduction
+    from studies import reproduction
 
     laws = ("ctc", "adrc", "pexample")  # the shipped laws beyond the paper's, then this one
     assert list(reproduction.law_cases()) == [f"{n}_{d}" for n in laws for d in ("none", "paper")]

@@ -1,4 +1,4 @@
-"""The robustness study (rrr3_gym.robustness, issue 11 "Measure and report"): its cells are
+"""The robustness study (studies.robustness, issue 11 "Measure and report"): its cells are
 what they say, failures are reported as failures, the env with a zero residual gives the
 numbers of run_closed_loop, the ordering statement follows the numbers, and
 scripts/reproduce.py writes the section. Short runs (<= 1 s of simulated time) except two
@@ -16,9 +16,9 @@ import pytest
 from conftest import load_script
 
 from controllers import AFCAIL, PID
-from rrr3_gym import robustness as RB
 from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.realism import Payload, Sensors
+from studies import robustness as RB
 
 FACTOR = {f.name: f for f in RB.FACTORS}
 COMPARISON = "agents/pretrained/ppo/RRR3TrackAFCAIL-v0/comparison.json"

@@ -2,8 +2,7 @@
 form (:class:`RRR3TrackVectorEnv`), both on one :class:`TrackingCore`.
 
 The names are imported on first use, so that importing a kernel module of this package
-(e.g. the control laws' shared ``_control_kernels``) does not import the env core, which
-imports the laws."""
+(the frame kernel) does not import the env core."""
 
 __all__ = ["TrackingCore", "TrackingReward"]
 

@@ -127,28 +127,19 @@ class RRR3EnvSpec(EnvSpec):
 
 
 def _jsonable(value, configs: tuple):
-    """``value`` in its JSON-friendly form; ``configs``: the dataclass option types."""
+    """``value`` in its JSON-friendly form (:func:`rrr3_gym.config.to_dict` for the robot,
+    the realism and its parts, and the dataclass option types ``configs``; the env takes
+    these dicts back)."""
     from rrr3_gym import realism
+    from rrr3_gym.config import to_dict
 
-    if isinstance(value, RRR3Params):
-        return value.to_dict()
-    if isinstance(value, realism.Realism):  # the env takes the dict of its parts' dicts back
-        return {
-            k: v if v is None else _json_friendly(v) for k, v in dataclasses.asdict(value).items()
-        }
-    if isinstance(value, (realism.Sensors, realism.Actuators, realism.Friction, realism.Payload,
-                          realism.Randomization)):  # fmt: skip
-        return _json_friendly(dataclasses.asdict(value))
-    if isinstance(value, configs):
-        return _json_friendly(dataclasses.asdict(value))
+    plain = (RRR3Params, realism.Realism, realism.Sensors, realism.Actuators, realism.Friction,
+             realism.Payload, realism.Randomization, *configs)  # fmt: skip
+    if isinstance(value, plain):
+        return to_dict(value)
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
-
-
-def _json_friendly(d: dict) -> dict:
-    """Tuples as lists (what a JSON round trip gives back)."""
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
 def env_options(cls_name: str, own: tuple, controller, task, options: dict) -> tuple[object, dict]:

@@ -34,9 +34,10 @@ Arrays (rows = robots):
 
 - ``phys`` (N, PHYS_SIZE): theta, theta_dot, pose, last applied control torque, measured
   acceleration, platform Jacobian J (offsets ``P_*``);
-- ``ctrl`` (N, STATE_SIZE): the base controller's state rows; ``law`` the token of its
-  compiled law (:mod:`controllers.registry`: every kernel taking it is compiled once per
-  law, the law's ``update`` called directly) and ``ccfg`` its packed configuration;
+- ``ctrl`` (N, STATE_SIZE): the base controller's state rows; ``law`` its compiled law
+  (:func:`controllers._dispatch.kernel_law`: the index of a built-in law, all of them in
+  one compiled kernel, or the token of another, a kernel of its own) and ``ccfg`` its
+  packed configuration;
 - ``istate`` (N, 4) int64: status (``STATUS_*``), physics step k since reset, start step of
   the reference chunk, start step of the disturbance chunk;
 - ``ref`` (R, L, REF_SIZE): per physics step pose_d, theta_d, theta_dot_d, pose_rate_d,
@@ -58,7 +59,8 @@ import numpy as np
 from numba import njit, prange
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
-from controllers.registry import call_law
+from controllers._dispatch import call_law
+from rrr3_gym._jit import JIT, wrap
 from rrr3_gym._kernels import (
     FK_MAX_JUMP,
     LANES,
@@ -96,7 +98,6 @@ from rrr3_gym._kernels import (
 )
 from rrr3_gym._layout import fields, offsets
 from rrr3_gym._sensing import actuate, sense
-from rrr3_gym.envs._control_kernels import JIT, wrap
 
 # --- observation scales (documented in the env's docstring; tests hold them equal) --------
 JOINT_ERROR_SCALE = 0.01  # [rad]

@@ -38,11 +38,12 @@ from rrr3_gym import _kernels as K
 from rrr3_gym import _noise, _sensing
 from rrr3_gym import realism as _realism
 from rrr3_gym._validate import is_int, is_real
-from rrr3_gym.closed_loop import joint_reference
+from rrr3_gym.config import from_dict, to_dict
 from rrr3_gym.disturbances import harmonic_coefficients, harmonic_torque, make_disturbance
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
+from rrr3_gym.reference import joint_reference
 from rrr3_gym.simulator import status_reason
 from rrr3_gym.trajectories import make_trajectory
 
@@ -115,6 +116,13 @@ class TrackingReward:
     """s_o [rad]: 0.025 rad moves the platform joints (l3 = 0.4 m) by 1 cm, like s_p."""
     torque_scale: float = 100.0
     """s_tau [Nm]."""
+
+    def to_dict(self) -> dict:
+        return to_dict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> TrackingReward:
+        return from_dict(cls, data)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -192,6 +200,34 @@ class TrackingCore:
         if not is_int(num_envs) or num_envs < 1:
             raise InvalidInputError(f"num_envs must be a positive int, got {num_envs!r}")
         self.num_envs = n = int(num_envs)
+        self._setup_controller(controller, n)
+        base = controller is not None
+        self._setup_action(residual_scale, action_scale)
+        self._setup_episode(frame_skip, dt, params, start, reward)
+        self._setup_law(controller, residual_scale, action_scale, keep_learned_inertia,
+                        initial_inertia, law_options)  # fmt: skip
+        if parallel not in (None, True, False):
+            raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
+        self.info_fields = INFO_FIELDS + ((("base_torque", FK.O_BASE_TORQUE, 3),) if base else ())
+        self._adaptive = parallel is None and n >= PARALLEL_MIN_ENVS
+        self._both_compiled = False
+        self._use_threads = bool(parallel)
+        self._steps_done = 0
+        self._timing = {False: [], True: []}
+
+        # Scenario: the disturbance specification is sampled per robot at each reset.
+        self.disturbance_spec = make_disturbance(disturbance)
+        self.trajectory = make_trajectory(trajectory)
+        self._pk = self.params.packed()
+        self._setup_realism(realism, sensors, actuators, friction, payload, randomize)
+        self._setup_reference(reference_steps)
+
+        law_module = self._setup_kernel_law(base)
+        self._allocate(n, law_module)
+
+    # ------------------------------------------------------------------ construction
+    def _setup_controller(self, controller, n: int) -> None:
+        """The base controller: a registered law name (``self.law``), None, or an object."""
         # a registered name, None, or an object honouring the controllers.Controller contract
         self.controller = controller
         self.controller_object = None if isinstance(controller, str) else controller
@@ -202,8 +238,9 @@ class TrackingCore:
         else:
             self.law = None
             self._check_controller_object(controller, n)
-        base = controller is not None
-        # None: the default; an explicit value for the other mode is an error (below)
+
+    def _setup_action(self, residual_scale, action_scale) -> None:
+        """The Nm per action unit of either mode (None: the default)."""
         self.residual_scale = _positive(
             "residual_scale",
             DEFAULT_RESIDUAL_SCALE if residual_scale is None else residual_scale,
@@ -212,6 +249,9 @@ class TrackingCore:
         self.action_scale = _positive(
             "action_scale", DEFAULT_ACTION_SCALE if action_scale is None else action_scale, "Nm"
         )
+
+    def _setup_episode(self, frame_skip, dt, params, start, reward) -> None:
+        """The steps, the nominal robot, the start and the reward."""
         if not is_int(frame_skip) or not 1 <= frame_skip <= 10_000:
             raise InvalidInputError(
                 f"frame_skip must be an int in [1, 10000] (physics steps per agent step), "
@@ -224,6 +264,10 @@ class TrackingCore:
         if isinstance(reward, dict):
             reward = TrackingReward(**reward)
         self.reward = _typed("reward", reward, TrackingReward, TrackingReward())
+
+    def _setup_law(self, controller, residual_scale, action_scale, keep_learned_inertia,
+                   initial_inertia, law_options) -> None:  # fmt: skip
+        """The law's configuration, its inertia options; no option for another mode."""
         # no silent options: a controller's parameters are an error for the other modes
         names = law_registry.names()
         inertia_laws = [m for m in names if law_registry.get(m).has_inertia]
@@ -261,22 +305,10 @@ class TrackingCore:
             self._initial_inertia_spec = np.asarray(
                 self.law.module.initial_inertia(self.law_config), dtype=np.float64
             )
-        if parallel not in (None, True, False):
-            raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
-        self.info_fields = INFO_FIELDS + ((("base_torque", FK.O_BASE_TORQUE, 3),) if base else ())
-        self._adaptive = parallel is None and n >= PARALLEL_MIN_ENVS
-        self._both_compiled = False
-        self._use_threads = bool(parallel)
-        self._steps_done = 0
-        self._timing = {False: [], True: []}
 
-        # Scenario: the disturbance specification is sampled per robot at each reset.
-        self.disturbance_spec = make_disturbance(disturbance)
-        self.trajectory = make_trajectory(trajectory)
-        self._pk = self.params.packed()
-        self._setup_realism(realism, sensors, actuators, friction, payload, randomize)
-        self._setup_reference(reference_steps)
-
+    def _setup_kernel_law(self, base: bool):
+        """The law the frame kernel runs, the observation layout and the kernel's
+        configuration vectors (``ecfg``, ``ccfg``); returns the law module."""
         obj = self.controller_object
         compiled_object = isinstance(obj, CompiledController)
         if self.law is not None:
@@ -287,6 +319,7 @@ class TrackingCore:
             law_module = _external_law if base else _torque_law
         self._python = base and self.law is None and not compiled_object
         self._token = law_registry.token_of(law_module)
+        self._kernel_law = law_registry.kernel_law(law_module)  # compiled once for the built-ins
         observation = tuple(getattr(law_module, "OBSERVATION", ()))
         self.obs_fields = FK.obs_fields(observation)
         self.obs_size = FK.OBS_BASE_SIZE + sum(size for _, _, size, _, _ in observation)
@@ -313,7 +346,12 @@ class TrackingCore:
         check_step = getattr(law_module, "check_step", None)
         if check_step is not None:
             check_step(self.law_config if self.law is not None else obj._config, self.dt)
+        return law_module
 
+    def _allocate(self, n: int, law_module) -> None:
+        """The per-robot arrays the kernel reads and writes."""
+        obj = self.controller_object
+        compiled_object = isinstance(obj, CompiledController)
         self.phys = np.zeros((n, FK.PHYS_SIZE))
         # a compiled object's state is shared: its diagnostics() follow the run
         self.ctrl = obj._state if compiled_object else np.zeros((n, int(law_module.STATE_SIZE)))
@@ -337,7 +375,6 @@ class TrackingCore:
         self.ever_reset = np.zeros(n, dtype=bool)
         self._all = np.ones(n, dtype=bool)  # ``step(active=None)``: every robot
 
-    # ------------------------------------------------------------------ construction
     def _setup_realism(self, realism, sensors, actuators, friction, payload, randomize) -> None:
         """The resolved :class:`rrr3_gym.realism.Realism` (:func:`rrr3_gym.realism.resolve`;
         ``realism`` also a dict of its fields, what ``spec.to_json()`` stores), the kernels'
@@ -655,7 +692,7 @@ class TrackingCore:
         if rec.shape[0]:
             rec[:] = 0.0
         args = (
-            self._pk, self._token, ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
+            self._pk, self._kernel_law, ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
             self.dist, action, active, self.obs, self.out, rec, self.flags, self._due,
             *self._plant_arrays,
         )  # fmt: skip

@@ -62,8 +62,8 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from rrr3_gym._jit import wrap_angle
 from rrr3_gym._validate import is_int, is_real
-from rrr3_gym.envs._control_kernels import wrap_angle
 from rrr3_gym.errors import InvalidInputError, UnreachablePoseError
 from rrr3_gym.params import RRR3Params
 

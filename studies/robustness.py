@@ -1,9 +1,9 @@
-"""The robustness study of the reproduction (issue 11, "Measure and report"): every
+"""The robustness study of the reproduction: every
 registered law and the shipped residual policy on the paper's scenario (5 s, paper path,
 15 sin t Nm on each joint, start at rest) under one realism factor at a time, and under the
 ``"realistic"`` and ``"harsh"`` presets.
 
-A module of its own rather than a part of :mod:`rrr3_gym.reproduction`: that module is the
+A module of its own rather than a part of :mod:`studies.reproduction`: that module is the
 paper's cases and claims on the ideal robot (its ``claims.json`` is hashed by the tests);
 this one is an added study with its own optional dependency (the residual policy needs the
 ``rl`` extra, :mod:`agents`) and its own output (``robustness.json``).
@@ -59,7 +59,7 @@ from controllers import registry
 from rrr3_gym import realism as R
 from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.errors import InvalidInputError
-from rrr3_gym.reproduction import DT, DURATION, LAST_SECOND, PAPER_LAWS
+from studies.reproduction import DT, DURATION, LAST_SECOND, PAPER_LAWS
 
 __all__ = [
     "Factor", "FACTORS", "NOMINAL_FRICTION", "N_EPISODES", "SEED", "POLICY",
@@ -324,7 +324,7 @@ def _score(cell: dict, metric: str) -> float:
 
 def ordering(study: dict, metric: str = "rms_position_mm") -> list[dict]:
     """Per cell, whether the paper's ordering of the errors holds: among its controllers
-    (:data:`~rrr3_gym.reproduction.PAPER_LAWS`), PID worst and AFCAIL best, i.e.
+    (:data:`~studies.reproduction.PAPER_LAWS`), PID worst and AFCAIL best, i.e.
     ``metric``(PID) > ``metric``(AFC) > ``metric``(AFCAIL), a failure counting as the
     largest error. The ideal robot (every factor's first level) is one entry, ``factor``
     ``"ideal"``. Each entry: ``factor``, ``label``, ``holds``, ``order`` (the paper's

@@ -2,8 +2,9 @@
 
 The laws themselves (their compiled per-robot updates) live beside their equations in
 :mod:`controllers` (``pid.py``, ``afc.py``, ``afcail.py``); the env's frame kernel reaches
-them through :mod:`controllers.registry`. This module holds what every law and kernel
-shares: the numba options (:data:`JIT`) and the angle wrap of the joint errors.
+them through :mod:`controllers._dispatch`. This module holds what every law and kernel
+shares: the numba options (:data:`JIT`) and the angle wrap of the joint errors. It sits
+below both (it imports neither), so the laws import no module of the env.
 """
 
 from __future__ import annotations
