@@ -67,10 +67,16 @@ from rrr3_gym._kernels import (
     LANES_WS_SIZE,
     PLANT_EXTRAS,
     PLANT_PER_LANE,
+    R_ACS,
     R_AJ,
     R_AOUT,
+    R_APOSE,
+    R_AS,
     R_AST,
     R_ATAU,
+    R_FDONE,
+    R_FST,
+    R_G,
     R_POSE,
     R_ST,
     R_TAU,
@@ -80,7 +86,7 @@ from rrr3_gym._kernels import (
     STATUS_SINGULAR,
     chunk_bounds,
     first_failure,
-    fk_newton,
+    fk_lanes,
     geometry,
     jacobian_parts,
     load_extras_lanes,
@@ -323,14 +329,13 @@ def scratch():
 
 
 @njit(inline="always", **_JIT)
-def _sense_one(pk, cfg, sst, phys_i, W, r, sc, with_j):
+def _sense_one(cfg, sst, phys_i, W, r, pk, sc):
     """Step 2 of ``realism`` for robot lane r: the sensors (:func:`rrr3_gym._sensing.sense`)
     on the true theta, theta_dot (W), theta_ddot and the torque applied over the last step
-    (``phys_i``), into ``P_M*``; then the pose the controllers know, FK of the measured
-    theta on the nominal geometry ``pk`` warm-started from the last measured pose, and
-    (``with_j``) J = A^-1 diag(Bd) there. Returns the FK status."""
-    x, meas, th, guess, pose, s = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
-    rr, u, A, Bd, b, col = sc[6], sc[7], sc[8], sc[9], sc[10], sc[11]
+    (``phys_i``), into ``P_M*``; then lane r set up for the FK of the measured theta on the
+    nominal geometry ``pk`` (:func:`_measured_pose`): its elbows (R_AS) and the last
+    measured pose as the guess (R_G, l3 (cos, sin) phi in R_ACS)."""
+    x, meas = sc[0], sc[1]
     L = LANES
     for j in range(3):
         x[j] = W[(R_TH + j) * L + r]
@@ -338,29 +343,65 @@ def _sense_one(pk, cfg, sst, phys_i, W, r, sc, with_j):
         x[6 + j] = phys_i[P_THDD + j]
         x[9 + j] = phys_i[P_TAU + j]
     sense(cfg, sst, x, meas)
+    l1, l3 = pk[6], pk[8]
     for j in range(3):
         phys_i[P_MTH + j] = meas[j]
         phys_i[P_MTHD + j] = meas[3 + j]
         phys_i[P_MTHDD + j] = meas[6 + j]
         phys_i[P_MTAU + j] = meas[9 + j]
-        th[j] = meas[j]
-        guess[j] = phys_i[P_MPOSE + j]
-    code = fk_newton(pk, th, guess, pose, FK_MAX_JUMP)
-    if code != STATUS_OK:
-        return code
+        W[(R_AS + 2 * j) * L + r] = l1 * math.cos(meas[j])
+        W[(R_AS + 2 * j + 1) * L + r] = l1 * math.sin(meas[j])
+        W[(R_G + j) * L + r] = phys_i[P_MPOSE + j]
+    W[R_ACS * L + r] = l3 * math.cos(phys_i[P_MPOSE + 2])
+    W[(R_ACS + 1) * L + r] = l3 * math.sin(phys_i[P_MPOSE + 2])
+
+
+@njit(inline="always", **_JIT)
+def _measured_jacobian(pk, phys_i, sc):
+    """J = A^-1 diag(Bd) at the measured theta and pose of ``phys_i`` (nominal geometry
+    ``pk``) into P_MJ; returns the status (singular: the measured configuration has no J)."""
+    th, pose, s = sc[2], sc[4], sc[5]
+    rr, u, A, Bd, b, col = sc[6], sc[7], sc[8], sc[9], sc[10], sc[11]
     for j in range(3):
-        phys_i[P_MPOSE + j] = pose[j]
-    if with_j:
-        geometry(pk, th, pose, s, rr, u)
-        jacobian_parts(rr, s, u, A, Bd)
-        for c in range(3):
-            for q in range(3):
-                b[q] = Bd[q] if q == c else 0.0
-            if solve3(A, b, col) == 0.0:
-                return STATUS_SINGULAR  # the measured configuration has no J
-            for q in range(3):
-                phys_i[P_MJ + 3 * q + c] = col[q]
+        th[j] = phys_i[P_MTH + j]
+        pose[j] = phys_i[P_MPOSE + j]
+    geometry(pk, th, pose, s, rr, u)
+    jacobian_parts(rr, s, u, A, Bd)
+    for c in range(3):
+        for q in range(3):
+            b[q] = Bd[q] if q == c else 0.0
+        if solve3(A, b, col) == 0.0:
+            return STATUS_SINGULAR
+        for q in range(3):
+            phys_i[P_MJ + 3 * q + c] = col[q]
     return STATUS_OK
+
+
+@njit(inline="always", **_JIT)
+def _measured_pose(pk, phys, idx, n, W, with_j, scfg, sst, sc):
+    """What the controllers see with ``realism`` for the lanes whose measurement succeeded
+    (R_AST): the sensors, then the pose the controllers know, FK of the measured theta on
+    the nominal geometry by the lanes' Newton (:func:`rrr3_gym._kernels.fk_lanes`, warm
+    from the last measured pose), and (``with_j``) J there. A failure is left in R_AST."""
+    L = LANES
+    for r in range(n):
+        ok = W[R_AST * L + r] == STATUS_OK
+        if ok:
+            i = idx[r]
+            _sense_one(scfg[i], sst[i], phys[i], W, r, pk, sc)
+        W[R_FDONE * L + r] = 0.0 if ok else 1.0
+    fk_lanes(pk, W, n, FK_MAX_JUMP)
+    for r in range(n):
+        if W[R_AST * L + r] != STATUS_OK:
+            continue
+        if W[R_FST * L + r] != STATUS_OK:
+            W[R_AST * L + r] = W[R_FST * L + r]
+            continue
+        i = idx[r]
+        for j in range(3):
+            phys[i, P_MPOSE + j] = W[(R_APOSE + j) * L + r]
+        if with_j:
+            W[R_AST * L + r] = _measured_jacobian(pk, phys[i], sc)
 
 
 @njit(inline="always", **_JIT)
@@ -403,10 +444,8 @@ def _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, with_j, scfg, sst, s
             if with_j:
                 for q in range(9):
                     phys[i, P_MJ + q] = phys[i, P_J + q]
-        elif W[R_AST * L + r] == STATUS_OK:
-            st = _sense_one(pk, scfg[i], sst[i], phys[i], W, r, sc, with_j)
-            if st != STATUS_OK:
-                W[R_AST * L + r] = st
+    if real:
+        _measured_pose(pk, phys, idx, n, W, with_j, scfg, sst, sc)
 
 
 @njit(**_JIT)
