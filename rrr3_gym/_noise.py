@@ -5,13 +5,13 @@ A shared generator would make a robot's noise depend on how many robots drew bef
 vector env equals a single env with the same key, bitwise, whatever the batch:
 
     b = splitmix64(splitmix64(key) ^ step)                (once per step: :func:`step_base`)
-    h_j = splitmix64(b ^ (2 pair + j)),   j = 0, 1
-    u_j = ((h_j >> 11) + 1) 2^-53  in (0, 1]            (53 random bits, never 0)
-    r = sqrt(-2 ln u_0)
-    n_{2 pair} = r cos(2 pi u_1),   n_{2 pair + 1} = r sin(2 pi u_1)   (Box-Muller: a pair)
+    h_j = splitmix64(b ^ (64 a + 2 pair + j)),   j = 0, 1,   attempt a = 0, 1, ...
+    v_j = 2 ((h_j >> 11) + 1) 2^-53 - 1  in (-1, 1]         (53 random bits)
+    s = v_0^2 + v_1^2, the first attempt with 0 < s < 1 (probability pi / 4 each)
+    n_{2 pair + j} = v_j sqrt(-2 ln s / s)              (Marsaglia's polar method: a pair)
 
-so stream s is component s mod 2 of pair s // 2, and the two normals of a pair cost one log,
-one sqrt and one sincos.
+so stream s is component s mod 2 of pair s // 2 (pairs below 32), and the two normals of a
+pair cost one log, one sqrt and one division (no trigonometry; 1.27 attempts on average).
 
 splitmix64 is the finaliser of Steele, Lea and Flood (2014, "Fast splittable pseudorandom
 number generators", the seeding generator of xoshiro): a bijection of 64-bit words whose
@@ -83,12 +83,19 @@ def uniform(key, step, counter):
 
 @njit(inline="always", **_JIT)
 def normal_pair(base, pair):
-    """Two independent standard normals (streams 2 pair and 2 pair + 1) of the step whose
-    :func:`step_base` is ``base``, by Box-Muller from the uniforms of counters 2 pair and
-    2 pair + 1."""
-    r = math.sqrt(-2.0 * math.log(_unit(base, 2 * pair)))
-    a = 2.0 * math.pi * _unit(base, 2 * pair + 1)
-    return r * math.cos(a), r * math.sin(a)
+    """Two independent standard normals (streams 2 pair and 2 pair + 1, pair < 32) of the
+    step whose :func:`step_base` is ``base``, by Marsaglia's polar method on the uniforms of
+    counters 64 a + 2 pair and 64 a + 2 pair + 1 of attempt a = 0, 1, ..."""
+    a = 0
+    while True:
+        c = 64 * a + 2 * pair
+        v0 = 2.0 * _unit(base, c) - 1.0
+        v1 = 2.0 * _unit(base, c + 1) - 1.0
+        s = v0 * v0 + v1 * v1
+        if 0.0 < s < 1.0:
+            f = math.sqrt(-2.0 * math.log(s) / s)
+            return v0 * f, v1 * f
+        a += 1
 
 
 @njit(**_JIT)

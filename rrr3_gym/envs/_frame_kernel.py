@@ -74,16 +74,20 @@ from rrr3_gym._kernels import (
     R_AS,
     R_AST,
     R_ATAU,
+    R_CS,
     R_FDONE,
     R_FST,
     R_G,
+    R_PK,
     R_POSE,
+    R_S,
     R_ST,
     R_TAU,
     R_TH,
     R_THD,
     STATUS_OK,
     STATUS_SINGULAR,
+    _rotate,
     chunk_bounds,
     first_failure,
     fk_lanes,
@@ -329,7 +333,7 @@ def scratch():
 
 
 @njit(inline="always", **_JIT)
-def _sense_one(cfg, sst, phys_i, W, r, pk, sc):
+def _sense_one(cfg, sst, phys_i, W, r, pk, per_lane, sc):
     """Step 2 of ``realism`` for robot lane r: the sensors (:func:`rrr3_gym._sensing.sense`)
     on the true theta, theta_dot (W), theta_ddot and the torque applied over the last step
     (``phys_i``), into ``P_M*``; then lane r set up for the FK of the measured theta on the
@@ -343,17 +347,29 @@ def _sense_one(cfg, sst, phys_i, W, r, pk, sc):
         x[6 + j] = phys_i[P_THDD + j]
         x[9 + j] = phys_i[P_TAU + j]
     sense(cfg, sst, x, meas)
+    # cos and sin of the measured angles from the true ones' (R_S, R_CS, exact) rotated by
+    # the small difference (_rotate's series), libm only beyond SERIES_MAX_ANGLE
     l1, l3 = pk[6], pk[8]
+    plant_l1 = W[(R_PK + 6) * L + r] if per_lane else l1
+    plant_l3 = W[(R_PK + 8) * L + r] if per_lane else l3
     for j in range(3):
         phys_i[P_MTH + j] = meas[j]
         phys_i[P_MTHD + j] = meas[3 + j]
         phys_i[P_MTHDD + j] = meas[6 + j]
         phys_i[P_MTAU + j] = meas[9 + j]
-        W[(R_AS + 2 * j) * L + r] = l1 * math.cos(meas[j])
-        W[(R_AS + 2 * j + 1) * L + r] = l1 * math.sin(meas[j])
+        c, sn, big = _rotate(W[(R_S + 2 * j) * L + r], W[(R_S + 2 * j + 1) * L + r],
+                             meas[j] - W[(R_TH + j) * L + r])  # fmt: skip
+        if big:
+            c, sn = plant_l1 * math.cos(meas[j]), plant_l1 * math.sin(meas[j])
+        W[(R_AS + 2 * j) * L + r] = c * (l1 / plant_l1)
+        W[(R_AS + 2 * j + 1) * L + r] = sn * (l1 / plant_l1)
         W[(R_G + j) * L + r] = phys_i[P_MPOSE + j]
-    W[R_ACS * L + r] = l3 * math.cos(phys_i[P_MPOSE + 2])
-    W[(R_ACS + 1) * L + r] = l3 * math.sin(phys_i[P_MPOSE + 2])
+    phi = phys_i[P_MPOSE + 2]
+    c, sn, big = _rotate(W[R_CS * L + r], W[(R_CS + 1) * L + r], phi - W[(R_POSE + 2) * L + r])
+    if big:
+        c, sn = plant_l3 * math.cos(phi), plant_l3 * math.sin(phi)
+    W[R_ACS * L + r] = c * (l3 / plant_l3)
+    W[(R_ACS + 1) * L + r] = sn * (l3 / plant_l3)
 
 
 @njit(inline="always", **_JIT)
@@ -378,7 +394,7 @@ def _measured_jacobian(pk, phys_i, sc):
 
 
 @njit(inline="always", **_JIT)
-def _measured_pose(pk, phys, idx, n, W, with_j, scfg, sst, sc):
+def _measured_pose(pk, phys, idx, n, W, with_j, per_lane, scfg, sst, sc):
     """What the controllers see with ``realism`` for the lanes whose measurement succeeded
     (R_AST): the sensors, then the pose the controllers know, FK of the measured theta on
     the nominal geometry by the lanes' Newton (:func:`rrr3_gym._kernels.fk_lanes`, warm
@@ -388,7 +404,7 @@ def _measured_pose(pk, phys, idx, n, W, with_j, scfg, sst, sc):
         ok = W[R_AST * L + r] == STATUS_OK
         if ok:
             i = idx[r]
-            _sense_one(scfg[i], sst[i], phys[i], W, r, pk, sc)
+            _sense_one(scfg[i], sst[i], phys[i], W, r, pk, per_lane, sc)
         W[R_FDONE * L + r] = 0.0 if ok else 1.0
     fk_lanes(pk, W, n, FK_MAX_JUMP)
     for r in range(n):
@@ -445,7 +461,7 @@ def _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, with_j, scfg, sst, s
                 for q in range(9):
                     phys[i, P_MJ + q] = phys[i, P_J + q]
     if real:
-        _measured_pose(pk, phys, idx, n, W, with_j, scfg, sst, sc)
+        _measured_pose(pk, phys, idx, n, W, with_j, (plant & PLANT_PER_LANE) != 0, scfg, sst, sc)
 
 
 @njit(**_JIT)
