@@ -25,6 +25,10 @@ one run, not numbers across runs):
   interleaved pairs (target >= 0.9x Pendulum's: the median of the pairs' ratios);
 - cold start: an N = 1024 AFCAIL vector env in a fresh process on an empty numba cache:
   the first step (compilation included), the second, and the mean of the next 100;
+  ``--cold-compile [ID ...]`` prints only the compile rows: ``gym.make`` + ``reset`` + the
+  first step of each given id alone (target <= 15 s) and of every registered id in one
+  process (target <= 60 s in total), and the kernels compiled after the first steps
+  (target: none);
 - rendering: ``render()`` frames/s (rgb_array);
 - memory: peak resident memory of a process stepping the N = 1024 vector env, minus the
   same process without it.
@@ -140,6 +144,60 @@ def cold_start(num_envs: int = 1024) -> tuple[float, float, float]:
                              text=True, check=True)  # fmt: skip
     first, second, rest = (float(v) for v in out.stdout.split()[-3:])
     return first, second, rest
+
+
+_COLD_CHILD = """
+import json, sys, time
+from numba.core import event
+compiles = []
+class Count(event.Listener):
+    def on_start(self, ev):
+        compiles.append(ev.data["dispatcher"].py_func.__qualname__)
+    def on_end(self, ev):
+        pass
+event.register("numba:compile", Count())
+t0 = time.perf_counter()
+import numpy as np, gymnasium as gym, rrr3_gym
+ids = sys.argv[1:]
+out = {"import": time.perf_counter() - t0, "first": {}}
+envs = []
+for env_id in ids:
+    s = time.perf_counter()
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    env.step(np.zeros(3))
+    out["first"][env_id] = time.perf_counter() - s
+    envs.append(env)
+before = len(compiles)
+for env in envs:  # later steps, a reset and an episode's worth: nothing may compile
+    for _ in range(3):
+        env.step(np.zeros(3))
+    env.reset(seed=1)
+    env.step(np.zeros(3))
+out["compiled_after_first_steps"] = compiles[before:]
+out["total"] = time.perf_counter() - t0
+print(json.dumps(out))
+"""
+
+
+def cold_compile(env_ids, every) -> dict:
+    """[s] on an empty numba cache, each in a fresh process: ``gym.make(id)``, ``reset``
+    and the first step (compilation included) of each id of ``env_ids`` alone, then of all
+    the ids ``every`` in one process (its total, and the kernels compiled after the first
+    steps)."""
+    import os
+    import tempfile
+
+    def run(ids):
+        with tempfile.TemporaryDirectory() as cache:
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            out = subprocess.run([sys.executable, "-c", _COLD_CHILD, *ids], env=env,
+                                 capture_output=True, text=True, check=True)  # fmt: skip
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    alone = {env_id: run([env_id])["first"][env_id] for env_id in env_ids}
+    together = run(list(every))
+    return {"alone": alone, "together": together}
 
 
 def simulator_rate(num_robots: int | None, n_steps: int, parallel: bool | None = None) -> float:
@@ -325,7 +383,15 @@ def main(argv=None) -> None:
         "--repeats", type=int, default=3, help="repeats per row (the median is printed)"
     )
     ap.add_argument("--skip-ppo", action="store_true", help="leave out the PPO end-to-end rows")
+    ap.add_argument(
+        "--cold-compile", nargs="*", metavar="ID", default=None,
+        help="only the cold-compile rows: the first step of each ID alone (default: every "
+        "registered id) on an empty numba cache, then of every registered id in one process",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    if args.cold_compile is not None:
+        print_cold_compile(args.cold_compile)
+        return
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
     reps = 1 if args.quick else args.repeats
@@ -456,6 +522,23 @@ def main(argv=None) -> None:
         f"{'peak RSS, process stepping the N=1024 vector env':<52s} {with_env:>12.0f} MiB (the same imports alone: {without:.0f} MiB)"
     )
     print(f"{'peak traced allocations of the N=1024 vector env':<52s} {traced:>12.1f} MiB")
+
+
+def print_cold_compile(env_ids) -> None:
+    import rrr3_gym
+
+    every = list(rrr3_gym.TASKS.values()) + list(rrr3_gym.REALISTIC_TASKS.values())
+    res = cold_compile(env_ids or every, every)
+    for env_id, seconds in res["alone"].items():
+        print(f"{'cold cache, first step of ' + env_id + ' alone':<52s} {seconds:>12.1f} s"
+              "  target <= 15", flush=True)  # fmt: skip
+    together = res["together"]
+    print(f"{f'cold cache, all {len(every)} ids in one process (total)':<52s} "
+          f"{together['total']:>12.1f} s  target <= 60")  # fmt: skip
+    for env_id, seconds in together["first"].items():
+        print(f"{'  first step of ' + env_id:<52s} {seconds:>12.1f} s")
+    late = together["compiled_after_first_steps"]
+    print(f"{'  compiled after the first steps':<52s} {len(late):>12d} {late}")
 
 
 if __name__ == "__main__":
