@@ -124,6 +124,19 @@ def run_closed_loop(
     # deterministic disturbances draw nothing; random draws come from fixed seeds
     seeds = [0] * n if seed is None else [int(seed) + i for i in range(n)]
     core.reset(np.ones(n, dtype=bool), [np.random.default_rng(s) for s in seeds])
+    rows, diag = _record(core, controller, steps, n)
+    count, failure = _first_failure(core, rows, steps, dt, num_robots is not None)
+    if failure is not None and on_failure == "raise":
+        raise failure.pop("error")
+    if failure is not None:
+        failure.pop("error")
+    reference = (pose_d, theta_d, theta_dot_d, theta_ddot_d)
+    return _outputs(rows[:count], diag, times[:count], reference, num_robots, n, failure)
+
+
+def _record(core, controller, steps: int, n: int) -> tuple[np.ndarray, dict]:
+    """The record rows of ``steps`` physics steps of ``core`` (one sample each, zero action)
+    and the controller's ``diagnostics()`` after each, stopping at a failure."""
     core.start_recording()
     action = np.zeros((n, 3))
     diag: dict[str, list] = {}
@@ -135,14 +148,7 @@ def run_closed_loop(
                 diag.setdefault(key, []).append(value)
         if np.any(core.status != 0):
             break
-    rows = core.take_records()
-    count, failure = _first_failure(core, rows, steps, dt, num_robots is not None)
-    if failure is not None and on_failure == "raise":
-        raise failure.pop("error")
-    if failure is not None:
-        failure.pop("error")
-    reference = (pose_d, theta_d, theta_dot_d, theta_ddot_d)
-    return _outputs(rows[:count], diag, times[:count], reference, num_robots, n, failure)
+    return core.take_records(), diag
 
 
 def _checked(params, controller, trajectory, duration, dt, start, on_failure):

@@ -15,13 +15,13 @@ from rrr3_gym._validate import (
     broadcast_batches,
     check_bool,
     check_int,
-    check_params,
     check_seed,
     is_int,
     is_real,
     triple_batches,
 )
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
+from rrr3_gym.params import check_params
 
 NOT_NUMBERS = (True, False, np.bool_(True), "1", None, [1.0], 1j, np.complex128(1.0))
 
