@@ -18,7 +18,7 @@ table (the arguments above), so ``--write`` and ``--check`` know what to print t
 
 ``results`` reads ``leaderboard/<task>/leaderboard.json`` (written by
 ``scripts/leaderboard.py``): the paper's scenario, IQM over training seeds and its 95 %
-stratified-bootstrap CI. ``claims`` runs the paper's cases (:mod:`rrr3_gym.reproduction`).
+stratified-bootstrap CI. ``claims`` runs the paper's cases (:mod:`studies.reproduction`).
 """
 
 from __future__ import annotations
@@ -124,14 +124,14 @@ def observations_table(task: str) -> str:
 @functools.cache
 def _paper_cases() -> dict:
     """The simulated cases of scripts/reproduce.py (run once per process)."""
-    from rrr3_gym.reproduction import simulate
+    from studies.reproduction import simulate
 
     return simulate()
 
 
 def claims_table() -> str:
     """The paper's claims with the measured verdicts (the cases of scripts/reproduce.py)."""
-    from rrr3_gym.reproduction import evaluate_claims
+    from studies.reproduction import evaluate_claims
 
     claims = evaluate_claims(_paper_cases())
     rows = [[c["id"], c["figure"], c["claim"], f"**{c['verdict']}**"] for c in claims]
@@ -141,7 +141,7 @@ def claims_table() -> str:
 def metrics_table() -> str:
     """Errors and peak torque of every controller of scripts/reproduce.py, with and without
     the paper's disturbance (the table of claims.md)."""
-    from rrr3_gym.reproduction import metrics_table as rows_of
+    from studies.reproduction import metrics_table as rows_of
 
     rows = [[r["controller"], r["disturbance"], f"{r['rms_position_mm']:.2f}",
              f"{r['last_second_rms_position_mm']:.2f}", f"{r['rms_orientation_mrad']:.2f}",

@@ -34,9 +34,10 @@ Arrays (rows = robots):
 
 - ``phys`` (N, PHYS_SIZE): theta, theta_dot, pose, last applied control torque, measured
   acceleration, platform Jacobian J (offsets ``P_*``);
-- ``ctrl`` (N, STATE_SIZE): the base controller's state rows; ``law`` the token of its
-  compiled law (:mod:`controllers.registry`: every kernel taking it is compiled once per
-  law, the law's ``update`` called directly) and ``ccfg`` its packed configuration;
+- ``ctrl`` (N, STATE_SIZE): the base controller's state rows; ``law`` its compiled law
+  (:func:`controllers._dispatch.kernel_law`: the index of a built-in law, all of them in
+  one compiled kernel, or the token of another, a kernel of its own) and ``ccfg`` its
+  packed configuration;
 - ``istate`` (N, 4) int64: status (``STATUS_*``), physics step k since reset, start step of
   the reference chunk, start step of the disturbance chunk;
 - ``ref`` (R, L, REF_SIZE): per physics step pose_d, theta_d, theta_dot_d, pose_rate_d,
@@ -58,27 +59,38 @@ import numpy as np
 from numba import njit, prange
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
-from controllers.registry import call_law
+from controllers._dispatch import call_law
+from rrr3_gym._jit import JIT, wrap
 from rrr3_gym._kernels import (
     FK_MAX_JUMP,
     LANES,
     LANES_WS_SIZE,
     PLANT_EXTRAS,
     PLANT_PER_LANE,
+    R_ACS,
     R_AJ,
     R_AOUT,
+    R_APOSE,
+    R_AS,
     R_AST,
     R_ATAU,
+    R_CS,
+    R_FDONE,
+    R_FST,
+    R_G,
+    R_PK,
     R_POSE,
+    R_S,
     R_ST,
     R_TAU,
     R_TH,
     R_THD,
     STATUS_OK,
     STATUS_SINGULAR,
+    _rotate,
     chunk_bounds,
     first_failure,
-    fk_newton,
+    fk_lanes,
     geometry,
     jacobian_parts,
     load_extras_lanes,
@@ -88,6 +100,7 @@ from rrr3_gym._kernels import (
     measure_plant_lanes,
     next_block,
     payload_active,
+    pickup_lanes,
     rk4_lanes,
     rk4_plant_lanes,
     solve3,
@@ -95,7 +108,6 @@ from rrr3_gym._kernels import (
 )
 from rrr3_gym._layout import fields, offsets
 from rrr3_gym._sensing import actuate, sense
-from rrr3_gym.envs._control_kernels import JIT, wrap
 
 # --- observation scales (documented in the env's docstring; tests hold them equal) --------
 JOINT_ERROR_SCALE = 0.01  # [rad]
@@ -223,7 +235,7 @@ law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2
  REC_NEXT_ORIENTATION_ERROR, REC_NEXT_JOINT_ERROR, REC_NEXT_POSE_D, REC_NEXT_OK, REC_SIZE) = offsets(
     step=1,  # physics step k of the sample (t_k = k dt)
     theta=3, theta_dot=3, pose=3,  # the state at t_k [rad, rad/s, (m, m, rad)]
-    theta_ddot=3,  # measured at t_k under tau_{k-1} + d(t_k), as the law saw it [rad/s^2]
+    theta_ddot=3,  # true at t_k under tau_{k-1} + d(t_k) (the law saw it through the sensors)
     disturbance=3,  # d(t_k) [Nm]
     torque=3,  # applied torque tau_k (base + action after the actuators) [Nm]
     base_torque=3,  # the base controller's part [Nm]
@@ -332,14 +344,13 @@ def scratch():
 
 
 @njit(inline="always", **_JIT)
-def _sense_one(pk, cfg, sst, phys_i, W, r, sc, with_j):
+def _sense_one(cfg, sst, phys_i, W, r, pk, per_lane, sc):
     """Step 2 of ``realism`` for robot lane r: the sensors (:func:`rrr3_gym._sensing.sense`)
     on the true theta, theta_dot (W), theta_ddot and the torque applied over the last step
-    (``phys_i``), into ``P_M*``; then the pose the controllers know, FK of the measured
-    theta on the nominal geometry ``pk`` warm-started from the last measured pose, and
-    (``with_j``) J = A^-1 diag(Bd) there. Returns the FK status."""
-    x, meas, th, guess, pose, s = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
-    rr, u, A, Bd, b, col = sc[6], sc[7], sc[8], sc[9], sc[10], sc[11]
+    (``phys_i``), into ``P_M*``; then lane r set up for the FK of the measured theta on the
+    nominal geometry ``pk`` (:func:`_measured_pose`): its elbows (R_AS) and the last
+    measured pose as the guess (R_G, l3 (cos, sin) phi in R_ACS)."""
+    x, meas = sc[0], sc[1]
     L = LANES
     for j in range(3):
         x[j] = W[(R_TH + j) * L + r]
@@ -347,29 +358,77 @@ def _sense_one(pk, cfg, sst, phys_i, W, r, sc, with_j):
         x[6 + j] = phys_i[P_THDD + j]
         x[9 + j] = phys_i[P_TAU + j]
     sense(cfg, sst, x, meas)
+    # cos and sin of the measured angles from the true ones' (R_S, R_CS, exact) rotated by
+    # the small difference (_rotate's series), libm only beyond SERIES_MAX_ANGLE
+    l1, l3 = pk[6], pk[8]
+    plant_l1 = W[(R_PK + 6) * L + r] if per_lane else l1
+    plant_l3 = W[(R_PK + 8) * L + r] if per_lane else l3
     for j in range(3):
         phys_i[P_MTH + j] = meas[j]
         phys_i[P_MTHD + j] = meas[3 + j]
         phys_i[P_MTHDD + j] = meas[6 + j]
         phys_i[P_MTAU + j] = meas[9 + j]
-        th[j] = meas[j]
-        guess[j] = phys_i[P_MPOSE + j]
-    code = fk_newton(pk, th, guess, pose, FK_MAX_JUMP)
-    if code != STATUS_OK:
-        return code
+        c, sn, big = _rotate(W[(R_S + 2 * j) * L + r], W[(R_S + 2 * j + 1) * L + r],
+                             meas[j] - W[(R_TH + j) * L + r])  # fmt: skip
+        if big:
+            c, sn = plant_l1 * math.cos(meas[j]), plant_l1 * math.sin(meas[j])
+        W[(R_AS + 2 * j) * L + r] = c * (l1 / plant_l1)
+        W[(R_AS + 2 * j + 1) * L + r] = sn * (l1 / plant_l1)
+        W[(R_G + j) * L + r] = phys_i[P_MPOSE + j]
+    phi = phys_i[P_MPOSE + 2]
+    c, sn, big = _rotate(W[R_CS * L + r], W[(R_CS + 1) * L + r], phi - W[(R_POSE + 2) * L + r])
+    if big:
+        c, sn = plant_l3 * math.cos(phi), plant_l3 * math.sin(phi)
+    W[R_ACS * L + r] = c * (l3 / plant_l3)
+    W[(R_ACS + 1) * L + r] = sn * (l3 / plant_l3)
+
+
+@njit(inline="always", **_JIT)
+def _measured_jacobian(pk, phys_i, sc):
+    """J = A^-1 diag(Bd) at the measured theta and pose of ``phys_i`` (nominal geometry
+    ``pk``) into P_MJ; returns the status (singular: the measured configuration has no J)."""
+    th, pose, s = sc[2], sc[4], sc[5]
+    rr, u, A, Bd, b, col = sc[6], sc[7], sc[8], sc[9], sc[10], sc[11]
     for j in range(3):
-        phys_i[P_MPOSE + j] = pose[j]
-    if with_j:
-        geometry(pk, th, pose, s, rr, u)
-        jacobian_parts(rr, s, u, A, Bd)
-        for c in range(3):
-            for q in range(3):
-                b[q] = Bd[q] if q == c else 0.0
-            if solve3(A, b, col) == 0.0:
-                return STATUS_SINGULAR  # the measured configuration has no J
-            for q in range(3):
-                phys_i[P_MJ + 3 * q + c] = col[q]
+        th[j] = phys_i[P_MTH + j]
+        pose[j] = phys_i[P_MPOSE + j]
+    geometry(pk, th, pose, s, rr, u)
+    jacobian_parts(rr, s, u, A, Bd)
+    for c in range(3):
+        for q in range(3):
+            b[q] = Bd[q] if q == c else 0.0
+        if solve3(A, b, col) == 0.0:
+            return STATUS_SINGULAR
+        for q in range(3):
+            phys_i[P_MJ + 3 * q + c] = col[q]
     return STATUS_OK
+
+
+@njit(inline="always", **_JIT)
+def _measured_pose(pk, phys, idx, n, W, with_j, per_lane, scfg, sst, sc):
+    """What the controllers see with ``realism`` for the lanes whose measurement succeeded
+    (R_AST): the sensors, then the pose the controllers know, FK of the measured theta on
+    the nominal geometry by the lanes' Newton (:func:`rrr3_gym._kernels.fk_lanes`, warm
+    from the last measured pose), and (``with_j``) J there. A failure is left in R_AST."""
+    L = LANES
+    for r in range(n):
+        ok = W[R_AST * L + r] == STATUS_OK
+        if ok:
+            i = idx[r]
+            _sense_one(scfg[i], sst[i], phys[i], W, r, pk, per_lane, sc)
+        W[R_FDONE * L + r] = 0.0 if ok else 1.0
+    fk_lanes(pk, W, n, FK_MAX_JUMP)
+    for r in range(n):
+        if W[R_AST * L + r] != STATUS_OK:
+            continue
+        if W[R_FST * L + r] != STATUS_OK:
+            W[R_AST * L + r] = W[R_FST * L + r]
+            continue
+        i = idx[r]
+        for j in range(3):
+            phys[i, P_MPOSE + j] = W[(R_APOSE + j) * L + r]
+        if with_j:
+            W[R_AST * L + r] = _measured_jacobian(pk, phys[i], sc)
 
 
 @njit(inline="always", **_JIT)
@@ -381,13 +440,15 @@ def _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, with_j, scfg, sst, s
     left in W's R_AST row."""
     L = LANES
     plant = int(ecfg[E_PLANT])
+    if plant & PLANT_EXTRAS:
+        for r in range(n):
+            payload_active(W, r, istate[idx[r], I_STEP] * ecfg[E_DT], ecfg[E_DT])
+        pickup_lanes(pk, W, n, plant)
     for r in range(n):
         i = idx[r]
         kd = istate[i, I_STEP] - istate[i, I_DIST_START]
         for q in range(3):
             W[(R_ATAU + q) * L + r] = phys[i, P_TAU + q] + dist[i, kd, q]
-        if plant & PLANT_EXTRAS:
-            payload_active(W, r, istate[i, I_STEP] * ecfg[E_DT])
     if plant == 0:
         measure_lanes(pk, W, n)
     else:
@@ -410,10 +471,8 @@ def _measure_block(pk, ecfg, phys, istate, dist, idx, n, W, with_j, scfg, sst, s
             if with_j:
                 for q in range(9):
                     phys[i, P_MJ + q] = phys[i, P_J + q]
-        elif W[R_AST * L + r] == STATUS_OK:
-            st = _sense_one(pk, scfg[i], sst[i], phys[i], W, r, sc, with_j)
-            if st != STATUS_OK:
-                W[R_AST * L + r] = st
+    if real:
+        _measured_pose(pk, phys, idx, n, W, with_j, (plant & PLANT_PER_LANE) != 0, scfg, sst, sc)
 
 
 @njit(**_JIT)
@@ -463,7 +522,9 @@ def _frame_block(pk, law, ecfg, ccfg, phys, ctrl, istate, ref, dist, action, obs
             lane[r, j] = min(max(action[idx[r], j], -1.0), 1.0)
         lane[r, 9] = 0.0
         if plant & PLANT_EXTRAS:  # the loaded payload is on: switch it by the step's time
-            payload_active(W, r, istate[idx[r], I_STEP] * dt)
+            payload_active(W, r, istate[idx[r], I_STEP] * dt, dt)
+    if plant & PLANT_EXTRAS:
+        pickup_lanes(pk, W, n, plant)
     for s in range(fs):
         if s > 0:
             # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused.
