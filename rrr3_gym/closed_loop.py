@@ -79,7 +79,7 @@ def run_closed_loop(
             torques [Nm] (the same on every robot).
         duration: simulated time [s]; samples at ``t_k = k dt``, ``k = 0 .. duration/dt``.
         dt: physics and control step [s].
-        start: ``"rest"`` (at the trajectory's start pose, at rest, SPEC §1) or
+        start: ``"rest"`` (at the trajectory's start pose, at rest: the paper's start) or
             ``"reference"`` (same pose, moving at the reference joint rates).
         on_failure: ``"raise"`` the PhysicsError of the first failure, or ``"truncate"``:
             stop there, keep the samples so far and describe the failure in

@@ -1,6 +1,6 @@
 """Physical parameters of the 3-RRR planar parallel manipulator (paper, Section 4).
 
-Geometry (SPEC §1). Leg i has its motor at O_i, a proximal (actuated) link O_i -> B_i of
+Geometry (the paper's Appendix A, as read in the model docs). Leg i has its motor at O_i, a proximal (actuated) link O_i -> B_i of
 length l1 at absolute angle theta_i, and a distal link B_i -> C_i of length l2. The
 platform joints are
 
@@ -29,7 +29,7 @@ _SQRT3_2 = math.sqrt(3.0) / 2.0
 
 def _default_base() -> np.ndarray:
     # Paper Eqs. A.9-A.10 print y_o = {0, 1, sqrt(3)/2}; y_o2 = 1 gives no equilateral
-    # base (and an unreachable path), so it is read as 0 (SPEC §1).
+    # base (and an unreachable path), so it is read as 0 (see the model docs).
     return np.array([[0.0, 0.0], [1.0, 0.0], [0.5, _SQRT3_2]])
 
 

@@ -39,7 +39,7 @@ rates, added before every dynamics evaluation (:func:`friction_lanes`); the payl
 8th body) and the passive joints' friction are added to (M, h) after it and solved again.
 ``plant = 0`` runs exactly the ideal code.
 
-Notation (SPEC §1): s_i = B_i - O_i = l1 (cos th_i, sin th_i) (proximal link),
+Notation (the paper's Appendix A): s_i = B_i - O_i = l1 (cos th_i, sin th_i) (proximal link),
 r_i = C_i - P = -l3 (cos(phi + a_i), sin(phi + a_i)), u_i = C_i - B_i (distal link),
 E = rotation by +90 deg, cross(a, b) = a_x b_y - a_y b_x. Twists of planar bodies are
 ordered (omega, v_x, v_y) about each body's centre of mass.
