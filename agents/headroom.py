@@ -26,6 +26,17 @@ the same function in every mode) and RMS Cartesian position errors:
 - **best learned policy**: of the run folders given, those acting in this task (their
   base controller is the task's), evaluated the same way in the task's options.
 
+- **achievable reference** (:func:`achievable_run`): what a controller that *knows the
+  drawn robot* reaches while seeing what a policy sees (the same measured, delayed,
+  noisy signals, the same actuators): :mod:`controllers.ctc_afc`, computed torque on the
+  episode's true masses, inertias and payload plus AFC's estimate of the rest (the
+  disturbance, friction), with the best gains of :data:`ACHIEVABLE_GAINS` chosen on
+  selection episodes (:func:`select_achievable`: seeds 500-504 of the task's paper
+  scenario, disjoint from the evaluation's). The geometry stays nominal: the env's
+  measured pose is the forward kinematics of the measured joints on the nominal links, so
+  a model on the drawn links would disagree with it. It is a reference, not a bound: a
+  policy may find a better law; the perfect tracker is the bound no measured loop reaches.
+
 The perfect tracker is the reference for "how much is left", not a strict bound: every
 return is at most ``(w_p + w_o) * steps`` (500 by default), and the perfect tracker's sits
 below that by its effort term alone (0.80 on the paper's task), so a policy trading a
@@ -79,6 +90,10 @@ __all__ = [
     "headroom",
     "headroom_markdown",
     "ACTION_KEYS",
+    "ACHIEVABLE_GAINS",
+    "true_model",
+    "achievable_run",
+    "select_achievable",
 ]
 
 
@@ -188,6 +203,81 @@ def _episode_torque(core, t: np.ndarray) -> np.ndarray:
                                       core.dt)  # fmt: skip
     return plant_tracker_torque(plant, ep.friction, ep.payload, core.trajectory,
                                 core.disturbances[0], t, core.dt)  # fmt: skip
+
+
+ACHIEVABLE_GAINS = ((20.0, 100.0), (40.0, 100.0), (80.0, 100.0), (120.0, 100.0), (80.0, 30.0),
+                    (80.0, 300.0))  # fmt: skip
+"""(omega_n, omega_f) [rad/s] of :class:`controllers.ctc_afc.CTCAFCConfig` among which
+:func:`select_achievable` picks the achievable reference's gains: CTC's error bandwidth
+from its default 20 rad/s up to where the sensor noise in the torque costs more effort than
+the tracking gains (on the realistic robot the return peaks at 40-120 rad/s), and the
+estimate's filter a decade either side of 100 rad/s."""
+
+SELECTION_SEED, SELECTION_EPISODES = 500, 5
+"""Episodes (seeds 500-504) on which :func:`select_achievable` picks the gains."""
+
+
+def true_model(nominal, plant, episode):
+    """The model the achievable reference runs on: ``nominal``'s geometry with the drawn
+    ``plant``'s masses and inertias, the payload (an :class:`rrr3_gym.realism.Realism`
+    ``episode``'s, carried from t = 0 at the platform centre) added to the platform's."""
+    masses, inertias = np.array(plant.masses, dtype=float), np.array(plant.inertias, dtype=float)
+    pl = episode.payload
+    if pl.at <= 0.0 and not np.any(pl.offset):
+        masses[6] += pl.mass
+        inertias[6] += pl.inertia
+    return nominal.replace(masses=masses, inertias=inertias)
+
+
+def achievable_run(env_kwargs: dict, gains=(40.0, 100.0), *, n_episodes: int = 10,
+                   seed: int = 1000) -> dict:  # fmt: skip
+    """The achievable reference (module docstring) in ``RRR3Track-v0(**env_kwargs)`` (any
+    controller in it is replaced), episode i seeded ``seed + i`` (the robot and
+    disturbance :func:`agents.evaluation.evaluate` draws for that episode), with ``gains``
+    ``(omega_n, omega_f)`` [rad/s]. Returns ``return`` (mean), ``returns``,
+    ``rms_position_error_mm`` (mean) and ``failures``."""
+    from controllers.ctc_afc import CTCAFC, CTCAFCConfig
+    from rrr3_gym.envs.vector import RRR3TrackVectorEnv
+
+    if not is_int(n_episodes) or n_episodes < 1:
+        raise InvalidInputError(f"n_episodes must be a positive int, got {n_episodes!r}")
+    options = {k: v for k, v in env_kwargs.items() if k not in ("controller", *ACTION_KEYS)}
+    # the same draws as the evaluation's robots (no law here draws anything)
+    probe = RRR3TrackVectorEnv(n_episodes, controller=None, **options)
+    probe.reset(seed=seed)
+    core = probe.core
+    models = [true_model(core.params, p, ep)
+              for p, ep in zip(core.episode_params, core.episode_realism)]  # fmt: skip
+    probe.close()
+    config = CTCAFCConfig(natural_frequency=gains[0], filter_frequency=gains[1])
+    rows = []
+    for i, model in enumerate(models):
+        law = CTCAFC(config, nominal=model)
+        result = evaluate(ZeroResidualPolicy(), {**options, "controller": law}, n_episodes=1,
+                          seed=seed + i)  # fmt: skip
+        rows.append(_score(result))
+    returns = [r["return"] for r in rows]
+    return {
+        "return": float(np.mean(returns)),
+        "returns": returns,
+        "rms_position_error_mm": float(np.mean([r["rms_position_error_mm"] for r in rows])),
+        "failures": int(sum(r["failures"] for r in rows)),
+        "n_episodes": n_episodes,
+        "gains": list(gains),
+    }
+
+
+def select_achievable(env_kwargs: dict, candidates=ACHIEVABLE_GAINS, *,
+                      n_episodes: int = SELECTION_EPISODES, seed: int = SELECTION_SEED) -> dict:  # fmt: skip
+    """The gains of ``candidates`` with the highest mean return (no failure) over the
+    selection episodes: ``{"gains", "table": [{gains, return, rms_position_error_mm,
+    failures}]}``."""
+    table = [achievable_run(env_kwargs, g, n_episodes=n_episodes, seed=seed) for g in candidates]
+    clean = [r for r in table if r["failures"] == 0] or table
+    best = max(clean, key=lambda r: r["return"])
+    return {"gains": best["gains"], "seed": seed, "n_episodes": n_episodes,
+            "table": [{k: r[k] for k in ("gains", "return", "rms_position_error_mm", "failures")}
+                      for r in table]}  # fmt: skip
 
 
 def _task_env(env_id: str, **overrides):
@@ -406,6 +496,12 @@ def headroom(env_ids=TASK_IDS, runs=(), *, n_episodes: int = 10, seed: int = 100
         }
         if not math.isfinite(perfect["torque_limit_nm"]):  # JSON: null, no motor limit
             entry["perfect_tracker"]["torque_limit_nm"] = None
+        key = json.dumps(["achievable", options], sort_keys=True, default=str)
+        if key not in cache:
+            selection = select_achievable(options)
+            cache[key] = {**achievable_run(options, selection["gains"], n_episodes=n_episodes,
+                                           seed=seed), "selection": selection}  # fmt: skip
+        entry["achievable"] = cache[key]
         if check:
             # its own episode's torque (a realistic check env keeps nominal link lengths)
             entry["perfect_tracker"]["feed_forward_check"] = feed_forward_run(env_id, seed=seed)
@@ -439,6 +535,11 @@ def headroom(env_ids=TASK_IDS, runs=(), *, n_episodes: int = 10, seed: int = 100
                 "robot (on a realistic id its drawn plant, friction and payload; "
                 "agents.headroom)",
                 "gap_closed": "(best learned - best classical) / (perfect - best classical)",
+                "achievable": "CTC + AFC on each episode's true masses, inertias and payload, "
+                "on the measured signals (controllers.ctc_afc), gains selected on seeds "
+                "500-504 (agents.headroom.select_achievable)",
+                "gap_closed_achievable": "(best learned - best classical) / (achievable - "
+                "best classical)",
             },
         },
         "tasks": out,
@@ -471,6 +572,9 @@ def _gaps(entry: dict) -> dict:
         out["headroom_over_learned"] = perfect - l_return
         gap = perfect - c_return
         out["gap_closed"] = (l_return - c_return) / gap if gap > 0 else math.nan
+        if "achievable" in entry:
+            gap = entry["achievable"]["return"] - c_return
+            out["gap_closed_achievable"] = (l_return - c_return) / gap if gap > 0 else math.nan
     return out
 
 
@@ -491,25 +595,36 @@ def headroom_markdown(data: dict) -> str:
         f"{meta['seed']}) and RMS position error [mm] at the 1 ms physics rate. Perfect "
         "tracker: zero error of the true state, the effort of the inverse-dynamics torque of "
         "each episode's robot (a realistic id: its drawn plant, friction and payload) along "
-        "the reference minus the disturbance (agents/headroom.py). Gap closed: (best learned - best "
-        "classical) / (perfect - best classical).",
+        "the reference minus the disturbance (agents/headroom.py). Achievable: CTC + AFC on "
+        "each episode's true masses, inertias and payload, on the same measured signals as a "
+        "policy (controllers/ctc_afc.py). Gap closed: (best learned - best classical) / "
+        "(ceiling - best classical), against the perfect tracker and the achievable reference.",
         "",
-        "| task | perfect tracker return | best classical | return | RMS pos [mm] "
-        "| best learned | return | RMS pos [mm] | gap closed |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| task | perfect tracker return | achievable return (RMS pos [mm]) | best classical "
+        "| return | RMS pos [mm] | best learned | return | RMS pos [mm] | gap closed (perfect) "
+        "| gap closed (achievable) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env_id, e in data["tasks"].items():
         c, lr = e["best_classical"], e["best_learned"]
         learned = e["learned"].get(lr) if lr else None
-        gap = e.get("gap_closed")
+        gaps = [e.get("gap_closed"), e.get("gap_closed_achievable")]
+        a = e.get("achievable")
+        ach = "—" if a is None else f"{a['return']:.2f} ({a['rms_position_error_mm']:.3f})"
         lines.append(
-            f"| {env_id} | {e['perfect_tracker']['return']:.2f} | {c} | {_cell(e['baselines'][c])} "
-            f"| {lr or '—'} | {_cell(learned)} | {'—' if gap is None else f'{gap:.1%}'} |"
+            f"| {env_id} | {e['perfect_tracker']['return']:.2f} | {ach} | {c} "
+            f"| {_cell(e['baselines'][c])} | {lr or '—'} | {_cell(learned)} | "
+            + " | ".join("—" if g is None else f"{g:.1%}" for g in gaps)
+            + " |"
         )
     for env_id, e in data["tasks"].items():
         p = e["perfect_tracker"]
         lines += ["", f"### {env_id}", "", "| policy | return | RMS pos [mm] |", "|---|---|---|"]
         lines.append(f"| {PERFECT} | {p['return']:.2f} | 0 |")
+        a = e.get("achievable")
+        if a is not None:
+            lines.append(f"| achievable: CTC + AFC on the true model, omega_n, omega_f = "
+                         f"{a['gains']} rad/s | {_cell(a)} |")  # fmt: skip
         for name, s in e["baselines"].items():
             lines.append(f"| {name} (zero residual on the built-in base) | {_cell(s)} |")
         for name, s in e["learned"].items():

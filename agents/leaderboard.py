@@ -63,6 +63,7 @@ __all__ = [
     "leaderboard_markdown",
     "scenarios_markdown",
     "write_leaderboard",
+    "probability_of_improvement",
 ]
 
 REALISM_KEYS = ("realism", "sensors", "actuators", "friction", "payload", "randomize")
@@ -175,6 +176,25 @@ def time_to_threshold(curve: dict, threshold_mm: float) -> dict:
     return {"steps": float(curve["timesteps"][i]), "wall_seconds": float(curve["wall_seconds"][i])}
 
 
+def probability_of_improvement(scores: dict[str, np.ndarray], name: str, others, *,
+                               reps: int = 2000, seed: int = 0) -> dict:  # fmt: skip
+    """rliable's probability of improvement P(X > Y) of policy ``name`` over each of
+    ``others`` on the normalized scores ``{policy: (runs, scenarios)}`` (per scenario the
+    Mann-Whitney probability that a run of X scores above a run of Y, ties counting half,
+    averaged over the scenarios), with its 95 % stratified-bootstrap interval:
+    ``{other: {"point", "ci": [low, high]}}``."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    pairs = {other: [scores[name], scores[other]] for other in others if other != name}
+    if not pairs:
+        return {}
+    point, ci = _quiet(rly.get_interval_estimates, pairs, metrics.probability_of_improvement,
+                       reps=reps, random_state=np.random.RandomState(seed))  # fmt: skip
+    return {k: {"point": float(np.ravel(point[k])[0]),
+                "ci": [float(np.ravel(ci[k])[0]), float(np.ravel(ci[k])[1])]} for k in pairs}  # fmt: skip
+
+
 def perfect_tracker_return(env_kwargs: dict, n_episodes: int = 1, seed: int = 0,
                            episode_steps: int = 500) -> float:  # fmt: skip
     """Reference return of an episode in the task ``env_kwargs`` (``RRR3Track-v0``'s kwargs:
@@ -244,7 +264,10 @@ _NOT_THE_POLICY = ("seed", "out", "resume", "overwrite", "progress_bar", "tensor
 
 def group_runs(runs) -> list[PolicyGroup]:
     """Runs that differ only in their seed (and output folder) form one group, labelled
-    ``<algo>_residual`` (on AFCAIL), ``<algo>_residual_<base>`` or ``<algo>_scratch``."""
+    ``<algo>_residual`` (on AFCAIL), ``<algo>_residual_<base>`` or ``<algo>_scratch``;
+    ``<algo>`` is followed by ``_history<k>`` for a policy trained with an observation
+    history of k steps and by ``_asym`` for one trained with a privileged critic (a policy
+    with memory is named by it: ``history``, or ``recurrent`` in ``recurrent_ppo``)."""
     groups: dict[str, PolicyGroup] = {}
     for run in runs:
         args = _read_json(run / RUN_FILES["args"])
@@ -254,7 +277,9 @@ def group_runs(runs) -> list[PolicyGroup]:
         key = json.dumps([algo, _task(env_kwargs), same], sort_keys=True, default=str)
         if key not in groups:
             controller = env_kwargs.get("controller")
-            label = f"{algo}_scratch" if controller is None else f"{algo}_residual"
+            name = algo + (f"_history{args['history']}" if args.get("history") else "")
+            name += "_asym" if args.get("privileged_critic") else ""
+            label = f"{name}_scratch" if controller is None else f"{name}_residual"
             if controller not in (None, REFERENCE):
                 label += f"_{controller}"
             taken = {g.label for g in groups.values()}
@@ -298,11 +323,13 @@ def _agent_rate_rms_mm(result) -> float:
 def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
                       baseline_task: str = "RRR3Track-v0",
                       n_episodes: int = 10, seed: int = 1000, reps: int = 50_000,
-                      threshold: float = 0.5) -> dict:  # fmt: skip
+                      threshold: float = 0.5, achievable_candidates=None) -> dict:  # fmt: skip
     """leaderboard.json's content (module docstring) for the run folders found in
     ``run_paths`` and the ``baselines`` on the ``scenarios`` (names of :data:`SCENARIOS`);
     the baselines act in the registered task ``baseline_task`` (its kwargs, the controller
-    replaced), e.g. a realistic one."""
+    replaced), e.g. a realistic one. ``achievable_candidates``: the gains among which
+    :func:`agents.headroom.select_achievable` picks the achievable reference's (None:
+    :data:`agents.headroom.ACHIEVABLE_GAINS`)."""
     unknown = [s for s in scenarios if s not in SCENARIOS]
     if unknown or not scenarios:
         raise InvalidInputError(
@@ -393,7 +420,19 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
             entry["time_to_threshold"] = _time_to_threshold(g, threshold, n_seed_default=seed)
             entry["learning_curve"] = _learning_curve(g, reps)
         entries[g.label] = entry
+    baseline_names = [n for n, e in entries.items() if e["kind"] == "baseline"]
+    for name, entry in entries.items():
+        if entry["kind"] == "learned":
+            entry["probability_of_improvement"] = probability_of_improvement(
+                normalized, name, baseline_names, reps=max(reps // 25, 200)
+            )
+
+    from agents.headroom import ACHIEVABLE_GAINS, achievable_run, select_achievable
+
     headroom = {}
+    task = {k: v for k, v in groups[0].env_kwargs.items() if k != "controller"}
+    candidates = ACHIEVABLE_GAINS if achievable_candidates is None else achievable_candidates
+    achievable_gains = select_achievable(scenario_kwargs(task, "paper"), candidates)["gains"]
     for s in scenarios:
         best = {}
         for kind in ("baseline", "learned"):
@@ -403,9 +442,18 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
                 cell = entries[top]["scenarios"][s]
                 best[kind] = {"policy": top, "reward_iqm": cell["reward"]["iqm"],
                               "rms_position_error_mm_iqm": cell["rms_position_error_mm"]["iqm"]}  # fmt: skip
-        task = {k: v for k, v in groups[0].env_kwargs.items() if k != "controller"}
         perfect = perfect_tracker_return(scenario_kwargs(task, s), n_episodes, seed)
-        headroom[s] = {"perfect_tracker_return": perfect, **best}
+        achievable = achievable_run(scenario_kwargs(task, s), achievable_gains,
+                                    n_episodes=n_episodes, seed=seed)  # fmt: skip
+        headroom[s] = {"perfect_tracker_return": perfect, "achievable_return": achievable["return"],
+                       "achievable_rms_position_error_mm": achievable["rms_position_error_mm"],
+                       "achievable_failures": achievable["failures"],
+                       "achievable_gains": achievable_gains, **best}  # fmt: skip
+        if "baseline" in best and "learned" in best:
+            gained = best["learned"]["reward_iqm"] - best["baseline"]["reward_iqm"]
+            for name, ceiling in (("perfect", perfect), ("achievable", achievable["return"])):
+                gap = ceiling - best["baseline"]["reward_iqm"]
+                headroom[s][f"gap_closed_{name}"] = gained / gap if gap > 0 else math.nan
     return {
         "meta": {
             "scenarios": {s: SCENARIOS[s] for s in scenarios},
@@ -552,6 +600,22 @@ def leaderboard_markdown(board: dict) -> str:
         "|---|---|",
     ]
     lines += [f"| {n} | {_fmt_interval(e['normalized_score'], 3)} |" for n, e in policies.items()]
+    learned = {n: e for n, e in policies.items() if e.get("probability_of_improvement")}
+    if learned:
+        others = list(next(iter(learned.values()))["probability_of_improvement"])
+        lines += [
+            "",
+            "## Probability of improvement (rliable) of each learned policy over each baseline, "
+            "on the normalized scores of every scenario, and its 95 % CI",
+            "",
+            "| policy | " + " | ".join(others) + " |",
+            "|---|" + "---|" * len(others),
+        ]
+        for n, e in learned.items():
+            p = e["probability_of_improvement"]
+            lines.append(f"| {n} | " + " | ".join(
+                f"{p[o]['point']:.2f} [{p[o]['ci'][0]:.2f}, {p[o]['ci'][1]:.2f}]" for o in others
+            ) + " |")  # fmt: skip
     lines += [
         "",
         f"## Time to threshold: evaluation RMS error <= {meta['threshold']} x {meta['reference']}'s "
@@ -572,19 +636,31 @@ def leaderboard_markdown(board: dict) -> str:
     lines += [
         "",
         "## Headroom: return of a perfect tracker (zero error from t = 0, the effort of the "
-        "inverse-dynamics torque of each episode's robot; agents.headroom), of the best "
-        "baseline and of the best learned policy",
+        "inverse-dynamics torque of each episode's robot; agents.headroom), of the achievable "
+        "reference (CTC + AFC on each episode's true model, seeing the measured signals a "
+        "policy sees; controllers/ctc_afc.py), of the best baseline and of the best learned "
+        "policy; the gap closed: (best learned - best baseline) / (ceiling - best baseline)",
         "",
-        "| scenario | perfect tracker | best baseline | best learned |",
-        "|---|---|---|---|",
+        "| scenario | perfect tracker | achievable | best baseline | best learned "
+        "| gap closed (perfect) | gap closed (achievable) |",
+        "|---|---|---|---|---|---|---|",
     ]
     for s, h in board.get("headroom", {}).items():
         perfect = h["perfect_tracker_return"]
         cells = [f"{perfect:.1f}"]
+        if "achievable_return" in h:
+            cells.append(
+                f"{h['achievable_return']:.1f} ({h['achievable_rms_position_error_mm']:.3f} mm)"
+            )
+        else:
+            cells.append("-")
         for kind in ("baseline", "learned"):
             b = h.get(kind)
             cells.append(f"{b['policy']}: {b['reward_iqm']:.1f} ({b['rms_position_error_mm_iqm']:.3f} mm)"
                          if b else "-")  # fmt: skip
+        for name in ("perfect", "achievable"):
+            g = h.get(f"gap_closed_{name}")
+            cells.append("-" if g is None or not math.isfinite(g) else f"{g:.1%}")
         lines.append(f"| {s} | " + " | ".join(cells) + " |")
     lines += ["", "Figures: performance_profile.png, probability_of_improvement.png, "
               "learning_curves.png.", ""]  # fmt: skip

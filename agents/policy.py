@@ -15,6 +15,14 @@ The object carries everything needed to act in the env it was trained for::
 policy was trained on normalized observations), applies the start-up gate of residual
 policies (:func:`startup_gate`) and returns actions in the env's action space.
 
+Policies with memory keep it in ``predict``'s ``state`` (SB3's convention, which
+``evaluate_policy`` follows: pass the returned state back, with ``episode_start`` marking
+each robot's first step): a recurrent policy its LSTM state, a policy trained with an
+observation history (``args.json``'s ``history``) the robots' last observations and actions
+(:class:`rrr3_gym.wrappers.HistoryBuffer`, built from the raw observations and the actions
+it returned). A policy trained with a privileged critic (``privileged_critic``) acts on the
+measured observation alone; its actor masks the privileged entries, given as zeros here.
+
 Run folder layout (:data:`RUN_FILES`): ``model.zip`` (the SB3 model of ``args.json``'s
 ``algo``: :data:`ALGOS`; ``ppo`` if absent, as in runs made before SAC and TD3),
 ``vecnormalize.pkl`` (observation statistics), ``env_kwargs.json`` (the ``gym.make``
@@ -28,10 +36,13 @@ import pickle
 from pathlib import Path
 
 import numpy as np
+from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO, SAC, TD3
 
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.realism import EPISODE_PARAMETER_NAMES
+from rrr3_gym.wrappers import HistoryBuffer
 
 __all__ = [
     "LearnedPolicy",
@@ -41,10 +52,16 @@ __all__ = [
     "RUN_FILES",
     "ALGOS",
     "PRETRAINED",
+    "PRIVILEGED_DIM",
 ]
 
-ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
-"""The stable-baselines3 algorithms of ``train.py --algo``."""
+ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3, "recurrent_ppo": RecurrentPPO}
+"""The stable-baselines3 algorithms of ``train.py --algo`` (``recurrent_ppo``: sb3-contrib's
+PPO with an LSTM policy)."""
+
+PRIVILEGED_DIM = len(EPISODE_PARAMETER_NAMES)
+"""Entries of the drawn robot's parameters a privileged critic reads
+(:func:`rrr3_gym.realism.episode_parameters`)."""
 
 RUN_FILES = {
     "model": "model.zip",
@@ -114,7 +131,7 @@ class LearnedPolicy:
 
     def __init__(self, model, obs_rms, env_kwargs: dict, *, clip_obs: float = 10.0,
                  epsilon: float = 1e-8, args: dict | None = None, gate: bool | None = None,
-                 algo: str = "ppo"):  # fmt: skip
+                 algo: str = "ppo", history: int = 0, privileged_dim: int = 0):  # fmt: skip
         self.model = model
         self.algo = algo
         self.obs_rms = obs_rms
@@ -123,6 +140,17 @@ class LearnedPolicy:
         self.env_kwargs = dict(env_kwargs)
         self.args = dict(args or {})
         self.gate = (self.env_kwargs.get("controller") is not None) if gate is None else gate
+        self.history = int(history)
+        self.privileged_dim = int(privileged_dim)
+        self.recurrent = algo == "recurrent_ppo"
+        act = int(model.action_space.shape[0])
+        width = int(model.observation_space.shape[0]) - self.privileged_dim - self.history * act
+        self.obs_dim, extra = divmod(width, self.history + 1)
+        if extra or self.obs_dim < 1:
+            raise InvalidInputError(
+                f"the model's observation ({model.observation_space.shape[0]}) is not a history "
+                f"of {self.history} steps with {self.privileged_dim} privileged entries"
+            )
 
     def normalize(self, observation: np.ndarray) -> np.ndarray:
         """VecNormalize's observation transform: clip((obs - mean) / sqrt(var + eps))."""
@@ -134,21 +162,38 @@ class LearnedPolicy:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """SB3's ``predict`` on raw env observations ``(obs_dim,)`` or ``(n, obs_dim)``;
-        returns ``(actions, None)``."""
+        returns ``(actions, state)``: ``state`` is None for a policy without memory, else
+        what to pass back on the next call (module docstring)."""
         obs = np.asarray(observation)
-        expected = self.model.observation_space.shape
-        if obs.shape[-1:] != expected or obs.ndim not in (1, 2):
+        if obs.shape[-1:] != (self.obs_dim,) or obs.ndim not in (1, 2):
             raise InvalidInputError(
-                f"observation must have shape {expected} or (n, {expected[0]}) (the env of "
-                f"env_kwargs {self.env_kwargs}), got {obs.shape}"
+                f"observation must have shape ({self.obs_dim},) or (n, {self.obs_dim}) (the env "
+                f"of env_kwargs {self.env_kwargs}), got {obs.shape}"
             )
-        actions, _ = self.model.predict(
-            self.normalize(obs), state=state, episode_start=episode_start,
+        batch = np.atleast_2d(obs).astype(np.float64)
+        n = batch.shape[0]
+        history, model_state = state if state is not None else (None, None)
+        x = batch
+        if self.history:
+            starts = np.ones(n, dtype=bool)
+            if history is not None and history.obs.shape[0] == n:
+                starts = np.zeros(n, dtype=bool) if episode_start is None else episode_start
+            else:
+                history = HistoryBuffer(n, self.obs_dim, 3, self.history)
+            history.reset(np.asarray(starts, dtype=bool), batch)
+            x = history.stacked(batch)
+        if self.privileged_dim:
+            x = np.concatenate([x, np.zeros((n, self.privileged_dim))], axis=1)
+        actions, model_state = self.model.predict(
+            self.normalize(x), state=model_state, episode_start=episode_start,
             deterministic=deterministic,
         )  # fmt: skip
         if self.gate:
-            actions = startup_gate(obs, actions)
-        return actions, None
+            actions = startup_gate(batch, actions)
+        if self.history:
+            history.push(batch, actions)
+        memory = (history, model_state) if self.history or self.recurrent else None
+        return (actions[0] if obs.ndim == 1 else actions), memory
 
 
 def load_policy(run_dir, *, model_file: str | None = None) -> LearnedPolicy:
@@ -187,5 +232,6 @@ def load_policy(run_dir, *, model_file: str | None = None) -> LearnedPolicy:
         clip_obs, epsilon = vec_normalize.clip_obs, vec_normalize.epsilon
     return LearnedPolicy(
         model, obs_rms, env_kwargs, clip_obs=clip_obs, epsilon=epsilon, args=args,
-        gate=args.get("startup_gate"), algo=algo,
+        gate=args.get("startup_gate"), algo=algo, history=int(args.get("history", 0)),
+        privileged_dim=PRIVILEGED_DIM if args.get("privileged_critic") else 0,
     )  # fmt: skip

@@ -98,9 +98,10 @@ __all__ = [
 REPO_ROOT = Path(__file__).resolve().parents[1]
 """The checkout this module lies in (``train.py`` is at its root)."""
 
-EVAL_METRICS = ("eval_reward_mean", "eval_reward_std")
+EVAL_METRICS = ("eval_reward_mean", "eval_reward_std", "eval_rms_position_error_mm_mean")
 """Reported at every evaluation of the EvalCallback (a search's ``metric`` is one of
-these: ASHA compares trials at every report)."""
+these: ASHA compares trials at every report). They are scored on the EvalCallback's own
+episodes (``Args.eval_callback_seed``), not on the comparison's or the leaderboard's."""
 FINAL_METRICS = ("reward", "rms_position_error_mm", "ratio_rms_position_error_vs_afcail")
 """Reported once a trial finished: its policy in comparison.json (the paper's scenario,
 ``Args.eval_episodes`` episodes); the ratio is to AFCAIL's RMS position error."""
@@ -539,8 +540,11 @@ class TuneReportCallback(BaseCallback):
             # the trial at its budget (max_t) before its comparison is evaluated
             return
         rewards = np.asarray(self._eval.evaluations_results[-1], dtype=float)
+        rms = getattr(self._eval, "evaluations_rms", None)
         metrics = {"timesteps": int(evaluations[-1]), "eval_reward_mean": float(rewards.mean()),
-                   "eval_reward_std": float(rewards.std()), **self.context,
+                   "eval_reward_std": float(rewards.std()),
+                   "eval_rms_position_error_mm_mean": float(np.mean(rms[-1])) if rms else math.nan,
+                   **self.context,
                    # the threads training really uses (numba's are per thread: this one's)
                    "torch_threads": torch.get_num_threads(),
                    "numba_threads": numba.get_num_threads()}  # fmt: skip
@@ -584,7 +588,7 @@ def read_log(run_dir) -> list[dict]:
 
 
 def _last_evaluation(run_dir: Path) -> dict:
-    """``timesteps``, ``eval_reward_mean``, ``eval_reward_std`` of the run's last evaluation."""
+    """``timesteps`` and the :data:`EVAL_METRICS` of the run's last evaluation."""
     path = run_dir / "eval" / "evaluations.npz"
     if not path.is_file():
         return {}
@@ -592,8 +596,10 @@ def _last_evaluation(run_dir: Path) -> dict:
         if not len(saved["timesteps"]):
             return {}
         rewards = np.asarray(saved["results"][-1], dtype=float)
+        rms = (float(np.mean(saved["rms_position_error_mm"][-1]))
+               if "rms_position_error_mm" in saved else math.nan)  # fmt: skip
         return {"timesteps": int(saved["timesteps"][-1]), "eval_reward_mean": float(rewards.mean()),
-                "eval_reward_std": float(rewards.std())}  # fmt: skip
+                "eval_reward_std": float(rewards.std()), "eval_rms_position_error_mm_mean": rms}  # fmt: skip
 
 
 def _final_metrics(comparison: dict, run_dir: Path) -> dict:
@@ -771,7 +777,7 @@ def summary_rows(results, config: SweepConfig) -> list[dict]:
         trial = Path(result.path).name
         row = {"trial": trial, "status": status}
         row.update({k: _short(fields.get(k)) for k in config.swept})
-        row.update({"timesteps": metrics.get("timesteps"), "eval_reward_mean": metrics.get("eval_reward_mean")})  # fmt: skip
+        row.update({k: metrics.get(k) for k in ("timesteps", "eval_reward_mean", "eval_rms_position_error_mm_mean")})  # fmt: skip
         row.update({k: metrics.get(k) for k in FINAL_METRICS})
         row.update(wall_s=metrics.get("wall_s"), cpu_s=metrics.get("cpu_s"),
                    attempts=metrics.get("attempt"), node_id=metrics.get("node_id"),

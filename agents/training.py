@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
@@ -80,8 +81,12 @@ class Args:
     with the scripted baselines."""
 
     # --- the learner ------------------------------------------------------------------------
-    algo: Literal["ppo", "sac", "td3"] = "ppo"
-    """stable-baselines3 algorithm; its defaults are the --env-id entry of hyperparams/<algo>.yml"""
+    algo: Literal["ppo", "sac", "td3", "recurrent_ppo"] = "ppo"
+    """stable-baselines3 algorithm (recurrent_ppo: sb3-contrib's RecurrentPPO, an LSTM policy); its defaults are the --env-id entry of hyperparams/<algo>.yml"""
+    history: int = 0
+    """observation history: the policy sees its last HISTORY measured observations and actions beside the current observation (rrr3_gym.wrappers; 0: the current observation alone)"""
+    privileged_critic: bool = False
+    """asymmetric actor-critic (PPO): the critic also reads the drawn robot's parameters (env.episode_parameters()), the actor does not (agents.adaptation)"""
     hyperparams_file: str | None = None
     """hyperparameter file in rl-zoo3's format (None: hyperparams/<algo>.yml of this repository)"""
     hyperparams: dict[str, str] = field(default_factory=dict)
@@ -128,16 +133,20 @@ class Args:
     # --- evaluation -----------------------------------------------------------------------
     eval_freq: int = 50_000
     """evaluate the deterministic policy every this many environment steps (EvalCallback; logs return and RMS position error)"""
-    eval_callback_episodes: int = 2
-    """episodes per EvalCallback evaluation (the paper's scenario is deterministic)"""
+    eval_callback_episodes: int | None = None
+    """episodes per EvalCallback evaluation, the same seeds every time (None: 10 on a task that draws its robot or its disturbance per episode, else 2: the paper's ideal scenario is deterministic)"""
+    eval_callback_seed: int = 500
+    """seed of the EvalCallback's first episode (seeds eval_callback_seed + i at every evaluation): must not overlap the final comparison's seeds (eval_seed...) nor the leaderboard's (1000...)"""
     keep: Literal["best", "last"] = "best"
-    """model.zip is the EvalCallback's best model ('best') or the final one ('last')"""
+    """model.zip is the EvalCallback's best model ('best', by --keep-metric) or the final one ('last')"""
+    keep_metric: Literal["return", "rms_position_error"] = "return"
+    """what 'best' means: the highest mean evaluation return, or the lowest mean RMS position error (the leaderboard's headline; the return also counts orientation and effort)"""
     checkpoint_freq: int = 200_000
     """save a checkpoint (model + VecNormalize, + replay buffer for SAC/TD3) every this many environment steps"""
     eval_episodes: int = 10
     """seeded episodes per policy in the final comparison (seeds eval_seed + i)"""
     eval_seed: int = 1000
-    """seed of the first comparison episode (and of the EvalCallback's episodes)"""
+    """seed of the first comparison episode"""
     eval_disturbance: str = "paper"
     """disturbance of the comparison's main table (the paper's scenario)"""
     held_out: tuple[str, ...] = HELD_OUT_SET
@@ -286,9 +295,8 @@ def check_args(args: Args) -> None:
 
     if args.algo not in ALGOS:
         raise InvalidInputError(f"--algo must be in {list(ALGOS)}, got {args.algo!r}")
-    positive = ("torch_threads", "eval_freq", "eval_callback_episodes", "checkpoint_freq",
-                "eval_episodes")  # fmt: skip
-    optional = ("total_timesteps", "n_envs")
+    positive = ("torch_threads", "eval_freq", "checkpoint_freq", "eval_episodes")
+    optional = ("total_timesteps", "n_envs", "eval_callback_episodes")
     for name in positive + optional:
         value = getattr(args, name)
         if value is None and name in optional:
@@ -297,6 +305,25 @@ def check_args(args: Args) -> None:
             raise InvalidInputError(
                 f"--{name.replace('_', '-')} must be a positive int, got {value!r}"
             )
+    if not is_int(args.history) or args.history < 0:
+        raise InvalidInputError(f"--history must be an int >= 0 (past steps), got {args.history!r}")
+    if args.privileged_critic and args.algo != "ppo":
+        raise InvalidInputError(f"--privileged-critic needs --algo ppo, got {args.algo!r}")
+    if args.privileged_critic and args.vec_env != "batched":
+        raise InvalidInputError("--privileged-critic needs --vec-env batched (its env reports "
+                                "the drawn robot)")  # fmt: skip
+    n_cb = eval_callback_episodes(args)
+    callback = range(args.eval_callback_seed, args.eval_callback_seed + n_cb)
+    final = range(args.eval_seed, args.eval_seed + args.eval_episodes)
+    if not is_int(args.eval_callback_seed) or args.eval_callback_seed < 0:
+        raise InvalidInputError(f"--eval-callback-seed must be an int >= 0, got "
+                                f"{args.eval_callback_seed!r}")  # fmt: skip
+    if set(callback) & set(final):
+        raise InvalidInputError(
+            f"--eval-callback-seed {args.eval_callback_seed}: the selection's seeds "
+            f"{callback.start}..{callback.stop - 1} overlap the comparison's "
+            f"{final.start}..{final.stop - 1} (--eval-seed, --eval-episodes)"
+        )
     for name, values in (
         ("disturbance", (args.disturbance,)),
         ("eval_disturbance", (args.eval_disturbance,)),
@@ -307,6 +334,18 @@ def check_args(args: Args) -> None:
                 raise InvalidInputError(
                     f"--{name.replace('_', '-')} must be in {list(NAMES)}, got {v!r}"
                 )
+
+
+def eval_callback_episodes(args: Args) -> int:
+    """The EvalCallback's episodes (``--eval-callback-episodes``; None: 10 if the task draws
+    its robot (``randomize``) or its disturbance (``"random"``) per episode, else 2)."""
+    if args.eval_callback_episodes is not None:
+        return args.eval_callback_episodes
+    from rrr3_gym import task_of
+
+    _, registered = task_of(args.env_id, "--env-id")
+    drawn = bool(registered.get("randomize")) or args.disturbance == "random"
+    return 10 if drawn else 2
 
 
 # --- environments ------------------------------------------------------------------------
@@ -350,6 +389,8 @@ def make_training_env(
     norm_reward: bool = True,
     training: bool = True,
     info_keys: tuple[str, ...] = (),
+    history: int = 0,
+    privileged: bool = False,
 ) -> VecNormalize:
     """The VecEnv stack of training (and of the EvalCallback's env, ``training=False``):
     ``RRR3SB3VecEnv`` (``vec_env="batched"``) or SB3's ``DummyVecEnv`` of ``gym.make``
@@ -357,7 +398,12 @@ def make_training_env(
     :class:`StartupGate` (``gate``), ``VecMonitor`` (raw episode returns for the logs and
     ``evaluate_policy``) and ``VecNormalize`` (observations if ``norm_obs``; rewards if
     ``norm_reward`` and ``training``). ``info_keys``: the env's info entries the batched
-    env passes on (SB3 reads none; the EvalCallback reads ``tracking_error``)."""
+    env passes on (SB3 reads none; the EvalCallback reads ``tracking_error``). ``history``
+    > 0: :class:`agents.adaptation.VecObservationHistory` on the env (below the gate, so the
+    history holds the applied actions); ``privileged``:
+    :class:`agents.adaptation.VecPrivilegedObservation` on top of it."""
+    from agents.adaptation import VecObservationHistory, VecPrivilegedObservation
+
     if vec_env == "batched":
         venv = make_sb3_vec_env(n_envs, seed=seed, monitor=False, info_keys=info_keys,
                                 **env_kwargs)  # fmt: skip
@@ -371,6 +417,10 @@ def make_training_env(
         venv.seed(seed)
     else:
         raise InvalidInputError(f"vec_env must be 'batched' or 'dummy', got {vec_env!r}")
+    if history:
+        venv = VecObservationHistory(venv, history)
+    if privileged:
+        venv = VecPrivilegedObservation(venv)
     if gate:
         venv = StartupGate(venv)
     venv = VecMonitor(venv)
@@ -399,7 +449,7 @@ def zero_residual_init(model) -> None:
     import torch
 
     with torch.no_grad():
-        if isinstance(model, PPO):
+        if isinstance(model, (PPO, RecurrentPPO)):
             layers = [model.policy.action_net]
         elif isinstance(model, SAC):
             layers = [model.actor.mu]
@@ -409,7 +459,8 @@ def zero_residual_init(model) -> None:
         elif isinstance(model, TD3):
             layers = [[m for m in model.actor.mu if isinstance(m, torch.nn.Linear)][-1]]
         else:
-            raise InvalidInputError(f"model must be PPO, SAC or TD3, got {type(model).__name__}")
+            raise InvalidInputError(f"model must be PPO, RecurrentPPO, SAC or TD3, got "
+                                    f"{type(model).__name__}")  # fmt: skip
         for layer in layers:
             layer.weight.zero_()
             layer.bias.zero_()
@@ -436,15 +487,37 @@ class EvalCallbackFromStart(EvalCallback):
     residual), logs each evaluation's RMS position error and wall-clock time, and, when
     resuming, continues the existing ``evaluations.npz``.
 
+    Every evaluation runs the same episodes: the eval env is seeded with ``seed`` (robot i:
+    ``seed + i``) before each one, so on a task that draws its robot per episode the
+    models are compared on the same robots (SB3 would continue the random streams: a new
+    draw at each evaluation, and the "best" model the luckiest). ``keep_metric`` says which
+    model is the best one saved to ``best_model_save_path`` (``callback_on_new_best`` then
+    runs): ``"return"`` the highest mean return (SB3's rule), ``"rms_position_error"`` the
+    lowest mean RMS position error.
+
     ``evaluations.npz`` gets, beside SB3's ``timesteps``, ``results`` (returns) and
     ``ep_lengths``: ``rms_position_error_mm`` (per episode, over the agent steps' ``info
     ["tracking_error"]``, 100 Hz; the eval env must pass that info entry) and
     ``wall_seconds`` (since ``learn`` started, earlier runs of a resumed run and the
     evaluations included)."""
 
-    def __init__(self, *args, resume: bool = False, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self, *args, resume: bool = False, seed: int | None = None,
+                 keep_metric: str = "return", best_model_save_path=None,
+                 callback_on_new_best: BaseCallback | None = None, **kwargs) -> None:  # fmt: skip
+        if keep_metric not in ("return", "rms_position_error"):
+            raise InvalidInputError(f"keep_metric must be 'return' or 'rms_position_error', "
+                                    f"got {keep_metric!r}")  # fmt: skip
+        if kwargs.get("log_path") is None:  # SB3 records the evaluations only with a log
+            raise InvalidInputError("EvalCallbackFromStart needs log_path (evaluations.npz)")
+        super().__init__(*args, **kwargs)  # the best model: this class's rule, not SB3's
         self._resume = resume
+        self._seed = seed
+        self.keep_metric = keep_metric
+        self.best_score = -np.inf
+        self._best_path = best_model_save_path
+        self._on_new_best = callback_on_new_best
+        if callback_on_new_best is not None:
+            callback_on_new_best.parent = self
         self.evaluations_rms: list[list[float]] = []
         self.evaluations_wall: list[float] = []
         self._wall_offset = 0.0
@@ -473,6 +546,18 @@ class EvalCallbackFromStart(EvalCallback):
             self._wall_offset = finite[-1] if finite else 0.0
             if self.evaluations_results:
                 self.best_mean_reward = float(np.max(np.mean(old["results"], axis=1)))
+                scores = [self._score(i) for i in range(n)]
+                self.best_score = max((x for x in scores if np.isfinite(x)), default=-np.inf)
+        if self._best_path is not None:
+            Path(self._best_path).mkdir(parents=True, exist_ok=True)
+        if self._on_new_best is not None:
+            self._on_new_best.init_callback(self.model)
+
+    def _score(self, i: int) -> float:
+        """Evaluation ``i``'s score under ``keep_metric`` (higher is better)."""
+        if self.keep_metric == "return":
+            return float(np.mean(self.evaluations_results[i]))
+        return -float(np.mean(self.evaluations_rms[i]))
 
     def _on_training_start(self) -> None:
         super()._on_training_start()
@@ -494,6 +579,8 @@ class EvalCallbackFromStart(EvalCallback):
         n = self.eval_env.num_envs
         self._squares, self._samples = np.zeros(n), np.zeros(n)
         before = len(self.evaluations_timesteps)
+        if self._seed is not None and self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            self.eval_env.seed(self._seed)  # the same episodes at every evaluation
         result = super()._on_step()
         if self.log_path is not None and len(self.evaluations_timesteps) > before:
             with np.errstate(invalid="ignore", divide="ignore"):
@@ -511,6 +598,14 @@ class EvalCallbackFromStart(EvalCallback):
                 wall_seconds=self.evaluations_wall,
                 **extra,
             )
+        if len(self.evaluations_timesteps) > before:
+            score = self._score(-1)
+            if score > self.best_score:
+                self.best_score = score
+                if self._best_path is not None:
+                    self.model.save(Path(self._best_path) / "best_model")
+                if self._on_new_best is not None:
+                    result = self._on_new_best.on_step() and result
         return result
 
 
@@ -666,18 +761,21 @@ def main(args: Args, callbacks=()) -> dict:
     gamma = float(hp.get("gamma", 0.99))
     out.mkdir(parents=True, exist_ok=True)
     saved_args = dataclasses.asdict(args)
+    n_callback = eval_callback_episodes(args)
     saved_args.update(out=str(out), total_timesteps=total_timesteps, n_envs=n_envs,
-                      startup_gate=gate, resolved_hyperparams=hp)  # fmt: skip
+                      startup_gate=gate, resolved_hyperparams=hp,
+                      eval_callback_episodes=n_callback)  # fmt: skip
     write_json(out / RUN_FILES["args"], saved_args)
     write_json(out / RUN_FILES["env_kwargs"], env_kwargs)
 
     # --- setup ------------------------------------------------------------------------------
     torch.set_num_threads(args.torch_threads)
     set_random_seed(args.seed)
-    env_options = dict(vec_env=args.vec_env, gate=gate, gamma=gamma, norm_obs=normalize["norm_obs"])
+    env_options = dict(vec_env=args.vec_env, gate=gate, gamma=gamma, norm_obs=normalize["norm_obs"],
+                       history=args.history, privileged=args.privileged_critic)  # fmt: skip
     venv = make_training_env(env_kwargs, n_envs, args.seed, norm_reward=normalize["norm_reward"],
                              **env_options)  # fmt: skip
-    eval_env = make_training_env(env_kwargs, args.eval_callback_episodes, args.eval_seed,
+    eval_env = make_training_env(env_kwargs, n_callback, args.eval_callback_seed,
                                  training=False, info_keys=("tracking_error",),
                                  **env_options)  # fmt: skip
     tb_log = str(out / "tb") if args.tensorboard else None
@@ -692,6 +790,13 @@ def main(args: Args, callbacks=()) -> dict:
         print(f"resuming from {model_path} at {model.num_timesteps} steps")
     else:
         policy = hp.get("policy", "MlpPolicy")
+        if args.privileged_critic:
+            from agents.adaptation import AsymmetricActorCriticPolicy
+
+            if policy != "MlpPolicy":
+                raise InvalidInputError(f"--privileged-critic replaces MlpPolicy, got policy "
+                                        f"{policy!r}")  # fmt: skip
+            policy = AsymmetricActorCriticPolicy
         model = cls(policy, venv, tensorboard_log=tb_log, seed=args.seed, device="cpu",
                     verbose=0, **algorithm_kwargs)  # fmt: skip
         if args.zero_init:
@@ -700,13 +805,15 @@ def main(args: Args, callbacks=()) -> dict:
     # --- training ---------------------------------------------------------------------------
     eval_callback = EvalCallbackFromStart(
         eval_env,
-        n_eval_episodes=args.eval_callback_episodes,
+        n_eval_episodes=n_callback,
         eval_freq=max(args.eval_freq // n_envs, 1),
         log_path=str(out / "eval"),
         best_model_save_path=str(out / "best"),
         callback_on_new_best=SaveNormalizationCallback(out / "best" / RUN_FILES["vecnormalize"]),
         deterministic=True,
         resume=args.resume is not None,
+        seed=args.eval_callback_seed,
+        keep_metric=args.keep_metric,
     )
     checkpoints = CheckpointCallback(
         save_freq=max(args.checkpoint_freq // n_envs, 1),
@@ -763,7 +870,7 @@ def main(args: Args, callbacks=()) -> dict:
     # --- plots ------------------------------------------------------------------------------
     if args.plots:
         afcail = ZeroResidualPolicy(), {"controller": "afcail", "disturbance": args.disturbance}
-        reference = evaluate(*afcail, n_episodes=args.eval_callback_episodes, seed=args.eval_seed)
+        reference = evaluate(*afcail, n_episodes=n_callback, seed=args.eval_callback_seed)
         plot_learning_curve(
             out / "eval" / "evaluations.npz",
             out / "learning_curve.png",

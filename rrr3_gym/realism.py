@@ -111,6 +111,8 @@ __all__ = [
     "resolve",
     "steps_of",
     "plant_extras",
+    "EPISODE_PARAMETER_NAMES",
+    "episode_parameters",
 ]
 
 _INF = math.inf
@@ -692,3 +694,31 @@ def plant_extras(friction=None, payload=None) -> np.ndarray:
     row[K.X_POFFSET : K.X_POFFSET + 2] = pl.offset
     row[K.X_PAT] = pl.at
     return row
+
+
+# ----------------------------------------------------------------------------- privileged
+EPISODE_PARAMETER_NAMES = (
+    *(f"mass_{i}" for i in range(1, 8)),  # [kg] bodies 1-7 (proximal, distal, platform)
+    *(f"inertia_{i}" for i in range(1, 8)),  # [kg m^2]
+    "l1", "l2", "l3",  # [m]
+    "payload_mass",  # [kg]
+    "viscous_1", "viscous_2", "viscous_3",  # [Nm s/rad]
+    "coulomb_1", "coulomb_2", "coulomb_3",  # [Nm]
+    "encoder_noise", "rate_noise", "accel_noise",  # [rad], [rad/s], [rad/s^2]
+    "sensor_latency", "actuator_latency",  # [s]
+    "inverse_torque_limit",  # [1/Nm]: 1 / the lowest motor limit, 0 without a limit
+)  # fmt: skip
+"""Names (and units) of :func:`episode_parameters`' entries."""
+
+
+def episode_parameters(plant: RRR3Params, episode: Realism) -> np.ndarray:
+    """The drawn robot of one episode as a flat float64 vector (:data:`EPISODE_PARAMETER_NAMES`):
+    what a randomized episode draws (:meth:`Randomization.draw`). Privileged information a
+    policy does not measure: an asymmetric critic (``agents``) reads it during training.
+    The torque limit enters as its inverse, so a robot without one is finite (0)."""
+    s, a, fr = episode.sensors, episode.actuators, episode.friction
+    return np.concatenate([
+        plant.masses, plant.inertias, [plant.l1, plant.l2, plant.l3], [episode.payload.mass],
+        fr.viscous, fr.coulomb, [s.encoder_noise, s.rate_noise, s.accel_noise],
+        [s.latency, a.latency, 1.0 / float(np.min(a.torque_limit))],
+    ]).astype(np.float64)  # fmt: skip

@@ -207,3 +207,51 @@ def test_a_policy_joins_the_task_it_was_trained_in(tmp_path):
     assert data["meta"]["runs_in_no_task"] == []
     base = data["tasks"]["RRR3TrackAFCAILRealistic-v0"]["baselines"]["afcail"]["return"]
     assert base < data["tasks"]["RRR3TrackAFCAIL-v0"]["baselines"]["afcail"]["return"]
+
+
+def test_achievable_reference_runs_on_each_episodes_true_robot(monkeypatch):
+    """Episode i's law gets the robot evaluate() draws for seed + i: its masses and
+    inertias, the payload on the platform, the nominal geometry."""
+    import gymnasium as gym
+
+    import controllers.ctc_afc as ctc_afc
+    from agents.headroom import achievable_run, true_model
+
+    models = []
+
+    class Spy(ctc_afc.CTCAFC):
+        def __init__(self, config=None, *, nominal=None, num_robots=None):
+            models.append(nominal)
+            super().__init__(config, nominal=nominal, num_robots=num_robots)
+
+    monkeypatch.setattr(ctc_afc, "CTCAFC", Spy)
+    kwargs = {"controller": "afc", "realism": "realistic", "randomize": True,
+              "disturbance": "paper", "residual_scale": 10.0}  # fmt: skip
+    out = achievable_run(kwargs, (40.0, 100.0), n_episodes=2, seed=21)
+    assert len(models) == 2 and out["n_episodes"] == 2 and out["failures"] == 0
+    for i, model in enumerate(models):
+        env = gym.make("RRR3Track-v0", **kwargs)
+        env.reset(seed=21 + i)
+        plant, ep = env.unwrapped.core.episode_params[0], env.unwrapped.core.episode_realism[0]
+        np.testing.assert_array_equal(model.inertias, plant.inertias)
+        np.testing.assert_allclose(model.masses[:6], plant.masses[:6], rtol=0)
+        assert model.masses[6] == pytest.approx(plant.masses[6] + ep.payload.mass, rel=1e-15)
+        assert ep.payload.mass > 0.0 and model.l1 == RRR3Params().l1 != plant.l1
+        assert true_model(RRR3Params(), plant, ep) == model
+    assert models[0] != models[1]
+    # the realistic robot's measured signals cost it: AFC-level errors, far from the
+    # ideal task's 0.1 mm (test below), but not a failure
+    assert 0.5 < out["rms_position_error_mm"] < 3.0
+
+
+def test_select_achievable_takes_the_best_return():
+    from agents.headroom import achievable_run, select_achievable
+
+    sel = select_achievable({"disturbance": "paper"}, ((20.0, 100.0), (120.0, 100.0)),
+                            n_episodes=1, seed=0)  # fmt: skip
+    returns = [row["return"] for row in sel["table"]]
+    assert sel["gains"] == sel["table"][int(np.argmax(returns))]["gains"] == [120.0, 100.0]
+    # on the ideal robot the exact model nearly reaches the perfect tracker (499.2)
+    best = achievable_run({"disturbance": "paper"}, (120.0, 100.0), n_episodes=1, seed=0)
+    assert best["return"] == max(returns) and 498.0 < best["return"] < 499.3
+    assert best["rms_position_error_mm"] < 0.15

@@ -151,6 +151,37 @@ def test_perfect_tracker_bounds_every_return(board):
     assert head["baseline"]["policy"] == "adrc"
     for kind in ("baseline", "learned"):
         assert head[kind]["reward_iqm"] < bound
+    # the achievable reference (CTC + AFC on the exact model, ideal sensors) nearly reaches
+    # the bound; the gap fractions are against both ceilings
+    assert head["baseline"]["reward_iqm"] < head["achievable_return"] < bound
+    assert head["achievable_gains"] in ([80.0, 100.0], [120.0, 100.0], [80.0, 300.0])
+    for name, ceiling in (("perfect", bound), ("achievable", head["achievable_return"])):
+        gained = head["learned"]["reward_iqm"] - head["baseline"]["reward_iqm"]
+        assert head[f"gap_closed_{name}"] == pytest.approx(
+            gained / (ceiling - head["baseline"]["reward_iqm"]), rel=1e-12)  # fmt: skip
+    poi = result["policies"]["ppo_residual"]["probability_of_improvement"]
+    assert set(poi) == {"pid", "afc", "afcail", "ctc", "adrc"}
+    # every run of a tiny training beats PID's error in every scenario: P = 1
+    assert poi["pid"]["point"] == 1.0 and poi["pid"]["ci"] == [1.0, 1.0]
+    for cell in poi.values():
+        assert 0.0 <= cell["ci"][0] <= cell["point"] <= cell["ci"][1] <= 1.0
+
+
+def test_memory_policies_are_named_by_their_memory(tmp_path):
+    from agents.leaderboard import group_runs
+
+    runs = []
+    for name, args in (("plain", {"algo": "ppo"}), ("hist", {"algo": "ppo", "history": 4}),
+                       ("asym", {"algo": "ppo", "history": 4, "privileged_critic": True}),
+                       ("lstm", {"algo": "recurrent_ppo"})):  # fmt: skip
+        run = tmp_path / name
+        run.mkdir()
+        (run / "args.json").write_text(json.dumps(args))
+        (run / "env_kwargs.json").write_text(json.dumps({"controller": "afc"}))
+        runs.append(run)
+    labels = [g.label for g in group_runs(runs)]
+    assert labels == ["ppo_residual_afc", "ppo_history4_residual_afc",
+                      "ppo_history4_asym_residual_afc", "recurrent_ppo_residual_afc"]  # fmt: skip
 
 
 def test_a_per_base_task_gives_the_baselines_its_kwargs_without_its_controller():

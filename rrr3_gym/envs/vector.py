@@ -262,3 +262,16 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
     def failed(self) -> np.ndarray:
         """(N,) bool: robots whose current episode ended in a physics failure."""
         return self.core.istate[:, FK.I_STATUS] > K.STATUS_OK
+
+    def episode_parameters(self) -> np.ndarray:
+        """(N, 30) float64: each robot's drawn robot of its current episode
+        (:func:`rrr3_gym.realism.episode_parameters`, names in
+        :data:`rrr3_gym.realism.EPISODE_PARAMETER_NAMES`): privileged information that no
+        observation carries (an asymmetric critic reads it in training)."""
+        from rrr3_gym.realism import episode_parameters
+
+        core = self.core
+        if any(ep is None for ep in core.episode_realism):
+            raise ResetNeededError("episode_parameters() before reset(); call reset() first")
+        return np.stack([episode_parameters(p, ep)
+                         for p, ep in zip(core.episode_params, core.episode_realism)])  # fmt: skip
