@@ -31,9 +31,18 @@ RRR3Track-v0:
   <<: *residual
   vec_env_wrapper: null
 # realistic tasks (rrr3_gym.REALISTIC_TASKS: realism="realistic", randomize=True): the same
-# settings as their ideal ids
+# settings as their ideal ids, but AFC's: tuned there
 RRR3TrackAFCAILRealistic-v0: *residual
-RRR3TrackAFCRealistic-v0: *residual
+# the best trial of sweeps/ppo_afc_realistic_search.yaml (Optuna + ASHA, 6 trials, 200 k env
+# steps, seed 0; sweeps/results/ppo_afc_realistic_search): its learning_rate, n_epochs,
+# clip_range and gamma. That trial also trained with train.py --privileged-critic (a
+# train.py field, not a PPO argument) and --keep-metric rms_position_error.
+RRR3TrackAFCRealistic-v0:
+  <<: *residual
+  learning_rate: 0.0008236400756555738
+  n_epochs: 7
+  clip_range: 0.1829323879981047
+  gamma: 0.9619050025447082   # horizon ~ 26 agent steps = 0.26 s
 RRR3TrackPIDRealistic-v0: *residual
 RRR3TrackRealistic-v0:
   <<: *residual
