@@ -34,7 +34,7 @@ RRR3Track-v0:
 # settings as their ideal ids, but AFC's: tuned there
 RRR3TrackAFCAILRealistic-v0: *residual
 # the best trial of sweeps/ppo_afc_realistic_search.yaml (Optuna + ASHA, 6 trials, 200 k env
-# steps, seed 0; sweeps/results/ppo_afc_realistic_search): its learning_rate, n_epochs,
+# steps, seed 0; sweeps/ppo_afc_realistic_search/): its learning_rate, n_epochs,
 # clip_range and gamma. That trial also trained with train.py --privileged-critic (a
 # train.py field, not a PPO argument) and --keep-metric rms_position_error.
 RRR3TrackAFCRealistic-v0:
