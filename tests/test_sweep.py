@@ -154,7 +154,8 @@ def test_bad_configs_are_rejected_by_name(tmp_path, sections, match):
 @pytest.mark.parametrize("path", sorted((ROOT / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
 def test_the_shipped_configs_load(path):
     config = load_config(path)
-    expected = {"ppo_seeds.yaml": 8, "bases_seeds.yaml": 12, "ppo_search.yaml": None}
+    expected = {"ppo_seeds.yaml": 8, "bases_seeds.yaml": 12, "ppo_search.yaml": None,
+                "ppo_afc_realistic_search.yaml": None, "ppo_realistic_best_seeds.yaml": 19}
     assert (None if config.trials is None else len(config.trials)) == expected[path.name]
 
 
