@@ -154,8 +154,13 @@ def test_bad_configs_are_rejected_by_name(tmp_path, sections, match):
 @pytest.mark.parametrize("path", sorted((ROOT / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
 def test_the_shipped_configs_load(path):
     config = load_config(path)
-    expected = {"ppo_seeds.yaml": 8, "bases_seeds.yaml": 12, "ppo_search.yaml": None,
-                "ppo_afc_realistic_search.yaml": None, "ppo_realistic_best_seeds.yaml": 19}
+    expected = {
+        "ppo_seeds.yaml": 8,
+        "bases_seeds.yaml": 12,
+        "ppo_search.yaml": None,
+        "ppo_afc_realistic_search.yaml": None,
+        "ppo_realistic_best_seeds.yaml": 19,
+    }
     assert (None if config.trials is None else len(config.trials)) == expected[path.name]
 
 
@@ -440,3 +445,14 @@ def test_resume_needs_the_same_config(tmp_path):
     (store / "sweep.yaml").write_text(yaml.safe_dump({"name": "nothing"}))
     with pytest.raises(InvalidInputError, match="exists: continue it with --resume"):
         run_sweep(path, verbose=0)
+
+
+def test_the_last_evaluation_reports_the_rms_error(tmp_path):
+    from agents.sweep import EVAL_METRICS, _last_evaluation
+
+    (tmp_path / "eval").mkdir()
+    np.savez(tmp_path / "eval" / "evaluations.npz", timesteps=[0, 50], results=[[1.0, 3.0], [2.0, 6.0]],
+             rms_position_error_mm=[[1.5, 1.7], [1.2, 1.0]])  # fmt: skip
+    last = _last_evaluation(tmp_path)
+    assert set(EVAL_METRICS) <= set(last) and last["timesteps"] == 50
+    assert last["eval_reward_mean"] == 4.0 and last["eval_rms_position_error_mm_mean"] == 1.1
