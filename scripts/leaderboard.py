@@ -53,6 +53,8 @@ class Args:
     """bootstrap resamplings of the 95 % confidence intervals (rliable)"""
     threshold: float = 0.5
     """time to threshold: until the evaluation RMS error is <= threshold x AFCAIL's"""
+    torch_threads: int = 1
+    """torch CPU threads of the policies' forward passes (1: the networks are small; on a loaded machine more threads make each step ~8x slower)"""
     list_scenarios: bool = False
     """print the scenario suite (every name of agents.leaderboard.SCENARIOS, its kwargs) as Markdown and exit"""
 
@@ -61,6 +63,16 @@ def main(args: Args) -> dict | None:
     if args.list_scenarios:
         print(scenarios_markdown(), end="")
         return None
+    import torch
+
+    from rrr3_gym._validate import is_int
+    from rrr3_gym.errors import InvalidInputError
+
+    if not is_int(args.torch_threads) or args.torch_threads < 1:
+        raise InvalidInputError(
+            f"--torch-threads must be a positive int, got {args.torch_threads!r}"
+        )
+    torch.set_num_threads(args.torch_threads)
     start = time.perf_counter()
     runs = [r for r in args.runs if Path(r).exists() or r != "runs"]  # no runs/ yet: baselines
     board = build_leaderboard(runs, tuple(args.scenarios), baselines=tuple(args.baselines), baseline_task=args.task,

@@ -268,3 +268,8 @@ def test_one_run_interval_is_rliables():
     est = interval_estimates({"a": scores}, reps=300)["a"]
     assert est["iqm"] == point["a"][0] == pytest.approx(np.mean([2.0, 3.0, 4.0]))
     assert est["ci"] == [ci["a"][0, 0], ci["a"][1, 0]] == [est["iqm"]] * 2
+
+
+def test_the_script_rejects_a_bad_thread_count():
+    with pytest.raises(InvalidInputError, match="--torch-threads must be a positive int"):
+        leaderboard.main(leaderboard.Args(torch_threads=0))
