@@ -32,10 +32,10 @@ from numba import njit
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
 from controllers._base import CompiledController, check_positive_finite
+from rrr3_gym._jit import JIT, wrap
 from rrr3_gym._kernels import STATUS_DIVERGED, STATUS_OK
 from rrr3_gym._layout import offsets
 from rrr3_gym._model import mass_bias
-from rrr3_gym.envs._control_kernels import JIT, wrap
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
 
