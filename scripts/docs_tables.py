@@ -75,8 +75,12 @@ def _label(name: str, policy: dict) -> str:
     if policy["kind"] == "baseline":
         return name.upper()
     base = policy.get("env_kwargs", {}).get("controller")
-    algo = str(policy["algo"]).upper()
-    return f"{algo} residual on {base.upper()}" if base else f"{algo} from scratch"
+    algo = {"recurrent_ppo": "RecurrentPPO"}.get(policy["algo"], str(policy["algo"]).upper())
+    label = f"{algo} residual on {base.upper()}" if base else f"{algo} from scratch"
+    # the leaderboard's names carry the memory and the critic (history<k>, _asym)
+    extras = [f"{k}-step history" for k in re.findall(r"history(\d+)", name)]
+    extras += ["privileged critic"] if "_asym" in name else []
+    return label + (f", {' + '.join(extras)}" if extras else "")
 
 
 def _estimate(entry: dict, digits: int, seeds: int) -> str:
