@@ -37,7 +37,11 @@ TASK_KWARGS = {
 }
 """The two tasks: env kwargs laid over each policy's base controller."""
 
-SHIPPED = (("ppo", "RRR3TrackAFCAIL-v0"), ("ppo", "RRR3TrackAFCAILRealistic-v0"))
+SHIPPED = (
+    ("ppo", "RRR3TrackAFCAIL-v0"),
+    ("ppo", "RRR3TrackAFCAILRealistic-v0"),
+    ("ppo", "RRR3TrackAFCRealistic-v0"),
+)
 """The shipped residual policies shown: (algo, the id each was trained on)."""
 
 NEXT = """next:

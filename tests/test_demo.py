@@ -20,8 +20,8 @@ def test_both_tasks_every_law_and_both_shipped_residuals(table):
     for rows in table.values():
         names = [r["name"] for r in rows]
         assert names[:5] == ["PID", "AFC", "AFCAIL", "CTC", "ADRC"]
-        assert [r["trained_on"] for r in rows[-2:]] == [
-            "RRR3TrackAFCAIL-v0", "RRR3TrackAFCAILRealistic-v0"
+        assert [r["trained_on"] for r in rows[-3:]] == [
+            "RRR3TrackAFCAIL-v0", "RRR3TrackAFCAILRealistic-v0", "RRR3TrackAFCRealistic-v0"
         ]  # fmt: skip
         assert all(r["rms_mm"].shape == (2,) and r["failures"] == 0 for r in rows)
 
@@ -39,7 +39,7 @@ def test_numbers_are_the_tasks_own(table):
 def test_report_names_ids_spread_and_next_steps(table, capsys, monkeypatch):
     text = demo.report(table, 2, 1000)
     assert "RRR3TrackAFCAILRealistic-v0" in text and " ± " in text
-    assert text.count("PPO residual on AFCAIL") == 4
+    assert text.count("PPO residual on AFCAIL") == 4 and text.count("PPO residual on AFC ") == 2
     monkeypatch.setattr(demo, "run", lambda n, seed: table)  # the table above, not again
     demo.main(["--episodes", "2"])
     out = capsys.readouterr().out
