@@ -237,7 +237,9 @@ def test_two_trial_sweep_on_the_embedded_ray_with_a_worker_killed_mid_trial(tmp_
     assert sorted((r["trial"], r["status"], r["attempts"]) for r in rows) == [
         ("00000_seed=0", "finished", 2), ("00001_seed=1", "finished", 1)]  # fmt: skip
     summary = (experiment / "summary.csv").read_text().splitlines()
-    assert summary[0].startswith("trial,status,seed,timesteps,eval_reward_mean,reward")
+    assert summary[0].startswith(
+        "trial,status,seed,timesteps,eval_reward_mean,eval_rms_position_error_mm_mean,reward,"
+    )
     assert len(summary) == 3
     for row in rows:
         run_dir = experiment / row["run"]
