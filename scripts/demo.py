@@ -78,9 +78,10 @@ def task_kwargs(task: str, kwargs: dict) -> dict:
 def run(n_episodes: int, seed: int) -> dict[str, list[dict]]:
     """``{task: [row, ...]}``: per policy its RMS position error [mm] per episode."""
     table: dict[str, list[dict]] = {}
+    rows = policies()  # the shipped models load once, for both tasks
     for task in TASK_KWARGS:
         table[task] = []
-        for name, trained_on, policy, kwargs in policies():
+        for name, trained_on, policy, kwargs in rows:
             result = evaluate(policy, task_kwargs(task, kwargs), n_episodes=n_episodes, seed=seed)
             s = result.summary()
             table[task].append(
