@@ -50,6 +50,7 @@ from agents.policy import ALGOS, RUN_FILES, startup_gate
 from agents.sb3_vec_env import make_sb3_vec_env
 from rrr3_gym._cli import parse_args, write_json
 from rrr3_gym._validate import is_int
+from rrr3_gym.envs.configs import DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
@@ -119,9 +120,9 @@ class Args:
     """registered task (rrr3_gym.TASKS, e.g. RRR3Track-v0, RRR3TrackPID-v0, RRR3TrackAFC-v0, RRR3TrackAFCAIL-v0); its registration's kwargs are the env's"""
     base: str = "task"
     """base controller under the residual: 'task' (the --env-id's own), a controller name (pid, afc, afcail, ...: replaces it) or 'none' (the policy outputs the joint torques: from scratch)"""
-    residual_scale: float = 10.0
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE
     """residual torque per action unit [Nm] (base controllers); AFC's loop integrates it, so a few Nm already act strongly"""
-    action_scale: float = 100.0
+    action_scale: float = DEFAULT_ACTION_SCALE
     """torque per action unit [Nm] without a base controller"""
     disturbance: str = "paper"
     """training disturbance (a name of rrr3_gym.disturbances.NAMES; 'random' draws A sin(w t + c) per episode)"""

@@ -35,6 +35,8 @@ def _plain(value):
         return value.tolist()
     if isinstance(value, (tuple, list)):
         return [_plain(v) for v in value]
+    if isinstance(value, dict):  # e.g. a law's configurations by keyword
+        return {k: _plain(v) for k, v in value.items()}
     if isinstance(value, np.generic):
         return value.item()
     return value

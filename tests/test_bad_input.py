@@ -395,7 +395,7 @@ CASES = [
     case("envs.RRR3TrackEnv", lambda: gym.make("RRR3Track-v0", dt=np.nan),
          InvalidInputError, r"dt must be finite and in \(0, 0.01\] \[s\], got nan", "nan dt"),
     case("envs.RRR3TrackEnv", lambda: gym.make("RRR3Track-v0", reward={"pos_weight": 1.0}),
-         TypeError, r"unexpected keyword argument 'pos_weight'", "unknown reward field"),
+         InvalidInputError, r"TrackingReward: unknown field\(s\) \['pos_weight'\]", "unknown reward field"),
     case("envs.RRR3TrackEnv",
          lambda: gym.make("RRR3Track-v0", reward={"position_weight": np.nan}),
          InvalidInputError, r"reward.position_weight must be finite and >= 0, got nan",

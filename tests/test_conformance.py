@@ -440,7 +440,7 @@ def test_spec_to_json_round_trips_the_kwargs_users_pass():
     assert again.law_config == core.law_config
     assert again.law_config == (PIDGains(kp=90.0), AFCAILConfig(phi=0.5))
     assert again.reward == core.reward and again.reward.effort_weight == 0.2
-    assert np.array_equal(again._initial_inertia_spec, [0.3, 0.3, 0.3])
+    assert np.array_equal(again.law_binding.initial_inertia_spec, [0.3, 0.3, 0.3])
     afc = gym.make("RRR3TrackAFC-v0", afc_config=AFCConfig(inertia=(0.2, 0.2, 0.2)))
     assert EnvSpec.from_json(afc.spec.to_json()).make().unwrapped.core.law_config == (
         PIDGains(),

@@ -17,7 +17,8 @@ from gymnasium.envs.registration import EnvSpec
 
 from rrr3_gym import _validate
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs.core import TrackingCore, TrackingReward
+from rrr3_gym.envs.configs import _REALISM_OVERRIDES, EnvConfig, TrackingReward
+from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.params import RRR3Params
 
@@ -37,13 +38,6 @@ __all__ = [
 RENDER_SIZE = (480, 480)
 """(width, height) of rendered frames [pixels]."""
 NOT_GIVEN = object()  # ``controller`` left out (a per-base id then fills in its own)
-_CORE_OPTIONS = tuple(
-    name
-    for name, p in inspect.signature(TrackingCore.__init__).parameters.items()
-    if name not in ("self", "num_envs", "controller", "parallel", "reference_steps")
-    and p.kind is not inspect.Parameter.VAR_KEYWORD
-)
-"""Keyword arguments the envs pass on to :class:`TrackingCore` (besides the laws')."""
 
 
 def _config_types() -> dict:
@@ -60,8 +54,14 @@ def _config_types() -> dict:
 
 
 def _options() -> tuple:
-    """Keyword arguments the envs pass on to :class:`TrackingCore`, the laws' included."""
-    return _CORE_OPTIONS + tuple(k for k in _config_types() if k not in _CORE_OPTIONS)
+    """The flat keyword arguments of the envs' configuration (:meth:`EnvConfig.from_kwargs`:
+    the task's, the robot's and its realism overrides, the action's, the laws' options)."""
+    own = tuple(
+        name
+        for name, p in inspect.signature(EnvConfig.from_kwargs).parameters.items()
+        if name != "controller" and p.kind is inspect.Parameter.KEYWORD_ONLY
+    )
+    return own + _REALISM_OVERRIDES + tuple(k for k in _config_types() if k not in own)
 
 
 class EnvConventions:
@@ -135,18 +135,20 @@ def _jsonable(value, configs: tuple):
 
     plain = (RRR3Params, realism.Realism, realism.Sensors, realism.Actuators, realism.Friction,
              realism.Payload, realism.Randomization, *configs)  # fmt: skip
-    if isinstance(value, plain):
+    if isinstance(value, (plain, EnvConfig)):
         return to_dict(value)
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
 
 
-def env_options(cls_name: str, own: tuple, controller, task, options: dict) -> tuple[object, dict]:
-    """The controller and the core's keyword arguments of an env ``cls_name`` (whose own
-    keywords are ``own``) made with ``controller``, ``task`` (the base a per-base id fixes,
-    or None) and ``options``. Unknown keywords raise TypeError naming ``cls_name``; dicts of
-    a dataclass option's fields become the dataclass."""
+def env_options(cls_name: str, own: tuple, controller, task, options: dict,
+                config=None) -> EnvConfig:  # fmt: skip
+    """The configuration of an env ``cls_name`` (whose own keywords are ``own``) made with
+    ``controller``, ``task`` (the base a per-base id fixes, or None) and either ``config``
+    (an :class:`EnvConfig` or the dict of its fields) or the flat keyword ``options``
+    (:meth:`EnvConfig.from_kwargs`, the one mapping). Unknown keywords raise TypeError
+    naming ``cls_name``."""
     from rrr3_gym import TASKS
 
     accepted = _options()
@@ -157,8 +159,21 @@ def env_options(cls_name: str, own: tuple, controller, task, options: dict) -> t
         more = f"; also unknown: {unknown[1:]}" if len(unknown) > 1 else ""
         raise TypeError(
             f"{cls_name}.__init__() got an unexpected keyword argument {unknown[0]!r}{more} "
-            f"(accepted: {['controller', 'task', *own, *accepted]})"
+            f"(accepted: {['controller', 'task', 'config', *own, *accepted]})"
         )
+    if config is not None:
+        if options or controller is not NOT_GIVEN:
+            given = sorted(options) + ([] if controller is NOT_GIVEN else ["controller"])
+            raise InvalidInputError(
+                f"{cls_name}: give config or keyword arguments, not both (got config and {given})"
+            )
+        if isinstance(config, dict):
+            config = EnvConfig.from_dict(config)
+        if not isinstance(config, EnvConfig):
+            raise InvalidInputError(
+                f"config must be an EnvConfig or a dict of its fields, got {type(config).__name__}"
+            )
+        controller = config.action.controller
     if task is not None:
         if not isinstance(task, str) or task not in TASKS:
             bases = [k for k in TASKS if k is not None]
@@ -174,11 +189,9 @@ def env_options(cls_name: str, own: tuple, controller, task, options: dict) -> t
             )
     elif controller is NOT_GIVEN:
         controller = None
-    options = dict(options)
-    for name, cls in _config_types().items():
-        if isinstance(options.get(name), dict):
-            options[name] = cls(**options[name])
-    return controller, options
+    if config is not None:
+        return config
+    return EnvConfig.from_kwargs(controller=controller, **options)
 
 
 def check_seed(name: str, seed) -> int | None:

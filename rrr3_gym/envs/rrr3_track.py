@@ -168,6 +168,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     |----------|---------|------|---------|
     | `controller` | `None` | | `None` (torque action), `"pid"`, `"afc"` or `"afcail"`; left out: the id's `task` |
     | `task` | `None` | | the base a per-base id fixes (its registration passes it); `controller=` must then agree |
+    | `config` | `None` | | an `EnvConfig` (task, robot, action objects; `rrr3_gym.envs.configs`) or the dict of its fields, instead of the flat keywords below (not both) |
     | `residual_scale` | `None` | Nm | residual torque per action unit (base controllers only); `None`: 10 |
     | `action_scale` | `None` | Nm | torque per action unit (`controller=None` only); `None`: 100 |
     | `frame_skip` | `10` | | physics steps per agent step |
@@ -237,18 +238,18 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
 
-    def __init__(self, controller=NOT_GIVEN, *, task=None, render_mode=None, **options) -> None:
-        """Arguments: see the class docstring; ``options`` are the keyword arguments of
-        :class:`~rrr3_gym.envs.core.TrackingCore` (where the defaults live)."""
+    def __init__(self, controller=NOT_GIVEN, *, task=None, config=None, render_mode=None,
+                 **options) -> None:  # fmt: skip
+        """Arguments: see the class docstring; ``config`` an
+        :class:`~rrr3_gym.envs.configs.EnvConfig` (or the dict of its fields), or ``options``
+        the flat keyword arguments that :meth:`EnvConfig.from_kwargs` maps to one."""
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise InvalidInputError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
-        controller, options = env_options(
-            "RRR3TrackEnv", ("render_mode",), controller, task, options
-        )
-        self.core = TrackingCore(1, controller=controller, parallel=False, **options)
+        config = env_options("RRR3TrackEnv", ("render_mode",), controller, task, options, config)
+        self.core = TrackingCore(1, config, parallel=False)
         core = self.core
         self.controller = core.controller
         self.task = task

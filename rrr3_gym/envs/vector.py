@@ -73,13 +73,15 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         controller=NOT_GIVEN,
         *,
         task=None,
+        config=None,
         max_episode_steps=None,
         render_mode=None,
         parallel=None,
         **options,
     ) -> None:
-        """Arguments: see the class docstring; ``options`` are the keyword arguments of
-        :class:`~rrr3_gym.envs.core.TrackingCore` (where the defaults live)."""
+        """Arguments: see the class docstring; ``config`` an
+        :class:`~rrr3_gym.envs.configs.EnvConfig` (or the dict of its fields), or ``options``
+        the flat keyword arguments that :meth:`EnvConfig.from_kwargs` maps to one."""
         if render_mode not in (None, "rgb_array"):
             raise InvalidInputError(
                 f"render_mode must be None or 'rgb_array' for the vector env, got {render_mode!r}"
@@ -90,16 +92,15 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
             raise InvalidInputError(
                 f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}"
             )
-        controller, options = env_options(
+        config = env_options(
             "RRR3TrackVectorEnv",
             ("num_envs", "max_episode_steps", "render_mode", "parallel"),
             controller,
             task,
             options,
+            config,
         )
-        self.core = core = TrackingCore(
-            num_envs, controller=controller, parallel=parallel, **options
-        )
+        self.core = core = TrackingCore(num_envs, config, parallel=parallel)
         self.num_envs = n = core.num_envs
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.controller = core.controller
