@@ -76,6 +76,18 @@ def is_int(value) -> bool:
     return not isinstance(value, (bool, np.bool_)) and isinstance(value, numbers.Integral)
 
 
+MAX_DT = 0.01
+"""[s] the largest physics step anywhere (the Simulator, the envs' tasks, ``run_closed_loop``):
+RK4 on this robot with the paper's gains (its loop runs at 1 ms); one bound for every entry point."""
+
+
+def check_dt(value, name: str = "dt", *, error=InvalidInputError) -> float:
+    """A physics step [s] in (0, :data:`MAX_DT`]."""
+    if not (is_real(value) and np.isfinite(value) and 0.0 < value <= MAX_DT):
+        raise error(f"{name} must be a step in seconds in (0, {MAX_DT}], got {value!r}")
+    return float(value)
+
+
 def check_int(name: str, value, lo: int | None = None, hi: int | None = None, *,
               error=InvalidInputError, what: str = "") -> int:  # fmt: skip
     """``value`` as an int in [lo, hi], or ``error`` naming ``name`` and the range."""

@@ -35,8 +35,9 @@ import numpy as np
 
 from rrr3_gym import _kernels as K
 from rrr3_gym._jit import wrap_angle
-from rrr3_gym._validate import is_real
+from rrr3_gym._validate import check_dt, is_real
 from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs.configs import _REALISM_OVERRIDES, EnvConfig
 from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.params import RRR3Params
@@ -57,13 +58,8 @@ def run_closed_loop(
     *,
     start: str = "rest",
     on_failure: str = "raise",
-    realism="ideal",
-    sensors=None,
-    actuators=None,
-    friction=None,
-    payload=None,
-    randomize=None,
     seed: int | None = None,
+    **realism,
 ) -> dict:
     """Simulate ``controller`` tracking ``trajectory`` under ``disturbance`` for
     ``duration`` seconds (module docstring for the loop).
@@ -84,8 +80,9 @@ def run_closed_loop(
         on_failure: ``"raise"`` the PhysicsError of the first failure, or ``"truncate"``:
             stop there, keep the samples so far and describe the failure in
             ``result["failure"]``.
-        realism, sensors, actuators, friction, payload, randomize: the env's options
-            (:mod:`rrr3_gym.realism`; :func:`rrr3_gym.realism.resolve` merges them): the same
+        **realism: ``realism``, ``sensors``, ``actuators``, ``friction``, ``payload``,
+            ``randomize``, the env's options (:mod:`rrr3_gym.realism`; mapped by
+            :meth:`rrr3_gym.envs.configs.EnvConfig.from_kwargs` as the env's are): the same
             compiled signal chain and plant as the env, one physics step per sample. The
             controller sees the measured signals; ``theta``, ``pose`` and the errors below
             are the true ones.
@@ -112,12 +109,13 @@ def run_closed_loop(
     steps = int(round(duration / dt))
     times = np.arange(steps + 1) * dt
     pose_d, theta_d, theta_dot_d, theta_ddot_d = joint_reference(params, traj, times)
-    core = TrackingCore(
-        n, controller=controller, frame_skip=1, dt=dt, disturbance=disturbance,
-        trajectory=traj, params=params, start=start, parallel=False, reference_steps=steps,
-        realism=realism, sensors=sensors, actuators=actuators, friction=friction,
-        payload=payload, randomize=randomize,
-    )  # fmt: skip
+    unknown = sorted(set(realism) - {"realism", *_REALISM_OVERRIDES})
+    if unknown:
+        raise TypeError(f"run_closed_loop() got an unexpected keyword argument {unknown[0]!r}")
+    config = EnvConfig.from_kwargs(controller=controller, frame_skip=1, dt=dt, params=params,
+                                   disturbance=disturbance, trajectory=traj, start=start,
+                                   **realism)  # fmt: skip
+    core = TrackingCore(n, config, parallel=False, reference_steps=steps)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
                              or seed < 0):  # fmt: skip
         raise InvalidInputError(f"seed must be None or an int >= 0, got {seed!r}")
@@ -170,8 +168,7 @@ def _checked(params, controller, trajectory, duration, dt, start, on_failure):
         raise InvalidInputError(f"start must be 'rest' or 'reference', got {start!r}")
     if on_failure not in ("raise", "truncate"):
         raise InvalidInputError(f"on_failure must be 'raise' or 'truncate', got {on_failure!r}")
-    if not (is_real(dt) and math.isfinite(dt) and 0 < dt <= 0.01):
-        raise InvalidInputError(f"dt must be a step in seconds in (0, 0.01], got {dt!r}")
+    check_dt(dt)
     return params, traj
 
 

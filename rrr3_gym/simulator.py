@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from rrr3_gym import _kernels as K
-from rrr3_gym._validate import as_batch, is_int, is_real
+from rrr3_gym._validate import as_batch, check_dt, is_int
 from rrr3_gym.errors import (
     AssemblyModeError,
     DivergenceError,
@@ -92,8 +92,7 @@ class Simulator:
             raise InvalidInputError(
                 f"num_robots must be None or a positive int, got {num_robots!r}"
             )
-        if not (is_real(dt) and np.isfinite(dt) and 0.0 < dt <= 0.1):
-            raise InvalidInputError(f"dt must be a step in seconds in (0, 0.1], got {dt!r}")
+        check_dt(dt)
         if on_failure not in ("raise", "flag"):
             raise InvalidInputError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
         self.batched = num_robots is not None

@@ -1,4 +1,5 @@
-"""Every configuration object round-trips through plain data: from_dict(to_dict(x)) == x."""
+"""Every configuration object round-trips through plain data: from_dict(to_dict(x)) == x;
+the env's configuration objects (task, robot, action) are what the flat kwargs map to."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import pytest
 from controllers import registry as law_registry
 from rrr3_gym import RRR3Params, realism
 from rrr3_gym.config import from_dict, to_dict
+from controllers import AFCAILConfig, PIDGains
+from rrr3_gym.envs.configs import ActionConfig, EnvConfig, RobotConfig, TaskConfig
 from rrr3_gym.envs.core import TrackingReward
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 
@@ -26,6 +29,16 @@ def _configs():
     for name in law_registry.names():
         for cls in law_registry.get(name).options.values():
             out.append(cls())
+    out += [TaskConfig(), TaskConfig(trajectory="circle", disturbance="heldout_fast", start="reference",
+                                     frame_skip=5, dt=5e-4, reward=TrackingReward(effort_weight=0.2)),
+            RobotConfig(), RobotConfig(params=p.replace(masses=p.masses * 1.1),
+                                       realism=realism.resolve("realistic")),
+            ActionConfig(), ActionConfig(controller=None, action_scale=50.0),
+            ActionConfig(controller="afcail", residual_scale=5.0, initial_inertia=(0.3, 0.3, 0.3),
+                         keep_learned_inertia=True,
+                         options={"afcail_config": AFCAILConfig(phi=0.5), "pid_gains": PIDGains(kp=90.0)}),
+            EnvConfig(), EnvConfig.from_kwargs(controller="afc", realism="harsh", friction={"coulomb": 0.2},
+                                              frame_skip=4)]  # fmt: skip
     return out
 
 
@@ -59,3 +72,51 @@ def test_from_dict_names_unknown_fields_and_bad_values():
         from_dict(realism.Friction, {"coulomb": -1.0})
     with pytest.raises(InvalidInputError, match="config must be a dataclass instance"):
         to_dict({"a": 1})
+
+
+def test_flat_kwargs_and_config_objects_make_the_same_env_bitwise():
+    import gymnasium as gym
+
+    flat = dict(controller="afcail", realism="realistic", residual_scale=5.0, frame_skip=5,
+                afcail_config={"phi": 0.5}, disturbance="heldout_fast")  # fmt: skip
+    cfg = EnvConfig.from_kwargs(**flat)
+    assert cfg.action.options["afcail_config"] == AFCAILConfig(phi=0.5)
+    assert cfg.robot.realism == realism.resolve("realistic") and cfg.task.frame_skip == 5
+    assert EnvConfig.from_kwargs(**cfg.to_kwargs()) == cfg  # the way back
+    runs = []
+    for kwargs in (flat, {"config": cfg}, {"config": to_dict(cfg)}):
+        env = gym.make("RRR3TrackAFCAIL-v0", **kwargs)
+        obs = [env.reset(seed=3)[0]]
+        for k in range(20):
+            obs.append(env.step(np.full(3, 0.1 * (k % 3 - 1)))[0])
+        runs.append(np.array(obs))
+    assert np.array_equal(runs[0], runs[1]) and np.array_equal(runs[0], runs[2])
+    # the spec of a config-made env round-trips through JSON
+    env = gym.make("RRR3TrackAFCAIL-v0", config=cfg)
+    again = gym.make(gym.envs.registration.EnvSpec.from_json(env.spec.to_json()))
+    assert again.unwrapped.core.config == cfg
+
+
+def test_config_errors_name_what_is_wrong():
+    import gymnasium as gym
+
+    cfg = EnvConfig.from_kwargs(controller="afc")
+    with pytest.raises(InvalidInputError, match=r"config disagrees with the keyword arguments \['frame_skip'\]"):  # fmt: skip
+        gym.make("RRR3Track-v0", config=cfg, frame_skip=5)
+    gym.make("RRR3Track-v0", config=cfg, frame_skip=10)  # agreeing keywords are fine
+    with pytest.raises(InvalidInputError, match=r"config disagrees .* \['randomize', 'realism'\]"):  # fmt: skip
+        gym.make("RRR3TrackAFCRealistic-v0", config=cfg)  # the id fixes the realistic robot
+    real = EnvConfig.from_kwargs(controller="afc", realism="realistic", randomize=True)
+    assert gym.make("RRR3TrackAFCRealistic-v0", config=real).unwrapped.core.config == real
+    with pytest.raises(InvalidInputError, match="runs controller='afcail'; got controller='afc'"):
+        gym.make("RRR3TrackAFCAIL-v0", config=cfg)
+    with pytest.raises(InvalidInputError, match="config must be an EnvConfig or a dict"):
+        gym.make("RRR3Track-v0", config=3)
+    with pytest.raises(InvalidInputError, match="frame_skip must be an int"):
+        TaskConfig(frame_skip=0)
+    with pytest.raises(InvalidInputError, match="residual_scale is only used with controller in"):
+        ActionConfig(controller=None, residual_scale=5.0)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'afc_gain'"):
+        ActionConfig(controller="afc", options={"afc_gain": 1.0})
+    with pytest.raises(InvalidInputError, match=r"RobotConfig: unknown field\(s\) \['mass'\]"):
+        RobotConfig.from_dict({"mass": 1.0})

@@ -380,7 +380,7 @@ def test_initial_inertia_given_or_random():
         ({"trajectory": object()}, "lacks callable method"),
         ({"frame_skip": 0}, r"frame_skip must be an int in \[1, 10000\]"),
         ({"frame_skip": 2.5}, "frame_skip must be an int"),
-        ({"dt": -1e-3}, r"dt must be finite and in \(0, 0.01\]"),
+        ({"dt": -1e-3}, r"dt must be a step in seconds in \(0, 0.01\]"),
         ({"residual_scale": 0.0}, "residual_scale must be finite and in > 0"),
         ({"action_scale": np.nan}, "action_scale must be finite"),
         ({"start": "random"}, r"start must be one of \['rest', 'reference'\]"),

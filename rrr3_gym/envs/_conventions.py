@@ -162,16 +162,19 @@ def env_options(cls_name: str, own: tuple, controller, task, options: dict,
             f"(accepted: {['controller', 'task', 'config', *own, *accepted]})"
         )
     if config is not None:
-        if options or controller is not NOT_GIVEN:
-            given = sorted(options) + ([] if controller is NOT_GIVEN else ["controller"])
-            raise InvalidInputError(
-                f"{cls_name}: give config or keyword arguments, not both (got config and {given})"
-            )
         if isinstance(config, dict):
             config = EnvConfig.from_dict(config)
         if not isinstance(config, EnvConfig):
             raise InvalidInputError(
                 f"config must be an EnvConfig or a dict of its fields, got {type(config).__name__}"
+            )
+        given = dict(options, **({} if controller is NOT_GIVEN else {"controller": controller}))
+        # keywords beside config (a realistic id's registration passes realism= and
+        # randomize=) must say what config already says: they are checked, never applied
+        if given and EnvConfig.from_kwargs(**{**config.to_kwargs(), **given}) != config:
+            raise InvalidInputError(
+                f"{cls_name}: config disagrees with the keyword arguments {sorted(given)} "
+                f"(an id's registration fixes some: use RRR3Track-v0 for any config)"
             )
         controller = config.action.controller
     if task is not None:

@@ -27,7 +27,7 @@ from controllers import CompiledController
 from controllers import registry as law_registry
 from rrr3_gym import _sensing
 from rrr3_gym import realism as _realism
-from rrr3_gym._validate import is_int, is_real
+from rrr3_gym._validate import MAX_DT, check_dt, is_int, is_real
 from rrr3_gym.config import from_dict, to_dict
 from rrr3_gym.disturbances import make_disturbance
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
@@ -53,8 +53,6 @@ DEFAULT_RESIDUAL_SCALE = 10.0
 """[Nm] residual torque per action unit under a base controller."""
 DEFAULT_ACTION_SCALE = 100.0
 """[Nm] joint torque per action unit without a base controller."""
-MAX_DT = 0.01
-"""[s] the largest physics step of a task (RK4 on this robot; the paper's loop is 1 ms)."""
 MAX_FRAME_SKIP = 10_000
 """Physics steps per agent step, at most."""
 
@@ -175,7 +173,7 @@ class TaskConfig(_Config):
                 f"step), got {self.frame_skip!r}"
             )
         _set(self, "frame_skip", int(self.frame_skip))
-        _set(self, "dt", _positive("dt", self.dt, "s", upper=MAX_DT))
+        _set(self, "dt", check_dt(self.dt))
         _choice("start", self.start, STARTS)
         _set(self, "reward", _typed("reward", self.reward, TrackingReward, TrackingReward()))
         make_disturbance(self.disturbance)  # a bad one fails here, named
