@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import typing
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -14,9 +13,6 @@ import numpy as np
 from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
-
-if typing.TYPE_CHECKING:
-    from rrr3_gym.realism import Realism
 
 _INF = math.inf
 _STEP_TOL = 1e-9  # relative: a latency within this of a whole number of steps is whole
@@ -326,18 +322,16 @@ class Randomization(_Part):
     """Torque limit of the three motors [Nm]."""
 
     def draw(
-        self, rng: np.random.Generator, params: RRR3Params, realism: Realism, dt: float = 1e-3
-    ) -> tuple[RRR3Params, Realism]:
+        self, rng: np.random.Generator, params: RRR3Params, realism, dt: float = 1e-3
+    ) -> tuple:
         """One episode: (the plant's RRR3Params, the concrete Realism with
         ``randomize=None``), from ``rng`` in the documented order (module docstring).
         The nominal ``params`` stay what the controllers' reference uses."""
-        from rrr3_gym.realism import Realism  # the bundle of these parts
-
         if not isinstance(rng, np.random.Generator):
             raise InvalidInputError(f"rng must be a numpy Generator, got {type(rng).__name__}")
         if not isinstance(params, RRR3Params):
             raise InvalidInputError(f"params must be an RRR3Params, got {type(params).__name__}")
-        if not isinstance(realism, Realism):
+        if type(realism).__name__ != "Realism" or not dataclasses.is_dataclass(realism):
             raise InvalidInputError(f"realism must be a Realism, got {type(realism).__name__}")
 
         def u(rng_range, size=None):
@@ -385,9 +379,11 @@ class Randomization(_Part):
             torque_limit=(limit,) * 3 if self.torque_limit is not None else a.torque_limit,
         )
         payload = realism.payload.replace(mass=realism.payload.mass + extra_mass)
-        episode = Realism(
-            sensors=sensors, actuators=actuators, friction=friction, payload=payload, randomize=None
-        )
+        # the bundle's own type (rrr3_gym.realism.Realism, which imports this module)
+        episode = dataclasses.replace(
+            realism, sensors=sensors, actuators=actuators, friction=friction, payload=payload,
+            randomize=None,
+        )  # fmt: skip
         return plant, episode
 
 
