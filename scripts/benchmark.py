@@ -413,7 +413,7 @@ def main(argv=None) -> None:
     reacher = row(
         "Reacher-v5 env.step (MuJoCo)", lambda: gym_env_rate("Reacher-v5", int(10000 * scale))
     )
-    from rrr3_gym.validation.mujoco_model import mujoco_step_rate
+    from rrr3_gym.validation.agreement import mujoco_step_rate
 
     row(
         "MuJoCo mj_step, the same 3-RRR (RK4, 1 ms)",

@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from rrr3_gym.params import RRR3Params
+from rrr3_gym.validation import agreement as ag
 from rrr3_gym.validation import mujoco_model as mm
 
 
@@ -40,7 +41,7 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"\nJoint accelerations, {args.states} states (seed {args.seed}): relative error")
     for gravity in ((0.0, 0.0), (0.0, -9.81)):
         p = RRR3Params(gravity=np.array(gravity))
-        acc = mm.acceleration_agreement(p, args.states, args.seed)
+        acc = ag.acceleration_agreement(p, args.states, args.seed)
         results["accelerations"][gravity] = acc
         print(
             f"  gravity {gravity}: MuJoCo qacc (soft) max {acc['soft_max']:.2e} "
@@ -50,14 +51,14 @@ def main(argv: list[str] | None = None) -> dict:
     p = RRR3Params()
     print("\n1 s runs from the paper's start pose (MuJoCo mj_step vs Simulator, both RK4 1 ms)")
     runs = {
-        "torque 2 sin(3t + 2 pi i/3) + c, from rest": (mm.probe_torque, (0.0, 0.0, 0.0)),
-        f"zero torque, theta_dot0 = {mm.FREE_RUN_RATES}": (
+        "torque 2 sin(3t + 2 pi i/3) + c, from rest": (ag.probe_torque, (0.0, 0.0, 0.0)),
+        f"zero torque, theta_dot0 = {ag.FREE_RUN_RATES}": (
             lambda t: np.zeros(3),
-            mm.FREE_RUN_RATES,
+            ag.FREE_RUN_RATES,
         ),
     }
     for name, (torque, rates) in runs.items():
-        tr = mm.trajectory_agreement(p, torque, rates)
+        tr = ag.trajectory_agreement(p, torque, rates)
         results["trajectories"][name] = tr
         print(
             f"  {name}: travel {tr['travel_m']:.3f} m; max |dP| {tr['position_m']:.2e} m, "
@@ -65,7 +66,7 @@ def main(argv: list[str] | None = None) -> dict:
             f"energy drift {tr['energy_drift_rel']:.1e} (free run only); 10% heavier platform: "
             f"|dP| {tr['heavy_platform_position_m']:.2e} m"
         )
-    rate = mm.mujoco_step_rate(p, args.steps)
+    rate = ag.mujoco_step_rate(p, args.steps)
     results["mujoco_steps_per_s"] = rate
     print(
         f"\nMuJoCo mj_step rate (single model, RK4, dt 1 ms, {args.steps} steps): "

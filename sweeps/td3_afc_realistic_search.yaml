@@ -1,9 +1,9 @@
 # A TD3 search on the realistic task with the AFC base (RRR3TrackAFCRealistic-v0): Optuna's
-# TPE sampler proposes 4 configurations of TD3's learning rate, discount, target update and
+# TPE sampler proposes 3 configurations of TD3's learning rate, discount, target update and
 # exploration noise, and whether the policy sees a 4-step observation history; ASHA stops the
-# weaker half at 20 k and 40 k env steps, the rest train for 60 k. TD3 makes 1 update per 4
+# weaker half at 20 k env steps, the rest train for 40 k. TD3 makes 1 update per 4
 # transitions (hyperparams/td3.yml), ~10x PPO's CPU per env step, so its budget here is a
-# third of the PPO search's (what this 2-core machine allowed): a coarse filter on one
+# fifth of the PPO search's (what this 2-core machine allowed): a coarse filter on one
 # seed, not a verdict. The metric is the EvalCallback's mean RMS position error over its
 # 10 fixed episodes (seeds 500-509), and the kept model is the lowest-error one.
 #   python scripts/sweep.py sweeps/td3_afc_realistic_search.yaml
@@ -16,16 +16,16 @@ mode: min
 args:
   algo: td3
   env_id: RRR3TrackAFCRealistic-v0
-  total_timesteps: 60000
+  total_timesteps: 40000
   eval_freq: 20000
-  checkpoint_freq: 60000
+  checkpoint_freq: 40000
   keep_metric: rms_position_error
   eval_episodes: 2
   held_out: []
   plots: false
   tensorboard: false
 search:
-  num_samples: 4
+  num_samples: 3
   seed: 0
   space:
     learning_rate: {loguniform: [1.0e-4, 1.0e-3]}

@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
+from controllers import AFCAILConfig, PIDGains
 from controllers import registry as law_registry
 from rrr3_gym import RRR3Params, realism
 from rrr3_gym.config import from_dict, to_dict
-from controllers import AFCAILConfig, PIDGains
 from rrr3_gym.envs.configs import ActionConfig, EnvConfig, RobotConfig, TaskConfig
 from rrr3_gym.envs.core import TrackingReward
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError

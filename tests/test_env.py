@@ -25,7 +25,7 @@ from rrr3_gym.disturbances import Harmonic, Sum, Zero
 from rrr3_gym.envs import _conventions
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.configs import EnvConfig
-from rrr3_gym.envs.core import TrackingCore, TrackingReward
+from rrr3_gym.envs.core import TrackingReward
 from rrr3_gym.envs.rrr3_track import RRR3TrackEnv
 from rrr3_gym.trajectories import PAPER as PAPER_PATH
 

@@ -29,6 +29,7 @@ from rrr3_gym.dynamics import forward_dynamics, joint_space_dynamics  # noqa: E4
 from rrr3_gym.errors import InvalidInputError, UnreachablePoseError  # noqa: E402
 from rrr3_gym.kinematics import inverse_kinematics, platform_jacobian  # noqa: E402
 from rrr3_gym.params import RRR3Params  # noqa: E402
+from rrr3_gym.validation import agreement as ag  # noqa: E402
 from rrr3_gym.validation import mujoco_model as mm  # noqa: E402
 
 SOFT_TOL = 3e-4  # relative theta_ddot error of MuJoCo's own (soft-closure) qacc
@@ -44,7 +45,7 @@ def paper():
 
 
 def _states_and_ours(p, n=20, seed=0):
-    states = mm.paper_region_states(p, n, seed)
+    states = ag.paper_region_states(p, n, seed)
     ours = forward_dynamics(p, states["theta"], states["theta_dot"], states["tau"], states["pose"])
     return states, ours
 
@@ -52,7 +53,7 @@ def _states_and_ours(p, n=20, seed=0):
 def test_set_state_closes_loops_and_reads_back(paper):
     model = mm.make_model(paper)
     data = mujoco.MjData(model)
-    states = mm.paper_region_states(paper, 20, seed=1)
+    states = ag.paper_region_states(paper, 20, seed=1)
     for theta, theta_dot, pose in zip(
         states["theta"], states["theta_dot"], states["pose"], strict=True
     ):
@@ -80,8 +81,8 @@ def test_mass_matrix_matches_joint_space_dynamics(paper):
     """M^-1 from MuJoCo's accelerations under unit torques at rest, vs Eq. 6 and the mass matrix of docs/model.md."""
     model = mm.make_model(paper)
     data = mujoco.MjData(model)
-    pose = np.array(mm.PAPER_START_POSE)
-    theta = mm.inverse_kinematics(paper, pose)
+    pose = np.array(ag.PAPER_START_POSE)
+    theta = ag.inverse_kinematics(paper, pose)
     mm.set_state(model, data, paper, theta, np.zeros(3), pose)
     columns = []
     for k in range(3):
@@ -99,7 +100,7 @@ def test_mass_matrix_matches_joint_space_dynamics(paper):
 def test_accelerations_agree(gravity, closure, tol):
     p = RRR3Params(gravity=np.array(gravity))
     states, ours = _states_and_ours(p)
-    err = mm.relative_errors(mm.mujoco_accelerations(p, states, closure=closure), ours)
+    err = ag.relative_errors(ag.mujoco_accelerations(p, states, closure=closure), ours)
     assert err.max() < tol, f"max relative error {err.max():.2e}"
 
 
@@ -107,42 +108,42 @@ def test_accelerations_agree(gravity, closure, tol):
 def test_heavier_platform_breaks_acceleration_agreement(paper, closure):
     """The tolerance is tight enough to see a 10% platform-mass error at every state."""
     states, ours = _states_and_ours(paper)
-    heavy = mm.heavier_platform(paper)
-    err = mm.relative_errors(
-        mm.mujoco_accelerations(paper, states, closure=closure, model_params=heavy), ours
+    heavy = ag.heavier_platform(paper)
+    err = ag.relative_errors(
+        ag.mujoco_accelerations(paper, states, closure=closure, model_params=heavy), ours
     )
     assert err.min() > 5 * SOFT_TOL, f"min relative error {err.min():.2e}"
 
 
 def test_driven_trajectory_agrees(paper):
-    ours = mm.our_trajectory(paper, mm.probe_torque)
-    run = mm.mujoco_trajectory(paper, mm.probe_torque)
+    ours = ag.our_trajectory(paper, ag.probe_torque)
+    run = ag.mujoco_trajectory(paper, ag.probe_torque)
     travel = np.linalg.norm(np.ptp(ours[:, :2], axis=0))
     assert travel > 0.2  # the run explores the workspace, not a point
-    position, orientation = mm.max_pose_difference(run["pose"], ours)
+    position, orientation = ag.max_pose_difference(run["pose"], ours)
     assert position < POSE_TOL and orientation < POSE_TOL, (position, orientation)
     assert run["closure_gap"].max() < 1e-7
 
-    heavy = mm.heavier_platform(paper)
-    wrong = mm.mujoco_trajectory(paper, mm.probe_torque, model_params=heavy)
-    assert mm.max_pose_difference(wrong["pose"], ours)[0] > 1e-3
+    heavy = ag.heavier_platform(paper)
+    wrong = ag.mujoco_trajectory(paper, ag.probe_torque, model_params=heavy)
+    assert ag.max_pose_difference(wrong["pose"], ours)[0] > 1e-3
 
 
 def test_free_run_conserves_energy_and_agrees(paper):
     def zero(t):
         return np.zeros(3)
 
-    ours = mm.our_trajectory(paper, zero, theta_dot0=mm.FREE_RUN_RATES)
-    run = mm.mujoco_trajectory(paper, zero, theta_dot0=mm.FREE_RUN_RATES)
+    ours = ag.our_trajectory(paper, zero, theta_dot0=ag.FREE_RUN_RATES)
+    run = ag.mujoco_trajectory(paper, zero, theta_dot0=ag.FREE_RUN_RATES)
     energy = run["energy"]
     assert energy[0] > 0.3
     assert np.abs(energy - energy[0]).max() / energy[0] < 1e-7
-    position, orientation = mm.max_pose_difference(run["pose"], ours)
+    position, orientation = ag.max_pose_difference(run["pose"], ours)
     assert position < POSE_TOL and orientation < POSE_TOL, (position, orientation)
 
-    heavy = mm.heavier_platform(paper)
-    wrong = mm.mujoco_trajectory(paper, zero, theta_dot0=mm.FREE_RUN_RATES, model_params=heavy)
-    assert mm.max_pose_difference(wrong["pose"], ours)[0] > 1e-5
+    heavy = ag.heavier_platform(paper)
+    wrong = ag.mujoco_trajectory(paper, zero, theta_dot0=ag.FREE_RUN_RATES, model_params=heavy)
+    assert ag.max_pose_difference(wrong["pose"], ours)[0] > 1e-5
 
 
 def test_mjcf_options_are_applied(paper):
@@ -166,8 +167,8 @@ def test_bad_input_is_rejected(paper):
         mm.make_model(paper, timstep=1e-3)
     model = mm.make_model(paper)
     data = mujoco.MjData(model)
-    pose = np.array(mm.PAPER_START_POSE)
-    theta = mm.inverse_kinematics(paper, pose)
+    pose = np.array(ag.PAPER_START_POSE)
+    theta = ag.inverse_kinematics(paper, pose)
     with pytest.raises(UnreachablePoseError, match="do not close the loops"):
         mm.set_state(model, data, paper, theta + [0.01, 0, 0], np.zeros(3), pose)
     with pytest.raises(InvalidInputError, match="inconsistent with theta_dot"):
@@ -179,6 +180,6 @@ def test_bad_input_is_rejected(paper):
 
 
 def test_step_rate_is_measured(paper):
-    assert mm.mujoco_step_rate(paper, n_steps=2000) > 1000.0
+    assert ag.mujoco_step_rate(paper, n_steps=2000) > 1000.0
     with pytest.raises(ValueError, match="n_steps must be a positive int"):
-        mm.mujoco_step_rate(paper, n_steps=0)
+        ag.mujoco_step_rate(paper, n_steps=0)

@@ -171,7 +171,7 @@ def test_friction_from_rest_stays_at_rest_and_opposes_motion():
 
 
 mujoco = pytest.importorskip("mujoco")
-from rrr3_gym.validation import mujoco_model as mm  # noqa: E402
+from rrr3_gym.validation import agreement as ag  # noqa: E402
 
 PAYLOADS = [
     Payload(mass=2.0, inertia=0.02),
@@ -183,13 +183,13 @@ PAYLOADS = [
 @pytest.mark.parametrize("payload", PAYLOADS, ids=["centred", "offset"])
 def test_payload_accelerations_against_mujoco_rigid_limit(payload):
     p = RRR3Params()
-    states = mm.paper_region_states(p, 12, seed=3)
+    states = ag.paper_region_states(p, 12, seed=3)
     ours = forward_dynamics(p, states["theta"], states["theta_dot"], states["tau"],
                             states["pose"], payload=payload)  # fmt: skip
-    theirs = mm.mujoco_accelerations(p, states, closure="rigid", payload=payload)
-    assert mm.relative_errors(ours, theirs).max() < 1e-12
+    theirs = ag.mujoco_accelerations(p, states, closure="rigid", payload=payload)
+    assert ag.relative_errors(ours, theirs).max() < 1e-12
     bare = forward_dynamics(p, states["theta"], states["theta_dot"], states["tau"], states["pose"])
-    assert mm.relative_errors(bare, theirs).min() > 1e-3
+    assert ag.relative_errors(bare, theirs).min() > 1e-3
 
 
 @pytest.mark.slow
@@ -198,18 +198,18 @@ def test_payload_driven_run_against_mujoco(payload):
     """1 s under the probe torque with the extra body: <= 1e-8 m; the offset load is not a
     parallel-axis inertia about P (that model misses by far more)."""
     p = RRR3Params()
-    ours = mm.our_trajectory(p, mm.probe_torque, payload=payload)
-    run = mm.mujoco_trajectory(p, mm.probe_torque, payload=payload)
-    position, orientation = mm.max_pose_difference(run["pose"], ours)
+    ours = ag.our_trajectory(p, ag.probe_torque, payload=payload)
+    run = ag.mujoco_trajectory(p, ag.probe_torque, payload=payload)
+    position, orientation = ag.max_pose_difference(run["pose"], ours)
     assert position <= 1e-8 and orientation <= 1e-8
-    bare = mm.our_trajectory(p, mm.probe_torque)
-    assert mm.max_pose_difference(run["pose"], bare)[0] > 1e-3
+    bare = ag.our_trajectory(p, ag.probe_torque)
+    assert ag.max_pose_difference(run["pose"], bare)[0] > 1e-3
     if any(payload.offset):
         # the shortcut: the load's mass at P plus m |offset|^2 about P
         d2 = float(np.sum(np.square(payload.offset)))
         shortcut = Payload(mass=payload.mass, inertia=payload.inertia + payload.mass * d2)
-        wrong = mm.our_trajectory(p, mm.probe_torque, payload=shortcut)
-        assert mm.max_pose_difference(run["pose"], wrong)[0] > 1e-5
+        wrong = ag.our_trajectory(p, ag.probe_torque, payload=shortcut)
+        assert ag.max_pose_difference(run["pose"], wrong)[0] > 1e-5
 
 
 def test_pick_up_changes_nothing_before_it():
