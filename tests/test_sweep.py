@@ -159,6 +159,9 @@ def test_the_shipped_configs_load(path):
         "bases_seeds.yaml": 12,
         "ppo_search.yaml": None,
         "ppo_afc_realistic_search.yaml": None,
+        "ppo_afcail_realistic_search.yaml": None,
+        "sac_afc_realistic_search.yaml": None,
+        "td3_afc_realistic_search.yaml": None,
         "ppo_realistic_best_seeds.yaml": 19,
     }
     assert (None if config.trials is None else len(config.trials)) == expected[path.name]
