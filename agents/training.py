@@ -494,7 +494,8 @@ class EvalCallbackFromStart(EvalCallback):
     draw at each evaluation, and the "best" model the luckiest). ``keep_metric`` says which
     model is the best one saved to ``best_model_save_path`` (``callback_on_new_best`` then
     runs): ``"return"`` the highest mean return (SB3's rule), ``"rms_position_error"`` the
-    lowest mean RMS position error.
+    lowest mean RMS position error among the evaluations whose episodes last longest
+    (:meth:`_score`).
 
     ``evaluations.npz`` gets, beside SB3's ``timesteps``, ``results`` (returns) and
     ``ep_lengths``: ``rms_position_error_mm`` (per episode, over the agent steps' ``info
@@ -514,7 +515,7 @@ class EvalCallbackFromStart(EvalCallback):
         self._resume = resume
         self._seed = seed
         self.keep_metric = keep_metric
-        self.best_score = -np.inf
+        self.best_score: tuple[float, ...] | None = None
         self._best_path = best_model_save_path
         self._on_new_best = callback_on_new_best
         if callback_on_new_best is not None:
@@ -548,17 +549,25 @@ class EvalCallbackFromStart(EvalCallback):
             if self.evaluations_results:
                 self.best_mean_reward = float(np.max(np.mean(old["results"], axis=1)))
                 scores = [self._score(i) for i in range(n)]
-                self.best_score = max((x for x in scores if np.isfinite(x)), default=-np.inf)
+                finite = [x for x in scores if np.all(np.isfinite(x))]
+                self.best_score = max(finite, default=None)
         if self._best_path is not None:
             Path(self._best_path).mkdir(parents=True, exist_ok=True)
         if self._on_new_best is not None:
             self._on_new_best.init_callback(self.model)
 
-    def _score(self, i: int) -> float:
-        """Evaluation ``i``'s score under ``keep_metric`` (higher is better)."""
+    def _score(self, i: int) -> tuple[float, ...]:
+        """Evaluation ``i``'s score under ``keep_metric`` (tuples, higher is better).
+        ``"rms_position_error"`` ranks survival first, the mean episode length, then the
+        lowest mean RMS error: a failed episode's record is short and its error small until
+        the fall, so on RMS alone a policy that falls at once would be kept (a from-scratch
+        run kept its initial model that way)."""
         if self.keep_metric == "return":
-            return float(np.mean(self.evaluations_results[i]))
-        return -float(np.mean(self.evaluations_rms[i]))
+            return (float(np.mean(self.evaluations_results[i])),)
+        return (
+            float(np.mean(self.evaluations_length[i])),
+            -float(np.mean(self.evaluations_rms[i])),
+        )
 
     def _on_training_start(self) -> None:
         super()._on_training_start()
@@ -601,7 +610,7 @@ class EvalCallbackFromStart(EvalCallback):
             )
         if len(self.evaluations_timesteps) > before:
             score = self._score(-1)
-            if score > self.best_score:
+            if self.best_score is None or score > self.best_score:
                 self.best_score = score
                 if self._best_path is not None:
                     self.model.save(Path(self._best_path) / "best_model")

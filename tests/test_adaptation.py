@@ -118,10 +118,28 @@ def test_eval_callback_scores_the_same_episodes_every_time(tmp_path):
     np.testing.assert_array_equal(results, np.broadcast_to(results[0], results.shape))
     assert len(set(results[0])) == 3  # three different robots
     rms = np.mean(cb.evaluations_rms, axis=1)
-    assert cb.best_score == -rms.min()
+    lengths = np.mean(cb.evaluations_length, axis=1)
+    assert cb.best_score == (lengths.max(), -rms[lengths == lengths.max()].min())
     assert (tmp_path / "best" / "best_model.zip").is_file()
     with pytest.raises(InvalidInputError, match="keep_metric"):
         EvalCallbackFromStart(eval_env, log_path=str(tmp_path / "e"), keep_metric="reward")
+
+
+def test_the_error_keep_criterion_ranks_survival_before_error(tmp_path):
+    """Evaluations (return, episode lengths, RMS errors): a policy that falls at once has a
+    small RMS error over its short record; kept by error alone it would win."""
+    eval_env = make_training_env(REALISTIC, 2, 500, training=False, norm_obs=False,
+                                 info_keys=("tracking_error",))  # fmt: skip
+    cb = EvalCallbackFromStart(eval_env, n_eval_episodes=2, log_path=str(tmp_path / "eval"),
+                               keep_metric="rms_position_error", verbose=0)  # fmt: skip
+    cb.evaluations_results = [[8.0, 9.0], [170.0, 180.0], [420.0, 430.0], [420.0, 428.0]]
+    cb.evaluations_length = [[60, 70], [500, 400], [500, 500], [500, 500]]
+    cb.evaluations_rms = [[0.5, 0.6], [20.0, 30.0], [1.2, 1.0], [1.4, 1.5]]
+    scores = [cb._score(i) for i in range(4)]
+    assert max(range(4), key=lambda i: scores[i]) == 2  # whole episodes, then the least error
+    assert scores[1] > scores[0]  # surviving longer beats a small error of a quick fall
+    cb.keep_metric = "return"
+    assert max(range(4), key=lambda i: cb._score(i)) == 2
 
 
 def test_arguments_of_the_adaptive_policies_are_judged():
