@@ -26,6 +26,7 @@ without N Python env objects.
 
     from agents.sb3_vec_env import make_sb3_vec_env
     venv = make_sb3_vec_env(8, controller="afcail")       # VecEnv for PPO("MlpPolicy", venv)
+    venv = make_sb3_vec_env(8, config=EnvConfig.from_kwargs(controller="afcail"))  # the same
 """
 
 from __future__ import annotations
@@ -63,9 +64,13 @@ class RRR3SB3VecEnv(VecEnv):
             read none of them) only those. SB3's own ``TimeLimit.truncated`` and
             ``terminal_observation`` are always set. Splitting every entry into N dicts
             costs about as much as the physics at N = 8, so training leaves them out.
+        config: the env's :class:`~rrr3_gym.envs.configs.EnvConfig` (or the dict of its
+            fields), instead of ``env_kwargs``.
         env_kwargs: the keyword arguments of ``gym.make("RRR3Track-v0", ...)``
             (``controller``, ``residual_scale``, ``disturbance``, ...); an unknown one is an
             error (raised by the env).
+
+    Attribute ``config``: the EnvConfig the env runs, however it was given.
 
     ``get_attr``/``env_method`` act on the one batched env: ``get_attr(name)`` returns its
     attribute once per requested index, ``env_method(name)`` calls its method once and
@@ -78,6 +83,7 @@ class RRR3SB3VecEnv(VecEnv):
         *,
         max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
         info_keys: Sequence[str] | None = None,
+        config=None,
         **env_kwargs,
     ) -> None:
         if info_keys is not None:
@@ -88,10 +94,11 @@ class RRR3SB3VecEnv(VecEnv):
             info_keys = tuple(info_keys)
         self.info_keys = info_keys
         self.vector_env = RRR3TrackVectorEnv(
-            num_envs, max_episode_steps=max_episode_steps, **env_kwargs
+            num_envs, max_episode_steps=max_episode_steps, config=config, **env_kwargs
         )
         venv = self.vector_env
         self.env_kwargs = dict(env_kwargs)
+        self.config = venv.core.config
         self.max_episode_steps = max_episode_steps
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
@@ -218,6 +225,7 @@ def make_sb3_vec_env(
     max_episode_steps: int | None = DEFAULT_MAX_EPISODE_STEPS,
     monitor: bool = True,
     info_keys: Sequence[str] | None = None,
+    config=None,
     **env_kwargs,
 ):
     """:class:`RRR3SB3VecEnv` of ``num_envs`` robots, seeded with ``seed`` (robot i gets
@@ -227,7 +235,11 @@ def make_sb3_vec_env(
     from stable_baselines3.common.vec_env import VecMonitor
 
     venv: VecEnv = RRR3SB3VecEnv(
-        num_envs, max_episode_steps=max_episode_steps, info_keys=info_keys, **env_kwargs
+        num_envs,
+        max_episode_steps=max_episode_steps,
+        info_keys=info_keys,
+        config=config,
+        **env_kwargs,
     )
     if seed is not None:
         venv.seed(seed)

@@ -9,6 +9,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
 from agents.sb3_vec_env import RRR3SB3VecEnv, make_sb3_vec_env
+from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.errors import InvalidInputError
 
 
@@ -62,6 +63,27 @@ def test_equals_dummy_vec_env_through_truncations_and_random_draws():
         mine, ref, 65, lambda rng: rng.uniform(-1, 1, (3, 3)).astype(np.float32), seed=7
     )
     assert truncations == 9 and terminations == 0  # 3 robots x 3 episode ends in 65 steps
+
+
+def test_config_object_is_the_flat_kwargs_env():
+    """``config=`` an EnvConfig builds the env its flat kwargs build: the same steps, bitwise,
+    through random draws at every reset."""
+    kwargs = dict(controller="afcail", disturbance="random", initial_inertia="random",
+                  realism="realistic", randomize=True)  # fmt: skip
+    config = EnvConfig.from_kwargs(**kwargs)
+    flat = RRR3SB3VecEnv(2, max_episode_steps=4, **kwargs)
+    mine = RRR3SB3VecEnv(2, max_episode_steps=4, config=config)
+    assert mine.config == flat.config == config
+    rng = np.random.default_rng(1)
+    for venv in (flat, mine):
+        venv.seed(5)
+    np.testing.assert_array_equal(flat.reset(), mine.reset())
+    for _ in range(9):
+        actions = rng.uniform(-1, 1, (2, 3)).astype(np.float32)
+        for a, b in zip(flat.step(actions)[:3], mine.step(actions)[:3], strict=True):
+            np.testing.assert_array_equal(a, b)
+    with pytest.raises(InvalidInputError, match="not both"):
+        RRR3SB3VecEnv(1, config=config, controller="afcail")
 
 
 def test_equals_dummy_vec_env_through_physics_failures():
