@@ -1,10 +1,12 @@
 """Score scripted and learned policies identically: the comparison of ``train.py`` and ``make demo``.
 
 Every policy is an object with SB3's ``predict(obs, state, episode_start, deterministic)``
-paired with the ``RRR3Track-v0`` keyword arguments it acts in. :func:`evaluate` runs it with
-stable-baselines3's ``evaluate_policy`` for ``n_episodes`` seeded episodes (one per robot of
-an :class:`~agents.sb3_vec_env.RRR3SB3VecEnv`; robot i seeded ``seed + i``), so the reward
-is the env's, summed over the episode, the same function for every policy.
+paired with the configuration of the ``RRR3Track-v0`` it acts in (an
+:class:`~rrr3_gym.envs.configs.EnvConfig`, or its flat ``gym.make`` keyword arguments).
+:func:`evaluate` runs it with stable-baselines3's ``evaluate_policy`` for ``n_episodes``
+seeded episodes (one per robot of an :class:`~agents.sb3_vec_env.RRR3SB3VecEnv`; robot i
+seeded ``seed + i``), so the reward is the env's, summed over the episode, the same
+function for every policy.
 
 The paper's controllers are the env's built-in base controllers with a zero residual
 (:class:`ZeroResidualPolicy`): ``controller="afcail"`` with zero action *is* AFCAIL at the
@@ -39,6 +41,7 @@ from rrr3_gym._validate import is_int
 from rrr3_gym.closed_loop import summarize
 from rrr3_gym.disturbances import HELD_OUT
 from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
@@ -46,6 +49,10 @@ __all__ = [
     "EpisodeTrace",
     "PolicyEvaluation",
     "evaluate",
+    "task_config",
+    "in_task",
+    "env_arguments",
+    "config_key",
     "METRICS",
     "BASELINES",
     "baselines",
@@ -86,6 +93,46 @@ METRICS = {
     "peak_torque_after_startup_nm": "peak |control torque| for t >= 0.1 s, after the start-up transient [Nm]",
 }
 """Per-episode metrics of :func:`evaluate` (the keys of comparison.json's entries)."""
+
+
+def task_config(env_id: str, controller=None) -> EnvConfig:
+    """The configuration of the registered task ``env_id`` (:func:`rrr3_gym.task_of`: its
+    base controller and registered options), run by ``controller`` (a registered law name)
+    instead of its base if given."""
+    from rrr3_gym import task_of
+
+    base, options = task_of(env_id)
+    return EnvConfig.from_kwargs(controller=base if controller is None else controller, **options)
+
+
+def in_task(task: EnvConfig, trained: EnvConfig) -> EnvConfig:
+    """``task`` acted in by a policy trained in ``trained``: the task's configuration with
+    the policy's action units (``residual_scale``, ``action_scale`` [Nm per unit])."""
+    a = trained.action
+    return task.replace(action=task.action.replace(residual_scale=a.residual_scale,
+                                                   action_scale=a.action_scale))  # fmt: skip
+
+
+def config_key(config: EnvConfig) -> str:
+    """A configuration as a comparable text (equal configurations, equal keys): its JSON
+    form (``to_dict``), for caches and matches."""
+    import json
+
+    return json.dumps(config.to_dict(), sort_keys=True, default=repr)
+
+
+def env_arguments(config) -> dict:
+    """The env's keyword arguments for ``config``: ``config=`` of an EnvConfig, a dict's
+    flat ``gym.make("RRR3Track-v0", ...)`` keywords as they are (the env maps them:
+    EnvConfig.from_kwargs); InvalidInputError for anything else."""
+    if isinstance(config, EnvConfig):
+        return {"config": config}
+    if isinstance(config, dict):
+        return dict(config)
+    raise InvalidInputError(
+        f"config must be an EnvConfig (rrr3_gym.envs.configs) or a dict of RRR3Track-v0's "
+        f"keyword arguments, got {type(config).__name__}"
+    )
 
 
 STARTUP = 0.1
@@ -155,7 +202,8 @@ class EpisodeTrace:
 class PolicyEvaluation:
     """:func:`evaluate`'s result: the episodes and their statistics."""
 
-    env_kwargs: dict
+    config: EnvConfig
+    """The configuration of the env the episodes ran in."""
     episodes: list[EpisodeTrace] = field(default_factory=list)
     seed: int = 0
 
@@ -181,19 +229,21 @@ class PolicyEvaluation:
 
 def evaluate(
     policy,
-    env_kwargs: dict,
+    config,
     n_episodes: int = 10,
     seed: int = 0,
     max_episode_steps: int = DEFAULT_MAX_EPISODE_STEPS,
 ) -> PolicyEvaluation:
-    """Run ``policy`` for ``n_episodes`` seeded episodes of ``RRR3Track-v0(**env_kwargs)``
-    with SB3's ``evaluate_policy`` (deterministic actions), then replay them at the physics
-    rate (module docstring).
+    """Run ``policy`` for ``n_episodes`` seeded episodes of ``RRR3Track-v0`` configured by
+    ``config`` with SB3's ``evaluate_policy`` (deterministic actions), then replay them at
+    the physics rate (module docstring).
 
     Args:
         policy: an object with SB3's ``predict`` (a model, a policy, :func:`agents.load_policy`'s
             result, :class:`ZeroResidualPolicy`).
-        env_kwargs: ``gym.make`` keyword arguments of the env it acts in.
+        config: the env it acts in: an :class:`~rrr3_gym.envs.configs.EnvConfig`, or a
+            dict of ``gym.make("RRR3Track-v0", ...)`` keyword arguments; anything else
+            raises InvalidInputError.
         n_episodes: number of episodes; episode i runs on robot i, seeded ``seed + i``.
         seed: seed of the first episode.
         max_episode_steps: episode length [agent steps].
@@ -204,10 +254,9 @@ def evaluate(
         raise InvalidInputError(
             f"policy must have an SB3-style predict(), got {type(policy).__name__}"
         )
-    env_kwargs = dict(env_kwargs)
     venv = make_sb3_vec_env(
         n_episodes, seed=seed, max_episode_steps=max_episode_steps,
-        info_keys=("tracking_error", "termination_reason"), **env_kwargs,
+        info_keys=("tracking_error", "termination_reason"), **env_arguments(config),
     )  # fmt: skip
     actions: list[list[np.ndarray]] = [[] for _ in range(n_episodes)]
     reasons: list[str | None] = [None] * n_episodes
@@ -237,7 +286,7 @@ def evaluate(
     rows = core.take_records()
     venv.close()
     traces = _traces(rows, core, seed, actions, agent_errors)
-    result = PolicyEvaluation(env_kwargs=env_kwargs, seed=seed)
+    result = PolicyEvaluation(config=core.config, seed=seed)
     for i, trace in enumerate(traces):
         trace.reward = episode_reward[i]
         trace.termination_reason = reasons[i]
@@ -418,49 +467,60 @@ def load_runs(runs) -> dict:
     out = {}
     for run in runs:
         policy = load_policy(run)
-        scratch = policy.env_kwargs.get("controller") is None
+        scratch = not policy.config.action.base
         out["ppo_scratch" if scratch else f"ppo_{Path(run).name}"] = policy
     return out
 
 
-def policy_entries(
-    learned: dict | None = None, task: dict | None = None
-) -> dict[str, tuple[object, dict]]:
-    """``{name: (policy, env_kwargs without the disturbance)}``: the paper's controllers
-    (:func:`baselines`, zero residual on the built-in base) and the ``learned`` policies
-    ``{name: policy with .env_kwargs}`` (e.g. :func:`agents.load_policy` results).
-    ``task``: the scenario options the baselines run under besides their controller (e.g.
-    ``{"realism": "realistic", "randomize": True}`` of a realistic id; None: none)."""
-    entries: dict[str, tuple[object, dict]] = {
-        c: (ZeroResidualPolicy(), {"controller": c, **(task or {})}) for c in baselines()
+def policy_entries(learned: dict | None = None, task: str = "RRR3Track-v0",
+                   ) -> dict[str, tuple[object, EnvConfig]]:  # fmt: skip
+    """``{name: (policy, the EnvConfig it acts in)}`` (the disturbance is the comparison's:
+    :func:`compare` sets it): the paper's controllers (:func:`baselines`, zero residual on
+    the built-in base) in the registered task ``task`` (:func:`task_config`, its controller
+    replaced; e.g. a realistic id's robot) and the ``learned`` policies ``{name: policy
+    with .config}`` (e.g. :func:`agents.load_policy` results) in their own."""
+    entries: dict[str, tuple[object, EnvConfig]] = {
+        c: (ZeroResidualPolicy(), task_config(task, c)) for c in baselines()
     }
     for name, policy in (learned or {}).items():
-        kwargs = {k: v for k, v in policy.env_kwargs.items() if k != "disturbance"}
-        entries[name] = (policy, kwargs)
+        entries[name] = (policy, policy.config)
     return entries
+
+
+def _record(policy, config: EnvConfig, task: str) -> dict:
+    """comparison.json's record of an entry's env, as ``gym.make`` keywords (the JSON form
+    of the run folders): a baseline's controller with ``task``'s registered options, a
+    learned policy's ``env_kwargs`` without its training disturbance (the comparison sets
+    its own). Only a record: the envs are built from ``config``."""
+    from rrr3_gym import task_of
+
+    if isinstance(policy, ZeroResidualPolicy):
+        return {"controller": config.action.controller, **task_of(task)[1]}
+    return {k: v for k, v in policy.env_kwargs.items() if k != "disturbance"}
 
 
 def compare(entries: dict, disturbance, n_episodes: int = 10, seed: int = 0):
     """Evaluate every entry of :func:`policy_entries` under ``disturbance``. Returns
     ``({name: PolicyEvaluation.summary()}, {name: first EpisodeTrace})``."""
     summaries, traces = {}, {}
-    for name, (policy, kwargs) in entries.items():
-        result = evaluate(policy, {**kwargs, "disturbance": disturbance},
-                          n_episodes=n_episodes, seed=seed)  # fmt: skip
+    for name, (policy, config) in entries.items():
+        config = config.replace(task=config.task.replace(disturbance=disturbance))
+        result = evaluate(policy, config, n_episodes=n_episodes, seed=seed)
         summaries[name] = result.summary()
         traces[name] = result.episodes[0]
     return summaries, traces
 
 
 def run_comparison(learned: dict, *, disturbance="paper", held_out=(), n_episodes: int = 10,
-                   seed: int = 1000, reference: str | None = None, task: dict | None = None):  # fmt: skip
+                   seed: int = 1000, reference: str | None = None,
+                   task: str = "RRR3Track-v0"):  # fmt: skip
     """comparison.json's content: the :func:`compare` table of the paper's controllers and
     the ``learned`` policies under ``disturbance`` (top-level keys ``pid``, ``afc``,
     ``afcail``, and the learned names), ``held_out`` ``{name: table}`` for each held-out
     disturbance, and ``meta``. ``reference`` names the learned policy whose RMS position
     error and peak torque are compared with AFCAIL's in ``meta``. Returns
     ``(comparison, traces)`` (traces of the main table's first episodes). ``task``: the
-    baselines' scenario options (:func:`policy_entries`)."""
+    registered task id the baselines act in (:func:`policy_entries`)."""
     entries = policy_entries(learned, task)
     table, traces = compare(entries, disturbance, n_episodes, seed)
     held = {d: compare(entries, d, n_episodes, seed)[0] for d in held_out}
@@ -469,7 +529,7 @@ def run_comparison(learned: dict, *, disturbance="paper", held_out=(), n_episode
         "n_episodes": n_episodes,
         "seed": seed,
         "metrics": METRICS,
-        "env_kwargs": {name: kwargs for name, (_, kwargs) in entries.items()},
+        "env_kwargs": {name: _record(p, c, task) for name, (p, c) in entries.items()},
     }
     if reference is not None:
         ours, afcail = table[reference], table["afcail"]

@@ -318,7 +318,7 @@ def _episode_stats(result) -> dict:
 def _agent_rate_rms_mm(result) -> float:
     """Mean over episodes of the RMS of the 100 Hz position-error samples (the EvalCallback's
     measure: the last physics sample of each agent step)."""
-    frame_skip = int(result.env_kwargs.get("frame_skip", 10))
+    frame_skip = result.config.task.frame_skip
     per = [1e3 * np.sqrt(np.mean(np.square(e.position_error[frame_skip - 1 :: frame_skip])))
            for e in result.episodes]  # fmt: skip
     return float(np.mean(per))

@@ -7,7 +7,7 @@ The object carries everything needed to act in the env it was trained for::
     from agents import load_policy
 
     policy = load_policy(pretrained())          # or any run folder of train.py
-    env = gym.make("RRR3Track-v0", **policy.env_kwargs)
+    env = gym.make("RRR3Track-v0", config=policy.config)
     obs, info = env.reset(seed=0)
     action, _ = policy.predict(obs, deterministic=True)
 
@@ -26,7 +26,8 @@ measured observation alone; its actor masks the privileged entries, given as zer
 Run folder layout (:data:`RUN_FILES`): ``model.zip`` (the SB3 model of ``args.json``'s
 ``algo``: :data:`ALGOS`; ``ppo`` if absent, as in runs made before SAC and TD3),
 ``vecnormalize.pkl`` (observation statistics), ``env_kwargs.json`` (the ``gym.make``
-keyword arguments), ``args.json`` (the training arguments).
+keyword arguments; :func:`run_config` makes them the policy's ``config``), ``args.json`` (the
+training arguments).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO, SAC, TD3
 
 from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.realism import EPISODE_PARAMETER_NAMES
 from rrr3_gym.wrappers import HistoryBuffer
@@ -47,6 +49,7 @@ from rrr3_gym.wrappers import HistoryBuffer
 __all__ = [
     "LearnedPolicy",
     "load_policy",
+    "run_config",
     "pretrained",
     "startup_gate",
     "RUN_FILES",
@@ -74,6 +77,18 @@ RUN_FILES = {
 PRETRAINED = Path(__file__).resolve().parent / "pretrained"
 """The shipped models: one run folder per algorithm and task, ``PRETRAINED/<algo>/<env id>``
 (rl-zoo3's ``rl-trained-agents/<algo>/<env id>`` layout; its README says how each was made)."""
+
+
+def run_config(env_kwargs: dict) -> EnvConfig:
+    """The configuration of a run folder's ``env_kwargs.json`` (flat ``gym.make`` keyword
+    arguments, the form run folders keep): the one place a run's kwargs become an
+    :class:`~rrr3_gym.envs.configs.EnvConfig` (:meth:`EnvConfig.from_kwargs`)."""
+    if not isinstance(env_kwargs, dict):
+        raise InvalidInputError(
+            f"env_kwargs must be a dict of gym.make keyword arguments, got "
+            f"{type(env_kwargs).__name__}"
+        )
+    return EnvConfig.from_kwargs(**env_kwargs)
 
 
 def pretrained(algo: str = "ppo", env_id: str = "RRR3TrackAFCAIL-v0") -> Path:
@@ -124,22 +139,32 @@ class LearnedPolicy:
         algo: its :data:`ALGOS` name.
         obs_rms: ``RunningMeanStd`` of the observations (``None``: not normalized).
         clip_obs, epsilon: VecNormalize's clipping bound and epsilon.
-        env_kwargs: ``gym.make("RRR3Track-v0", **env_kwargs)`` is the env it acts in.
+        config: the :class:`~rrr3_gym.envs.configs.EnvConfig` of the env it acts in
+            (``gym.make("RRR3Track-v0", config=policy.config)``).
+        env_kwargs: the same as the run folder stores it (flat ``gym.make`` keywords), or
+            ``config.to_kwargs()`` if built from a config.
         args: the training arguments (``args.json``), or ``{}``.
         gate: whether :func:`startup_gate` applies (residual policies).
     """
 
-    def __init__(self, model, obs_rms, env_kwargs: dict, *, clip_obs: float = 10.0,
-                 epsilon: float = 1e-8, args: dict | None = None, gate: bool | None = None,
-                 algo: str = "ppo", history: int = 0, privileged_dim: int = 0):  # fmt: skip
+    def __init__(self, model, obs_rms, config: EnvConfig, *, env_kwargs: dict | None = None,
+                 clip_obs: float = 10.0, epsilon: float = 1e-8, args: dict | None = None,
+                 gate: bool | None = None, algo: str = "ppo", history: int = 0,
+                 privileged_dim: int = 0):  # fmt: skip
         self.model = model
         self.algo = algo
         self.obs_rms = obs_rms
         self.clip_obs = float(clip_obs)
         self.epsilon = float(epsilon)
-        self.env_kwargs = dict(env_kwargs)
+        if not isinstance(config, EnvConfig):
+            raise InvalidInputError(
+                f"config must be an EnvConfig (a run's env_kwargs: run_config), got "
+                f"{type(config).__name__}"
+            )
+        self.config = config
+        self.env_kwargs = dict(config.to_kwargs() if env_kwargs is None else env_kwargs)
         self.args = dict(args or {})
-        self.gate = (self.env_kwargs.get("controller") is not None) if gate is None else gate
+        self.gate = config.action.base if gate is None else gate
         self.history = int(history)
         self.privileged_dim = int(privileged_dim)
         self.recurrent = algo == "recurrent_ppo"
@@ -231,7 +256,8 @@ def load_policy(run_dir, *, model_file: str | None = None) -> LearnedPolicy:
             obs_rms = vec_normalize.obs_rms
         clip_obs, epsilon = vec_normalize.clip_obs, vec_normalize.epsilon
     return LearnedPolicy(
-        model, obs_rms, env_kwargs, clip_obs=clip_obs, epsilon=epsilon, args=args,
-        gate=args.get("startup_gate"), algo=algo, history=int(args.get("history", 0)),
+        model, obs_rms, run_config(env_kwargs), env_kwargs=env_kwargs, clip_obs=clip_obs,
+        epsilon=epsilon, args=args, gate=args.get("startup_gate"), algo=algo,
+        history=int(args.get("history", 0)),
         privileged_dim=PRIVILEGED_DIM if args.get("privileged_critic") else 0,
     )  # fmt: skip

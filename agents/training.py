@@ -12,7 +12,9 @@ SB3 callbacks, resuming).
 registration's keyword arguments are the env's. ``--base`` overrides the task's base
 controller: ``"task"`` (default) keeps it, a controller name replaces it, ``"none"`` removes
 it (the policy outputs the joint torques: learning from scratch). The run folder's
-``env_kwargs.json`` holds the result, ``gym.make("RRR3Track-v0", **env_kwargs)``; e.g.
+``env_kwargs.json`` holds the result as flat keywords, ``gym.make("RRR3Track-v0",
+**env_kwargs)``; the envs are built from its configuration (:func:`agents.policy.run_config`,
+as :func:`agents.load_policy` reads it back); e.g.
 ``--env-id RRR3TrackAFCAIL-v0 --base pid`` is the task of ``RRR3TrackPID-v0``.
 
 **Hyperparameters.** One file per algorithm in rl-zoo3's format (``hyperparams/<algo>.yml``,
@@ -45,8 +47,8 @@ from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback,
 from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor, VecNormalize
 
-from agents.evaluation import HELD_OUT_SET
-from agents.policy import ALGOS, RUN_FILES, startup_gate
+from agents.evaluation import HELD_OUT_SET, env_arguments
+from agents.policy import ALGOS, RUN_FILES, run_config, startup_gate
 from agents.sb3_vec_env import make_sb3_vec_env
 from rrr3_gym._cli import parse_args, write_json
 from rrr3_gym._validate import is_int
@@ -379,7 +381,7 @@ class StartupGate(VecEnvWrapper):
 
 
 def make_training_env(
-    env_kwargs: dict,
+    config,
     n_envs: int,
     seed: int,
     *,
@@ -393,28 +395,30 @@ def make_training_env(
     history: int = 0,
     privileged: bool = False,
 ) -> VecNormalize:
-    """The VecEnv stack of training (and of the EvalCallback's env, ``training=False``):
-    ``RRR3SB3VecEnv`` (``vec_env="batched"``) or SB3's ``DummyVecEnv`` of ``gym.make``
-    envs (``"dummy"``; the same numbers, slower), seeded ``seed + i`` per robot, then
-    :class:`StartupGate` (``gate``), ``VecMonitor`` (raw episode returns for the logs and
-    ``evaluate_policy``) and ``VecNormalize`` (observations if ``norm_obs``; rewards if
-    ``norm_reward`` and ``training``). ``info_keys``: the env's info entries the batched
-    env passes on (SB3 reads none; the EvalCallback reads ``tracking_error``). ``history``
-    > 0: :class:`agents.adaptation.VecObservationHistory` on the env (below the gate, so the
-    history holds the applied actions); ``privileged``:
+    """The VecEnv stack of training (and of the EvalCallback's env, ``training=False``) in
+    ``config`` (an :class:`~rrr3_gym.envs.configs.EnvConfig`, or a dict of ``gym.make``
+    keyword arguments): ``RRR3SB3VecEnv`` (``vec_env="batched"``) or SB3's ``DummyVecEnv``
+    of ``gym.make`` envs (``"dummy"``; the same numbers, slower), seeded ``seed + i`` per
+    robot, then :class:`StartupGate` (``gate``), ``VecMonitor`` (raw episode returns for the
+    logs and ``evaluate_policy``) and ``VecNormalize`` (observations if ``norm_obs``;
+    rewards if ``norm_reward`` and ``training``). ``info_keys``: the env's info entries the
+    batched env passes on (SB3 reads none; the EvalCallback reads ``tracking_error``).
+    ``history`` > 0: :class:`agents.adaptation.VecObservationHistory` on the env (below the
+    gate, so the history holds the applied actions); ``privileged``:
     :class:`agents.adaptation.VecPrivilegedObservation` on top of it."""
     from agents.adaptation import VecObservationHistory, VecPrivilegedObservation
 
+    env_args = env_arguments(config)
     if vec_env == "batched":
         venv = make_sb3_vec_env(n_envs, seed=seed, monitor=False, info_keys=info_keys,
-                                **env_kwargs)  # fmt: skip
+                                **env_args)  # fmt: skip
     elif vec_env == "dummy":
         import gymnasium as gym
         from stable_baselines3.common.vec_env import DummyVecEnv
 
         import rrr3_gym  # noqa: F401  (registers RRR3Track-v0)
 
-        venv = DummyVecEnv([lambda: gym.make("RRR3Track-v0", **env_kwargs) for _ in range(n_envs)])
+        venv = DummyVecEnv([lambda: gym.make("RRR3Track-v0", **env_args) for _ in range(n_envs)])
         venv.seed(seed)
     else:
         raise InvalidInputError(f"vec_env must be 'batched' or 'dummy', got {vec_env!r}")
@@ -749,8 +753,9 @@ def main(args: Args, callbacks=()) -> dict:
 
     check_args(args)
     start = time.perf_counter()
-    env_kwargs = env_kwargs_of(args)
-    scratch = env_kwargs["controller"] is None
+    env_kwargs = env_kwargs_of(args)  # the run folder's record (flat gym.make keywords)
+    config = run_config(env_kwargs)  # the envs' configuration, as load_policy reads it back
+    scratch = not config.action.base
     name = f"{args.algo}_{'scratch' if scratch else 'residual'}"
     gate = args.startup_gate and not scratch  # the gate concerns residuals on a base
     hp, total_timesteps, n_envs = resolve_hyperparams(args)
@@ -774,9 +779,9 @@ def main(args: Args, callbacks=()) -> dict:
     set_random_seed(args.seed)
     env_options = dict(vec_env=args.vec_env, gate=gate, gamma=gamma, norm_obs=normalize["norm_obs"],
                        history=args.history, privileged=args.privileged_critic)  # fmt: skip
-    venv = make_training_env(env_kwargs, n_envs, args.seed, norm_reward=normalize["norm_reward"],
+    venv = make_training_env(config, n_envs, args.seed, norm_reward=normalize["norm_reward"],
                              **env_options)  # fmt: skip
-    eval_env = make_training_env(env_kwargs, n_callback, args.eval_callback_seed,
+    eval_env = make_training_env(config, n_callback, args.eval_callback_seed,
                                  training=False, info_keys=("tracking_error",),
                                  **env_options)  # fmt: skip
     tb_log = str(out / "tb") if args.tensorboard else None
@@ -854,10 +859,9 @@ def main(args: Args, callbacks=()) -> dict:
         n_episodes=args.eval_episodes,
         seed=args.eval_seed,
         reference=name,
-        # the baselines run the trained task's scenario (a realistic id's realism), not v0's
-        task={k: v for k, v in env_kwargs.items()
-              if k not in ("controller", "residual_scale", "action_scale", "disturbance")},
-    )  # fmt: skip
+        # the baselines act in the trained task (a realistic id's robot), not v0's
+        task=args.env_id,
+    )
     comparison["meta"].update(
         trained=name,
         total_timesteps=int(model.num_timesteps),

@@ -43,7 +43,7 @@ def main(argv: list[str] | None = None) -> dict:
 
     start = time.perf_counter()
     policy = load_policy(args.run)
-    kind = "scratch" if policy.env_kwargs.get("controller") is None else "residual"
+    kind = "residual" if policy.config.action.base else "scratch"
     name = f"{policy.algo}_{kind}"  # ppo_residual for the shipped policy
     learned = {name: policy, **load_runs(args.others)}
     comparison, _ = run_comparison(

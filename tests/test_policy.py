@@ -12,8 +12,9 @@ from stable_baselines3 import PPO
 
 import rrr3_gym  # noqa: F401
 from agents.evaluation import ZeroResidualPolicy, evaluate
-from agents.policy import RUN_FILES, LearnedPolicy, load_policy, startup_gate
+from agents.policy import RUN_FILES, LearnedPolicy, load_policy, run_config, startup_gate
 from agents.training import make_training_env, write_json
+from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.errors import InvalidInputError
 
 PRETRAINED = (
@@ -42,11 +43,13 @@ def run_dir(tmp_path_factory) -> Path:
 def test_round_trip_predicts_like_the_model_on_normalized_observations(run_dir):
     policy = load_policy(run_dir)
     assert isinstance(policy, LearnedPolicy)
+    # the run folder's flat record, and the configuration the envs are built from
     assert policy.env_kwargs == ENV_KWARGS
+    assert policy.config == EnvConfig.from_kwargs(**ENV_KWARGS) == run_config(ENV_KWARGS)
     ref = np.load(run_dir / "reference.npz")
     np.testing.assert_array_equal(policy.obs_rms.mean, ref["mean"])
     model = PPO.load(run_dir / RUN_FILES["model"], device="cpu")
-    env = gym.make("RRR3Track-v0", **policy.env_kwargs)
+    env = gym.make("RRR3Track-v0", config=policy.config)
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step(np.full(3, 0.1, np.float32))  # past the start-up gate
     action, state = policy.predict(obs, deterministic=True)
@@ -60,7 +63,7 @@ def test_round_trip_predicts_like_the_model_on_normalized_observations(run_dir):
 
 def test_startup_gate_zeroes_only_the_first_observation(run_dir):
     policy = load_policy(run_dir)
-    env = gym.make("RRR3Track-v0", **policy.env_kwargs)
+    env = gym.make("RRR3Track-v0", config=policy.config)
     first, _ = env.reset(seed=0)
     later, *_ = env.step(np.zeros(3, np.float32))
     actions = np.ones((2, 3))
@@ -78,6 +81,12 @@ def test_load_errors(tmp_path, run_dir):
     policy = load_policy(run_dir)
     with pytest.raises(InvalidInputError, match="observation must have shape"):
         policy.predict(np.zeros(23))
+    with pytest.raises(InvalidInputError, match="config must be an EnvConfig"):
+        LearnedPolicy(policy.model, None, ENV_KWARGS)
+    with pytest.raises(InvalidInputError, match="env_kwargs must be a dict"):
+        run_config([("controller", "afcail")])
+    with pytest.raises(InvalidInputError, match="config must be an EnvConfig"):
+        evaluate(policy, [("controller", "afcail")], n_episodes=1)
 
 
 def test_shipped_pretrained_policy_beats_afcail():
@@ -87,11 +96,10 @@ def test_shipped_pretrained_policy_beats_afcail():
     total = sum(f.stat().st_size for f in PRETRAINED.iterdir())
     assert total < 1_000_000, f"{PRETRAINED} is {total} bytes"
     policy = load_policy(PRETRAINED)
-    assert policy.env_kwargs["controller"] == "afcail"
+    assert policy.config.action.controller == "afcail"
     args = json.loads((PRETRAINED / RUN_FILES["args"]).read_text())
-    ours = evaluate(policy, policy.env_kwargs, n_episodes=1, seed=args["eval_seed"]).summary()
-    base = evaluate(ZeroResidualPolicy(), {**policy.env_kwargs, "residual_scale": 10.0},
-                    n_episodes=1).summary()  # fmt: skip
+    ours = evaluate(policy, policy.config, n_episodes=1, seed=args["eval_seed"]).summary()
+    base = evaluate(ZeroResidualPolicy(), policy.config, n_episodes=1).summary()
     ratio = ours["rms_position_error_mm_mean"] / base["rms_position_error_mm_mean"]
     assert ratio <= 0.7, f"RMS position error ratio {ratio:.3f}"
     assert ours["peak_torque_nm_mean"] <= base["peak_torque_nm_mean"] + 1e-9

@@ -177,7 +177,8 @@ def test_load_policy_round_trip(smoke_run):
                                  "disturbance": "paper"}  # fmt: skip
     from agents.evaluation import evaluate
 
-    again = evaluate(policy, policy.env_kwargs, n_episodes=1, seed=1000).summary()
+    assert policy.config.action.residual_scale == 10.0
+    again = evaluate(policy, policy.config, n_episodes=1, seed=1000).summary()
     assert again["reward_mean"] == pytest.approx(
         comparison["ppo_residual"]["reward_mean"], abs=1e-9
     )
