@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.headroom import ACTION_KEYS
 from rrr3_gym import task_of
 from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import InvalidInputError
@@ -106,6 +105,7 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
     import gymnasium as gym
     from PIL import Image
 
+    from agents.evaluation import in_task, task_config
     from agents.policy import load_policy, pretrained
 
     out = Path(out)
@@ -125,15 +125,17 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
         )
     run = pretrained() if run is None else run
     policy = load_policy(run)
-    if policy.env_kwargs.get("controller") != base:
+    if policy.config.action.controller != base:
         raise InvalidInputError(
-            f"run {str(run)!r} is a policy for controller={policy.env_kwargs.get('controller')!r}"
+            f"run {str(run)!r} is a policy for controller={policy.config.action.controller!r}"
             f"; {env_id} runs {base!r}"
         )
     steps = steps or gym.spec(env_id).max_episode_steps
-    kwargs = {k: policy.env_kwargs[k] for k in ACTION_KEYS if k in policy.env_kwargs}
-    envs = [gym.make(env_id, render_mode="rgb_array", max_episode_steps=steps, **kwargs)
-            for _ in range(2)]  # fmt: skip
+    # both in the id's task with the policy's action units (zero: the base alone); the
+    # plain id takes any configuration (a realistic id's registration sets its own kwargs)
+    config = in_task(task_config(env_id), policy.config)
+    envs = [gym.make("RRR3Track-v0", render_mode="rgb_array", max_episode_steps=steps,
+                     config=config) for _ in range(2)]  # fmt: skip
     obs = [env.reset(seed=seed)[0] for env in envs]
     draws = [_episode_draw(env.unwrapped.core) for env in envs]
     if draws[0] != draws[1]:  # the comparison is only fair on one robot and disturbance

@@ -26,16 +26,18 @@ if str(ROOT) not in sys.path:  # runnable from a checkout without installing
 
 import numpy as np  # noqa: E402
 
-from agents.evaluation import ZeroResidualPolicy, baselines, evaluate  # noqa: E402
-from agents.leaderboard import REALISM_KEYS, SCENARIOS  # noqa: E402
+from agents.evaluation import (  # noqa: E402
+    ZeroResidualPolicy,
+    baselines,
+    evaluate,
+    in_task,
+    task_config,
+)
 from agents.policy import load_policy, pretrained  # noqa: E402
-from rrr3_gym import REALISTIC_OPTIONS, REALISTIC_TASKS, TASKS  # noqa: E402
+from rrr3_gym import REALISTIC_TASKS, TASKS  # noqa: E402
 
-TASK_KWARGS = {
-    "ideal": {"disturbance": "paper"},
-    "realistic": SCENARIOS["realistic"],
-}
-"""The two tasks: env kwargs laid over each policy's base controller."""
+TASK_IDS = {"ideal": TASKS, "realistic": REALISTIC_TASKS}
+"""The two tasks: per base controller, the registered id each policy acts in."""
 
 SHIPPED = (
     ("ppo", "RRR3TrackAFCAIL-v0"),
@@ -52,37 +54,36 @@ NEXT = """next:
   python scripts/leaderboard.py runs --out leaderboard     # your runs beside the baselines"""
 
 
-def policies() -> list[tuple[str, str, object, dict]]:
-    """(name, trained on, policy, env kwargs without the task's) of every row."""
-    rows: list[tuple[str, str, object, dict]] = [
-        (base.upper(), "-", ZeroResidualPolicy(), {"controller": base}) for base in baselines()
+def policies() -> list[tuple[str, str, object, str, object]]:
+    """(name, trained on, policy, its base controller, the EnvConfig it was trained in (None:
+    a baseline)) of every row."""
+    rows: list[tuple[str, str, object, str, object]] = [
+        (base.upper(), "-", ZeroResidualPolicy(), base, None) for base in baselines()
     ]
     for algo, env_id in SHIPPED:
         policy = load_policy(pretrained(algo, env_id))
-        kwargs = {
-            k: v
-            for k, v in policy.env_kwargs.items()
-            if k not in REALISM_KEYS and k != "disturbance"
-        }
-        base = kwargs.get("controller")
-        rows.append((f"{algo.upper()} residual on {str(base).upper()}", env_id, policy, kwargs))
+        base = policy.config.action.controller
+        rows.append((f"{algo.upper()} residual on {str(base).upper()}", env_id, policy, base,
+                     policy.config))  # fmt: skip
     return rows
 
 
-def task_kwargs(task: str, kwargs: dict) -> dict:
-    """A row's env kwargs on ``task``: a realistic id's options of its base law too."""
-    extra = REALISTIC_OPTIONS.get(kwargs.get("controller"), {}) if task == "realistic" else {}
-    return {**kwargs, **extra, **TASK_KWARGS[task]}
+def row_config(task: str, base: str, trained):
+    """A row's configuration on ``task``: the registered id of its base there (a realistic
+    id's options of its law too), acted in with a learned policy's action units."""
+    config = task_config(TASK_IDS[task][base])
+    return config if trained is None else in_task(config, trained)
 
 
 def run(n_episodes: int, seed: int) -> dict[str, list[dict]]:
     """``{task: [row, ...]}``: per policy its RMS position error [mm] per episode."""
     table: dict[str, list[dict]] = {}
     rows = policies()  # the shipped models load once, for both tasks
-    for task in TASK_KWARGS:
+    for task in TASK_IDS:
         table[task] = []
-        for name, trained_on, policy, kwargs in rows:
-            result = evaluate(policy, task_kwargs(task, kwargs), n_episodes=n_episodes, seed=seed)
+        for name, trained_on, policy, base, trained in rows:
+            config = row_config(task, base, trained)
+            result = evaluate(policy, config, n_episodes=n_episodes, seed=seed)
             s = result.summary()
             table[task].append(
                 {
@@ -97,7 +98,7 @@ def run(n_episodes: int, seed: int) -> dict[str, list[dict]]:
 
 
 def report(table: dict[str, list[dict]], n_episodes: int, seed: int) -> str:
-    ids = {"ideal": TASKS, "realistic": REALISTIC_TASKS}
+    ids = TASK_IDS
     lines = []
     for task, rows in table.items():
         example = ids[task]["afcail"]
