@@ -71,11 +71,12 @@ import math
 
 import numpy as np
 
-from agents.evaluation import BASELINES, ZeroResidualPolicy, evaluate
+from agents.evaluation import BASELINES, ZeroResidualPolicy, config_key, evaluate, task_config
 from agents.scripted import controllers as scripted_controllers
 from rrr3_gym._validate import is_int
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.dynamics import joint_space_dynamics
+from rrr3_gym.envs.configs import ActionConfig, EnvConfig
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
@@ -89,7 +90,6 @@ __all__ = [
     "feed_forward_run",
     "headroom",
     "headroom_markdown",
-    "ACTION_KEYS",
     "ACHIEVABLE_GAINS",
     "true_model",
     "achievable_run",
@@ -117,10 +117,6 @@ later joins :func:`task_ids`)."""
 
 PERFECT = "perfect tracker"
 """The perfect tracker's row name."""
-
-ACTION_KEYS = ("residual_scale", "action_scale")
-"""Keys of a learned policy's env_kwargs that define its action units (carried into the
-task; every other option is the task's)."""
 
 
 def baseline_names() -> tuple[str, ...]:
@@ -229,10 +225,19 @@ def true_model(nominal, plant, episode):
     return nominal.replace(masses=masses, inertias=inertias)
 
 
-def achievable_run(env_kwargs: dict, gains=(40.0, 100.0), *, n_episodes: int = 10,
+def _config(config) -> EnvConfig:
+    if not isinstance(config, EnvConfig):
+        raise InvalidInputError(
+            f"config must be an EnvConfig (rrr3_gym.envs.configs), got {type(config).__name__}"
+        )
+    return config
+
+
+def achievable_run(config: EnvConfig, gains=(40.0, 100.0), *, n_episodes: int = 10,
                    seed: int = 1000) -> dict:  # fmt: skip
-    """The achievable reference (module docstring) in ``RRR3Track-v0(**env_kwargs)`` (any
-    controller in it is replaced), episode i seeded ``seed + i`` (the robot and
+    """The achievable reference (module docstring) in ``RRR3Track-v0`` configured by
+    ``config`` (an :class:`~rrr3_gym.envs.configs.EnvConfig`; its action is replaced by the
+    reference's), episode i seeded ``seed + i`` (the robot and
     disturbance :func:`agents.evaluation.evaluate` draws for that episode), with ``gains``
     ``(omega_n, omega_f)`` [rad/s]. Returns ``return`` (mean), ``returns``,
     ``rms_position_error_mm`` (mean) and ``failures``."""
@@ -241,20 +246,20 @@ def achievable_run(env_kwargs: dict, gains=(40.0, 100.0), *, n_episodes: int = 1
 
     if not is_int(n_episodes) or n_episodes < 1:
         raise InvalidInputError(f"n_episodes must be a positive int, got {n_episodes!r}")
-    options = {k: v for k, v in env_kwargs.items() if k not in ("controller", *ACTION_KEYS)}
+    config = _config(config)
     # the same draws as the evaluation's robots (no law here draws anything)
-    probe = RRR3TrackVectorEnv(n_episodes, controller=None, **options)
+    probe = RRR3TrackVectorEnv(n_episodes, config=config.replace(action=ActionConfig()))
     probe.reset(seed=seed)
     core = probe.core
     models = [true_model(core.params, p, ep)
               for p, ep in zip(core.episode_params, core.episode_realism)]  # fmt: skip
     probe.close()
-    config = CTCAFCConfig(natural_frequency=gains[0], filter_frequency=gains[1])
+    gains_config = CTCAFCConfig(natural_frequency=gains[0], filter_frequency=gains[1])
     rows = []
     for i, model in enumerate(models):
-        law = CTCAFC(config, nominal=model)
-        result = evaluate(ZeroResidualPolicy(), {**options, "controller": law}, n_episodes=1,
-                          seed=seed + i)  # fmt: skip
+        law = CTCAFC(gains_config, nominal=model)
+        result = evaluate(ZeroResidualPolicy(), config.replace(action=ActionConfig(controller=law)),
+                          n_episodes=1, seed=seed + i)  # fmt: skip
         rows.append(_score(result))
     returns = [r["return"] for r in rows]
     return {
@@ -267,12 +272,12 @@ def achievable_run(env_kwargs: dict, gains=(40.0, 100.0), *, n_episodes: int = 1
     }
 
 
-def select_achievable(env_kwargs: dict, candidates=ACHIEVABLE_GAINS, *,
+def select_achievable(config: EnvConfig, candidates=ACHIEVABLE_GAINS, *,
                       n_episodes: int = SELECTION_EPISODES, seed: int = SELECTION_SEED) -> dict:  # fmt: skip
     """The gains of ``candidates`` with the highest mean return (no failure) over the
-    selection episodes: ``{"gains", "table": [{gains, return, rms_position_error_mm,
-    failures}]}``."""
-    table = [achievable_run(env_kwargs, g, n_episodes=n_episodes, seed=seed) for g in candidates]
+    selection episodes in ``config`` (:func:`achievable_run`): ``{"gains", "table": [{gains,
+    return, rms_position_error_mm, failures}]}``."""
+    table = [achievable_run(config, g, n_episodes=n_episodes, seed=seed) for g in candidates]
     clean = [r for r in table if r["failures"] == 0] or table
     best = max(clean, key=lambda r: r["return"])
     return {"gains": best["gains"], "seed": seed, "n_episodes": n_episodes,
@@ -299,10 +304,12 @@ def _return_from_torque(core, tau: np.ndarray, steps: int) -> tuple[np.ndarray, 
 
 def perfect_tracker(env_id: str, *, n_episodes: int = 1, seed: int = 0,
                     max_episode_steps: int | None = None, options: dict | None = None,
-                    ) -> dict:  # fmt: skip
+                    config: EnvConfig | None = None) -> dict:  # fmt: skip
     """The perfect tracker's return in task ``env_id`` (``options``: ``gym.make`` kwargs on
-    top of the id's) from the dynamics alone (module docstring), one episode per seed
-    ``seed + i``, ``i < n_episodes`` (the disturbance and, with ``randomize``, the robot of
+    top of the id's; or ``config``, the :class:`~rrr3_gym.envs.configs.EnvConfig` of the
+    env, with ``RRR3Track-v0`` or a per-base id of its controller, not both) from the
+    dynamics alone (module docstring), one episode per seed ``seed + i``, ``i <
+    n_episodes`` (the disturbance and, with ``randomize``, the robot of
     each are the env's draws from that seed). Returns ``return`` (mean), ``returns``,
     ``rms_position_error_mm`` (0 by definition), ``peak_torque_nm`` (max over episodes),
     ``torque_limit_nm`` (the lowest motor limit of the episodes; inf: none),
@@ -312,6 +319,10 @@ def perfect_tracker(env_id: str, *, n_episodes: int = 1, seed: int = 0,
     if not is_int(n_episodes) or n_episodes < 1:
         raise InvalidInputError(f"n_episodes must be a positive int, got {n_episodes!r}")
     steps = _episode_steps(env_id, max_episode_steps)
+    if config is not None:
+        if options:
+            raise InvalidInputError(f"give options or config, not both (got options {options})")
+        options = {"config": _config(config)}
     env = _task_env(env_id, **(options or {}))
     core = env.unwrapped.core
     t = np.arange(steps * core.frame_skip) * core.dt
@@ -466,19 +477,19 @@ def headroom(env_ids=TASK_IDS, runs=(), *, n_episodes: int = 10, seed: int = 100
         env_ids = (env_ids,)
     if not env_ids:
         raise InvalidInputError("env_ids must name at least one registered task id")
-    tasks = {env_id: task_kwargs(env_id) for env_id in env_ids}
+    tasks = {env_id: (*task_kwargs(env_id), task_config(env_id)) for env_id in env_ids}
     policies = [(run, load_policy(run)) for run in runs]
     used = set()
     cache: dict = {}  # the ideal ids share their options: evaluate each setting once
 
-    def score(policy, owner: str, kwargs: dict) -> dict:
-        key = json.dumps([owner, kwargs], sort_keys=True, default=str)
+    def score(policy, owner: str, config: EnvConfig) -> dict:
+        key = json.dumps([owner, config_key(config)])
         if key not in cache:
-            cache[key] = _score(evaluate(policy, kwargs, n_episodes=n_episodes, seed=seed))
+            cache[key] = _score(evaluate(policy, config, n_episodes=n_episodes, seed=seed))
         return cache[key]
 
     out: dict = {}
-    for env_id, (base, options) in tasks.items():
+    for env_id, (base, options, task) in tasks.items():
         perfect = perfect_tracker(env_id, n_episodes=n_episodes, seed=seed)
         entry: dict = {
             "base": base,
@@ -498,25 +509,26 @@ def headroom(env_ids=TASK_IDS, runs=(), *, n_episodes: int = 10, seed: int = 100
             entry["perfect_tracker"]["torque_limit_nm"] = None
         key = json.dumps(["achievable", options], sort_keys=True, default=str)
         if key not in cache:
-            selection = select_achievable(options)
-            cache[key] = {**achievable_run(options, selection["gains"], n_episodes=n_episodes,
+            selection = select_achievable(task)
+            cache[key] = {**achievable_run(task, selection["gains"], n_episodes=n_episodes,
                                            seed=seed), "selection": selection}  # fmt: skip
         entry["achievable"] = cache[key]
         if check:
             # its own episode's torque (a realistic check env keeps nominal link lengths)
             entry["perfect_tracker"]["feed_forward_check"] = feed_forward_run(env_id, seed=seed)
         entry["baselines"] = {
-            name: score(ZeroResidualPolicy(), "baseline", {**options, "controller": name})
+            name: score(
+                ZeroResidualPolicy(), "baseline", task.replace(action=ActionConfig(controller=name))
+            )
             for name in baseline_names()
         }
         learned = {}
         for run, policy in policies:
-            if _trained_task(policy.env_kwargs) != {"controller": base, **options}:
-                continue  # each policy joins the task it was trained in
+            if not _trained_in(policy.config, task):
+                continue  # each policy joins the task it was trained in, acting in its own config
             used.add(run)
-            action = {k: policy.env_kwargs[k] for k in ACTION_KEYS if k in policy.env_kwargs}
             label = _learned_label(run, policy)
-            learned[label] = score(policy, str(run), {**options, "controller": base, **action})
+            learned[label] = score(policy, str(run), policy.config)
         entry["learned"] = learned
         entry.update(_gaps(entry))
         out[env_id] = entry
@@ -546,11 +558,12 @@ def headroom(env_ids=TASK_IDS, runs=(), *, n_episodes: int = 10, seed: int = 100
     }
 
 
-def _trained_task(env_kwargs: dict) -> dict:
-    """A run's task: its env_kwargs without its action units (:data:`ACTION_KEYS`) and
-    without the paper's disturbance (every registered task's, not one of its options)."""
-    return {k: v for k, v in env_kwargs.items()
-            if k not in ACTION_KEYS and not (k == "disturbance" and v == "paper")}  # fmt: skip
+def _trained_in(trained: EnvConfig, task: EnvConfig) -> bool:
+    """Whether a run of configuration ``trained`` was trained in ``task``: the same
+    configuration but for its action units (``residual_scale``, ``action_scale``: the
+    policy's, none of the task's)."""
+    units = trained.action.replace(residual_scale=None, action_scale=None)
+    return trained.replace(action=units) == task
 
 
 def _best(table: dict) -> str | None:

@@ -7,8 +7,9 @@ each built-in base controller: one deterministic "run" each) and the run folders
 ``train.py``, grouped into one policy per (algorithm, task, hyperparameters, budget): runs
 that differ only in their training seed are the samples of one policy.
 
-**Scenarios** (:data:`SCENARIOS`, taken by name): keyword arguments laid over each policy's
-own ``env_kwargs`` (its task), e.g. ``{"disturbance": "heldout_step"}``. The suite's default
+**Scenarios** (:data:`SCENARIOS`, taken by name): what replaces a part of each policy's own
+configuration (its task; :func:`scenario_config`), written as ``gym.make`` keyword
+arguments, e.g. ``{"disturbance": "heldout_step"}``. The suite's default
 (:data:`DEFAULT_SUITE`) is the paper's scenario, the held-out disturbances and randomized
 episodes (``"random"``: a different ``A sin(w t + c)`` per seed). A realism preset joins as
 one more row of the table (``"realistic": {"realism": "realistic"}``).
@@ -43,17 +44,18 @@ from pathlib import Path
 import numpy as np
 import scipy.stats
 
-from agents.evaluation import ZeroResidualPolicy, evaluate
+from agents.evaluation import ZeroResidualPolicy, config_key, evaluate, task_config
 from agents.evaluation import baselines as registered_baselines
-from agents.policy import RUN_FILES, load_policy
+from agents.policy import RUN_FILES, load_policy, run_config
 from rrr3_gym.disturbances import HELD_OUT
+from rrr3_gym.envs.configs import ActionConfig, EnvConfig, RobotConfig
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.realism import HARSH_RANDOMIZATION, TYPICAL_RANDOMIZATION
 
 __all__ = [
     "SCENARIOS",
     "DEFAULT_SUITE",
-    "scenario_kwargs",
+    "scenario_config",
     "iqm",
     "interval_estimates",
     "time_to_threshold",
@@ -65,10 +67,6 @@ __all__ = [
     "write_leaderboard",
     "probability_of_improvement",
 ]
-
-REALISM_KEYS = ("realism", "sensors", "actuators", "friction", "payload", "randomize")
-"""``gym.make`` keywords of the robot's realism (:mod:`rrr3_gym.realism`): a realism scenario
-replaces all of them (none of a policy's own realism survives into it)."""
 
 # as a dict of its fields (the scenario's kwargs go into leaderboard.json's meta as they are)
 _HARSH_RANDOMIZATION = {
@@ -85,31 +83,41 @@ SCENARIOS: dict[str, dict] = {
     "realistic": {"disturbance": "paper", "realism": "realistic", "randomize": True},
     "harsh": {"disturbance": "paper", "realism": "harsh", "randomize": _HARSH_RANDOMIZATION},
 }
-"""Scenario name -> ``gym.make`` keyword arguments laid over each policy's task
-(:func:`scenario_kwargs`)."""
+"""Scenario name -> its ``gym.make`` keyword arguments: the disturbance, and the realism of
+a robot scenario (:func:`scenario_config` lays them over each policy's task)."""
 
 DEFAULT_SUITE = ("paper", *HELD_OUT, "random", "realistic", "harsh")
 """The scenarios of ``scripts/leaderboard.py`` by default."""
 
 
-def scenario_kwargs(task: dict, scenario: str) -> dict:
-    """The env kwargs of a policy whose task is ``task`` (its env_kwargs) in ``scenario``:
-    the scenario's keys replace the task's; a scenario that sets ``realism`` replaces every
-    realism keyword of the task (:data:`REALISM_KEYS`: the preset and its overrides), so
-    a realistic task in ``"realistic"`` keeps exactly its kwargs and one in ``"harsh"`` is
-    on the harsh robot alone (no part of the realistic one carried over); the
-    disturbance scenarios keep the task's realism (a realistic policy is scored on its
-    realistic robot under each disturbance)."""
+def scenario_config(config: EnvConfig, scenario: str) -> EnvConfig:
+    """The configuration of a policy whose task is ``config`` in ``scenario``: its task with
+    the scenario's disturbance; a scenario that sets a ``realism`` puts the policy's nominal
+    robot (``params``) under that realism alone, so a realistic task in ``"realistic"`` is
+    exactly itself and one in ``"harsh"`` is on the harsh robot only (no part of its own
+    realism carried over); the disturbance scenarios keep the task's robot (a realistic
+    policy is scored on its realistic robot under each disturbance). The action is the
+    policy's."""
     if scenario not in SCENARIOS:
         raise InvalidInputError(f"scenario must be one of {list(SCENARIOS)}, got {scenario!r}")
+    if not isinstance(config, EnvConfig):
+        raise InvalidInputError(f"config must be an EnvConfig, got {type(config).__name__}")
     kwargs = SCENARIOS[scenario]
+    own = EnvConfig.from_kwargs(**kwargs)  # the scenario's parts as objects
+    robot = config.robot
     if "realism" in kwargs:
-        task = {k: v for k, v in task.items() if k not in REALISM_KEYS}
-    return {**task, **kwargs}
+        robot = RobotConfig(params=config.robot.params, realism=own.robot.realism)
+    return config.replace(task=config.task.replace(disturbance=own.task.disturbance), robot=robot)
 
 
 REFERENCE = "afcail"
 """The baseline of the normalized scores and of the time-to-threshold."""
+
+
+def _reference_task(config: EnvConfig) -> EnvConfig:
+    """``config``'s task acted in by :data:`REFERENCE` alone (a zero residual: the policy's
+    action replaced whole)."""
+    return config.replace(action=ActionConfig(controller=REFERENCE))
 
 
 # --- statistics ---------------------------------------------------------------------------
@@ -199,10 +207,11 @@ def probability_of_improvement(scores: dict[str, np.ndarray], name: str, others,
                 "ci": [float(np.ravel(ci[k])[0]), float(np.ravel(ci[k])[1])]} for k in pairs}  # fmt: skip
 
 
-def perfect_tracker_return(env_kwargs: dict, n_episodes: int = 1, seed: int = 0,
+def perfect_tracker_return(config: EnvConfig, n_episodes: int = 1, seed: int = 0,
                            episode_steps: int = 500) -> float:  # fmt: skip
-    """Reference return of an episode in the task ``env_kwargs`` (``RRR3Track-v0``'s kwargs:
-    its disturbance, trajectory, robot, realism and reward):
+    """Reference return of an episode in the task ``config`` (an ``RRR3Track-v0``
+    :class:`~rrr3_gym.envs.configs.EnvConfig`: its disturbance, trajectory, robot, realism
+    and reward; its action plays no part):
     :func:`agents.headroom.perfect_tracker` over the episodes seeded ``seed + i``,
     ``i < n_episodes`` (the leaderboard's: a random disturbance or a randomized robot is
     drawn as in its evaluations), i.e. the tracking terms at their maximum at every step
@@ -212,7 +221,7 @@ def perfect_tracker_return(env_kwargs: dict, n_episodes: int = 1, seed: int = 0,
     from agents.headroom import perfect_tracker
 
     return perfect_tracker("RRR3Track-v0", n_episodes=n_episodes, seed=seed,
-                           max_episode_steps=episode_steps, options=env_kwargs)["return"]  # fmt: skip
+                           max_episode_steps=episode_steps, config=config)["return"]  # fmt: skip
 
 
 # --- run folders ------------------------------------------------------------------------------
@@ -243,21 +252,18 @@ class PolicyGroup:
 
     label: str
     kind: str  # "baseline" or "learned"
-    env_kwargs: dict  # the task, without the disturbance
+    config: EnvConfig  # the task (each scenario sets the disturbance)
+    env_kwargs: dict  # its record in leaderboard.json, as gym.make keywords
     runs: list[Path] = field(default_factory=list)
     algo: str | None = None
     args: list[dict] = field(default_factory=list)
 
 
 def _registered_task(env_id: str) -> dict:
-    """A registered task's kwargs without its controller (:func:`rrr3_gym.task_of`)."""
+    """A registered task's options besides its controller (:func:`rrr3_gym.task_of`)."""
     from rrr3_gym import task_of
 
     return task_of(env_id, "baseline_task")[1]
-
-
-def _task(env_kwargs: dict) -> dict:
-    return {k: v for k, v in env_kwargs.items() if k != "disturbance"}
 
 
 _NOT_THE_POLICY = ("seed", "out", "resume", "overwrite", "progress_bar", "tensorboard", "plots",
@@ -278,9 +284,12 @@ def group_runs(runs) -> list[PolicyGroup]:
         env_kwargs = _read_json(run / RUN_FILES["env_kwargs"])
         algo = args.get("algo", "ppo")
         same = {k: v for k, v in args.items() if k not in _NOT_THE_POLICY}
-        key = json.dumps([algo, _task(env_kwargs), same], sort_keys=True, default=str)
+        config = run_config(env_kwargs)
+        # the task's configuration whatever the training disturbance (each scenario sets it)
+        task = config.replace(task=config.task.replace(disturbance="paper"))
+        key = json.dumps([algo, config_key(task), same], sort_keys=True, default=str)
         if key not in groups:
-            controller = env_kwargs.get("controller")
+            controller = config.action.controller
             name = algo + (f"_history{args['history']}" if args.get("history") else "")
             name += "_asym" if args.get("privileged_critic") else ""
             label = f"{name}_scratch" if controller is None else f"{name}_residual"
@@ -290,7 +299,8 @@ def group_runs(runs) -> list[PolicyGroup]:
             base, k = label, 2
             while label in taken or label in registered_baselines():
                 label, k = f"{base}_{k}", k + 1
-            groups[key] = PolicyGroup(label, "learned", _task(env_kwargs), algo=algo)
+            record = {k: v for k, v in env_kwargs.items() if k != "disturbance"}
+            groups[key] = PolicyGroup(label, "learned", task, record, algo=algo)
         groups[key].runs.append(run)
         groups[key].args.append(args)
     return list(groups.values())
@@ -345,15 +355,16 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
             f"baselines must include {REFERENCE!r} (the reference), got {baselines}"
         )
     task = _registered_task(baseline_task)
-    groups = [PolicyGroup(c, "baseline", {"controller": c, **task}) for c in baselines]
+    groups = [PolicyGroup(c, "baseline", task_config(baseline_task, c), {"controller": c, **task})
+              for c in baselines]  # fmt: skip
     groups += group_runs(find_runs(run_paths))
 
-    zero: dict[str, dict] = {}  # zero-residual evaluations by their env kwargs: each once
+    zero: dict[str, dict] = {}  # zero-residual evaluations by their configuration: each once
 
-    def zero_residual(kwargs: dict) -> dict:
-        key = json.dumps(kwargs, sort_keys=True, default=str)
+    def zero_residual(config: EnvConfig) -> dict:
+        key = config_key(config)
         if key not in zero:
-            zero[key] = _episode_stats(evaluate(ZeroResidualPolicy(), kwargs,
+            zero[key] = _episode_stats(evaluate(ZeroResidualPolicy(), config,
                                                 n_episodes=n_episodes, seed=seed))  # fmt: skip
         return zero[key]
 
@@ -363,29 +374,25 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
         cells = {}
         if g.kind == "baseline":
             for s in scenarios:
-                cells[s] = [zero_residual(scenario_kwargs(g.env_kwargs, s))]
+                cells[s] = [zero_residual(scenario_config(g.config, s))]
         else:
             policies = [load_policy(r) for r in g.runs]
             for s in scenarios:
-                kwargs = scenario_kwargs(g.env_kwargs, s)
-                cells[s] = [_episode_stats(evaluate(p, kwargs, n_episodes=n_episodes, seed=seed))
+                config = scenario_config(g.config, s)
+                cells[s] = [_episode_stats(evaluate(p, config, n_episodes=n_episodes, seed=seed))
                             for p in policies]  # fmt: skip
         table[g.label] = cells
 
     entries: dict[str, dict] = {}
     normalized: dict[str, np.ndarray] = {}
 
-    def reference(task: dict, s: str) -> float:
-        """AFCAIL's RMS error on the policy's task x scenario (its action options dropped:
-        a zero residual does not depend on them)."""
-        task = {k: v for k, v in task.items() if k not in ("controller", "residual_scale",
-                                                            "action_scale")}  # fmt: skip
-        kwargs = scenario_kwargs({**task, "controller": REFERENCE}, s)
-        return zero_residual(kwargs)["rms_position_error_mm"]
+    def reference(task: EnvConfig, s: str) -> float:
+        """AFCAIL's RMS error on the policy's task x scenario."""
+        return zero_residual(scenario_config(_reference_task(task), s))["rms_position_error_mm"]
 
     for g in groups:
         cells = table[g.label]
-        ref = {s: reference(g.env_kwargs, s) for s in scenarios}
+        ref = {s: reference(g.config, s) for s in scenarios}
         per_scenario = {}
         for s in scenarios:
             runs = cells[s]
@@ -434,9 +441,9 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
     from agents.headroom import ACHIEVABLE_GAINS, achievable_run, select_achievable
 
     headroom = {}
-    task = {k: v for k, v in groups[0].env_kwargs.items() if k != "controller"}
+    task = groups[0].config.replace(action=ActionConfig())  # the baselines' task, no law
     candidates = ACHIEVABLE_GAINS if achievable_candidates is None else achievable_candidates
-    achievable_gains = select_achievable(scenario_kwargs(task, "paper"), candidates)["gains"]
+    achievable_gains = select_achievable(scenario_config(task, "paper"), candidates)["gains"]
     for s in scenarios:
         best = {}
         for kind in ("baseline", "learned"):
@@ -446,8 +453,8 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
                 cell = entries[top]["scenarios"][s]
                 best[kind] = {"policy": top, "reward_iqm": cell["reward"]["iqm"],
                               "rms_position_error_mm_iqm": cell["rms_position_error_mm"]["iqm"]}  # fmt: skip
-        perfect = perfect_tracker_return(scenario_kwargs(task, s), n_episodes, seed)
-        achievable = achievable_run(scenario_kwargs(task, s), achievable_gains,
+        perfect = perfect_tracker_return(scenario_config(task, s), n_episodes, seed)
+        achievable = achievable_run(scenario_config(task, s), achievable_gains,
                                     n_episodes=n_episodes, seed=seed)  # fmt: skip
         headroom[s] = {"perfect_tracker_return": perfect, "achievable_return": achievable["return"],
                        "achievable_rms_position_error_mm": achievable["rms_position_error_mm"],
@@ -500,14 +507,13 @@ def _time_to_threshold(g: PolicyGroup, threshold: float, n_seed_default: int) ->
         if curve is None:
             per_run.append(None)
             continue
-        task = {k: v for k, v in _read_json(run / RUN_FILES["env_kwargs"]).items()
-                if k not in ("controller", "residual_scale", "action_scale")}  # fmt: skip
-        key = json.dumps(task, sort_keys=True, default=str)
+        # the run's own training task (its disturbance too), acted in by the reference
+        task = _reference_task(run_config(_read_json(run / RUN_FILES["env_kwargs"])))
+        key = config_key(task)
         n = int(np.shape(curve["rms_position_error_mm"])[1])
         s = int(args.get("eval_seed", n_seed_default))
         if (key, n, s) not in references:
-            result = evaluate(ZeroResidualPolicy(), {**task, "controller": REFERENCE},
-                              n_episodes=n, seed=s)  # fmt: skip
+            result = evaluate(ZeroResidualPolicy(), task, n_episodes=n, seed=s)
             references[key, n, s] = _agent_rate_rms_mm(result)
         reference = references[key, n, s]
         hit = time_to_threshold(curve, threshold * reference)
@@ -681,11 +687,13 @@ def _short(value) -> str:
 
 def scenarios_markdown(names=None) -> str:
     """The scenario suite as a Markdown table: name, ``gym.make`` kwargs laid over each
-    policy's task (:func:`scenario_kwargs`), in the default suite or not."""
+    policy's task (:func:`scenario_config`), in the default suite or not."""
     names = list(SCENARIOS) if names is None else list(names)
     lines = ["| scenario | kwargs over each policy's task | default |", "|---|---|---|"]
     for name in names:
-        kwargs = ", ".join(f"{k}={_short(v)}" for k, v in scenario_kwargs({}, name).items())
+        if name not in SCENARIOS:
+            raise InvalidInputError(f"scenario must be one of {list(SCENARIOS)}, got {name!r}")
+        kwargs = ", ".join(f"{k}={_short(v)}" for k, v in SCENARIOS[name].items())
         lines.append(f"| `{name}` | `{kwargs}` | {'yes' if name in DEFAULT_SUITE else 'no'} |")
     return "\n".join(lines) + "\n"
 

@@ -20,6 +20,7 @@ from agents.scripted import controllers
 from rrr3_gym import RRR3Params
 from rrr3_gym.closed_loop import joint_reference
 from rrr3_gym.dynamics import forward_dynamics
+from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.envs.core import TrackingReward
 from rrr3_gym.errors import InvalidInputError
 
@@ -225,12 +226,13 @@ def test_achievable_reference_runs_on_each_episodes_true_robot(monkeypatch):
             super().__init__(config, nominal=nominal, num_robots=num_robots)
 
     monkeypatch.setattr(ctc_afc, "CTCAFC", Spy)
-    kwargs = {"controller": "afc", "realism": "realistic", "randomize": True,
-              "disturbance": "paper", "residual_scale": 10.0}  # fmt: skip
-    out = achievable_run(kwargs, (40.0, 100.0), n_episodes=2, seed=21)
+    # a residual policy's config: its action is replaced by the reference's
+    config = EnvConfig.from_kwargs(controller="afc", realism="realistic", randomize=True,
+                                   disturbance="paper", residual_scale=10.0)  # fmt: skip
+    out = achievable_run(config, (40.0, 100.0), n_episodes=2, seed=21)
     assert len(models) == 2 and out["n_episodes"] == 2 and out["failures"] == 0
     for i, model in enumerate(models):
-        env = gym.make("RRR3Track-v0", **kwargs)
+        env = gym.make("RRR3Track-v0", config=config)
         env.reset(seed=21 + i)
         plant, ep = env.unwrapped.core.episode_params[0], env.unwrapped.core.episode_realism[0]
         np.testing.assert_array_equal(model.inertias, plant.inertias)
@@ -247,11 +249,12 @@ def test_achievable_reference_runs_on_each_episodes_true_robot(monkeypatch):
 def test_select_achievable_takes_the_best_return():
     from agents.headroom import achievable_run, select_achievable
 
-    sel = select_achievable({"disturbance": "paper"}, ((20.0, 100.0), (120.0, 100.0)),
-                            n_episodes=1, seed=0)  # fmt: skip
+    sel = select_achievable(EnvConfig(), ((20.0, 100.0), (120.0, 100.0)), n_episodes=1, seed=0)
     returns = [row["return"] for row in sel["table"]]
     assert sel["gains"] == sel["table"][int(np.argmax(returns))]["gains"] == [120.0, 100.0]
     # on the ideal robot the exact model nearly reaches the perfect tracker (499.2)
-    best = achievable_run({"disturbance": "paper"}, (120.0, 100.0), n_episodes=1, seed=0)
+    best = achievable_run(EnvConfig(), (120.0, 100.0), n_episodes=1, seed=0)
+    with pytest.raises(InvalidInputError, match="config must be an EnvConfig"):
+        achievable_run({"disturbance": "paper"}, (120.0, 100.0), n_episodes=1)
     assert best["return"] == max(returns) and 498.0 < best["return"] < 499.3
     assert best["rms_position_error_mm"] < 0.15

@@ -136,15 +136,18 @@ def test_leaderboard_files_and_statistics(board):
 @pytest.mark.slow
 def test_perfect_tracker_bounds_every_return(board):
     from agents.leaderboard import perfect_tracker_return
+    from rrr3_gym.envs.configs import EnvConfig
 
     # without the effort term the bound is the tracking terms' maximum at all 500 steps
-    assert perfect_tracker_return({"reward": {"effort_weight": 0.0}}) == pytest.approx(500.0)
-    bound = perfect_tracker_return({"disturbance": "paper"})
+    free = EnvConfig.from_kwargs(reward={"effort_weight": 0.0})
+    assert perfect_tracker_return(free) == pytest.approx(500.0)
+    bound = perfect_tracker_return(EnvConfig())
     # the effort of the inverse-dynamics torque: mean (tau / 100 Nm)^2 is small but > 0
     assert 495.0 < bound < 500.0
     # a random disturbance: the mean over the evaluation's draws (seeds 5, 6), each its own
-    two = [perfect_tracker_return({"disturbance": "random"}, 1, seed) for seed in (5, 6)]
-    assert perfect_tracker_return({"disturbance": "random"}, 2, 5) == pytest.approx(np.mean(two))
+    random = EnvConfig.from_kwargs(disturbance="random")
+    two = [perfect_tracker_return(random, 1, seed) for seed in (5, 6)]
+    assert perfect_tracker_return(random, 2, 5) == pytest.approx(np.mean(two))
     assert two[0] != two[1] and 495.0 < min(two)
     _, result = board
     head = result["headroom"]["paper"]
@@ -205,22 +208,25 @@ def test_realism_scenarios_reach_the_env(monkeypatch):
     import agents.leaderboard as lb
     import rrr3_gym
     from agents.evaluation import evaluate
+    from agents.policy import run_config
+    from rrr3_gym.envs.configs import EnvConfig
 
     seen = []
 
-    def spy(policy, kwargs, **kw):
-        seen.append((kwargs, evaluate(policy, kwargs, **kw)))
+    def spy(policy, config, **kw):
+        seen.append((config, evaluate(policy, config, **kw)))
         return seen[-1][1]
 
     monkeypatch.setattr(lb, "evaluate", spy)
     board = lb.build_leaderboard((), ("paper", "harsh"), baselines=("afcail",), n_episodes=2,
                                  seed=3, reps=200)  # fmt: skip
-    (ideal,) = [r for k, r in seen if "realism" not in k]
-    ((harsh_kwargs, harsh),) = [(k, r) for k, r in seen if k.get("realism") == "harsh"]
+    harsh_robot = EnvConfig.from_kwargs(**lb.SCENARIOS["harsh"]).robot
+    (ideal,) = [r for c, r in seen if c.robot.realism.is_ideal]
+    ((harsh_config, harsh),) = [(c, r) for c, r in seen if c.robot == harsh_robot]
     assert min(np.max(np.abs(e.torque)) for e in ideal.episodes) > 160.0
     limits = []
     for i, e in enumerate(harsh.episodes):
-        env = gym.make("RRR3Track-v0", **harsh_kwargs)
+        env = gym.make("RRR3Track-v0", config=harsh_config)
         env.reset(seed=3 + i)
         episode = env.unwrapped.core.episode_realism[0]
         limits.append(episode.actuators.torque_limit[0])
@@ -235,16 +241,22 @@ def test_realism_scenarios_reach_the_env(monkeypatch):
     assert board["policies"]["afcail"]["normalized_score"]["iqm"] == 1.0
 
     _, realistic = rrr3_gym.task_of(rrr3_gym.REALISTIC_TASKS["afcail"])
-    trained_ideal = {"controller": "afcail", "residual_scale": 10.0, "disturbance": "paper"}
-    trained_real = {**trained_ideal, **realistic, "sensors": {"latency": 2e-3}}
+    ideal_kwargs = {"controller": "afcail", "residual_scale": 10.0, "disturbance": "paper"}
+    trained_ideal = run_config(ideal_kwargs)
+    trained_real = run_config({**ideal_kwargs, **realistic, "sensors": {"latency": 2e-3}})
     for task in (trained_ideal, trained_real):
-        assert lb.scenario_kwargs(task, "realistic") == {**trained_ideal, **realistic}
-        harsh = lb.scenario_kwargs(task, "harsh")
-        assert harsh["realism"] == "harsh" and "sensors" not in harsh
+        assert lb.scenario_config(task, "realistic") == run_config({**ideal_kwargs, **realistic})
+        harsh = lb.scenario_config(task, "harsh")
+        # the harsh robot alone: none of the task's own sensor latency carried over
+        assert harsh.robot == harsh_robot and harsh.action == task.action
     # a disturbance scenario keeps the task's realism
-    assert lb.scenario_kwargs(trained_real, "heldout_step")["sensors"] == {"latency": 2e-3}
+    held = lb.scenario_config(trained_real, "heldout_step")
+    assert held.robot == trained_real.robot and held.robot.realism.sensors.latency == 2e-3
+    assert held.task.disturbance == "heldout_step"
     with pytest.raises(InvalidInputError, match="scenario must be one of"):
-        lb.scenario_kwargs(trained_ideal, "gale")
+        lb.scenario_config(trained_ideal, "gale")
+    with pytest.raises(InvalidInputError, match="config must be an EnvConfig"):
+        lb.scenario_config(ideal_kwargs, "paper")
 
 
 def test_list_scenarios(capsys):
