@@ -82,8 +82,9 @@ def test_config_object_is_the_flat_kwargs_env():
         actions = rng.uniform(-1, 1, (2, 3)).astype(np.float32)
         for a, b in zip(flat.step(actions)[:3], mine.step(actions)[:3], strict=True):
             np.testing.assert_array_equal(a, b)
-    with pytest.raises(InvalidInputError, match="not both"):
-        RRR3SB3VecEnv(1, config=config, controller="afcail")
+    RRR3SB3VecEnv(1, config=config, controller="afcail")  # a keyword that agrees is checked
+    with pytest.raises(InvalidInputError, match="config disagrees"):
+        RRR3SB3VecEnv(1, config=config, frame_skip=5)
 
 
 def test_equals_dummy_vec_env_through_physics_failures():
