@@ -53,6 +53,8 @@ def main(argv: list[str] | None = None) -> dict:
         n_episodes=args.episodes,
         seed=args.seed,
         reference=name,
+        # the baselines act in the task the policy was trained in (a realistic id's robot)
+        task=policy.args.get("env_id") or "RRR3Track-v0",
     )
     trained_on = policy.args.get("env_id") or f"RRR3Track-v0 with {policy.env_kwargs}"
     print(f"policy: {args.run}  (trained on {trained_on})\n")
