@@ -253,9 +253,10 @@ class CompiledController(BatchedController):
         except InvalidParameterError:
             self._t_prev = t_prev  # a refused sample changes nothing
             raise
+        args = tuple(np.ascontiguousarray(a) for a in args)
         update_batch(
-            self._token, self._cfg, self._state, np.ascontiguousarray(times),
-            *(np.ascontiguousarray(a) for a in args), pe, self._torque, self._status,
+            self._token, self._cfg, self._state, np.ascontiguousarray(times), args[:5], args[5:],
+            pe, self._torque, self._status,
         )  # fmt: skip
         if np.any(self._status != STATUS_OK):
             self._raise_status()

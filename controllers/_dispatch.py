@@ -137,23 +137,24 @@ def kernel_law(module):
     return token_of(module)
 
 
-def call_law(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
-             theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
-    """In compiled code: the ``update`` of the law whose token is ``law``."""
+def call_law(law, cfg, st, i, t, measured, reference, position_error):
+    """In compiled code: the ``update`` of the law whose token is ``law`` for robot ``i`` at
+    ``t`` [s]: ``measured`` = (theta, theta_dot, theta_ddot, tau_prev, pose), ``reference`` =
+    (theta_d, theta_dot_d, theta_ddot_d) (3-tuples; see :data:`UPDATE_SIGNATURE`)."""
     raise NotImplementedError("call_law is only callable from numba-compiled code")
 
 
 @overload(call_law, jit_options=dict(cache=True, nogil=True, fastmath=False, error_model="numpy"))
-def _overload_call_law(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
-                       theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+def _overload_call_law(law, cfg, st, i, t, measured, reference, position_error):
     if isinstance(law, types.Integer):
         return _builtin_switch()
     if not isinstance(law, LawType):
         return None
     update = _update_of(law)
 
-    def impl(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
-             theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+    def impl(law, cfg, st, i, t, measured, reference, position_error):
+        theta, theta_dot, theta_ddot, tau_prev, pose = measured
+        theta_d, theta_dot_d, theta_ddot_d = reference
         return update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
                       theta_dot_d, theta_ddot_d, position_error)  # fmt: skip
 
@@ -164,8 +165,9 @@ def _builtin_switch():
     """The implementation of :func:`call_law` on an index of :data:`BUILTIN_LAWS`."""
     u0, u1, u2, u3, u4, u5, u6 = (importlib.import_module(m).update for m in BUILTIN_LAWS)
 
-    def impl(law, cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
-             theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+    def impl(law, cfg, st, i, t, measured, reference, position_error):
+        theta, theta_dot, theta_ddot, tau_prev, pose = measured
+        theta_d, theta_dot_d, theta_ddot_d = reference
         args = (cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
                 theta_dot_d, theta_ddot_d, position_error)  # fmt: skip
         if law == 0:
@@ -193,16 +195,21 @@ def _update_of(law: LawType):
 
 
 @njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
-def update_batch(law, cfg, st, t, th, thd, thdd, tau, pose, th_d, thd_d, thdd_d, pe, out, status):
-    """The law's update for every robot i (arrays (N, 3); t and pe (N,)): torques into
-    ``out`` (N, 3), status codes into ``status`` (N,). The batched objects' one loop."""
+def update_batch(law, cfg, st, t, measured, reference, pe, out, status):
+    """The law's update for every robot i: ``measured`` = (theta, theta_dot, theta_ddot,
+    tau_prev, pose) and ``reference`` = (theta_d, theta_dot_d, theta_ddot_d), arrays (N, 3);
+    t [s] and the position error pe [m] (N,): torques [Nm] into ``out`` (N, 3), status codes
+    into ``status`` (N,). The batched objects' one loop."""
+    th, thd, thdd, tau, pose = measured
+    th_d, thd_d, thdd_d = reference
     for i in range(th.shape[0]):
         o0, o1, o2, code = call_law(
             law, cfg, st, i, t[i],
-            (th[i, 0], th[i, 1], th[i, 2]), (thd[i, 0], thd[i, 1], thd[i, 2]),
-            (thdd[i, 0], thdd[i, 1], thdd[i, 2]), (tau[i, 0], tau[i, 1], tau[i, 2]),
-            (pose[i, 0], pose[i, 1], pose[i, 2]), (th_d[i, 0], th_d[i, 1], th_d[i, 2]),
-            (thd_d[i, 0], thd_d[i, 1], thd_d[i, 2]), (thdd_d[i, 0], thdd_d[i, 1], thdd_d[i, 2]),
+            ((th[i, 0], th[i, 1], th[i, 2]), (thd[i, 0], thd[i, 1], thd[i, 2]),
+             (thdd[i, 0], thdd[i, 1], thdd[i, 2]), (tau[i, 0], tau[i, 1], tau[i, 2]),
+             (pose[i, 0], pose[i, 1], pose[i, 2])),
+            ((th_d[i, 0], th_d[i, 1], th_d[i, 2]), (thd_d[i, 0], thd_d[i, 1], thd_d[i, 2]),
+             (thdd_d[i, 0], thdd_d[i, 1], thdd_d[i, 2])),
             pe[i],
         )  # fmt: skip
         out[i, 0], out[i, 1], out[i, 2] = o0, o1, o2

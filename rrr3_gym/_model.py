@@ -54,10 +54,10 @@ def mass_bias(v, o, theta, theta_dot, pose):
     l1, l3 = v[o + 6], v[o + 8]
     res = _accel_body(
         _consts_at(v, o),
-        l1 * math.cos(theta[0]), l1 * math.sin(theta[0]), l1 * math.cos(theta[1]),
-        l1 * math.sin(theta[1]), l1 * math.cos(theta[2]), l1 * math.sin(theta[2]),
-        pose[0], pose[1], l3 * math.cos(pose[2]), l3 * math.sin(pose[2]),
-        theta_dot[0], theta_dot[1], theta_dot[2], 0.0, 0.0, 0.0,
+        (l1 * math.cos(theta[0]), l1 * math.sin(theta[0]), l1 * math.cos(theta[1]),
+         l1 * math.sin(theta[1]), l1 * math.cos(theta[2]), l1 * math.sin(theta[2])),
+        (pose[0], pose[1], l3 * math.cos(pose[2]), l3 * math.sin(pose[2])),
+        (theta_dot[0], theta_dot[1], theta_dot[2]), (0.0, 0.0, 0.0),
     )  # fmt: skip
     status = STATUS_SINGULAR if res[24] == STATUS_SINGULAR else STATUS_OK
     return res[15], res[16], res[17], res[18], res[19], res[20], res[21], res[22], res[23], status

@@ -30,6 +30,8 @@ _KERNEL_FILES = (
     "_model.py",
     "_noise.py",
     "_sensing.py",
+    "envs/_frame_layout.py",
+    "envs/_frame_measure.py",
     "envs/_frame_kernel.py",
 )
 """Kernel files of this package; every ``controllers/*.py`` (the compiled laws and their

@@ -156,17 +156,18 @@ class Count(event.Listener):
     def on_end(self, ev):
         pass
 event.register("numba:compile", Count())
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 import numpy as np, gymnasium as gym, rrr3_gym
 ids = sys.argv[1:]
-out = {"import": time.perf_counter() - t0, "first": {}}
+out = {"import": time.perf_counter() - t0, "first": {}, "first_cpu": {}}
 envs = []
 for env_id in ids:
-    s = time.perf_counter()
+    s, c = time.perf_counter(), time.process_time()
     env = gym.make(env_id)
     env.reset(seed=0)
     env.step(np.zeros(3))
     out["first"][env_id] = time.perf_counter() - s
+    out["first_cpu"][env_id] = time.process_time() - c
     envs.append(env)
 before = len(compiles)
 for env in envs:  # later steps, a reset and an episode's worth: nothing may compile
@@ -176,6 +177,7 @@ for env in envs:  # later steps, a reset and an episode's worth: nothing may com
     env.step(np.zeros(3))
 out["compiled_after_first_steps"] = compiles[before:]
 out["total"] = time.perf_counter() - t0
+out["total_cpu"] = time.process_time() - c0
 print(json.dumps(out))
 """
 
@@ -195,7 +197,10 @@ def cold_compile(env_ids, every) -> dict:
                                  capture_output=True, text=True, check=True)  # fmt: skip
         return json.loads(out.stdout.strip().splitlines()[-1])
 
-    alone = {env_id: run([env_id])["first"][env_id] for env_id in env_ids}
+    alone = {}
+    for env_id in env_ids:
+        res = run([env_id])
+        alone[env_id] = (res["first"][env_id], res["first_cpu"][env_id])
     together = run(list(every))
     return {"alone": alone, "together": together}
 
@@ -529,14 +534,18 @@ def print_cold_compile(env_ids) -> None:
 
     every = list(rrr3_gym.TASKS.values()) + list(rrr3_gym.REALISTIC_TASKS.values())
     res = cold_compile(env_ids or every, every)
-    for env_id, seconds in res["alone"].items():
+    # wall-clock and the process's CPU time (the load-robust number on a shared machine)
+    for env_id, (seconds, cpu) in res["alone"].items():
         print(f"{'cold cache, first step of ' + env_id + ' alone':<52s} {seconds:>12.1f} s"
-              "  target <= 15", flush=True)  # fmt: skip
+              f"  (CPU {cpu:.1f} s)  target <= 15", flush=True)  # fmt: skip
     together = res["together"]
     print(f"{f'cold cache, all {len(every)} ids in one process (total)':<52s} "
-          f"{together['total']:>12.1f} s  target <= 60")  # fmt: skip
+          f"{together['total']:>12.1f} s  (CPU {together['total_cpu']:.1f} s)  target <= 60")  # fmt: skip
     for env_id, seconds in together["first"].items():
-        print(f"{'  first step of ' + env_id:<52s} {seconds:>12.1f} s")
+        print(
+            f"{'  first step of ' + env_id:<52s} {seconds:>12.1f} s"
+            f"  (CPU {together['first_cpu'][env_id]:.1f} s)"
+        )
     late = together["compiled_after_first_steps"]
     print(f"{'  compiled after the first steps':<52s} {len(late):>12d} {late}")
 

@@ -136,8 +136,8 @@ def test_law_flags_divergence_of_learned_inertia():
     z = np.zeros((1, 3))
     codes = []
     for k in range(2):
-        update_batch(token_of(afcail_law), cfg, state, np.array([k * DT]), z, z, z, z, z,
-                     z + 0.1, z, z, np.array([0.01]), out, status)  # fmt: skip
+        update_batch(token_of(afcail_law), cfg, state, np.array([k * DT]), (z, z, z, z, z),
+                     (z + 0.1, z, z), np.array([0.01]), out, status)  # fmt: skip
         codes.append(int(status[0]))
     assert codes == [STATUS_OK, STATUS_DIVERGED]
     with pytest.raises(DivergenceError, match="non-finite"):

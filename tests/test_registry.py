@@ -74,7 +74,7 @@ def test_the_batched_update_of_a_registered_law(example):
     z = np.zeros((2, 3))
     out = np.zeros((2, 3))
     status = np.ones(2, dtype=np.int64)
-    update_batch(token_of(law_example), cfg, state, np.zeros(2), th, z, z, z, z, th_d, z, z,
+    update_batch(token_of(law_example), cfg, state, np.zeros(2), (th, z, z, z, z), (th_d, z, z),
                  np.zeros(2), out, status)  # fmt: skip
     wrapped = (th_d - th + np.pi) % (2 * np.pi) - np.pi  # 6 rad apart is 0.28 rad the other way
     np.testing.assert_allclose(out, 2.0 * wrapped, rtol=0, atol=1e-15)

@@ -54,14 +54,16 @@ _NO_EXTRAS = np.zeros((0, NX))
 
 
 @njit(**_JIT)
-def _rk4_range(pk, pk_all, X, plant, th, thd, pose, tau, dt, n_steps, status, t, lo, hi, W,
-               idx):  # fmt: skip
-    """:func:`rk4_plant_batch` for robots lo..hi-1 in blocks of LANES: shared parameters
-    ``pk`` (37,), or with PLANT_PER_LANE those of pk_all (N, 37); with PLANT_EXTRAS the
-    extras X (N, NX), the payload switched on at its pick-up time."""
+def _rk4_range(plant, pflags, state, dt, n_steps, lo, hi, W, idx):
+    """:func:`rk4_plant_batch` for robots lo..hi-1 in blocks of LANES: ``plant`` = (pk,
+    pk_all, X): the shared parameters pk (37,), or with PLANT_PER_LANE in ``pflags`` those
+    of pk_all (N, 37); with PLANT_EXTRAS the extras X (N, NX), the payload switched on at its
+    pick-up time. ``state`` = (th, thd, pose, tau, status, t) as in :func:`rk4_batch`."""
+    pk, pk_all, X = plant
+    th, thd, pose, tau, status, t = state
     L = LANES
-    per_lane = (plant & PLANT_PER_LANE) != 0
-    extras = (plant & PLANT_EXTRAS) != 0
+    per_lane = (pflags & PLANT_PER_LANE) != 0
+    extras = (pflags & PLANT_EXTRAS) != 0
     failed = 0
     live = status == STATUS_OK
     i, n = next_block(live, lo, hi, idx)
@@ -75,14 +77,14 @@ def _rk4_range(pk, pk_all, X, plant, th, thd, pose, tau, dt, n_steps, status, t,
             for q in range(3):
                 W[(R_TAU + q) * L + r] = tau[idx[r], q]
         for _ in range(n_steps):
-            if plant == 0:
+            if pflags == 0:
                 rk4_lanes(pk, W, n, dt, False)
             else:
                 if extras:
                     for r in range(n):
                         payload_active(W, r, t[idx[r]], dt)
-                    pickup_lanes(pk, W, n, plant)
-                rk4_plant_lanes(pk, W, n, dt, False, plant)
+                    pickup_lanes(pk, W, n, pflags)
+                rk4_plant_lanes(pk, W, n, dt, False, pflags)
             alive = 0
             for r in range(n):
                 if W[R_ST * L + r] == STATUS_OK:
@@ -107,11 +109,10 @@ def _rk4_span(pk, X, th, thd, pose, tau, dt, n_steps, status, t, lo, hi):
     W = np.zeros(LANES_WS_SIZE)
     idx = np.zeros(LANES, dtype=np.int64)
     plant = PLANT_EXTRAS if X.shape[0] > 0 else 0
+    state = (th, thd, pose, tau, status, t)
     if pk.ndim == 1:
-        return _rk4_range(pk, _NO_PARAMS, X, plant, th, thd, pose, tau, dt, n_steps,
-                          status, t, lo, hi, W, idx)  # fmt: skip
-    return _rk4_range(pk[0], pk, X, plant | PLANT_PER_LANE, th, thd, pose, tau, dt, n_steps,
-                      status, t, lo, hi, W, idx)  # fmt: skip
+        return _rk4_range((pk, _NO_PARAMS, X), plant, state, dt, n_steps, lo, hi, W, idx)
+    return _rk4_range((pk[0], pk, X), plant | PLANT_PER_LANE, state, dt, n_steps, lo, hi, W, idx)
 
 
 @njit(**_JIT)

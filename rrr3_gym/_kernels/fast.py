@@ -36,13 +36,19 @@ def _consts(pk):
 
 
 @njit(inline="always", **_JIT)
-def _distal(acc, J, ux, uy, rx, ry, sx, sy, e0, e1, e2, axp, ayp, aphi, phid2, td2, md, Id,
-            inv_l2sq, gx, gy):  # fmt: skip
+def _distal(acc, J, leg, e, platform, td2, body, inv_l2sq, g):
     """``acc`` = (M upper triangle (6), h (3)) plus distal link i's terms: twist columns
     omega_j = cross(u_i, Cdot_ij - Bdot_ij) / l2^2, v_j = (Bdot_ij + Cdot_ij) / 2 with
     Cdot_ij = J_p,j + J_phi,j E r_i and Bdot_ij = e_j E s_i (e = unit vector of leg i); bias
     accelerations C''_i = a_p + aphi E r_i - phid^2 r_i, B''_i = -thd_i^2 s_i. J: the
-    platform Jacobian (9, row-major)."""
+    platform Jacobian (9, row-major); leg = (u_i, r_i, s_i) as (x, y) pairs [m];
+    platform = (a_p (x, y) [m/s^2], aphi [rad/s^2], phid^2 [rad^2/s^2]) at theta_ddot = 0;
+    td2 = thd_i^2; body = (mass [kg], inertia [kg m^2]) of the distal link; g gravity."""
+    ux, uy, rx, ry, sx, sy = leg
+    e0, e1, e2 = e
+    axp, ayp, aphi, phid2 = platform
+    md, Id = body
+    gx, gy = g
     j00, j01, j02, j10, j11, j12, j20, j21, j22 = J
     bx0, bx1, bx2 = -sy * e0, -sy * e1, -sy * e2
     by0, by1, by2 = sx * e0, sx * e1, sx * e2
@@ -98,13 +104,19 @@ def _solve_body(M00, M01, M02, M11, M12, M22, q0, q1, q2):
 
 
 @njit(inline="always", **_JIT)
-def _accel_body(c, sx0, sy0, sx1, sy1, sx2, sy2, x, y, cp, sp, t0, t1, t2, tau0, tau1, tau2):
+def _accel_body(c, s, platform, rates, tau):
     """theta_ddot = M^-1 (tau - h), M = T^T M_total T, h = T^T M_total (T_dot thd) - T^T W^g
-    (Eqs. 5-8) at s_i = l1 (cos, sin) theta_i, platform (x, y), (cp, sp) = l3 (cos, sin) phi,
-    rates t, torque tau [Nm]; the bias accelerations T_dot thd come from the twice
-    differentiated closures A a_p = b (a_p the platform acceleration at theta_ddot = 0).
+    (Eqs. 5-8) at s = (s_ix, s_iy) = l1 (cos, sin) theta_i (6) [m], platform = (x, y, cp,
+    sp): the position [m] and (cp, sp) = l3 (cos, sin) phi [m], rates t (3) [rad/s],
+    torque tau (3) [Nm]; ``c`` the parameters (:func:`_consts`). The bias accelerations
+    T_dot thd come from the twice differentiated closures A a_p = b (a_p the platform
+    acceleration at theta_ddot = 0).
     Returns (thdd (3), J (9, row-major), a_p (3), M upper triangle (6), h (3), status)
     (all floats: a uniform tuple can be indexed in a loop)."""
+    sx0, sy0, sx1, sy1, sx2, sy2 = s
+    x, y, cp, sp = platform
+    t0, t1, t2 = rates
+    tau0, tau1, tau2 = tau
     (ox0, oy0, ox1, oy1, ox2, oy2, l1, l2, l3, ca0, ca1, ca2, sa0, sa1, sa2,
      m0, m1, m2, m3, m4, m5, m6, I0, I1, I2, I3, I4, I5, I6, gx, gy) = c  # fmt: skip
     inv_l2sq = 1.0 / (l2 * l2)
@@ -170,12 +182,14 @@ def _accel_body(c, sx0, sy0, sx1, sy1, sx2, sy2, x, y, cp, sp, t0, t1, t2, tau0,
     h2 = 0.5 * m2 * (sy2 * gx - sx2 * gy) + j22 * fw7 + j02 * fx7 + j12 * fy7
     acc = (M00, M01, M02, M11, M12, M22, h0, h1, h2)
     J9 = (j00, j01, j02, j10, j11, j12, j20, j21, j22)
-    acc = _distal(acc, J9, ux0, uy0, rx0, ry0, sx0, sy0, 1.0, 0.0, 0.0,
-                  axp, ayp, aphi, phid2, t0 * t0, m3, I3, inv_l2sq, gx, gy)  # fmt: skip
-    acc = _distal(acc, J9, ux1, uy1, rx1, ry1, sx1, sy1, 0.0, 1.0, 0.0,
-                  axp, ayp, aphi, phid2, t1 * t1, m4, I4, inv_l2sq, gx, gy)  # fmt: skip
-    acc = _distal(acc, J9, ux2, uy2, rx2, ry2, sx2, sy2, 0.0, 0.0, 1.0,
-                  axp, ayp, aphi, phid2, t2 * t2, m5, I5, inv_l2sq, gx, gy)  # fmt: skip
+    pa = (axp, ayp, aphi, phid2)
+    g = (gx, gy)
+    acc = _distal(acc, J9, (ux0, uy0, rx0, ry0, sx0, sy0), (1.0, 0.0, 0.0), pa, t0 * t0,
+                  (m3, I3), inv_l2sq, g)  # fmt: skip
+    acc = _distal(acc, J9, (ux1, uy1, rx1, ry1, sx1, sy1), (0.0, 1.0, 0.0), pa, t1 * t1,
+                  (m4, I4), inv_l2sq, g)  # fmt: skip
+    acc = _distal(acc, J9, (ux2, uy2, rx2, ry2, sx2, sy2), (0.0, 0.0, 1.0), pa, t2 * t2,
+                  (m5, I5), inv_l2sq, g)  # fmt: skip
     M00, M01, M02, M11, M12, M22, h0, h1, h2 = acc
     o0, o1, o2, st = _solve_body(M00, M01, M02, M11, M12, M22, tau0 - h0, tau1 - h1, tau2 - h2)
     if not healthy:
@@ -192,10 +206,10 @@ def accel_fast(pk, th, thd, pose, tau, thdd, J):
     l1, l3 = pk[6], pk[8]
     res = _accel_body(
         _consts(pk),
-        l1 * math.cos(th[0]), l1 * math.sin(th[0]), l1 * math.cos(th[1]),
-        l1 * math.sin(th[1]), l1 * math.cos(th[2]), l1 * math.sin(th[2]),
-        pose[0], pose[1], l3 * math.cos(pose[2]), l3 * math.sin(pose[2]),
-        thd[0], thd[1], thd[2], tau[0], tau[1], tau[2],
+        (l1 * math.cos(th[0]), l1 * math.sin(th[0]), l1 * math.cos(th[1]),
+         l1 * math.sin(th[1]), l1 * math.cos(th[2]), l1 * math.sin(th[2])),
+        (pose[0], pose[1], l3 * math.cos(pose[2]), l3 * math.sin(pose[2])),
+        (thd[0], thd[1], thd[2]), (tau[0], tau[1], tau[2]),
     )  # fmt: skip
     thdd[0], thdd[1], thdd[2] = res[0], res[1], res[2]
     for q in range(9):

@@ -98,12 +98,12 @@ def accel_rows(pk, W, n, per_lane):
         c = _lane_consts(W, r) if per_lane else cs
         res = _accel_body(
             c,
-            W[(R_AS + 0) * L + r], W[(R_AS + 1) * L + r], W[(R_AS + 2) * L + r],
-            W[(R_AS + 3) * L + r], W[(R_AS + 4) * L + r], W[(R_AS + 5) * L + r],
-            W[(R_APOSE + 0) * L + r], W[(R_APOSE + 1) * L + r],
-            W[(R_ACS + 0) * L + r], W[(R_ACS + 1) * L + r],
-            W[(R_ATHD + 0) * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r],
-            W[(R_ATAU + 0) * L + r], W[(R_ATAU + 1) * L + r], W[(R_ATAU + 2) * L + r],
+            (W[(R_AS + 0) * L + r], W[(R_AS + 1) * L + r], W[(R_AS + 2) * L + r],
+             W[(R_AS + 3) * L + r], W[(R_AS + 4) * L + r], W[(R_AS + 5) * L + r]),
+            (W[(R_APOSE + 0) * L + r], W[(R_APOSE + 1) * L + r],
+             W[(R_ACS + 0) * L + r], W[(R_ACS + 1) * L + r]),
+            (W[(R_ATHD + 0) * L + r], W[(R_ATHD + 1) * L + r], W[(R_ATHD + 2) * L + r]),
+            (W[(R_ATAU + 0) * L + r], W[(R_ATAU + 1) * L + r], W[(R_ATAU + 2) * L + r]),
         )  # fmt: skip
         for q in range(3):
             W[(R_AOUT + q) * L + r] = res[q]

@@ -659,15 +659,14 @@ class TrackingCore:
         self.ever_reset[idx] = True
         self._fill_disturbance(idx)
         self._fill_reference(idx)
-        FK.observe_batch(
-            self._pk, self.ecfg, self.phys, self.ctrl, self.istate, self.ref, self.dist, mask,
-            self.obs, self.out, *self._plant_arrays,
-        )  # fmt: skip
+        plant, chain = self._plant_arrays
+        FK.observe_batch(plant, (self.ecfg, self.ref, self.dist), (self.phys, self.istate), chain,
+                         self.ctrl, mask, self.obs, self.out)  # fmt: skip
 
     @property
     def _plant_arrays(self) -> tuple:
-        """The per-robot arrays of the plant and the signal chain (:func:`FK.frame_batch`)."""
-        return self._pk_all, self._X, self._scfg, self._sst
+        """The ``plant`` and ``chain`` records of the kernels (:mod:`rrr3_gym.envs._frame_layout`)."""
+        return (self._pk, self._pk_all, self._X), (self._scfg, self._sst)
 
     def step(self, action: np.ndarray, active: np.ndarray | None = None) -> int:
         """One agent step of every running robot under ``action`` (N, 3) (clipped to
@@ -691,10 +690,11 @@ class TrackingCore:
     def _step_kernel(self, action, active, ecfg, rec) -> int:
         if rec.shape[0]:
             rec[:] = 0.0
+        plant, chain = self._plant_arrays
         args = (
-            self._pk, self._kernel_law, ecfg, self.ccfg, self.phys, self.ctrl, self.istate, self.ref,
-            self.dist, action, active, self.obs, self.out, rec, self.flags, self._due,
-            *self._plant_arrays,
+            plant, (self._kernel_law, self.ccfg, self.ctrl), (ecfg, self.ref, self.dist),
+            (self.phys, self.istate), chain,
+            (action, active, self.obs, self.out, rec, self.flags, self._due),
         )  # fmt: skip
         if self._adaptive and not self._both_compiled:
             # the probe alternates the two kernels from the second step on: compile (or load
