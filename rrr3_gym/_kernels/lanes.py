@@ -5,7 +5,13 @@ and their plant forms (``*_plant_*``: per-lane parameters, friction, payload).
 Every kernel below is one or a few loops ``for r in range(n)`` over lanes 0..n-1 of rows of
 ``W`` at fixed offsets: rows a fixed LANES apart let LLVM prove they do not overlap and
 vectorize (n = 1, a single robot, runs the same operations in the scalar remainder
-loop: IEEE operations without fast-math give bitwise the same result either way)."""
+loop: IEEE operations without fast-math give bitwise the same result either way).
+
+The shared-parameter wrappers (:func:`accel_lanes`, :func:`fk_lanes`, :func:`measure_lanes`,
+:func:`rk4_lanes`) pass their flags as values (``np.bool_(False)``, ``np.int64(0)``), not
+constants: numba compiles a callee once per literal value of a constant argument, and each
+such copy of the plant kernels (with all they call) cost seconds of compile time for the
+same machine code up to a well-predicted branch."""
 
 from __future__ import annotations
 
@@ -83,7 +89,7 @@ def accel_lanes(pk, W, n):
     """:func:`_accel_body` for every lane: reads rows R_AS, R_APOSE (x, y), R_ACS, R_ATHD,
     R_ATAU; writes R_AOUT (theta_ddot), R_AJ, R_APB, R_AMH (M, h for :func:`solve_lanes`)
     and R_AST (status). Shared parameters ``pk``; :func:`accel_plant_lanes` in general."""
-    accel_rows(pk, W, n, False)
+    accel_rows(pk, W, n, np.bool_(False))  # a value, not a constant (docstring)
 
 
 @njit(**_JIT)
@@ -175,7 +181,7 @@ def fk_lanes(pk, W, n, max_jump):
     l3 (cos, sin) phi to R_ACS (rotated along with each Newton step) and a status to
     R_FST. A converged pose farther than ``max_jump`` (m, rad) from the guess is an
     assembly-mode jump. Shared parameters ``pk``; :func:`fk_plant_lanes` in general."""
-    fk_plant_lanes(pk, W, n, max_jump, False)
+    fk_plant_lanes(pk, W, n, max_jump, np.bool_(False))  # a value, not a constant (docstring)
 
 
 @njit(**_JIT)
@@ -323,7 +329,7 @@ def accel_plant_lanes(pk, W, n, plant):
 def measure_lanes(pk, W, n):
     """:func:`accel_lanes` at each lane's committed state (R_TH.., exact trig) under the
     torque in R_ATAU: the measured acceleration, J and bias of that state."""
-    measure_plant_lanes(pk, W, n, 0)
+    measure_plant_lanes(pk, W, n, np.int64(0))  # a value, not a constant (docstring)
 
 
 @njit(**_JIT)
@@ -413,7 +419,7 @@ def rk4_lanes(pk, W, n, dt, warm):
     J0 (th - th0) + h^2 bias0 / 2 (error O(h^3): one Newton step converges); their cos and
     sin come from the exact ones at the step's start rotated by the (small) stage angle.
     Shared parameters, no friction or payload: :func:`rk4_plant_lanes` in general."""
-    rk4_plant_lanes(pk, W, n, dt, warm, 0)
+    rk4_plant_lanes(pk, W, n, dt, warm, np.int64(0))  # a value, not a constant (docstring)
 
 
 @njit(**_JIT)

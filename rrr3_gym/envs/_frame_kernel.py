@@ -182,8 +182,9 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
     for s in range(fs):
         if s > 0:
             # step 2; at s = 0 the end-of-frame measurement of the previous frame is reused.
-            # Then stage 1 of RK4 (same state) reuses its M, h and J (warm).
-            _measure_block(plant, task, state, chain, idx, n, ws, False)
+            # Then stage 1 of RK4 (same state) reuses its M, h and J (warm). A value, not a
+            # constant: one compiled _measure_block (see rrr3_gym._kernels.lanes).
+            _measure_block(plant, task, state, chain, idx, n, ws, np.bool_(False))
             first_failure(W, n, R_AST)
             if record:
                 _unrecord_failed(rec, s - 1, W, idx, n)
@@ -358,7 +359,7 @@ def _refill_flags(ecfg, active, istate, ref, dist, flags, due):
             flags[F_DIST_REFILL] = 1
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _frame_range(plant, law, task, state, chain, io, lo, hi):
     """:func:`_frame_block` for the running robots among lo..hi-1 that are ``active``,
     LANES at a time; returns the number of robots that failed."""

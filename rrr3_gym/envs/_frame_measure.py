@@ -289,7 +289,7 @@ def _measured_pose(pk, phys, chain, idx, n, W, sc, with_j, per_lane):
             W[R_AST * L + r] = _measured_jacobian(pk, phys[i], sc)
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def _measure_block(plant, task, state, chain, idx, n, ws, with_j):
     """Step 2 for the robots in the lanes: theta_ddot of the plant under the previous
     applied torque plus the disturbance at their step, at their committed state, into
@@ -341,7 +341,7 @@ def _measure_block(plant, task, state, chain, idx, n, ws, with_j):
 def _observe_block(plant, task, state, chain, ctrl, obs, out, idx, n, ws):
     """Measurement and observation of the robots in the lanes (their state in W and in
     ``phys``); leaves each lane's measurement status in R_AST."""
-    _measure_block(plant, task, state, chain, idx, n, ws, True)
+    _measure_block(plant, task, state, chain, idx, n, ws, np.bool_(True))  # a value (lanes.py)
     ecfg, ref, dist = task
     phys, istate = state
     W = ws[0]
