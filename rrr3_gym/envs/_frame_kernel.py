@@ -29,6 +29,7 @@ and is reused by the first sample of the next frame.
 The running robots go through this loop in blocks of ``LANES`` (the SIMD lanes of
 :mod:`rrr3_gym._kernels`): measurement and RK4 for a whole block at once, the controller
 and the bookkeeping robot by robot in scalar code.
+
 The arrays come in the records declared in :mod:`rrr3_gym.envs._frame_layout` (``plant``,
 ``law``, ``task``, ``state``, ``chain``, ``io``; the thread's work arrays ``ws``), whose
 layouts (``P_*``, ``O_*``, ``REC_*``, ...) this module re-exports; the measurement and the
@@ -359,6 +360,8 @@ def _refill_flags(ecfg, active, istate, ref, dist, flags, due):
             flags[F_DIST_REFILL] = 1
 
 
+# inlined into both entry points: every compiled function that calls the frame step
+# re-optimizes its whole machine code (numba links the callee's IR), so one level fewer
 @njit(inline="always", **_JIT)
 def _frame_range(plant, law, task, state, chain, io, lo, hi):
     """:func:`_frame_block` for the running robots among lo..hi-1 that are ``active``,

@@ -201,6 +201,6 @@ LN_ACTION, LN_BASE, LN_COMMAND, LN_EFFORT, LN_APPLIED, LANE_SIZE = offsets(
     action=3,  # the clipped action [-1, 1]
     base=3,  # the base controller's torque [Nm]
     command=3,  # base + gain action [Nm]
-    effort=1,  # sum over the frame's steps of the squared scaled applied torque
+    effort=1,  # sum over the frame's steps of mean_j (applied_j / s_tau)^2
     applied=3,  # the applied torque after the actuators [Nm]
 )  # fmt: skip

@@ -289,6 +289,8 @@ def _measured_pose(pk, phys, chain, idx, n, W, sc, with_j, per_lane):
             W[R_AST * L + r] = _measured_jacobian(pk, phys[i], sc)
 
 
+# compiled once and called by the frame step and the observation (inlined, it was typed
+# and optimized again in each: seconds of compile time for a call per block and step)
 @njit(**_JIT)
 def _measure_block(plant, task, state, chain, idx, n, ws, with_j):
     """Step 2 for the robots in the lanes: theta_ddot of the plant under the previous
