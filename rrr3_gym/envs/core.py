@@ -236,15 +236,15 @@ class TrackingCore:
         self.ever_reset[idx] = True
         task.fill_disturbance(idx, self.istate)
         task.fill_reference(idx, self.istate)
-        FK.observe_batch(
-            self._pk, self.ecfg, self.phys, self.ctrl, self.istate, self.ref, self.dist, mask,
-            self.obs, self.out, *self._plant_arrays,
-        )  # fmt: skip
+        plant_rec, chain = self._plant_arrays
+        FK.observe_batch(plant_rec, (self.ecfg, self.ref, self.dist), (self.phys, self.istate),
+                         chain, self.ctrl, mask, self.obs, self.out)  # fmt: skip
 
     @property
     def _plant_arrays(self) -> tuple:
-        """The per-robot arrays of the plant and the signal chain (:func:`FK.frame_batch`)."""
-        return self.plant.pk_all, self.plant.X, self.signal.cfg, self.signal.state
+        """The ``plant`` and ``chain`` records of the kernels (:mod:`rrr3_gym.envs._frame_layout`)."""
+        p, s = self.plant, self.signal
+        return (p.pk, p.pk_all, p.X), (s.cfg, s.state)
 
     def step(self, action: np.ndarray, active: np.ndarray | None = None) -> int:
         """One agent step of every running robot under ``action`` (N, 3) (clipped to
@@ -268,10 +268,11 @@ class TrackingCore:
     def _step_kernel(self, action, active, ecfg, rec) -> int:
         if rec.shape[0]:
             rec[:] = 0.0
+        plant, chain = self._plant_arrays
         args = (
-            self.plant.pk, self.law_binding.kernel_law, ecfg, self.law_binding.ccfg, self.phys, self.ctrl, self.istate, self.ref,
-            self.dist, action, active, self.obs, self.out, rec, self.flags, self._due,
-            *self._plant_arrays,
+            plant, (self.law_binding.kernel_law, self.law_binding.ccfg, self.ctrl),
+            (ecfg, self.ref, self.dist), (self.phys, self.istate), chain,
+            (action, active, self.obs, self.out, rec, self.flags, self._due),
         )  # fmt: skip
         if self._adaptive and not self._both_compiled:
             # the probe alternates the two kernels from the second step on: compile (or load
