@@ -77,14 +77,19 @@ def is_int(value) -> bool:
 
 
 MAX_DT = 0.01
-"""[s] the largest physics step anywhere (the Simulator, the envs' tasks, ``run_closed_loop``):
-RK4 on this robot with the paper's gains (its loop runs at 1 ms); one bound for every entry point."""
+"""[s] the largest physics step of a task (the envs' tasks, ``run_closed_loop``): the
+controllers run at every step (the paper's loop at 1 ms), and their filters and gains are
+checked against it."""
+MAX_SIMULATOR_DT = 0.1
+"""[s] the largest step of the bare :class:`~rrr3_gym.simulator.Simulator` (no controller in
+the loop; RK4 with the pose re-solved at every stage, tests drive it at 25 ms)."""
 
 
-def check_dt(value, name: str = "dt", *, error=InvalidInputError) -> float:
-    """A physics step [s] in (0, :data:`MAX_DT`]."""
-    if not (is_real(value) and np.isfinite(value) and 0.0 < value <= MAX_DT):
-        raise error(f"{name} must be a step in seconds in (0, {MAX_DT}], got {value!r}")
+def check_dt(value, name: str = "dt", *, upper: float = MAX_DT, error=InvalidInputError) -> float:
+    """A physics step [s] in (0, ``upper``] (:data:`MAX_DT` or :data:`MAX_SIMULATOR_DT`: the
+    bounds are declared here, once)."""
+    if not (is_real(value) and np.isfinite(value) and 0.0 < value <= upper):
+        raise error(f"{name} must be a step in seconds in (0, {upper}], got {value!r}")
     return float(value)
 
 

@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from rrr3_gym import _kernels as K
-from rrr3_gym._validate import as_batch, check_dt, is_int
+from rrr3_gym._validate import MAX_SIMULATOR_DT, as_batch, check_dt, is_int
 from rrr3_gym.errors import (
     AssemblyModeError,
     DivergenceError,
@@ -92,7 +92,7 @@ class Simulator:
             raise InvalidInputError(
                 f"num_robots must be None or a positive int, got {num_robots!r}"
             )
-        check_dt(dt)
+        check_dt(dt, upper=MAX_SIMULATOR_DT)
         if on_failure not in ("raise", "flag"):
             raise InvalidInputError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
         self.batched = num_robots is not None

@@ -149,7 +149,7 @@ CASES = [
          InvalidInputError, r"num_robots must be None or a positive int, got True",
          "num_robots=True"),
     case("simulator.Simulator", lambda: SIM.Simulator(P, dt=np.nan),
-         InvalidInputError, r"dt must be a step in seconds in \(0, 0.01\], got nan", "nan dt"),
+         InvalidInputError, r"dt must be a step in seconds in \(0, 0.1\], got nan", "nan dt"),
     case("simulator.Simulator", lambda: SIM.Simulator(P, parallel="yes"),
          InvalidInputError, r"parallel must be None, True or False, got 'yes'", "parallel='yes'"),
     case("simulator.Simulator", lambda: SIM.Simulator(P, dtt=1e-3),
