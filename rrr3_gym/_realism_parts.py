@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rrr3_gym._validate import is_int, is_real
+from rrr3_gym.config import PlainData
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
 
@@ -117,9 +118,10 @@ def _f(default, kind: str):
     return field(default=default, metadata={"kind": kind})
 
 
-class _Part:
+class _Part(PlainData):
     """Shared behaviour of the realism dataclasses: validation of every field on
-    construction, :meth:`make` from an instance / dict / None, :meth:`replace`."""
+    construction, :meth:`make` from an instance / dict / None, :meth:`replace`, and the
+    plain-data pair (:class:`rrr3_gym.config.PlainData`)."""
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
@@ -152,19 +154,6 @@ class _Part:
             f"expected a {cls.__name__}, a dict of its fields or None, got "
             f"{type(value).__name__} {value!r}"
         )
-
-    def to_dict(self) -> dict:
-        """The fields as plain data (:func:`rrr3_gym.config.to_dict`)."""
-        from rrr3_gym.config import to_dict
-
-        return to_dict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict):
-        """The instance of ``data`` (:func:`rrr3_gym.config.from_dict`)."""
-        from rrr3_gym.config import from_dict
-
-        return from_dict(cls, data)
 
     def replace(self, **changes):
         """A copy with some fields changed (validated; unknown names raise)."""

@@ -18,7 +18,7 @@ import numpy as np
 
 from rrr3_gym.errors import InvalidInputError
 
-__all__ = ["to_dict", "from_dict"]
+__all__ = ["to_dict", "from_dict", "PlainData"]
 
 
 def to_dict(config) -> dict:
@@ -67,3 +67,17 @@ def _rebuild(hint, value):
     if isinstance(value, list):
         return tuple(_rebuild(None, v) for v in value)
     return value
+
+
+class PlainData:
+    """:func:`to_dict` and :func:`from_dict` as methods, for the project's configuration
+    dataclasses (the realism parts, the env's configs)."""
+
+    def to_dict(self) -> dict:
+        """The fields as plain data (:func:`to_dict`)."""
+        return to_dict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict):
+        """The instance of ``data`` (:func:`from_dict`)."""
+        return from_dict(cls, data)

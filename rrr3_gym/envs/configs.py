@@ -28,7 +28,7 @@ from controllers import registry as law_registry
 from rrr3_gym import _sensing
 from rrr3_gym import realism as _realism
 from rrr3_gym._validate import MAX_DT, check_dt, is_int, is_real
-from rrr3_gym.config import from_dict, to_dict
+from rrr3_gym.config import PlainData, from_dict
 from rrr3_gym.disturbances import make_disturbance
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
@@ -63,6 +63,12 @@ def controllers() -> tuple:
     return (None, *law_registry.names())
 
 
+def _inertia_laws() -> tuple[list, list]:
+    """The registered laws with an estimated inertia, and those of them that learn it."""
+    inertia = [m for m in law_registry.names() if law_registry.get(m).has_inertia]
+    return inertia, [m for m in inertia if law_registry.get(m).learns]
+
+
 # --- one validator per kind of quantity ---------------------------------------------------
 def _positive(name: str, value, unit: str, upper: float | None = None) -> float:
     if not is_real(value):
@@ -95,15 +101,8 @@ def _set(obj, name: str, value) -> None:
     object.__setattr__(obj, name, value)  # a frozen dataclass normalizing its own field
 
 
-class _Config:
-    """``to_dict``/``from_dict`` and ``replace`` (a new, validated object) for the configs."""
-
-    def to_dict(self) -> dict:
-        return to_dict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict):
-        return from_dict(cls, data)
+class _Config(PlainData):
+    """``replace`` (a new, validated object) beside the plain-data pair, for the configs."""
 
     def replace(self, **changes):
         return dataclasses.replace(self, **changes)
@@ -271,9 +270,7 @@ class ActionConfig(_Config):
     def _check_modes(self) -> None:
         """No silent options: a value for another mode is an error."""
         names = law_registry.names()
-        learning = [
-            m for m in names if law_registry.get(m).has_inertia and law_registry.get(m).learns
-        ]
+        _, learning = _inertia_laws()
         for name, value, modes in (
             ("residual_scale", self.residual_scale, names),
             ("action_scale", self.action_scale, (None,)),
@@ -308,9 +305,7 @@ class ActionConfig(_Config):
     def _checked_inertia(self, value):
         if value is None:
             return None
-        names = law_registry.names()
-        inertia_laws = [m for m in names if law_registry.get(m).has_inertia]
-        learning_laws = [m for m in inertia_laws if law_registry.get(m).learns]
+        inertia_laws, learning_laws = _inertia_laws()
         if isinstance(value, str):
             if value != "random" or self.controller not in learning_laws:
                 raise InvalidInputError(
