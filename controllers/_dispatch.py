@@ -37,8 +37,9 @@ __all__ = [
 ]
 
 UPDATE_SIGNATURE = (
-    "update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, "
-    "theta_dot_d, theta_ddot_d, position_error) -> (tau0, tau1, tau2, status)"
+    "update(cfg, st, i, t, measured, reference, position_error) -> (tau0, tau1, tau2, status) "
+    "with measured = (theta, theta_dot, theta_ddot, tau_prev, pose) and reference = "
+    "(theta_d, theta_dot_d, theta_ddot_d)"
 )
 """The compiled update of a law (see :mod:`controllers._base`)."""
 
@@ -153,10 +154,7 @@ def _overload_call_law(law, cfg, st, i, t, measured, reference, position_error):
     update = _update_of(law)
 
     def impl(law, cfg, st, i, t, measured, reference, position_error):
-        theta, theta_dot, theta_ddot, tau_prev, pose = measured
-        theta_d, theta_dot_d, theta_ddot_d = reference
-        return update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
-                      theta_dot_d, theta_ddot_d, position_error)  # fmt: skip
+        return update(cfg, st, i, t, measured, reference, position_error)
 
     return impl
 
@@ -166,10 +164,7 @@ def _builtin_switch():
     u0, u1, u2, u3, u4, u5, u6 = (importlib.import_module(m).update for m in BUILTIN_LAWS)
 
     def impl(law, cfg, st, i, t, measured, reference, position_error):
-        theta, theta_dot, theta_ddot, tau_prev, pose = measured
-        theta_d, theta_dot_d, theta_ddot_d = reference
-        args = (cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d,
-                theta_dot_d, theta_ddot_d, position_error)  # fmt: skip
+        args = (cfg, st, i, t, measured, reference, position_error)
         if law == 0:
             return u0(*args)
         if law == 1:

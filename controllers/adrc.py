@@ -169,8 +169,7 @@ def observer_gains(omega_o, h):
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
-           theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
     """ESO step and PD law (module docstring) of robot ``i`` -> (tau0, tau1, tau2, status).
 
     Reads ``t`` [s], the measured ``theta`` [rad] (``theta_dot`` [rad/s] only on the first
@@ -178,6 +177,8 @@ def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
     reference; ``theta_ddot``, ``pose``, ``position_error`` are not used. Status
     ``STATUS_DIVERGED`` if the observer or the torque became non-finite.
     """
+    theta, theta_dot, theta_ddot, tau_prev, pose = measured
+    theta_d, theta_dot_d, theta_ddot_d = reference
     kp, kd, wo = cfg[C_KP], cfg[C_KD], cfg[C_WO]
     first = st[i, S_HAS_T] == 0.0
     h = 0.0 if first else t - st[i, S_T_PREV]
@@ -254,8 +255,8 @@ def _loop_step(cfg, b, h, x):
     st[0, S_Z : S_Z + 9] = x[6:15]
     st[0, S_HAS_T] = 1.0  # a running observer, previous sample at t = 0
     zero = (0.0, 0.0, 0.0)
-    r = update(cfg, st, 0, h, tuple(th), zero, zero, tuple(x[15:18]), zero,
-               zero, zero, zero, 0.0)  # fmt: skip
+    r = update(cfg, st, 0, h, (tuple(th), zero, zero, tuple(x[15:18]), zero),
+               (zero, zero, zero), 0.0)  # fmt: skip
     u = np.array(r[:3])
     thdd = b @ u  # torque held over the step on a frozen M: exact
     return np.concatenate(

@@ -287,9 +287,10 @@ def afc_torque(cfg, st, i, u, dt, theta_ddot, tau_prev):
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
-           theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
     """The AFC torque of robot i at time t [s] (module docstring; the contract's update)."""
+    theta, theta_dot, theta_ddot, tau_prev, pose = measured
+    theta_d, theta_dot_d, theta_ddot_d = reference
     u, _, _, dt = pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d)
     o0, o1, o2 = afc_torque(cfg, st, i, u, dt, theta_ddot, tau_prev)
     return o0, o1, o2, STATUS_OK

@@ -385,11 +385,12 @@ def _learn_per_sample(cfg, st, i, dt, e, r, measure):
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
-           theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
     """Learn (Eq. 13) from the error at this sample, then the AFC torque with the updated
     IN [Nm] (module docstring; the contract's update). STATUS_DIVERGED when the learned IN
     became non-finite."""
+    theta, theta_dot, theta_ddot, tau_prev, pose = measured
+    theta_d, theta_dot_d, theta_ddot_d = reference
     u, e, r, dt = pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d)
     if cfg[C_GOAL_MEASURE] == 1.0:
         measure = max(abs(e[0]), abs(e[1]), abs(e[2])) / cfg[C_JOINT_GOAL] * cfg[C_GOAL]

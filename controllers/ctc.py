@@ -150,8 +150,7 @@ def reset(state: np.ndarray, mask: np.ndarray, config: CTCConfig) -> None:
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
-           theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
     """Computed torque (module docstring) of robot ``i`` -> (tau0, tau1, tau2, status).
 
     Reads the measured ``theta`` [rad], ``theta_dot`` [rad/s], ``pose`` (x, y, phi)
@@ -162,6 +161,8 @@ def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
     fails the simulator's health check at the pose (near a singularity, where the plant
     stops too), ``STATUS_DIVERGED`` if the torque is not finite.
     """
+    theta, theta_dot, theta_ddot, tau_prev, pose = measured
+    theta_d, theta_dot_d, theta_ddot_d = reference
     M00, M01, M02, M11, M12, M22, h0, h1, h2, model_status = mass_bias(
         cfg, C_MODEL, theta, theta_dot, pose
     )

@@ -87,11 +87,12 @@ def reset(state: np.ndarray, mask: np.ndarray, config: CTCAFCConfig) -> None:
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose,
-           theta_d, theta_dot_d, theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
     """The law (module docstring) for robot ``i`` -> (tau0, tau1, tau2, status): the
     measured ``theta``, ``theta_dot``, ``theta_ddot`` (under ``tau_prev``, the measured
     applied torque) and ``pose``."""
+    theta, theta_dot, theta_ddot, tau_prev, pose = measured
+    theta_d, theta_dot_d, theta_ddot_d = reference
     M00, M01, M02, M11, M12, M22, h0, h1, h2, model_status = mass_bias(
         cfg, C_MODEL, theta, theta_dot, pose
     )

@@ -26,7 +26,6 @@ def reset(state: np.ndarray, mask: np.ndarray, config=None) -> None:
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
-           theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
     """The torque the Python controller returned for this step [Nm]."""
     return st[i, S_TORQUE], st[i, S_TORQUE + 1], st[i, S_TORQUE + 2], STATUS_OK

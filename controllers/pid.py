@@ -106,9 +106,10 @@ def pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d):
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
-           theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
     """The PID torque of robot i at time t [s] (module docstring; the contract's update)."""
+    theta, theta_dot, theta_ddot, tau_prev, pose = measured
+    theta_d, theta_dot_d, theta_ddot_d = reference
     u, _, _, _ = pid_terms(cfg, st, i, t, theta, theta_dot, theta_d, theta_dot_d)
     return u[0], u[1], u[2], STATUS_OK
 

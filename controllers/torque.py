@@ -25,7 +25,6 @@ def reset(state: np.ndarray, mask: np.ndarray, config=None) -> None:
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
-           theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
     """Zero base torque [Nm]."""
     return 0.0, 0.0, 0.0, STATUS_OK

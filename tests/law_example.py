@@ -38,8 +38,9 @@ def reset(state: np.ndarray, mask: np.ndarray, config=None) -> None:
 
 
 @njit(**JIT)
-def update(cfg, st, i, t, theta, theta_dot, theta_ddot, tau_prev, pose, theta_d, theta_dot_d,
-           theta_ddot_d, position_error):  # fmt: skip
+def update(cfg, st, i, t, measured, reference, position_error):
+    theta, theta_dot, theta_ddot, tau_prev, pose = measured
+    theta_d, theta_dot_d, theta_ddot_d = reference
     st[i, S_CALLS] += 1.0
     kp = cfg[0]
     return (kp * wrap(theta_d[0] - theta[0]), kp * wrap(theta_d[1] - theta[1]),

@@ -24,7 +24,7 @@ from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.disturbances import Harmonic, Sum, Zero
 from rrr3_gym.envs import _conventions
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs.configs import EnvConfig
+from rrr3_gym.envs.configs import flat_defaults
 from rrr3_gym.envs.core import TrackingReward
 from rrr3_gym.envs.rrr3_track import RRR3TrackEnv
 from rrr3_gym.trajectories import PAPER as PAPER_PATH
@@ -477,11 +477,7 @@ def test_docstring_argument_defaults_match_the_code():
         documented[name] = ast.literal_eval(cells[1].strip("`"))
     # the flat keywords are EnvConfig.from_kwargs's (the one mapping), the realism's
     # part overrides (None: the preset's part) and the laws' options
-    defaults = {
-        n: p.default
-        for n, p in inspect.signature(EnvConfig.from_kwargs).parameters.items()
-        if p.default is not inspect.Parameter.empty
-    }
+    defaults = flat_defaults()
     defaults.update({k: None for k in ("sensors", "actuators", "friction", "payload", "randomize")})
     env_sig = inspect.signature(RRR3TrackEnv.__init__).parameters
     # left out, controller is the id's base (``task``), else None (the torque action)

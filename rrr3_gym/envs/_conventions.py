@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import inspect
 import json
 
 import numpy as np
@@ -17,7 +16,7 @@ from gymnasium.envs.registration import EnvSpec
 
 from rrr3_gym import _validate
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs.configs import _REALISM_OVERRIDES, EnvConfig, TrackingReward
+from rrr3_gym.envs.configs import _REALISM_OVERRIDES, EnvConfig, TrackingReward, flat_defaults
 from rrr3_gym.envs.core import TrackingCore
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.params import RRR3Params
@@ -56,11 +55,7 @@ def _config_types() -> dict:
 def _options() -> tuple:
     """The flat keyword arguments of the envs' configuration (:meth:`EnvConfig.from_kwargs`:
     the task's, the robot's and its realism overrides, the action's, the laws' options)."""
-    own = tuple(
-        name
-        for name, p in inspect.signature(EnvConfig.from_kwargs).parameters.items()
-        if name != "controller" and p.kind is inspect.Parameter.KEYWORD_ONLY
-    )
+    own = tuple(name for name in flat_defaults() if name != "controller")
     return own + _REALISM_OVERRIDES + tuple(k for k in _config_types() if k not in own)
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 
 import numpy as np
 
@@ -40,6 +40,7 @@ __all__ = [
     "RobotConfig",
     "ActionConfig",
     "EnvConfig",
+    "flat_defaults",
     "controllers",
     "STARTS",
     "DEFAULT_RESIDUAL_SCALE",
@@ -382,24 +383,20 @@ class EnvConfig(_Config):
 
     # ---- the one mapping of the flat keyword arguments
     @classmethod
-    def from_kwargs(cls, *, controller=None, residual_scale=None, action_scale=None,
-                    initial_inertia=None, keep_learned_inertia=None, frame_skip=10, dt=1e-3,
-                    disturbance="paper", trajectory="paper", start="rest", reward=None,
-                    params=None, realism="ideal", **parts_and_laws) -> EnvConfig:  # fmt: skip
-        """The configuration of Gymnasium's flat keyword arguments (the env's table):
-        ``sensors``, ``actuators``, ``friction``, ``payload``, ``randomize`` override parts of
-        the ``realism`` preset (:func:`rrr3_gym.realism.resolve`); every other keyword is a
-        law's option (``pid_gains``, ``afcail_config``, ...)."""
-        parts = {k: parts_and_laws.pop(k) for k in _REALISM_OVERRIDES if k in parts_and_laws}
+    def from_kwargs(cls, **flat) -> EnvConfig:
+        """The configuration of Gymnasium's flat keyword arguments (the env's table; their
+        defaults are :func:`flat_defaults`): the fields of :class:`TaskConfig` and of
+        :class:`ActionConfig`, ``params`` and ``realism``; ``sensors``, ``actuators``,
+        ``friction``, ``payload``, ``randomize`` override parts of the ``realism`` preset
+        (:func:`rrr3_gym.realism.resolve`); every other keyword is a law's option
+        (``pid_gains``, ``afcail_config``, ...)."""
+        parts = {k: flat.pop(k) for k in _REALISM_OVERRIDES if k in flat}
+        task = TaskConfig(**{k: flat.pop(k) for k in _TASK_KEYS if k in flat})
+        named = {k: flat.pop(k) for k in _ACTION_KEYS if k in flat}
+        params, realism = flat.pop("params", None), flat.pop("realism", "ideal")
         if isinstance(realism, dict):
             realism = from_dict(_realism.Realism, realism)
-        action = ActionConfig(
-            controller=controller, residual_scale=residual_scale, action_scale=action_scale,
-            initial_inertia=initial_inertia, keep_learned_inertia=keep_learned_inertia,
-            options=parts_and_laws,
-        )  # fmt: skip
-        task = TaskConfig(trajectory=trajectory, disturbance=disturbance, start=start,
-                          frame_skip=frame_skip, dt=dt, reward=reward)  # fmt: skip
+        action = ActionConfig(**named, options=flat)
         robot = RobotConfig(params=params, realism=_realism.resolve(realism, **parts))
         return cls(task=task, robot=robot, action=action)
 
@@ -416,3 +413,16 @@ class EnvConfig(_Config):
 
 _REALISM_OVERRIDES = ("sensors", "actuators", "friction", "payload", "randomize")
 """Flat keywords that override a part of the realism preset."""
+_TASK_KEYS = tuple(f.name for f in fields(TaskConfig))
+_ACTION_KEYS = tuple(f.name for f in fields(ActionConfig) if f.name != "options")
+
+
+def flat_defaults() -> dict:
+    """The defaults of :meth:`EnvConfig.from_kwargs`'s flat keywords, from the fields
+    themselves (None where a field's default is built: the reward), ``params`` None (the
+    paper's robot) and ``realism`` ``"ideal"``; the realism's part overrides and the laws'
+    options come on top (None: the preset's part, the law's default)."""
+    out = {f.name: None if f.default is MISSING else f.default for f in fields(TaskConfig)}
+    out.update(params=None, realism="ideal")
+    out.update({f.name: f.default for f in fields(ActionConfig) if f.name != "options"})
+    return out
