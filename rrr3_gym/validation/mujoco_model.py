@@ -99,6 +99,89 @@ def _fmt(values: Sequence[float]) -> str:
     return " ".join(repr(float(v)) for v in values)
 
 
+def _check_build_options(
+    p, timestep, integrator, solver, solref, solimp, iterations, tolerance
+) -> tuple[np.ndarray, np.ndarray]:
+    """Check :func:`build_mjcf`'s arguments; (solref, solimp) as float arrays.
+
+    Raises InvalidInputError naming the first bad argument.
+    """
+    if not isinstance(p, RRR3Params):
+        raise InvalidInputError(f"p must be an RRR3Params, got {type(p).__name__}")
+    if not (is_real(timestep) and math.isfinite(timestep) and timestep > 0):
+        raise InvalidInputError(f"timestep must be a positive number of seconds, got {timestep!r}")
+    if integrator not in _INTEGRATORS:
+        raise InvalidInputError(f"integrator must be one of {_INTEGRATORS}, got {integrator!r}")
+    if solver not in _SOLVERS:
+        raise InvalidInputError(f"solver must be one of {_SOLVERS}, got {solver!r}")
+    solref = np.asarray(solref, dtype=float)
+    if solref.shape != (2,) or not np.all(np.isfinite(solref)):
+        raise InvalidInputError(f"solref must be 2 finite numbers (tc [s], zeta), got {solref}")
+    solimp = np.asarray(solimp, dtype=float)
+    if solimp.shape not in ((3,), (5,)) or not np.all(np.isfinite(solimp)):
+        raise InvalidInputError(f"solimp must be 3 or 5 finite numbers, got {solimp}")
+    if not (is_int(iterations) and iterations > 0):
+        raise InvalidInputError(f"iterations must be a positive int, got {iterations!r}")
+    if not (is_real(tolerance) and tolerance >= 0):
+        raise InvalidInputError(f"tolerance must be a number >= 0, got {tolerance!r}")
+    return solref, solimp
+
+
+def _inertial_xml(p: RRR3Params, pos_x: float, k: int) -> str:
+    """``<inertial>`` of link body ``k`` (0-5 as in ``p.masses``), centre of mass at x = pos_x [m]."""
+    i_z = p.inertias[k]
+    return (
+        f'<inertial pos="{pos_x!r} 0 0" mass="{float(p.masses[k])!r}" '
+        f'diaginertia="{_fmt([i_z / 2, i_z / 2, i_z])}"/>'
+    )
+
+
+def _leg_xml(p: RRR3Params, i: int, inner: str) -> str:
+    """Bodies of leg ``i`` (0-2): proximal, distal and its tip site; ``inner`` nests in distal."""
+    l1, l2 = p.l1, p.l2
+    ox, oy = p.base[i]
+    return f"""
+    <body name="proximal{i + 1}" pos="{_fmt([ox, oy, 0.0])}">
+      <joint name="motor{i + 1}" type="hinge" axis="0 0 1"/>
+      {_inertial_xml(p, l1 / 2, i)}
+      <geom type="capsule" fromto="0 0 0 {l1!r} 0 0" size="0.015" rgba="0.2 0.4 0.8 1"/>
+      <body name="distal{i + 1}" pos="{l1!r} 0 0">
+        <joint name="elbow{i + 1}" type="hinge" axis="0 0 1"/>
+        {_inertial_xml(p, l2 / 2, 3 + i)}
+        <geom type="capsule" fromto="0 0 0 {l2!r} 0 0" size="0.01" rgba="0.8 0.5 0.2 1"/>
+        <site name="tip{i + 1}" pos="{l2!r} 0 0" size="0.01"/>{inner}
+      </body>
+    </body>"""
+
+
+def _platform_xml(p: RRR3Params, payload) -> str:
+    """Platform body (hinged at C_1, the tip of distal 1), its sites and the welded payload."""
+    l2, l3, a = p.l2, p.l3, p.platform_angles
+    inertia = p.inertias
+    to_centre = l3 * np.array([math.cos(a[0]), math.sin(a[0])])  # C_1 -> P, platform frame
+    plat_sites = []
+    for j in range(3):
+        c_local = to_centre - l3 * np.array([math.cos(a[j]), math.sin(a[j])])
+        pos = _fmt([c_local[0], c_local[1], 0.0])
+        plat_sites.append(f'<site name="platform_c{j + 1}" pos="{pos}" size="0.012"/>')
+    load = ""
+    if not payload.is_zero:
+        at = to_centre + np.asarray(payload.offset)
+        i_z = payload.inertia
+        load = f"""
+          <body name="payload" pos="{_fmt([at[0], at[1], 0.0])}">
+            <inertial pos="0 0 0" mass="{payload.mass!r}" diaginertia="{_fmt([i_z / 2, i_z / 2, i_z])}"/>
+          </body>"""
+    return f"""
+        <body name="platform" pos="{l2!r} 0 0">
+          <joint name="{_PLATFORM_JOINT}" type="hinge" axis="0 0 1"/>
+          <inertial pos="{_fmt([to_centre[0], to_centre[1], 0.0])}" mass="{float(p.masses[6])!r}"
+                    diaginertia="{_fmt([inertia[6] / 2, inertia[6] / 2, inertia[6]])}"/>
+          <site name="platform_centre" pos="{_fmt([to_centre[0], to_centre[1], 0.0])}" size="0.02"/>
+          {" ".join(plat_sites)}{load}
+        </body>"""
+
+
 def build_mjcf(
     p: RRR3Params,
     *,
@@ -142,72 +225,9 @@ def build_mjcf(
     from rrr3_gym.realism import Payload
 
     payload = Payload.make(payload)
-    if not isinstance(p, RRR3Params):
-        raise InvalidInputError(f"p must be an RRR3Params, got {type(p).__name__}")
-    if not (is_real(timestep) and math.isfinite(timestep) and timestep > 0):
-        raise InvalidInputError(f"timestep must be a positive number of seconds, got {timestep!r}")
-    if integrator not in _INTEGRATORS:
-        raise InvalidInputError(f"integrator must be one of {_INTEGRATORS}, got {integrator!r}")
-    if solver not in _SOLVERS:
-        raise InvalidInputError(f"solver must be one of {_SOLVERS}, got {solver!r}")
-    solref = np.asarray(solref, dtype=float)
-    if solref.shape != (2,) or not np.all(np.isfinite(solref)):
-        raise InvalidInputError(f"solref must be 2 finite numbers (tc [s], zeta), got {solref}")
-    solimp = np.asarray(solimp, dtype=float)
-    if solimp.shape not in ((3,), (5,)) or not np.all(np.isfinite(solimp)):
-        raise InvalidInputError(f"solimp must be 3 or 5 finite numbers, got {solimp}")
-    if not (is_int(iterations) and iterations > 0):
-        raise InvalidInputError(f"iterations must be a positive int, got {iterations!r}")
-    if not (is_real(tolerance) and tolerance >= 0):
-        raise InvalidInputError(f"tolerance must be a number >= 0, got {tolerance!r}")
-
-    l1, l2, l3 = p.l1, p.l2, p.l3
-    m, inertia, a = p.masses, p.inertias, p.platform_angles
-    to_centre = l3 * np.array([math.cos(a[0]), math.sin(a[0])])  # C_1 -> P, platform frame
-
-    def inertial(pos_x: float, k: int) -> str:
-        i_z = inertia[k]
-        return (
-            f'<inertial pos="{pos_x!r} 0 0" mass="{float(m[k])!r}" '
-            f'diaginertia="{_fmt([i_z / 2, i_z / 2, i_z])}"/>'
-        )
-
-    def leg(i: int, inner: str) -> str:
-        ox, oy = p.base[i]
-        return f"""
-    <body name="proximal{i + 1}" pos="{_fmt([ox, oy, 0.0])}">
-      <joint name="motor{i + 1}" type="hinge" axis="0 0 1"/>
-      {inertial(l1 / 2, i)}
-      <geom type="capsule" fromto="0 0 0 {l1!r} 0 0" size="0.015" rgba="0.2 0.4 0.8 1"/>
-      <body name="distal{i + 1}" pos="{l1!r} 0 0">
-        <joint name="elbow{i + 1}" type="hinge" axis="0 0 1"/>
-        {inertial(l2 / 2, 3 + i)}
-        <geom type="capsule" fromto="0 0 0 {l2!r} 0 0" size="0.01" rgba="0.8 0.5 0.2 1"/>
-        <site name="tip{i + 1}" pos="{l2!r} 0 0" size="0.01"/>{inner}
-      </body>
-    </body>"""
-
-    plat_sites = []
-    for j in range(3):
-        c_local = to_centre - l3 * np.array([math.cos(a[j]), math.sin(a[j])])
-        pos = _fmt([c_local[0], c_local[1], 0.0])
-        plat_sites.append(f'<site name="platform_c{j + 1}" pos="{pos}" size="0.012"/>')
-    load = ""
-    if not payload.is_zero:
-        at = to_centre + np.asarray(payload.offset)
-        i_z = payload.inertia
-        load = f"""
-          <body name="payload" pos="{_fmt([at[0], at[1], 0.0])}">
-            <inertial pos="0 0 0" mass="{payload.mass!r}" diaginertia="{_fmt([i_z / 2, i_z / 2, i_z])}"/>
-          </body>"""
-    platform = f"""
-        <body name="platform" pos="{l2!r} 0 0">
-          <joint name="{_PLATFORM_JOINT}" type="hinge" axis="0 0 1"/>
-          <inertial pos="{_fmt([to_centre[0], to_centre[1], 0.0])}" mass="{float(m[6])!r}"
-                    diaginertia="{_fmt([inertia[6] / 2, inertia[6] / 2, inertia[6]])}"/>
-          <site name="platform_centre" pos="{_fmt([to_centre[0], to_centre[1], 0.0])}" size="0.02"/>
-          {" ".join(plat_sites)}{load}
-        </body>"""
+    solref, solimp = _check_build_options(
+        p, timestep, integrator, solver, solref, solimp, iterations, tolerance
+    )
     eq_attrs = f'solref="{_fmt(solref)}" solimp="{_fmt(solimp)}"'
     gx, gy = p.gravity
     return f"""<mujoco model="rrr3">
@@ -222,7 +242,7 @@ def build_mjcf(
     <joint damping="0" armature="0" limited="false" frictionloss="0"/>
     <geom contype="0" conaffinity="0" mass="0"/>
   </default>
-  <worldbody>{leg(0, platform)}{leg(1, "")}{leg(2, "")}
+  <worldbody>{_leg_xml(p, 0, _platform_xml(p, payload))}{_leg_xml(p, 1, "")}{_leg_xml(p, 2, "")}
   </worldbody>
   <equality>
     <connect name="close2" site1="platform_c2" site2="tip2" {eq_attrs}/>
