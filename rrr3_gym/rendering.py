@@ -116,6 +116,46 @@ def _fit_view(view, aspect: float) -> tuple[float, float, float, float]:
     return (x0, x1, y0 - pad, y1 + pad)
 
 
+def _style_axes(ax, view) -> None:
+    """Fix ``ax`` to the world box ``view`` (x_min, x_max, y_min, y_max) [m], already of the
+    frame's aspect, at equal scale, with a 0.1 m grid and no ticks or spines."""
+    ax.set_xlim(*view[:2])
+    ax.set_ylim(*view[2:])
+    # the limits already have the frame's aspect, so equal scaling needs no adjustment
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_autoscale_on(False)
+    # a 0.1 m grid over the whole view, for scale
+    ax.set_xticks(np.arange(np.ceil(view[0] * 10), np.floor(view[1] * 10) + 1) / 10)
+    ax.set_yticks(np.arange(np.ceil(view[2] * 10), np.floor(view[3] * 10) + 1) / 10)
+    ax.tick_params(length=0, labelbottom=False, labelleft=False)
+    ax.grid(True, color="#e6e6e6", linewidth=0.6)
+    ax.set_axisbelow(True)
+    for spine in ax.spines.values():
+        spine.set_visible(False)
+
+
+def _draw_base(ax, base: np.ndarray) -> None:
+    """The parts that never move: the base triangle (dotted) through the (3, 2) motor
+    centres ``base`` O_i [m], the motors (dark squares) and their labels O1..O3."""
+    closed = np.vstack([base, base[:1]])
+    ax.plot(closed[:, 0], closed[:, 1], ls=":", color="#999999", lw=1.0, zorder=1)
+    ax.plot(base[:, 0], base[:, 1], "s", color="#333333", ms=11, zorder=6)
+    centroid = base.mean(axis=0)
+    for i, (bx, by) in enumerate(base):
+        # label on the outside of the base triangle, where the legs rarely are
+        out = (base[i] - centroid) / np.linalg.norm(base[i] - centroid)
+        ax.annotate(
+            f"O{i + 1}",
+            (bx, by),
+            xytext=tuple(14.0 * out),
+            va="center",
+            textcoords="offset points",
+            ha="center",
+            fontsize=8,
+            color="#333333",
+        )
+
+
 class Renderer:
     """A cached figure that draws frames of the robot ``p``.
 
@@ -132,7 +172,6 @@ class Renderer:
         # Imported here so that importing rrr3_gym does not import matplotlib.
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        from matplotlib.patches import Polygon
 
         if not isinstance(p, RRR3Params):
             raise InvalidInputError(f"p must be an RRR3Params, got {type(p).__name__}")
@@ -144,39 +183,16 @@ class Renderer:
         self._canvas = FigureCanvasAgg(self._fig)
         ax = self._fig.add_axes((0.0, 0.0, 1.0, 1.0))
         self.view = _fit_view(default_view(p) if view is None else _view(view), width / height)
-        ax.set_xlim(*self.view[:2])
-        ax.set_ylim(*self.view[2:])
-        # the limits already have the frame's aspect, so equal scaling needs no adjustment
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_autoscale_on(False)
-        # a 0.1 m grid over the whole view, for scale
-        ax.set_xticks(np.arange(np.ceil(self.view[0] * 10), np.floor(self.view[1] * 10) + 1) / 10)
-        ax.set_yticks(np.arange(np.ceil(self.view[2] * 10), np.floor(self.view[3] * 10) + 1) / 10)
-        ax.tick_params(length=0, labelbottom=False, labelleft=False)
-        ax.grid(True, color="#e6e6e6", linewidth=0.6)
-        ax.set_axisbelow(True)
-        for spine in ax.spines.values():
-            spine.set_visible(False)
+        _style_axes(ax, self.view)
         self._ax = ax
+        _draw_base(ax, p.base)
+        self._add_moving_artists(ax)
 
-        base = p.base
-        closed = np.vstack([base, base[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], ls=":", color="#999999", lw=1.0, zorder=1)
-        ax.plot(base[:, 0], base[:, 1], "s", color="#333333", ms=11, zorder=6)
-        centroid = base.mean(axis=0)
-        for i, (bx, by) in enumerate(base):
-            # label on the outside of the base triangle, where the legs rarely are
-            out = (base[i] - centroid) / np.linalg.norm(base[i] - centroid)
-            ax.annotate(
-                f"O{i + 1}",
-                (bx, by),
-                xytext=tuple(14.0 * out),
-                va="center",
-                textcoords="offset points",
-                ha="center",
-                fontsize=8,
-                color="#333333",
-            )
+    def _add_moving_artists(self, ax) -> None:
+        """The empty artists :meth:`frame` updates: path, trace, links, platform, joints,
+        heading tick, centre, desired point and text box (added in this order, which breaks
+        ties of zorder)."""
+        from matplotlib.patches import Polygon
 
         (self._path,) = ax.plot([], [], ls="--", color="#606060", lw=1.0, zorder=6)
         (self._trace,) = ax.plot([], [], color=_TRACE, lw=1.4, zorder=6)
