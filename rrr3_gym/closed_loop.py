@@ -116,20 +116,24 @@ def run_closed_loop(
                                    disturbance=disturbance, trajectory=traj, start=start,
                                    **realism)  # fmt: skip
     core = TrackingCore(n, config, parallel=False, reference_steps=steps)
+    core.reset(np.ones(n, dtype=bool), [np.random.default_rng(s) for s in _robot_seeds(seed, n)])
+    rows, diag = _record(core, controller, steps, n)
+    count, failure = _first_failure(core, rows, steps, dt, num_robots is not None)
+    error = None if failure is None else failure.pop("error")
+    if error is not None and on_failure == "raise":
+        raise error
+    reference = (pose_d, theta_d, theta_dot_d, theta_ddot_d)
+    return _outputs(rows[:count], diag, times[:count], reference, num_robots, n, failure)
+
+
+def _robot_seeds(seed, n: int) -> list[int]:
+    """The seeds of the ``n`` robots' generators: robot i gets ``seed + i``, or 0 for
+    ``seed=None`` (deterministic disturbances draw nothing; random draws come from fixed
+    seeds)."""
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
                              or seed < 0):  # fmt: skip
         raise InvalidInputError(f"seed must be None or an int >= 0, got {seed!r}")
-    # deterministic disturbances draw nothing; random draws come from fixed seeds
-    seeds = [0] * n if seed is None else [int(seed) + i for i in range(n)]
-    core.reset(np.ones(n, dtype=bool), [np.random.default_rng(s) for s in seeds])
-    rows, diag = _record(core, controller, steps, n)
-    count, failure = _first_failure(core, rows, steps, dt, num_robots is not None)
-    if failure is not None and on_failure == "raise":
-        raise failure.pop("error")
-    if failure is not None:
-        failure.pop("error")
-    reference = (pose_d, theta_d, theta_dot_d, theta_ddot_d)
-    return _outputs(rows[:count], diag, times[:count], reference, num_robots, n, failure)
+    return [0] * n if seed is None else [int(seed) + i for i in range(n)]
 
 
 def _record(core, controller, steps: int, n: int) -> tuple[np.ndarray, dict]:
