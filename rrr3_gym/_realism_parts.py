@@ -44,42 +44,9 @@ def _check(owner: str, name: str, value, kind: str):
       ``"range_nonneg"``: also low >= 0; ``"range_positive"``: low > 0.
     """
     if kind.startswith("vec"):
-        size = 2 if kind == "vec2" else 3
-        arr = value
-        if is_real(value) and size == 3:
-            arr = (value,) * 3
-        try:
-            items = tuple(arr)
-        except TypeError:
-            raise InvalidParameterError(
-                f"{owner}.{name} must be a number or {size} numbers, got {value!r}"
-            ) from None
-        if len(items) != size:
-            raise InvalidParameterError(
-                f"{owner}.{name} must have {size} entries, got {len(items)}: {value!r}"
-            )
-        sub = {"vec3_nonneg": "nonneg", "vec3_positive_inf": "positive_inf"}.get(kind, "finite")
-        return tuple(_check(owner, f"{name}[{k}]", v, sub) for k, v in enumerate(items))
+        return _check_vector(owner, name, value, kind)
     if kind.startswith("range"):
-        if value is None:
-            return None
-        try:
-            lo, hi = value
-        except (TypeError, ValueError):
-            raise InvalidParameterError(
-                f"{owner}.{name} must be None or a (low, high) pair, got {value!r}"
-            ) from None
-        lo, hi = (
-            _check(owner, f"{name}[0]", lo, "finite"),
-            _check(owner, f"{name}[1]", hi, "finite"),
-        )
-        if lo > hi:
-            raise InvalidParameterError(f"{owner}.{name}: low {lo} > high {hi}")
-        if kind == "range_nonneg" and lo < 0.0:
-            raise InvalidParameterError(f"{owner}.{name} must be >= 0, got low {lo}")
-        if kind == "range_positive" and lo <= 0.0:
-            raise InvalidParameterError(f"{owner}.{name} must be > 0, got low {lo}")
-        return (lo, hi)
+        return _check_range(owner, name, value, kind)
     if kind.startswith("choice:"):
         choices = kind[len("choice:") :].split(",")
         if value not in choices:
@@ -92,6 +59,57 @@ def _check(owner: str, name: str, value, kind: str):
                 f"quantization), got {value!r}"
             )
         return int(value)
+    return _check_scalar(owner, name, value, kind)
+
+
+def _check_vector(owner: str, name: str, value, kind: str) -> tuple[float, ...]:
+    """:func:`_check` of a ``"vec*"`` kind: a tuple of 2 (``"vec2"``) or 3 floats, a single
+    number standing for 3 equal ones, each entry checked by its scalar kind."""
+    size = 2 if kind == "vec2" else 3
+    arr = value
+    if is_real(value) and size == 3:
+        arr = (value,) * 3
+    try:
+        items = tuple(arr)
+    except TypeError:
+        raise InvalidParameterError(
+            f"{owner}.{name} must be a number or {size} numbers, got {value!r}"
+        ) from None
+    if len(items) != size:
+        raise InvalidParameterError(
+            f"{owner}.{name} must have {size} entries, got {len(items)}: {value!r}"
+        )
+    sub = {"vec3_nonneg": "nonneg", "vec3_positive_inf": "positive_inf"}.get(kind, "finite")
+    return tuple(_check_scalar(owner, f"{name}[{k}]", v, sub) for k, v in enumerate(items))
+
+
+def _check_range(owner: str, name: str, value, kind: str) -> tuple[float, float] | None:
+    """:func:`_check` of a ``"range*"`` kind: None, or (low, high) finite floats with
+    low <= high (and low >= 0 for ``"range_nonneg"``, low > 0 for ``"range_positive"``)."""
+    if value is None:
+        return None
+    try:
+        lo, hi = value
+    except (TypeError, ValueError):
+        raise InvalidParameterError(
+            f"{owner}.{name} must be None or a (low, high) pair, got {value!r}"
+        ) from None
+    lo, hi = (
+        _check_scalar(owner, f"{name}[0]", lo, "finite"),
+        _check_scalar(owner, f"{name}[1]", hi, "finite"),
+    )
+    if lo > hi:
+        raise InvalidParameterError(f"{owner}.{name}: low {lo} > high {hi}")
+    if kind == "range_nonneg" and lo < 0.0:
+        raise InvalidParameterError(f"{owner}.{name} must be >= 0, got low {lo}")
+    if kind == "range_positive" and lo <= 0.0:
+        raise InvalidParameterError(f"{owner}.{name} must be > 0, got low {lo}")
+    return (lo, hi)
+
+
+def _check_scalar(owner: str, name: str, value, kind: str) -> float:
+    """:func:`_check` of a scalar kind (``"finite"``, ``"nonneg"``, ``"time"``,
+    ``"nonneg_inf"``, ``"positive_inf"``, ``"positive"``): ``value`` as a float."""
     v = _number(owner, name, value)
     if kind == "finite":
         if not math.isfinite(v):
