@@ -248,95 +248,97 @@ def _claim(cid, figure, claim, criterion, measured, holds, numbers) -> dict:
     }
 
 
-def evaluate_claims(results: dict) -> list[dict]:
-    """The paper's claims (Section 4, Figs. 10-18, Conclusion), each with the measured
-    numbers and a verdict. Needs every case of :data:`CASES`."""
-    s = {name: summarize(r) for name, r in results.items() if r["failure"] is None}
-    last = {name: summarize(r, *LAST_SECOND) for name, r in results.items() if r["failure"] is None}
-    after = {name: summarize(r, START_UP) for name, r in results.items() if r["failure"] is None}
+def _mm(x) -> float:
+    """[m] or [rad] -> [mm] or [mrad], the largest over the robots of a batch."""
+    return 1e3 * float(np.max(x))
 
-    def mm(x):
-        return 1e3 * float(np.max(x))
 
-    out = []
+def _pid_claims(results: dict, s: dict) -> list[dict]:
+    """C1, C2a, C2b: PID alone without and with the disturbance (Figs. 10-11); ``s``: the
+    whole-run summaries per case."""
     pid0, pid = s["pid_none"], s["pid_paper"]
-    out.append(
+    ratio_pos = float(pid["rms_position_error"] / pid0["rms_position_error"])
+    ratio_joint = float(pid["rms_joint_error"] / pid0["rms_joint_error"])
+    return [
         _claim(
             "C1",
             "Fig. 10",
             "PID alone gives a basic, stable tracking response without disturbance.",
             "the run completes and the peak position error stays below 50 mm",
-            f"stable; position error RMS {mm(pid0['rms_position_error']):.1f} mm, "
-            f"peak {mm(pid0['peak_position_error']):.1f} mm",
+            f"stable; position error RMS {_mm(pid0['rms_position_error']):.1f} mm, "
+            f"peak {_mm(pid0['peak_position_error']):.1f} mm",
             results["pid_none"]["failure"] is None and pid0["peak_position_error"] < 0.05,
             {
-                "rms_position_mm": mm(pid0["rms_position_error"]),
-                "peak_position_mm": mm(pid0["peak_position_error"]),
+                "rms_position_mm": _mm(pid0["rms_position_error"]),
+                "peak_position_mm": _mm(pid0["peak_position_error"]),
             },
-        )
-    )
-    ratio_pos = float(pid["rms_position_error"] / pid0["rms_position_error"])
-    out.append(
+        ),
         _claim(
             "C2a",
             "Figs. 10-11",
             "Under the harmonic disturbance the PID's Cartesian trajectory is much distorted "
             "(wavy profile, large fluctuating error).",
             "RMS position error with the disturbance >= 1.5x without",
-            f"RMS position error {mm(pid0['rms_position_error']):.1f} -> "
-            f"{mm(pid['rms_position_error']):.1f} mm (x{ratio_pos:.2f}); peak "
-            f"{mm(pid0['peak_position_error']):.1f} -> {mm(pid['peak_position_error']):.1f} mm. "
+            f"RMS position error {_mm(pid0['rms_position_error']):.1f} -> "
+            f"{_mm(pid['rms_position_error']):.1f} mm (x{ratio_pos:.2f}); peak "
+            f"{_mm(pid0['peak_position_error']):.1f} -> {_mm(pid['peak_position_error']):.1f} mm. "
             "The equal torque on the three joints mostly rotates the platform (C2b).",
             ratio_pos >= 1.5,
             {"ratio_rms_position": ratio_pos},
-        )
-    )
-    ratio_joint = float(pid["rms_joint_error"] / pid0["rms_joint_error"])
-    out.append(
+        ),
         _claim(
             "C2b",
             "Figs. 10-11",
             "The disturbance degrades PID tracking (seen in the joint and orientation errors).",
             "RMS joint error with the disturbance >= 2x without",
-            f"RMS joint error {mm(pid0['rms_joint_error']):.1f} -> {mm(pid['rms_joint_error']):.1f}"
-            f" mrad (x{ratio_joint:.1f}); orientation error RMS "
-            f"{mm(pid0['rms_orientation_error']):.1f} -> {mm(pid['rms_orientation_error']):.1f} "
-            f"mrad, peak {mm(pid['peak_orientation_error']):.0f} mrad",
+            f"RMS joint error {_mm(pid0['rms_joint_error']):.1f} -> "
+            f"{_mm(pid['rms_joint_error']):.1f} mrad (x{ratio_joint:.1f}); orientation error RMS "
+            f"{_mm(pid0['rms_orientation_error']):.1f} -> {_mm(pid['rms_orientation_error']):.1f} "
+            f"mrad, peak {_mm(pid['peak_orientation_error']):.0f} mrad",
             ratio_joint >= 2.0,
             {"ratio_rms_joint": ratio_joint},
-        )
-    )
-    afc = s["afc_paper"]
+        ),
+    ]
+
+
+def _afc_claims(s: dict) -> list[dict]:
+    """C3, C4: AFC with the crude constant IN under the disturbance (Fig. 12)."""
+    pid, afc = s["pid_paper"], s["afc_paper"]
     ratio_afc = float(afc["rms_joint_error"] / pid["rms_joint_error"])
-    out.append(
+    return [
         _claim(
             "C3",
             "Fig. 12",
             "AFC in series with the PID rejects the disturbance, compared with PID alone.",
             "AFC's RMS joint error < 0.5x PID's under the disturbance",
-            f"RMS joint error {mm(afc['rms_joint_error']):.2f} vs PID "
-            f"{mm(pid['rms_joint_error']):.1f} mrad (x{ratio_afc:.3f}); position RMS "
-            f"{mm(afc['rms_position_error']):.2f} vs {mm(pid['rms_position_error']):.1f} mm",
+            f"RMS joint error {_mm(afc['rms_joint_error']):.2f} vs PID "
+            f"{_mm(pid['rms_joint_error']):.1f} mrad (x{ratio_afc:.3f}); position RMS "
+            f"{_mm(afc['rms_position_error']):.2f} vs {_mm(pid['rms_position_error']):.1f} mm",
             ratio_afc < 0.5,
             {"ratio_rms_joint": ratio_afc},
-        )
-    )
-    out.append(
+        ),
         _claim(
             "C4",
             "Fig. 12",
             "With a constant (crude) IN the AFC's tracking error remains relatively large.",
             "AFC's RMS position error (crude IN = 0.16) above the 1 mm goal",
-            f"RMS position error {mm(afc['rms_position_error']):.2f} mm (IN = 0.16); "
-            f"{mm(s['afc_initial_paper']['rms_position_error']):.2f} mm with IN = [1, 0.2, 0.3]",
+            f"RMS position error {_mm(afc['rms_position_error']):.2f} mm (IN = 0.16); "
+            f"{_mm(s['afc_initial_paper']['rms_position_error']):.2f} mm with IN = [1, 0.2, 0.3]",
             afc["rms_position_error"] > GOAL,
-            {"rms_position_mm": mm(afc["rms_position_error"])},
-        )
-    )
+            {"rms_position_mm": _mm(afc["rms_position_error"])},
+        ),
+    ]
+
+
+def _learning_claims(results: dict, last: dict) -> list[dict]:
+    """C5, C6: AFCAIL learns IN, stops, and its error converges (Figs. 13-16); ``last``: the
+    last-second summaries per case."""
     il = results["afcail_paper"]
     phases = learning_phases(il)
     in0, in_end = il["IN"][0], il["IN"][-1]
-    out.append(
+    at_bound = in_end <= 0.05 + 1e-12
+    il_last = last["afcail_paper"]
+    return [
         _claim(
             "C5",
             "Fig. 13",
@@ -345,40 +347,42 @@ def evaluate_claims(results: dict) -> list[dict]:
             f"IN {np.round(in0, 3).tolist()} -> {np.round(in_end, 3).tolist()} kg m^2; learning "
             f"stops at t = {phases['first_stop']} s"
             + (
-                f" (IN on joint(s) {np.flatnonzero(in_end <= 0.05 + 1e-12) + 1} ends at the "
+                f" (IN on joint(s) {np.flatnonzero(at_bound) + 1} ends at the "
                 "0.05 kg m^2 projection bound)"
-                if np.any(in_end <= 0.05 + 1e-12)
+                if np.any(at_bound)
                 else ""
             ),
             float(np.max(np.abs(in_end - in0))) > 0.1 and phases["first_stop"] is not None,
             {"IN_initial": in0.tolist(), "IN_final": in_end.tolist(), **phases},
-        )
-    )
-    il_last = last["afcail_paper"]
-    out.append(
+        ),
         _claim(
             "C6",
             "Figs. 14-16",
             "Under AFCAIL the tracking error converges to the goal as time increases.",
             "last-second (4-5 s) RMS position error <= 1 mm",
-            f"last second: RMS position {mm(il_last['rms_position_error']):.2f} mm, peak "
-            f"{mm(il_last['peak_position_error']):.2f} mm, RMS joint "
-            f"{mm(il_last['rms_joint_error']):.2f} mrad (first second: RMS position "
-            f"{mm(summarize(il, 0.0, 1.0)['rms_position_error']):.2f} mm)",
+            f"last second: RMS position {_mm(il_last['rms_position_error']):.2f} mm, peak "
+            f"{_mm(il_last['peak_position_error']):.2f} mm, RMS joint "
+            f"{_mm(il_last['rms_joint_error']):.2f} mrad (first second: RMS position "
+            f"{_mm(summarize(il, 0.0, 1.0)['rms_position_error']):.2f} mm)",
             il_last["rms_position_error"] <= GOAL,
             {
-                "last_second_rms_position_mm": mm(il_last["rms_position_error"]),
-                "last_second_peak_position_mm": mm(il_last["peak_position_error"]),
+                "last_second_rms_position_mm": _mm(il_last["rms_position_error"]),
+                "last_second_peak_position_mm": _mm(il_last["peak_position_error"]),
             },
-        )
-    )
-    lp, la, li = (
-        mm(last["pid_paper"]["rms_position_error"]),
-        mm(last["afc_paper"]["rms_position_error"]),
-        mm(il_last["rms_position_error"]),
-    )
-    lj = [mm(last[n]["rms_joint_error"]) for n in ("pid_paper", "afc_paper", "afcail_paper")]
-    out.append(
+        ),
+    ]
+
+
+def _ordering_claims(s: dict, last: dict) -> list[dict]:
+    """C7a, C7b, C8: the ordering of the errors under the disturbance, converged and over
+    the whole run, and AFC with the learned IN (Figs. 11, 12, 16, 17)."""
+    paper = ("pid_paper", "afc_paper", "afcail_paper")
+    lp, la, li = (_mm(last[n]["rms_position_error"]) for n in paper)
+    lj = [_mm(last[n]["rms_joint_error"]) for n in paper]
+    wp, wa, wi = (_mm(s[n]["rms_position_error"]) for n in paper)
+    wa0 = _mm(s["afc_initial_paper"]["rms_position_error"])
+    fl = s["afc_learned_paper"]
+    return [
         _claim(
             "C7a",
             "Figs. 11, 12, 16",
@@ -388,13 +392,7 @@ def evaluate_claims(results: dict) -> list[dict]:
             f"joint: {lj[2]:.2f} < {lj[1]:.2f} < {lj[0]:.1f} mrad",
             li < la < lp and lj[2] < lj[1] < lj[0],
             {"last_second_rms_position_mm": [li, la, lp], "last_second_rms_joint_mrad": lj},
-        )
-    )
-    wp, wa, wi = (
-        mm(s[n]["rms_position_error"]) for n in ("pid_paper", "afc_paper", "afcail_paper")
-    )
-    wa0 = mm(s["afc_initial_paper"]["rms_position_error"])
-    out.append(
+        ),
         _claim(
             "C7b",
             "Figs. 11, 12, 16",
@@ -405,27 +403,31 @@ def evaluate_claims(results: dict) -> list[dict]:
             f" constant IN: {wa0:.2f} mm)",
             wi < wa < wp,
             {"rms_position_mm": [wi, wa, wp], "afc_initial_in_rms_position_mm": wa0},
-        )
-    )
-    fl = s["afc_learned_paper"]
-    out.append(
+        ),
         _claim(
             "C8",
             "Fig. 17",
             "AFC with the learned ('optimised') IN from the start tracks better than AFCAIL, "
             "whose start is distorted by the initial IN.",
             "whole-run RMS position error of AFC(learned IN) < AFCAIL's",
-            f"whole run RMS position {mm(fl['rms_position_error']):.2f} vs AFCAIL {wi:.2f} mm; "
+            f"whole run RMS position {_mm(fl['rms_position_error']):.2f} vs AFCAIL {wi:.2f} mm; "
             f"peak torque {np.max(fl['peak_torque_per_joint']):.0f} Nm (start-up)",
             fl["rms_position_error"] < s["afcail_paper"]["rms_position_error"],
             {
-                "rms_position_mm": mm(fl["rms_position_error"]),
+                "rms_position_mm": _mm(fl["rms_position_error"]),
                 "peak_torque_nm": fl["peak_torque_per_joint"].tolist(),
             },
-        )
-    )
-    tp, ti = pid["peak_torque_per_joint"], s["afcail_paper"]["peak_torque_per_joint"]
-    out.append(
+        ),
+    ]
+
+
+def _torque_claims(s: dict, after: dict) -> list[dict]:
+    """C9a, C9b: peak joint torques, AFCAIL vs PID, over the whole run and after the
+    start-up (Fig. 18); ``after``: the summaries from :data:`START_UP` on, per case."""
+    tp, ti = s["pid_paper"]["peak_torque_per_joint"], s["afcail_paper"]["peak_torque_per_joint"]
+    tp2 = after["pid_paper"]["peak_torque_per_joint"]
+    ti2 = after["afcail_paper"]["peak_torque_per_joint"]
+    return [
         _claim(
             "C9a",
             "Fig. 18",
@@ -435,11 +437,7 @@ def evaluate_claims(results: dict) -> list[dict]:
             "Nm: AFCAIL's peaks come from the AFC start-up transient (start at rest)",
             bool(np.all(ti < tp)),
             {"pid_peak_nm": tp.tolist(), "afcail_peak_nm": ti.tolist()},
-        )
-    )
-    tp2 = after["pid_paper"]["peak_torque_per_joint"]
-    ti2 = after["afcail_paper"]["peak_torque_per_joint"]
-    out.append(
+        ),
         _claim(
             "C9b",
             "Fig. 18",
@@ -450,34 +448,44 @@ def evaluate_claims(results: dict) -> list[dict]:
             "mostly carry the same 15 Nm disturbance plus the inertial torques",
             bool(np.all(ti2 <= 0.8 * tp2)),
             {"pid_peak_nm": tp2.tolist(), "afcail_peak_nm": ti2.tolist()},
-        )
-    )
-    rt = results["afcail_retrigger"]
-    rp = learning_phases(rt)
+        ),
+    ]
+
+
+def _relearning(phases: dict) -> tuple[list[float], list[float]]:
+    """[s] the restarts of the learning from :data:`RETRIGGER_TIME` on, and the stops after
+    the first of them, from :func:`learning_phases`."""
+    restarts = [t for t in phases["restarts"] if t >= RETRIGGER_TIME]
+    stops = [t for t in phases["stops"] if restarts and t > restarts[0]]
+    return restarts, stops
+
+
+def _retrigger_claims(results: dict) -> list[dict]:
+    """C10a, C10b: a new disturbance, and a new input, at 5 s retrigger the learning, which
+    then stops again (Sec. 3.2)."""
+    rt, ic = results["afcail_retrigger"], results["afcail_input_change"]
+    rp, ip = learning_phases(rt), learning_phases(ic)
     after_change = summarize(rt, RETRIGGER_TIME)
-    restarted = [t for t in rp["restarts"] if t >= RETRIGGER_TIME]
-    stopped_again = [t for t in rp["stops"] if restarted and t > restarted[0]]
-    out.append(
+    restarted, stopped_again = _relearning(rp)
+    i_restart, i_stop = _relearning(ip)
+    ic_last = summarize(ic, LONG_DURATION - 1.0)
+    return [
         _claim(
             "C10a",
             "Sec. 3.2, 4, Conclusion",
             "A new disturbance retriggers the learning, which then stops again.",
             "with 15 sin t -> 30 sin t + 5 Nm at 5 s: learning restarts after 5 s and stops again",
             f"learning stopped at {rp['first_stop']} s and never restarted: after the change the "
-            f"peak position error is {mm(after_change['peak_position_error']):.2f} mm (< 1 mm "
+            f"peak position error is {_mm(after_change['peak_position_error']):.2f} mm (< 1 mm "
             "goal). AFC cancels any joint torque disturbance at its fixed point (the PID then "
             "sees a plant of inertia IN), so the error does not depend on the disturbance.",
             bool(restarted and stopped_again),
-            {"restarts_after_change": restarted, "stops": rp["stops"],
-             "peak_position_after_change_mm": mm(after_change["peak_position_error"])},
-        )
-    )  # fmt: skip
-    ic = results["afcail_input_change"]
-    ip = learning_phases(ic)
-    i_restart = [t for t in ip["restarts"] if t >= RETRIGGER_TIME]
-    i_stop = [t for t in ip["stops"] if i_restart and t > i_restart[0]]
-    ic_last = summarize(ic, LONG_DURATION - 1.0)
-    out.append(
+            {
+                "restarts_after_change": restarted,
+                "stops": rp["stops"],
+                "peak_position_after_change_mm": _mm(after_change["peak_position_error"]),
+            },
+        ),  # fmt: skip
         _claim(
             "C10b",
             "Sec. 3.2 (supplementary)",
@@ -487,50 +495,73 @@ def evaluate_claims(results: dict) -> list[dict]:
             f"restarts at {i_restart[:3]} s ..., last stop at "
             f"{i_stop[-1] if i_stop else None} s, learning at the end: {ip['learning_at_end']}; "
             f"IN {np.round(ic['IN'][-1], 3).tolist()}; last-second RMS position "
-            f"{mm(ic_last['rms_position_error']):.2f} mm",
+            f"{_mm(ic_last['rms_position_error']):.2f} mm",
             bool(i_restart and i_stop and not ip["learning_at_end"])
             and ic_last["rms_position_error"] <= GOAL,
-            {"restarts": ip["restarts"], "stops": ip["stops"],
-             "last_second_rms_position_mm": mm(ic_last["rms_position_error"])},
-        )
-    )  # fmt: skip
+            {
+                "restarts": ip["restarts"],
+                "stops": ip["stops"],
+                "last_second_rms_position_mm": _mm(ic_last["rms_position_error"]),
+            },
+        ),  # fmt: skip
+    ]
+
+
+def _random_initial_claim(results: dict) -> dict:
+    """C11: AFCAIL converges from seeded random initial IN (Sec. 4)."""
     rnd = results["afcail_random"]
     rnd_last = summarize(rnd, *LAST_SECOND)
-    out.append(
-        _claim(
-            "C11",
-            "Sec. 4 (Fig. 13 text)",
-            "IL converges from randomly selected initial IN values.",
-            "4 seeded random initial IN in [0.2, 0.6]: each last-second RMS position error <= 1 mm",
-            f"initial IN {np.round(rnd['IN'][0], 2).tolist()}; last-second RMS position "
-            f"{np.round(1e3 * rnd_last['rms_position_error'], 2).tolist()} mm, peak "
-            f"{np.round(1e3 * rnd_last['peak_position_error'], 2).tolist()} mm",
-            bool(np.all(rnd_last["rms_position_error"] <= GOAL)),
-            {"last_second_rms_position_mm": (1e3 * rnd_last["rms_position_error"]).tolist()},
-        )
+    return _claim(
+        "C11",
+        "Sec. 4 (Fig. 13 text)",
+        "IL converges from randomly selected initial IN values.",
+        "4 seeded random initial IN in [0.2, 0.6]: each last-second RMS position error <= 1 mm",
+        f"initial IN {np.round(rnd['IN'][0], 2).tolist()}; last-second RMS position "
+        f"{np.round(1e3 * rnd_last['rms_position_error'], 2).tolist()} mm, peak "
+        f"{np.round(1e3 * rnd_last['peak_position_error'], 2).tolist()} mm",
+        bool(np.all(rnd_last["rms_position_error"] <= GOAL)),
+        {"last_second_rms_position_mm": (1e3 * rnd_last["rms_position_error"]).tolist()},
     )
+
+
+def _literal_eq13_claim(results: dict) -> dict:
+    """C12: Eq. 13 read literally, beside it as a continuous-time law."""
     lit, cont = results["afcail_literal"], results["afcail_continuous"]
     fail = lit["failure"]
-    out.append(
-        _claim(
-            "C12",
-            "Eq. 13 (reading)",
-            "Eq. 13 read literally (k = every 1 ms sample, signed joint error, printed gains) "
-            "learns IN in a stable loop.",
-            "the 5 s run completes",
-            (
-                f"fails at t = {fail['t']:.3f} s ({fail['reason']}); IN reached "
-                f"{np.round(lit['IN'][-1], 1).tolist()} kg m^2"
-                if fail
-                else "completes"
-            )
-            + f". As a continuous-time law (gains x dt) IN moves by at most "
-            f"{float(np.max(np.abs(cont['IN'] - cont['IN'][0]))):.4f} kg m^2 in 5 s.",
-            fail is None,
-            {
-                "failure": fail,
-                "continuous_max_IN_change": float(np.max(np.abs(cont["IN"] - cont["IN"][0]))),
-            },
+    continuous_change = float(np.max(np.abs(cont["IN"] - cont["IN"][0])))
+    return _claim(
+        "C12",
+        "Eq. 13 (reading)",
+        "Eq. 13 read literally (k = every 1 ms sample, signed joint error, printed gains) "
+        "learns IN in a stable loop.",
+        "the 5 s run completes",
+        (
+            f"fails at t = {fail['t']:.3f} s ({fail['reason']}); IN reached "
+            f"{np.round(lit['IN'][-1], 1).tolist()} kg m^2"
+            if fail
+            else "completes"
         )
+        + f". As a continuous-time law (gains x dt) IN moves by at most "
+        f"{continuous_change:.4f} kg m^2 in 5 s.",
+        fail is None,
+        {"failure": fail, "continuous_max_IN_change": continuous_change},
     )
-    return out
+
+
+def evaluate_claims(results: dict) -> list[dict]:
+    """The paper's claims (Section 4, Figs. 10-18, Conclusion), each with the measured
+    numbers and a verdict. Needs every case of :data:`CASES`."""
+    completed = {name: r for name, r in results.items() if r["failure"] is None}
+    s = {name: summarize(r) for name, r in completed.items()}
+    last = {name: summarize(r, *LAST_SECOND) for name, r in completed.items()}
+    after = {name: summarize(r, START_UP) for name, r in completed.items()}
+    return [
+        *_pid_claims(results, s),
+        *_afc_claims(s),
+        *_learning_claims(results, last),
+        *_ordering_claims(s, last),
+        *_torque_claims(s, after),
+        *_retrigger_claims(results),
+        _random_initial_claim(results),
+        _literal_eq13_claim(results),
+    ]
