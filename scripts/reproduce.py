@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -74,107 +75,109 @@ EXTRA_COLOURS = ("tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 
 
-def write_figures(results: dict, out: Path) -> list[Path]:
-    """The counterparts of Figs. 10-18 and the extra figures as PNG files in ``out``."""
+def _pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (no display), imported on first use."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plt.rcParams["figure.constrained_layout.use"] = True  # no label overlaps between panels
+    return plt
 
-    written: list[Path] = []
 
-    def save(fig, name: str) -> None:
-        path = out / name
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+def _log_scale(x):
+    """[m] or [rad] -> [mm] or [mrad], floored at 1e-3 for a log axis."""
+    return 1e3 * np.maximum(x, 1e-6)
 
-    def path_figure(name, case, title):
-        r = results[case]
-        fig, axes = plt.subplots(1, 3, figsize=(14, 4), gridspec_kw={"width_ratios": [1.1, 1, 1]})
-        ax = axes[0]
-        ax.plot(r["pose_d"][:, 0], r["pose_d"][:, 1], "k--", lw=1, label="desired")
-        ax.plot(r["pose"][:, 0], r["pose"][:, 1], "r-", lw=1, label="actual")
-        ax.plot(*r["pose_d"][0, :2], "ko", ms=4)
-        ax.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
-        ax.legend(loc="upper right", fontsize=8)
-        s = summarize(r)
-        axes[1].plot(r["t"], 1e3 * r["position_error"], "r-", lw=1)
-        axes[1].axhline(1e3 * GOAL, color="grey", ls=":", lw=1, label="1 mm goal")
-        axes[1].set(
-            xlabel="t [s]",
-            ylabel="position error [mm]",
-            title=f"RMS {1e3 * s['rms_position_error']:.2f} mm, peak "
-            f"{1e3 * s['peak_position_error']:.2f} mm",
-        )
-        axes[1].legend(fontsize=8)
-        axes[2].plot(r["t"], 1e3 * r["orientation_error"], "b-", lw=1)
-        axes[2].set(
-            xlabel="t [s]",
-            ylabel="orientation error phi - phi_d [mrad]",
-            title=f"RMS {1e3 * s['rms_orientation_error']:.2f} mrad, peak "
-            f"{1e3 * s['peak_orientation_error']:.1f} mrad",
-        )
-        for a in axes[1:]:
-            a.grid(alpha=0.3)
-        save(fig, name)
 
-    path_figure("fig10_pid_no_disturbance.png", "pid_none", "Fig. 10: PID, no disturbance")
-    path_figure("fig11_pid_disturbance.png", "pid_paper", "Fig. 11: PID, 15 sin t Nm")
-    path_figure("fig12_afc_disturbance.png", "afc_paper", "Fig. 12: AFC (IN = 0.16), 15 sin t")
-    path_figure("fig16_afcail_disturbance.png", "afcail_paper", "Fig. 16: AFCAIL, 15 sin t")
-    path_figure(
-        "fig17_afc_learned_inertia.png", "afc_learned_paper", "Fig. 17: AFC, learned IN, 15 sin t"
+def _path_figure(results: dict, case: str, title: str):
+    """The path (desired and actual), the position error and the orientation error of
+    ``case`` (Figs. 10-12, 16, 17)."""
+    r = results[case]
+    fig, axes = _pyplot().subplots(1, 3, figsize=(14, 4), gridspec_kw={"width_ratios": [1.1, 1, 1]})
+    ax = axes[0]
+    ax.plot(r["pose_d"][:, 0], r["pose_d"][:, 1], "k--", lw=1, label="desired")
+    ax.plot(r["pose"][:, 0], r["pose"][:, 1], "r-", lw=1, label="actual")
+    ax.plot(*r["pose_d"][0, :2], "ko", ms=4)
+    ax.set(xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
+    ax.legend(loc="upper right", fontsize=8)
+    s = summarize(r)
+    axes[1].plot(r["t"], 1e3 * r["position_error"], "r-", lw=1)
+    axes[1].axhline(1e3 * GOAL, color="grey", ls=":", lw=1, label="1 mm goal")
+    axes[1].set(
+        xlabel="t [s]",
+        ylabel="position error [mm]",
+        title=f"RMS {1e3 * s['rms_position_error']:.2f} mm, peak "
+        f"{1e3 * s['peak_position_error']:.2f} mm",
     )
+    axes[1].legend(fontsize=8)
+    axes[2].plot(r["t"], 1e3 * r["orientation_error"], "b-", lw=1)
+    axes[2].set(
+        xlabel="t [s]",
+        ylabel="orientation error phi - phi_d [mrad]",
+        title=f"RMS {1e3 * s['rms_orientation_error']:.2f} mrad, peak "
+        f"{1e3 * s['peak_orientation_error']:.1f} mrad",
+    )
+    for a in axes[1:]:
+        a.grid(alpha=0.3)
+    return fig
 
-    def shade_learning(ax, r):
-        learning = np.asarray(r["learning"])
-        learning = learning if learning.ndim == 1 else learning[:, 0]
-        ax.fill_between(
-            r["t"], 0, 1, where=learning, color="gold", alpha=0.25, lw=0,
-            transform=ax.get_xaxis_transform(), label="learning",
-        )  # fmt: skip
 
-    def inertia_panels(axes, r, title):
-        shade_learning(axes[0], r)
-        for j in range(3):
-            axes[0].plot(r["t"], r["IN"][:, j], color=JOINT_COLOURS[j], label=f"IN{j + 1}")
-        axes[0].set(ylabel="IN [kg m^2]", title=title)
-        axes[0].legend(fontsize=8, loc="upper right")
-        shade_learning(axes[1], r)
-        axes[1].semilogy(r["t"], 1e3 * np.maximum(r["position_error"], 1e-6), "r-", lw=0.8)
-        axes[1].axhline(1e3 * GOAL, color="k", ls=":", lw=1, label="1 mm goal")
-        axes[1].set(xlabel="t [s]", ylabel="position error [mm]")
-        axes[1].legend(fontsize=8, loc="upper right")
-        for a in axes:
-            a.grid(alpha=0.3)
+def _shade_learning(ax, r: dict) -> None:
+    """Shade the spans where AFCAIL learns (first robot of a batch)."""
+    learning = np.asarray(r["learning"])
+    learning = learning if learning.ndim == 1 else learning[:, 0]
+    ax.fill_between(
+        r["t"], 0, 1, where=learning, color="gold", alpha=0.25, lw=0,
+        transform=ax.get_xaxis_transform(), label="learning",
+    )  # fmt: skip
 
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+
+def _inertia_panels(axes, r: dict, title: str) -> None:
+    """IN per joint [kg m^2] over the position error [mm] (log), learning shaded."""
+    _shade_learning(axes[0], r)
+    for j in range(3):
+        axes[0].plot(r["t"], r["IN"][:, j], color=JOINT_COLOURS[j], label=f"IN{j + 1}")
+    axes[0].set(ylabel="IN [kg m^2]", title=title)
+    axes[0].legend(fontsize=8, loc="upper right")
+    _shade_learning(axes[1], r)
+    axes[1].semilogy(r["t"], _log_scale(r["position_error"]), "r-", lw=0.8)
+    axes[1].axhline(1e3 * GOAL, color="k", ls=":", lw=1, label="1 mm goal")
+    axes[1].set(xlabel="t [s]", ylabel="position error [mm]")
+    axes[1].legend(fontsize=8, loc="upper right")
+    for a in axes:
+        a.grid(alpha=0.3)
+
+
+def _inertia_learning_figure(results: dict):
+    """Fig. 13: AFCAIL's IN and position error under the disturbance."""
+    fig, axes = _pyplot().subplots(2, 1, figsize=(8, 6), sharex=True)
     il = results["afcail_paper"]
     stop = learning_phases(il)["first_stop"]
-    inertia_panels(axes, il, f"Fig. 13: IN learned by Eq. 13 (learning stops at {stop} s)")
-    save(fig, "fig13_inertia_learning.png")
+    _inertia_panels(axes, il, f"Fig. 13: IN learned by Eq. 13 (learning stops at {stop} s)")
+    return fig
 
-    def per_joint_figure(name, title, ylabel, curves):
-        """One panel per joint; ``curves``: (t, values (T, 3), label, style), style
-        ``None`` meaning the joint's colour."""
-        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-        for j, ax in enumerate(axes):
-            for t, values, label, style in curves:
-                kw = {"color": JOINT_COLOURS[j], "lw": 1} if style is None else style
-                ax.plot(t, values[:, j], label=label, **kw)
-            ax.set(ylabel=ylabel.format(j=j + 1))
-            ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=8)
-        axes[0].set_title(title)
-        axes[-1].set_xlabel("t [s]")
-        save(fig, name)
 
-    afc = results["afc_paper"]
-    per_joint_figure(
-        "fig14_afcail_joint_motion.png",
+def _per_joint_figure(title: str, ylabel: str, curves):
+    """One panel per joint; ``curves``: (t, values (T, 3), label, style), style ``None``
+    meaning the joint's colour; ``ylabel`` formatted with the joint's number ``j``."""
+    fig, axes = _pyplot().subplots(3, 1, figsize=(8, 7), sharex=True)
+    for j, ax in enumerate(axes):
+        for t, values, label, style in curves:
+            kw = {"color": JOINT_COLOURS[j], "lw": 1} if style is None else style
+            ax.plot(t, values[:, j], label=label, **kw)
+        ax.set(ylabel=ylabel.format(j=j + 1))
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t [s]")
+    return fig
+
+
+def _joint_motion_figure(results: dict):
+    """Fig. 14: desired and actual joint angles under AFCAIL."""
+    il = results["afcail_paper"]
+    return _per_joint_figure(
         "Fig. 14: joint motion under AFCAIL, 15 sin t",
         "theta{j} [rad]",
         [
@@ -182,8 +185,12 @@ def write_figures(results: dict, out: Path) -> list[Path]:
             (il["t"], il["theta"], "actual", None),
         ],
     )
-    per_joint_figure(
-        "fig15_afcail_joint_errors.png",
+
+
+def _joint_errors_figure(results: dict):
+    """Fig. 15: joint errors [mrad] of AFCAIL beside AFC's."""
+    il, afc = results["afcail_paper"], results["afc_paper"]
+    return _per_joint_figure(
         "Fig. 15: joint tracking errors, AFCAIL vs AFC, 15 sin t",
         "e{j} [mrad]",
         [
@@ -192,10 +199,13 @@ def write_figures(results: dict, out: Path) -> list[Path]:
         ],
     )
 
-    fig, axes = plt.subplots(
+
+def _torques_figure(results: dict):
+    """Fig. 18: joint torques [Nm] of PID and AFCAIL, the whole run and the start-up."""
+    fig, axes = _pyplot().subplots(
         3, 2, figsize=(13, 7), sharex="col", gridspec_kw={"width_ratios": [3, 1]}
     )
-    pid = results["pid_paper"]
+    pid, il = results["pid_paper"], results["afcail_paper"]
     for j in range(3):
         for col, window in enumerate((None, 0.2)):
             ax = axes[j, col]
@@ -210,9 +220,13 @@ def write_figures(results: dict, out: Path) -> list[Path]:
     axes[0, 1].set_title("start-up, 0-0.2 s")
     axes[-1, 0].set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("t [s]")
-    save(fig, "fig18_torques.png")
+    return fig
 
-    fig, axes = plt.subplots(2, 2, figsize=(13, 7), sharex=True)
+
+def _error_comparison_figure(results: dict):
+    """Position and orientation errors (log) of every simulated controller, without and
+    with the disturbance."""
+    fig, axes = _pyplot().subplots(2, 2, figsize=(13, 7), sharex=True)
     # the paper's controllers, then every other registered law that was simulated
     # (studies.reproduction.law_cases: CTC, ADRC, ...)
     others = [c.removesuffix("_none") for c in law_cases() if c.endswith("_none")]
@@ -227,9 +241,9 @@ def write_figures(results: dict, out: Path) -> list[Path]:
             if f"{name}_{dist}" not in results:
                 continue
             r = results[f"{name}_{dist}"]
-            axes[0, col].semilogy(r["t"], 1e3 * np.maximum(r["position_error"], 1e-6),
+            axes[0, col].semilogy(r["t"], _log_scale(r["position_error"]),
                                   color=colour, lw=0.8, label=label)  # fmt: skip
-            axes[1, col].semilogy(r["t"], 1e3 * np.maximum(np.abs(r["orientation_error"]), 1e-6),
+            axes[1, col].semilogy(r["t"], _log_scale(np.abs(r["orientation_error"])),
                                   color=colour, lw=0.8, label=label)  # fmt: skip
         title = "no disturbance" if dist == "none" else "15 sin t Nm on each joint"
         axes[0, col].set(ylabel="position error [mm]", title=title)
@@ -238,9 +252,13 @@ def write_figures(results: dict, out: Path) -> list[Path]:
         for a in axes[:, col]:
             a.grid(alpha=0.3, which="both")
             a.legend(fontsize=8, loc="lower right")
-    save(fig, "extra_error_comparison.png")
+    return fig
 
-    fig, axes = plt.subplots(3, 2, figsize=(13, 8), sharex=True)
+
+def _retrigger_figure(results: dict):
+    """AFCAIL's IN and error when the disturbance, and when the path, changes at 5 s, over
+    the disturbance [Nm] and y_d [cm]."""
+    fig, axes = _pyplot().subplots(3, 2, figsize=(13, 8), sharex=True)
     for col, (case, title) in enumerate(
         (
             ("afcail_retrigger", "disturbance 15 sin t -> 30 sin t + 5 Nm at 5 s"),
@@ -248,22 +266,25 @@ def write_figures(results: dict, out: Path) -> list[Path]:
         )
     ):
         r = results[case]
-        inertia_panels(axes[:2, col], r, f"AFCAIL, {title}")
+        _inertia_panels(axes[:2, col], r, f"AFCAIL, {title}")
         axes[2, col].plot(r["t"], r["disturbance"][:, 0], "k-", lw=1, label="disturbance [Nm]")
         axes[2, col].plot(r["t"], r["pose_d"][:, 1] * 100, "g-", lw=0.6, label="y_d [cm]")
         axes[2, col].set(xlabel="t [s]")
         axes[2, col].legend(fontsize=8, loc="lower left")
         for a in axes[:, col]:
             a.axvline(RETRIGGER_TIME, color="m", ls="--", lw=1)
-    save(fig, "extra_retrigger.png")
+    return fig
 
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+
+def _random_initial_figure(results: dict):
+    """IN and position error of the batch of AFCAIL robots from random initial IN."""
+    fig, axes = _pyplot().subplots(2, 1, figsize=(8, 6), sharex=True)
     rnd = results["afcail_random"]
     for i in range(rnd["IN"].shape[1]):
         for j in range(3):
             axes[0].plot(rnd["t"], rnd["IN"][:, i, j], color=JOINT_COLOURS[j], lw=0.9,
                          label=f"IN{j + 1}" if i == 0 else None)  # fmt: skip
-        axes[1].semilogy(rnd["t"], 1e3 * np.maximum(rnd["position_error"][:, i], 1e-6), lw=0.7,
+        axes[1].semilogy(rnd["t"], _log_scale(rnd["position_error"][:, i]), lw=0.7,
                          label=f"robot {i}")  # fmt: skip
     axes[0].set(ylabel="IN [kg m^2]", title="AFCAIL from 4 seeded random initial IN (one batch)")
     axes[0].legend(fontsize=8)
@@ -272,9 +293,12 @@ def write_figures(results: dict, out: Path) -> list[Path]:
     axes[1].legend(fontsize=8, ncol=4)
     for a in axes:
         a.grid(alpha=0.3)
-    save(fig, "extra_random_initial.png")
+    return fig
 
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4))
+
+def _literal_eq13_figure(results: dict):
+    """IN under Eq. 13 read literally (up to its failure) and as a continuous-time law."""
+    fig, axes = _pyplot().subplots(1, 2, figsize=(13, 4))
     lit, cont = results["afcail_literal"], results["afcail_continuous"]
     for j in range(3):
         axes[0].plot(lit["t"], lit["IN"][:, j], color=JOINT_COLOURS[j], label=f"IN{j + 1}")
@@ -292,7 +316,45 @@ def write_figures(results: dict, out: Path) -> list[Path]:
     for a in axes:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
-    save(fig, "extra_literal_eq13.png")
+    return fig
+
+
+FIGURES = (
+    ("fig10_pid_no_disturbance.png",
+     partial(_path_figure, case="pid_none", title="Fig. 10: PID, no disturbance")),
+    ("fig11_pid_disturbance.png",
+     partial(_path_figure, case="pid_paper", title="Fig. 11: PID, 15 sin t Nm")),
+    ("fig12_afc_disturbance.png",
+     partial(_path_figure, case="afc_paper", title="Fig. 12: AFC (IN = 0.16), 15 sin t")),
+    ("fig16_afcail_disturbance.png",
+     partial(_path_figure, case="afcail_paper", title="Fig. 16: AFCAIL, 15 sin t")),
+    ("fig17_afc_learned_inertia.png",
+     partial(_path_figure, case="afc_learned_paper", title="Fig. 17: AFC, learned IN, 15 sin t")),
+    ("fig13_inertia_learning.png", _inertia_learning_figure),
+    ("fig14_afcail_joint_motion.png", _joint_motion_figure),
+    ("fig15_afcail_joint_errors.png", _joint_errors_figure),
+    ("fig18_torques.png", _torques_figure),
+    ("extra_error_comparison.png", _error_comparison_figure),
+    ("extra_retrigger.png", _retrigger_figure),
+    ("extra_random_initial.png", _random_initial_figure),
+    ("extra_literal_eq13.png", _literal_eq13_figure),
+)  # fmt: skip
+"""(file name, function drawing it from the results) of :func:`write_figures`, in the
+order claims.md shows them."""
+
+
+def write_figures(results: dict, out: Path) -> list[Path]:
+    """The counterparts of Figs. 10-18 and the extra figures (:data:`FIGURES`) as PNG
+    files in ``out``; returns their paths."""
+    plt = _pyplot()
+    plt.rcParams["figure.constrained_layout.use"] = True  # no label overlaps between panels
+    written: list[Path] = []
+    for name, draw in FIGURES:
+        fig = draw(results)
+        path = out / name
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
     return written
 
 
@@ -312,11 +374,7 @@ def write_robustness_figure(study: dict, out: Path) -> Path:
     """robustness.png: one panel per factor, RMS position error vs level (log y), a line
     per controller; a failure is a cross on the panel's top edge; the randomized presets
     show the mean and the standard deviation over the episodes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     style = controller_style(study["controllers"])
     factors = study["factors"]
     fig, axes = plt.subplots(2, 4, figsize=(16, 8.5), sharey=True, layout="constrained")
