@@ -379,7 +379,8 @@ def peak_memory_mib(num_envs: int) -> tuple[float, float, float]:
     return with_env, without, traced
 
 
-def main(argv=None) -> None:
+def _parser() -> argparse.ArgumentParser:
+    """The command line (the module docstring is its --help description)."""
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -393,140 +394,185 @@ def main(argv=None) -> None:
         help="only the cold-compile rows: the first step of each ID alone (default: every "
         "registered id) on an empty numba cache, then of every registered id in one process",
     )  # fmt: skip
+    return ap
+
+
+class _Rows:
+    """The rows of one run: medians of ``reps`` repeats of ``scale`` x the timed steps."""
+
+    def __init__(self, reps: int, scale: float) -> None:
+        self.reps, self.scale = reps, scale
+
+    def steps_of(self, num_envs: int) -> int:
+        """Timed steps of a vector env row of ``num_envs`` robots."""
+        return max(VECTOR_MIN_STEPS, int(20000 * self.scale) // num_envs)
+
+    def row(self, name: str, fn, unit: str = "steps/s", note: str = "") -> float:
+        """Print and return the median of ``fn()`` over the repeats."""
+        rate = statistics.median(fn() for _ in range(self.reps))
+        print(f"{name:<52s} {rate:>12,.0f} {unit:<16s} {note}", flush=True)
+        return rate
+
+
+def _derived(value: float, text: str) -> None:
+    """A line under a row: a number computed from it (a cost, a ratio) and its target."""
+    print(f"{'':<52s} {value:>12.2f} {text}")
+
+
+def _yardstick_rows(rows: _Rows) -> float:
+    """Pendulum-v1, Reacher-v5 (its steps/s returned) and MuJoCo's ``mj_step`` of the 3-RRR."""
+    scale = rows.scale
+    rows.row("Pendulum-v1 env.step", lambda: gym_env_rate("Pendulum-v1", int(20000 * scale)))
+    reacher = rows.row(
+        "Reacher-v5 env.step (MuJoCo)", lambda: gym_env_rate("Reacher-v5", int(10000 * scale))
+    )
+    from rrr3_gym.validation.agreement import mujoco_step_rate
+
+    rows.row(
+        "MuJoCo mj_step, the same 3-RRR (RK4, 1 ms)",
+        lambda: mujoco_step_rate(n_steps=int(20000 * scale)),
+    )
+    return reacher
+
+
+def _physics_rows(rows: _Rows) -> None:
+    """``Simulator.step`` of one robot and of batches, then the kernels (best of 3, once)."""
+    scale = rows.scale
+    single = rows.row(
+        "Simulator.step, one robot (one RK4 step)", lambda: simulator_rate(None, int(20000 * scale))
+    )
+    _derived(1e6 / single, "us/step          target <= 10")
+    for n in (16, 256, 1024):
+        for parallel in (False, True):
+            steps = max(20, int(20000 * scale) // n)
+            label = "threads" if parallel else "serial"
+            r = rows.row(
+                f"Simulator batch N={n} ({label})",
+                lambda n=n, p=parallel, s=steps: simulator_rate(n, s, p),
+                "robot-steps/s",
+            )
+            if n == 1024:
+                _derived(1e6 / r, "us/robot-step    target <= 1")
+    for name, ns in kernel_costs(int(200000 * scale)).items():
+        print(f"{name:<52s} {ns:>12.0f} ns/robot (best of 3)", flush=True)
+
+
+def _env_rows(rows: _Rows, reacher: float) -> None:
+    """RRR3Track-v0 by ``gym.make`` and the native vector env (``reacher`` [steps/s]: the
+    yardstick); at N = 1024 also with realism="realistic" (signal chain, friction, drawn
+    plants) timed interleaved with the ideal env (A/B in turns)."""
+    scale = rows.scale
+    env_single = rows.row(
+        "RRR3Track-v0 gym.make, residual on AFCAIL",
+        lambda: gym_env_rate("RRR3Track-v0", int(5000 * scale), controller="afcail"),
+        note="",
+    )
+    _derived(env_single / reacher, "x Reacher-v5     target >= 1")
+    rows.row(
+        "RRR3Track-v0 gym.make, a numpy PID object as base",
+        lambda: gym_env_rate("RRR3Track-v0", int(1000 * scale) or 100, controller=NumpyPID()),
+        note="(Python speed: one call per physics step)",
+    )
+    for n in (1, 16, 256, 1024):
+        steps = rows.steps_of(n)
+        r = rows.row(
+            f"RRR3Track-v0 native vector env N={n}",
+            lambda n=n, s=steps: vector_env_rate(n, s, controller="afcail"),
+            "env-steps/s",
+        )
+        if n == 1024:
+            _derived(r / reacher, "x Reacher-v5     target >= 10")
+    steps = rows.steps_of(1024)
+    pairs = [
+        (vector_env_rate(1024, steps, controller="afcail"),
+         vector_env_rate(1024, steps, controller="afcail", realism="realistic", randomize=True))
+        for _ in range(rows.reps)
+    ]  # fmt: skip
+    ideal = statistics.median(a for a, _ in pairs)
+    real = statistics.median(b for _, b in pairs)
+    print(f"{'  the same, realism=realistic, randomize=True':<52s} {real:>12,.0f} env-steps/s "
+          f"(ideal in the same turns: {ideal:,.0f})")  # fmt: skip
+    _derived(real / ideal, "x the ideal env      target >= 0.8")
+
+
+def _law_rows(rows: _Rows) -> None:
+    """N = 256 on one core with AFCAIL and each other registered law as the base (computed
+    torque evaluates rrr3_gym._model.mass_bias at each physics step); CTC, ADRC at 1024."""
+    steps = rows.steps_of(256)
+    r = rows.row(
+        "native vector env N=256, one core (parallel=False)",
+        lambda: vector_env_rate(256, steps, controller="afcail", parallel=False),
+        "env-steps/s",
+    )
+    _derived(1e6 / r, "us per robot and env step")
+    from controllers import registry as law_registry
+
+    for law in (n for n in law_registry.names() if n != "afcail"):
+        r = rows.row(
+            f"  the same, base {law}",
+            lambda law=law: vector_env_rate(256, steps, controller=law, parallel=False),
+            "env-steps/s",
+        )
+        _derived(1e6 / r, "us per robot and env step")
+    for law in ("ctc", "adrc"):
+        rows.row(
+            f"RRR3Track-v0 native vector env N=1024, base {law}",
+            lambda law=law: vector_env_rate(1024, rows.steps_of(1024), controller=law),
+            "env-steps/s",
+        )
+
+
+def _ppo_rows(rows: _Rows, quick: bool) -> None:
+    """PPO end to end on Pendulum-v1 and RRR3Track-v0 [env-steps/s] and their ratio."""
+    total = int(PPO_SETTINGS["n_steps"] * PPO_ENVS * (2 if quick else 8))
+    # Interleaved (Pendulum, RRR3Track) pairs: each ratio compares two runs made back to
+    # back, so a slow spell of the shared machine does not land on one side only.
+    pairs = [(ppo_rate("Pendulum", total), ppo_rate("RRR3Track", total)) for _ in range(rows.reps)]
+    for k, name in enumerate(
+        ["PPO end to end, Pendulum-v1 (DummyVecEnv x8)",
+         "PPO end to end, RRR3Track-v0 afcail (native x8)"]
+    ):  # fmt: skip
+        rate = statistics.median(p[k] for p in pairs)
+        print(f"{name:<52s} {rate:>12,.0f} {'env-steps/s':<16s}", flush=True)
+    ratio = statistics.median(b / a for a, b in pairs)
+    _derived(ratio, "x Pendulum PPO    target >= 0.9 (median of pairs)")
+
+
+def _memory_rows() -> None:
+    """[MiB] peak resident memory and traced allocations of the N = 1024 vector env."""
+    with_env, without, traced = peak_memory_mib(1024)
+    print(
+        f"{'peak RSS, process stepping the N=1024 vector env':<52s} {with_env:>12.0f} MiB "
+        f"(the same imports alone: {without:.0f} MiB)"
+    )
+    print(f"{'peak traced allocations of the N=1024 vector env':<52s} {traced:>12.1f} MiB")
+
+
+def main(argv=None) -> None:
+    ap = _parser()
     args = ap.parse_args(argv)
     if args.cold_compile is not None:
         print_cold_compile(args.cold_compile)
         return
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
-    reps = 1 if args.quick else args.repeats
-    scale = 0.1 if args.quick else 1.0
-    rates: dict[str, float] = {}
-
-    def steps_of(num_envs: int) -> int:
-        """Timed steps of a vector env row of ``num_envs`` robots."""
-        return max(VECTOR_MIN_STEPS, int(20000 * scale) // num_envs)
-
-    def row(name: str, fn, unit: str = "steps/s", note: str = "") -> float:
-        rate = statistics.median(fn() for _ in range(reps))
-        rates[name] = rate
-        print(f"{name:<52s} {rate:>12,.0f} {unit:<16s} {note}", flush=True)
-        return rate
-
+    rows = _Rows(1 if args.quick else args.repeats, 0.1 if args.quick else 1.0)
     print(f"{'':<52s} {'rate':>12s}")
-    row("Pendulum-v1 env.step", lambda: gym_env_rate("Pendulum-v1", int(20000 * scale)))
-    reacher = row(
-        "Reacher-v5 env.step (MuJoCo)", lambda: gym_env_rate("Reacher-v5", int(10000 * scale))
-    )
-    from rrr3_gym.validation.agreement import mujoco_step_rate
-
-    row(
-        "MuJoCo mj_step, the same 3-RRR (RK4, 1 ms)",
-        lambda: mujoco_step_rate(n_steps=int(20000 * scale)),
-    )
-
-    single = row(
-        "Simulator.step, one robot (one RK4 step)", lambda: simulator_rate(None, int(20000 * scale))
-    )
-    print(f"{'':<52s} {1e6 / single:>12.2f} us/step          target <= 10")
-    for n in (16, 256, 1024):
-        for parallel in (False, True):
-            steps = max(20, int(20000 * scale) // n)
-            label = "threads" if parallel else "serial"
-            r = row(
-                f"Simulator batch N={n} ({label})",
-                lambda n=n, p=parallel, s=steps: simulator_rate(n, s, p),
-                "robot-steps/s",
-            )
-            if n == 1024:
-                print(f"{'':<52s} {1e6 / r:>12.2f} us/robot-step    target <= 1")
-
-    for name, ns in kernel_costs(int(200000 * scale)).items():
-        print(f"{name:<52s} {ns:>12.0f} ns/robot (best of 3)", flush=True)
-
-    env_single = row(
-        "RRR3Track-v0 gym.make, residual on AFCAIL",
-        lambda: gym_env_rate("RRR3Track-v0", int(5000 * scale), controller="afcail"),
-        note="",
-    )
-    print(f"{'':<52s} {env_single / reacher:>12.2f} x Reacher-v5     target >= 1")
-    row(
-        "RRR3Track-v0 gym.make, a numpy PID object as base",
-        lambda: gym_env_rate("RRR3Track-v0", int(1000 * scale) or 100, controller=NumpyPID()),
-        note="(Python speed: one call per physics step)",
-    )
-    for n in (1, 16, 256, 1024):
-        steps = steps_of(n)
-        r = row(
-            f"RRR3Track-v0 native vector env N={n}",
-            lambda n=n, s=steps: vector_env_rate(n, s, controller="afcail"),
-            "env-steps/s",
-        )
-        if n == 1024:
-            print(f"{'':<52s} {r / reacher:>12.2f} x Reacher-v5     target >= 10")
-    # realism: the same N = 1024 AFCAIL env with realism="realistic" (signal chain,
-    # friction, per-robot drawn plant), timed interleaved with the ideal one (A/B in turns)
-    steps = steps_of(1024)
-    pairs = [
-        (vector_env_rate(1024, steps, controller="afcail"),
-         vector_env_rate(1024, steps, controller="afcail", realism="realistic", randomize=True))
-        for _ in range(reps)
-    ]  # fmt: skip
-    ideal = statistics.median(a for a, _ in pairs)
-    real = statistics.median(b for _, b in pairs)
-    rates["RRR3Track-v0 native vector env N=1024, realistic"] = real
-    print(f"{'  the same, realism=realistic, randomize=True':<52s} {real:>12,.0f} env-steps/s "
-          f"(ideal in the same turns: {ideal:,.0f})")  # fmt: skip
-    print(f"{'':<52s} {real / ideal:>12.2f} x the ideal env      target >= 0.8")
-    r = row(
-        "native vector env N=256, one core (parallel=False)",
-        lambda: vector_env_rate(256, steps_of(256), controller="afcail", parallel=False),
-        "env-steps/s",
-    )  # fmt: skip
-    print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
-    # every other registered law as the base: each law's cost beside AFCAIL's (computed
-    # torque evaluates its model, rrr3_gym._model.mass_bias, at each physics step)
-    from controllers import registry as law_registry
-
-    for law in (n for n in law_registry.names() if n != "afcail"):
-        r = row(
-            f"  the same, base {law}",
-            lambda law=law: vector_env_rate(256, steps_of(256), controller=law, parallel=False),
-            "env-steps/s",
-        )  # fmt: skip
-        print(f"{'':<52s} {1e6 / r:>12.2f} us per robot and env step")
-    for law in ("ctc", "adrc"):
-        row(
-            f"RRR3Track-v0 native vector env N=1024, base {law}",
-            lambda law=law: vector_env_rate(1024, steps_of(1024), controller=law),
-            "env-steps/s",
-        )  # fmt: skip
+    reacher = _yardstick_rows(rows)
+    _physics_rows(rows)
+    _env_rows(rows, reacher)
+    _law_rows(rows)
     first, second, rest = cold_start()
     print(f"{'cold cache, N=1024 AFCAIL vector env: first step':<52s} {first:>12.2f} s")
     print(f"{'  second step / mean of the next 100':<52s} {second:>12.3f} s  {rest * 1e3:.1f} ms")
-    row(
+    rows.row(
         "RRR3Track-v0 render() rgb_array 480x480 (+ step)",
-        lambda: render_rate(int(100 * scale) or 10),
+        lambda: render_rate(int(100 * rows.scale) or 10),
         "frames/s",
     )
     if not args.skip_ppo:
-        total = int(PPO_SETTINGS["n_steps"] * PPO_ENVS * (2 if args.quick else 8))
-        # Interleaved (Pendulum, RRR3Track) pairs: each ratio compares two runs made back to
-        # back, so a slow spell of the shared machine does not land on one side only.
-        pairs = [(ppo_rate("Pendulum", total), ppo_rate("RRR3Track", total)) for _ in range(reps)]
-        for k, name in enumerate(
-            ["PPO end to end, Pendulum-v1 (DummyVecEnv x8)",
-             "PPO end to end, RRR3Track-v0 afcail (native x8)"]
-        ):  # fmt: skip
-            rates[name] = statistics.median(p[k] for p in pairs)
-            print(f"{name:<52s} {rates[name]:>12,.0f} {'env-steps/s':<16s}", flush=True)
-        ratio = statistics.median(b / a for a, b in pairs)
-        print(f"{'':<52s} {ratio:>12.2f} x Pendulum PPO    target >= 0.9 (median of pairs)")
-    with_env, without, traced = peak_memory_mib(1024)
-    print(
-        f"{'peak RSS, process stepping the N=1024 vector env':<52s} {with_env:>12.0f} MiB (the same imports alone: {without:.0f} MiB)"
-    )
-    print(f"{'peak traced allocations of the N=1024 vector env':<52s} {traced:>12.1f} MiB")
+        _ppo_rows(rows, args.quick)
+    _memory_rows()
 
 
 def print_cold_compile(env_ids) -> None:
