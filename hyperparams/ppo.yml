@@ -31,8 +31,18 @@ RRR3Track-v0:
   <<: *residual
   vec_env_wrapper: null
 # realistic tasks (rrr3_gym.REALISTIC_TASKS: realism="realistic", randomize=True): the same
-# settings as their ideal ids, but AFC's: tuned there
-RRR3TrackAFCAILRealistic-v0: *residual
+# settings as their ideal ids, but the AFC and AFCAIL bases': tuned there
+# the best trial of sweeps/ppo_afcail_realistic_search.yaml (Optuna + ASHA, 6 trials, 200 k
+# env steps, seed 0; sweeps/ppo_afcail_realistic_search/): its learning_rate, n_epochs,
+# clip_range and gamma. That trial also trained with train.py --history 4
+# --privileged-critic (train.py fields, not PPO arguments) and --keep-metric
+# rms_position_error.
+RRR3TrackAFCAILRealistic-v0:
+  <<: *residual
+  learning_rate: 0.00020554062603827
+  n_epochs: 8
+  clip_range: 0.22055267521432875
+  gamma: 0.9745197432348603   # horizon ~ 39 agent steps = 0.39 s
 # the best trial of sweeps/ppo_afc_realistic_search.yaml (Optuna + ASHA, 6 trials, 200 k env
 # steps, seed 0; sweeps/ppo_afc_realistic_search/): its learning_rate, n_epochs,
 # clip_range and gamma. That trial also trained with train.py --privileged-critic (a

@@ -33,9 +33,18 @@ RRR3Track-v0:
   <<: *residual
   vec_env_wrapper: null
 # realistic tasks (rrr3_gym.REALISTIC_TASKS: realism="realistic", randomize=True): the same
-# settings as their ideal ids
+# settings as their ideal ids, but the AFC base's: tuned there
 RRR3TrackAFCAILRealistic-v0: *residual
-RRR3TrackAFCRealistic-v0: *residual
+# the best trial of sweeps/sac_afc_realistic_search.yaml (Optuna + ASHA, 3 trials, 40 k env
+# steps, seed 0; sweeps/sac_afc_realistic_search/): its learning_rate, gamma, tau and
+# target_entropy. That trial also trained with train.py --history 4 (a train.py field,
+# not a SAC argument) and --keep-metric rms_position_error.
+RRR3TrackAFCRealistic-v0:
+  <<: *residual
+  learning_rate: 0.00035384535909065536
+  gamma: 0.9821835214867589   # horizon ~ 56 agent steps = 0.56 s
+  tau: 0.008012967323928791
+  target_entropy: -2.8653504510093093
 RRR3TrackPIDRealistic-v0: *residual
 RRR3TrackRealistic-v0:
   <<: *residual
