@@ -162,7 +162,11 @@ def test_the_shipped_configs_load(path):
         "ppo_afcail_realistic_search.yaml": None,
         "sac_afc_realistic_search.yaml": None,
         "td3_afc_realistic_search.yaml": None,
+        "sac_afcail_realistic_search.yaml": None,
+        "td3_afcail_realistic_search.yaml": None,
         "ppo_realistic_best_seeds.yaml": 19,
+        "ppo_afcail_realistic_best_seeds.yaml": 10,
+        "sac_afc_realistic_best_seeds.yaml": 2,
     }
     assert (None if config.trials is None else len(config.trials)) == expected[path.name]
 
