@@ -1,0 +1,122 @@
+"""The leaderboard's entries: the run folders of ``train.py``, found and grouped into one
+policy per (algorithm, task, hyperparameters, budget), and what each run logged
+(:mod:`agents.leaderboard` imports every name from here: use it from there)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from agents._leaderboard_scenarios import REFERENCE
+from agents.evaluation import baselines as registered_baselines
+from agents.evaluation import config_key
+from agents.policy import RUN_FILES, run_config
+from rrr3_gym.envs.configs import EnvConfig
+from rrr3_gym.errors import InvalidInputError
+
+
+def find_runs(paths) -> list[Path]:
+    """Run folders (holding ``model.zip`` and ``env_kwargs.json``) among ``paths``: each path
+    is a run folder or a folder searched recursively for them."""
+    found: list[Path] = []
+    for path in paths:
+        p = Path(path)
+        if not p.is_dir():
+            raise InvalidInputError(f"runs: {str(path)!r} is not a folder")
+        if _is_run(p):
+            found.append(p)
+            continue
+        found.extend(sorted(d for d in p.rglob("*") if d.is_dir() and _is_run(d)))
+    return list(dict.fromkeys(found))
+
+
+def _is_run(p: Path) -> bool:
+    return (p / RUN_FILES["model"]).is_file() and (p / RUN_FILES["env_kwargs"]).is_file()
+
+
+@dataclass
+class PolicyGroup:
+    """One leaderboard entry: a baseline, or the runs of one trained policy (its seeds)."""
+
+    label: str
+    kind: str  # "baseline" or "learned"
+    config: EnvConfig  # the task (each scenario sets the disturbance)
+    env_kwargs: dict  # its record in leaderboard.json, as gym.make keywords
+    runs: list[Path] = field(default_factory=list)
+    algo: str | None = None
+    args: list[dict] = field(default_factory=list)
+
+
+def _registered_task(env_id: str) -> dict:
+    """A registered task's options besides its controller (:func:`rrr3_gym.task_of`)."""
+    from rrr3_gym import task_of
+
+    return task_of(env_id, "baseline_task")[1]
+
+
+_NOT_THE_POLICY = ("seed", "out", "resume", "overwrite", "progress_bar", "tensorboard", "plots",
+                   "torch_threads", "vec_env", "compare_runs", "eval_episodes", "held_out",
+                   "eval_disturbance")  # fmt: skip
+"""``args.json`` entries that do not change the trained policy (``vec_env``: same numbers)."""
+
+
+def group_runs(runs) -> list[PolicyGroup]:
+    """Runs that differ only in their seed (and output folder) form one group, labelled
+    ``<algo>_residual`` (on AFCAIL), ``<algo>_residual_<base>`` or ``<algo>_scratch``;
+    ``<algo>`` is followed by ``_history<k>`` for a policy trained with an observation
+    history of k steps and by ``_asym`` for one trained with a privileged critic (a policy
+    with memory is named by it: ``history``, or ``recurrent`` in ``recurrent_ppo``)."""
+    groups: dict[str, PolicyGroup] = {}
+    for run in runs:
+        args = _read_json(run / RUN_FILES["args"])
+        env_kwargs = _read_json(run / RUN_FILES["env_kwargs"])
+        algo = args.get("algo", "ppo")
+        same = {k: v for k, v in args.items() if k not in _NOT_THE_POLICY}
+        config = run_config(env_kwargs)
+        # the task's configuration whatever the training disturbance (each scenario sets it)
+        task = config.replace(task=config.task.replace(disturbance="paper"))
+        key = json.dumps([algo, config_key(task), same], sort_keys=True, default=str)
+        if key not in groups:
+            controller = config.action.controller
+            name = algo + (f"_history{args['history']}" if args.get("history") else "")
+            name += "_asym" if args.get("privileged_critic") else ""
+            label = f"{name}_scratch" if controller is None else f"{name}_residual"
+            if controller not in (None, REFERENCE):
+                label += f"_{controller}"
+            taken = {g.label for g in groups.values()}
+            base, k = label, 2
+            while label in taken or label in registered_baselines():
+                label, k = f"{base}_{k}", k + 1
+            record = {k: v for k, v in env_kwargs.items() if k != "disturbance"}
+            groups[key] = PolicyGroup(label, "learned", task, record, algo=algo)
+        groups[key].runs.append(run)
+        groups[key].args.append(args)
+    return list(groups.values())
+
+
+def _read_json(path: Path) -> dict:
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def _budget(g: PolicyGroup) -> dict:
+    """Each run's training budget: ``total_timesteps`` (its comparison.json, else its
+    args.json) and ``train_seconds`` (None where not recorded)."""
+    steps, seconds = [], []
+    for run, args in zip(g.runs, g.args):
+        meta = _read_json(run / "comparison.json").get("meta", {})
+        steps.append(meta.get("total_timesteps", args.get("total_timesteps")))
+        seconds.append(meta.get("train_seconds"))
+    return {"total_timesteps": steps, "train_seconds": seconds}
+
+
+def _curve(run: Path) -> dict | None:
+    """The run's EvalCallback log (``eval/evaluations.npz``) as a dict of arrays; None if it
+    has none or one without the RMS error (older than it)."""
+    path = run / "eval" / "evaluations.npz"
+    if not path.is_file():
+        return None
+    data = dict(np.load(path))
+    return data if "rms_position_error_mm" in data else None
