@@ -103,12 +103,36 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
         ran, checked equal: :func:`_episode_draw`).
     """
     import gymnasium as gym
-    from PIL import Image
-
-    from agents.evaluation import in_task, task_config
-    from agents.policy import load_policy, pretrained
 
     out = Path(out)
+    every, steps = _checked(out, every, steps, scale, fps)
+    base, run, policy = _policy_on(env_id, run)
+    steps = steps or gym.spec(env_id).max_episode_steps
+    envs, obs, draw = _twin_envs(env_id, policy, steps, seed)
+    labels = (f"{base.upper()} alone",
+              f"{base.upper()} + {policy.args.get('algo', 'ppo').upper()} residual ({Path(run).name})")  # fmt: skip
+    frames, errors, reasons = _play(envs, obs, policy, labels, steps, every, scale)
+    for env in envs:
+        env.close()
+
+    fps = fps or envs[0].unwrapped.metadata["render_fps"] / every  # render_fps: the agent rate
+    _write(out, frames, fps)
+    return {
+        "path": str(out),
+        "frames": len(frames),
+        "shape": frames[0].shape,
+        "fps": fps,
+        "bytes": out.stat().st_size,
+        "labels": labels,
+        "rms_position_error_mm": (_rms_mm(errors[0]), _rms_mm(errors[1])),
+        "termination_reason": tuple(reasons),
+        "episode_draw": draw,
+    }
+
+
+def _checked(out: Path, every, steps, scale, fps) -> tuple[int, int | None]:
+    """``(every, steps)`` as ints (``steps`` may be None) once every argument of
+    :func:`record_comparison` but the task and the run is checked."""
     if out.suffix.lower() not in FORMATS:
         raise InvalidInputError(f"out must end in one of {list(FORMATS)}, got {str(out)!r}")
     every = _positive_int("every", every)
@@ -117,6 +141,15 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
         raise InvalidInputError(f"scale must be a number in (0, 1], got {scale!r}")
     if fps is not None and (not is_real(fps) or not 0 < fps <= 100):
         raise InvalidInputError(f"fps must be None or a number in (0, 100], got {fps!r}")
+    return every, steps
+
+
+def _policy_on(env_id: str, run):
+    """``(base, run, policy)``: the base controller of task ``env_id`` and the residual
+    policy of run folder ``run`` (None: the shipped PPO) on it, checked to be a policy for
+    that base."""
+    from agents.policy import load_policy, pretrained
+
     base, _ = task_of(env_id)
     if base is None:
         raise InvalidInputError(
@@ -130,7 +163,17 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
             f"run {str(run)!r} is a policy for controller={policy.config.action.controller!r}"
             f"; {env_id} runs {base!r}"
         )
-    steps = steps or gym.spec(env_id).max_episode_steps
+    return base, run, policy
+
+
+def _twin_envs(env_id: str, policy, steps: int, seed: int):
+    """``(envs, obs, draw)``: two rendering envs of task ``env_id`` acting in ``policy``'s
+    units, ``steps`` agent steps long, both reset with ``seed``; their first observations
+    and the episode both drew (:func:`_episode_draw`, checked equal)."""
+    import gymnasium as gym
+
+    from agents.evaluation import in_task, task_config
+
     # both in the id's task with the policy's action units (zero: the base alone); the
     # plain id takes any configuration (a realistic id's registration sets its own kwargs)
     config = in_task(task_config(env_id), policy.config)
@@ -140,29 +183,29 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
     draws = [_episode_draw(env.unwrapped.core) for env in envs]
     if draws[0] != draws[1]:  # the comparison is only fair on one robot and disturbance
         raise RuntimeError(f"the two envs of seed {seed} drew different episodes: {draws}")
-    labels = (f"{base.upper()} alone",
-              f"{base.upper()} + {policy.args.get('algo', 'ppo').upper()} residual ({Path(run).name})")  # fmt: skip
+    return envs, obs, draws[0]
+
+
+def _rms_mm(errors: list[float]) -> float:
+    """RMS [mm] of position errors ``errors`` [m] (NaN if there is none yet)."""
+    return 1e3 * math.sqrt(np.mean(np.square(errors))) if errors else math.nan
+
+
+def _play(envs, obs, policy, labels, steps: int, every: int, scale: float):
+    """Run the two ``envs`` (first observations ``obs``) for ``steps`` agent steps, the left
+    on the zero action, the right on ``policy``'s deterministic actions; an env that ends
+    keeps its last frame. Returns the frames (:func:`_frame`, every ``every``-th step and
+    the last) and per env its position errors [m] at each agent step and its termination
+    reason (None: it ran to the end)."""
     fonts = (_font(17, bold=True), _font(15))
     errors: list[list[float]] = [[], []]
     reasons: list[str | None] = [None, None]
     last = [env.render() for env in envs]
+    obs = list(obs)
     frames = []
-
-    def rms_mm(i: int) -> float:
-        return 1e3 * math.sqrt(np.mean(np.square(errors[i]))) if errors[i] else math.nan
-
     for k in range(steps + 1):
         if k % every == 0 or k == steps:
-            halves = []
-            for i in range(2):
-                line = (f"RMS position error so far: {rms_mm(i):.2f} mm" if errors[i]
-                        else "RMS position error so far: -")  # fmt: skip
-                if reasons[i] is not None:
-                    line = f"ended at step {len(errors[i])}: {reasons[i]}"
-                halves.append(_labelled(last[i], labels[i], line, fonts))
-            image = Image.fromarray(np.concatenate(halves, axis=1))
-            size = (round(image.width * scale), round(image.height * scale))
-            frames.append(np.asarray(image.resize(size, Image.LANCZOS) if scale != 1 else image))
+            frames.append(_frame(last, labels, errors, reasons, fonts, scale))
         if k == steps:
             break
         actions = (np.zeros(3, dtype=np.float32), policy.predict(obs[1], deterministic=True)[0])
@@ -174,22 +217,24 @@ def record_comparison(out, *, env_id: str = "RRR3TrackAFCAIL-v0", run=None,
             last[i] = env.render()
             if terminated:
                 reasons[i] = info["termination_reason"]
-    for env in envs:
-        env.close()
+    return frames, errors, reasons
 
-    fps = fps or envs[0].unwrapped.metadata["render_fps"] / every  # render_fps: the agent rate
-    _write(out, frames, fps)
-    return {
-        "path": str(out),
-        "frames": len(frames),
-        "shape": frames[0].shape,
-        "fps": fps,
-        "bytes": out.stat().st_size,
-        "labels": labels,
-        "rms_position_error_mm": (rms_mm(0), rms_mm(1)),
-        "termination_reason": tuple(reasons),
-        "episode_draw": draws[0],
-    }
+
+def _frame(last, labels, errors, reasons, fonts, scale: float) -> np.ndarray:
+    """One frame of the animation: the envs' latest frames ``last`` side by side, each under
+    its label band (its label, the RMS error so far or how it ended), scaled by ``scale``."""
+    from PIL import Image
+
+    halves = []
+    for i in range(2):
+        line = (f"RMS position error so far: {_rms_mm(errors[i]):.2f} mm" if errors[i]
+                else "RMS position error so far: -")  # fmt: skip
+        if reasons[i] is not None:
+            line = f"ended at step {len(errors[i])}: {reasons[i]}"
+        halves.append(_labelled(last[i], labels[i], line, fonts))
+    image = Image.fromarray(np.concatenate(halves, axis=1))
+    size = (round(image.width * scale), round(image.height * scale))
+    return np.asarray(image.resize(size, Image.LANCZOS) if scale != 1 else image)
 
 
 def _write(out: Path, frames: list[np.ndarray], fps: float) -> None:
