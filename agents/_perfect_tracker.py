@@ -17,6 +17,8 @@ from rrr3_gym.errors import InvalidInputError
 
 
 def _episode_steps(env_id: str, max_episode_steps: int | None) -> int:
+    """An episode's agent steps in task ``env_id``: ``max_episode_steps`` checked, or the
+    id's registered length (None)."""
     import gymnasium as gym
 
     if max_episode_steps is None:
