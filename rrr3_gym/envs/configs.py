@@ -393,7 +393,7 @@ class EnvConfig(_Config):
         parts = {k: flat.pop(k) for k in _REALISM_OVERRIDES if k in flat}
         task = TaskConfig(**{k: flat.pop(k) for k in _TASK_KEYS if k in flat})
         named = {k: flat.pop(k) for k in _ACTION_KEYS if k in flat}
-        params, realism = flat.pop("params", None), flat.pop("realism", "ideal")
+        params, realism = (flat.pop(k, v) for k, v in _ROBOT_DEFAULTS.items())
         if isinstance(realism, dict):
             realism = from_dict(_realism.Realism, realism)
         action = ActionConfig(**named, options=flat)
@@ -414,6 +414,8 @@ class EnvConfig(_Config):
 _REALISM_OVERRIDES = ("sensors", "actuators", "friction", "payload", "randomize")
 """Flat keywords that override a part of the realism preset."""
 _TASK_KEYS = tuple(f.name for f in fields(TaskConfig))
+_ROBOT_DEFAULTS = {"params": None, "realism": "ideal"}
+"""The flat keywords of :class:`RobotConfig` and their defaults (the paper's robot, ideal)."""
 _ACTION_KEYS = tuple(f.name for f in fields(ActionConfig) if f.name != "options")
 
 
@@ -423,6 +425,6 @@ def flat_defaults() -> dict:
     paper's robot) and ``realism`` ``"ideal"``; the realism's part overrides and the laws'
     options come on top (None: the preset's part, the law's default)."""
     out = {f.name: None if f.default is MISSING else f.default for f in fields(TaskConfig)}
-    out.update(params=None, realism="ideal")
+    out.update(_ROBOT_DEFAULTS)
     out.update({f.name: f.default for f in fields(ActionConfig) if f.name != "options"})
     return out
