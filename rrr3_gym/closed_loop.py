@@ -35,7 +35,7 @@ import numpy as np
 
 from rrr3_gym import _kernels as K
 from rrr3_gym._jit import wrap_angle
-from rrr3_gym._validate import check_dt, is_real
+from rrr3_gym._validate import check_dt, check_seed, is_real
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.configs import _REALISM_OVERRIDES, EnvConfig
 from rrr3_gym.envs.core import TrackingCore
@@ -130,10 +130,8 @@ def _robot_seeds(seed, n: int) -> list[int]:
     """The seeds of the ``n`` robots' generators: robot i gets ``seed + i``, or 0 for
     ``seed=None`` (deterministic disturbances draw nothing; random draws come from fixed
     seeds)."""
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))
-                             or seed < 0):  # fmt: skip
-        raise InvalidInputError(f"seed must be None or an int >= 0, got {seed!r}")
-    return [0] * n if seed is None else [int(seed) + i for i in range(n)]
+    seed = check_seed("seed", seed, error=InvalidInputError)
+    return [0] * n if seed is None else [seed + i for i in range(n)]
 
 
 def _record(core, controller, steps: int, n: int) -> tuple[np.ndarray, dict]:
