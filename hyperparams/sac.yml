@@ -33,18 +33,22 @@ RRR3Track-v0:
   <<: *residual
   vec_env_wrapper: null
 # realistic tasks (rrr3_gym.REALISTIC_TASKS: realism="realistic", randomize=True): the same
-# settings as their ideal ids, but the AFC base's: tuned there
-RRR3TrackAFCAILRealistic-v0: *residual
+# settings as their ideal ids, but the AFC and AFCAIL bases': tuned there
 # the best trial of sweeps/sac_afc_realistic_search.yaml (Optuna + ASHA, 3 trials, 40 k env
 # steps, seed 0; sweeps/sac_afc_realistic_search/): its learning_rate, gamma, tau and
 # target_entropy. That trial also trained with train.py --history 4 (a train.py field,
 # not a SAC argument) and --keep-metric rms_position_error.
-RRR3TrackAFCRealistic-v0:
+RRR3TrackAFCRealistic-v0: &realistic_tuned
   <<: *residual
   learning_rate: 0.00035384535909065536
   gamma: 0.9821835214867589   # horizon ~ 56 agent steps = 0.56 s
   tau: 0.008012967323928791
   target_entropy: -2.8653504510093093
+# the best trial of sweeps/sac_afcail_realistic_search.yaml (the same 3 configurations on the
+# AFCAIL base; sweeps/sac_afcail_realistic_search/): the same values, and the same train.py
+# fields. Its error fell below AFCAIL's by 20 k steps and rose again by 40 k, so keep the
+# EvalCallback's best model (--keep-metric rms_position_error), not the last.
+RRR3TrackAFCAILRealistic-v0: *realistic_tuned
 RRR3TrackPIDRealistic-v0: *residual
 RRR3TrackRealistic-v0:
   <<: *residual
