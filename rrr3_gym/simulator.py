@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numba
 import numpy as np
 
 from rrr3_gym import _kernels as K
@@ -26,7 +25,7 @@ from rrr3_gym.errors import (
     UnreachablePoseError,
 )
 from rrr3_gym.params import RRR3Params
-from rrr3_gym.realism import Friction, Payload, check_friction_stiffness, plant_extras
+from rrr3_gym.plant import Plant
 
 __all__ = ["Simulator", "STATUS_ERRORS", "status_reason"]
 
@@ -97,44 +96,18 @@ class Simulator:
             raise InvalidInputError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
         self.batched = num_robots is not None
         self.num_robots = int(num_robots) if self.batched else 1
-        params = RRR3Params() if params is None else params
-        if isinstance(params, RRR3Params):
-            self.params = params
-            self._pk = params.packed()
-        else:
-            plist = list(params) if isinstance(params, Sequence) else None
-            if (
-                plist is None
-                or len(plist) != self.num_robots
-                or not all(isinstance(q, RRR3Params) for q in plist)
-            ):
-                got = (
-                    f"{type(params).__name__} of length {len(plist)}"
-                    if plist is not None
-                    else repr(params)
-                )
-                raise InvalidInputError(
-                    f"params must be an RRR3Params or a sequence of num_robots={self.num_robots} "
-                    f"RRR3Params, got {got}"
-                )
-            self.params = plist
-            self._pk = np.ascontiguousarray(np.stack([q.packed() for q in plist]))
+        self.plant = Plant(RRR3Params() if params is None else params, self.num_robots, dt,
+                           friction=friction, payload=payload)  # fmt: skip
+        self.params, self.friction, self.payload = (
+            self.plant.params,
+            self.plant.friction,
+            self.plant.payload,
+        )
         self.dt = float(dt)
         self.on_failure = on_failure
         if parallel not in (None, True, False):
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
-        use_parallel = self.num_robots >= 64 if parallel is None else parallel
-        self._extras = self._plant_extras(friction, payload)
-        X = self._extras
-        chunks = 4 * numba.get_num_threads()
-        if X is None:  # today's kernels, called directly (one robot: the call is the cost)
-            self._rk4 = (
-                (lambda *a: K.rk4_batch_parallel(*a, chunks)) if use_parallel else K.rk4_batch
-            )
-        elif use_parallel:
-            self._rk4 = lambda pk, *a: K.rk4_plant_batch_parallel(pk, X, *a, chunks)
-        else:
-            self._rk4 = lambda pk, *a: K.rk4_plant_batch(pk, X, *a)
+        self._parallel = self.num_robots >= 64 if parallel is None else parallel
         n = self.num_robots
         self._theta = np.zeros((n, 3))
         self._theta_dot = np.zeros((n, 3))
@@ -143,27 +116,6 @@ class Simulator:
         self.status = np.full(n, -1, dtype=np.int64)  # -1: not reset yet
         self._ready = False
         self._any_failed = False
-
-    def _plant_extras(self, friction, payload) -> np.ndarray | None:
-        """(N, NX) plant extras of the robots, or None when there is no friction and no
-        payload (then the plain kernels run)."""
-        rows = []
-        for name, value, cls in (("friction", friction, Friction), ("payload", payload, Payload)):
-            if value is None or isinstance(value, (cls, dict)):
-                rows.append([cls.make(value)] * self.num_robots)
-            elif isinstance(value, Sequence) and len(value) == self.num_robots:
-                rows.append([cls.make(v) for v in value])
-            else:
-                raise InvalidInputError(
-                    f"{name} must be None, a {cls.__name__}, a dict of its fields or a "
-                    f"sequence of num_robots={self.num_robots} of them, got {value!r}"
-                )
-        self.friction, self.payload = rows[0], rows[1]
-        for f in rows[0]:
-            check_friction_stiffness(f, self.dt)
-        if all(f.is_zero for f in rows[0]) and all(p.is_zero for p in rows[1]):
-            return None
-        return np.ascontiguousarray(np.stack([plant_extras(f, p) for f, p in zip(*rows)]))
 
     # ------------------------------------------------------------------ state
     def _view(self, arr):
@@ -222,8 +174,7 @@ class Simulator:
             th = self._per_robot("theta", theta, idx)
         for k, i in enumerate(idx):
             out = np.empty(3)
-            pk = self._pk if self._pk.ndim == 1 else self._pk[i]
-            code = K.fk_newton(pk, th[k], ps[k], out, 1e-6)
+            code = K.fk_newton(self.plant.pk_of(i), th[k], ps[k], out, 1e-6)
             if code != K.STATUS_OK:
                 raise AssemblyModeError(
                     f"pose {ps[k].tolist()} does not close the loops for theta {th[k].tolist()} "
@@ -290,17 +241,8 @@ class Simulator:
                 + f" at t={self._t[i]:.4f} s): reset() first, or use on_failure='flag'"
             )
         tq = self._torque_arg(tau)
-        if self._rk4(
-            self._pk,
-            self._theta,
-            self._theta_dot,
-            self._pose,
-            tq,
-            self.dt,
-            n_steps,
-            self.status,
-            self._t,
-        ):
+        if self.plant.step(self._theta, self._theta_dot, self._pose, tq, n_steps, self.status,
+                           self._t, self._parallel):  # fmt: skip
             self._any_failed = True  # a flag, not a scan of status: this is the hot path
             self._raise_new_failures()
 
@@ -335,11 +277,7 @@ class Simulator:
         tq = self._torque_arg(tau)
         out = np.zeros((self.num_robots, 3))
         status = np.zeros(self.num_robots, dtype=np.int64)
-        if self._extras is None:
-            K.accel_batch(self._pk, self._theta, self._theta_dot, self._pose, tq, out, status)
-        else:
-            K.accel_plant_batch(self._pk, self._extras, self._theta, self._theta_dot,
-                                self._pose, tq, self._t, out, status)  # fmt: skip
+        self.plant.acceleration(self._theta, self._theta_dot, self._pose, tq, self._t, out, status)
         running = self.status == K.STATUS_OK
         new = running & (status != K.STATUS_OK)
         if np.any(new):

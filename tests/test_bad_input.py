@@ -42,6 +42,7 @@ from rrr3_gym import closed_loop as CL
 from rrr3_gym import disturbances as D
 from rrr3_gym import dynamics as DYN
 from rrr3_gym import kinematics as KIN
+from rrr3_gym import plant as PL
 from rrr3_gym import simulator as SIM
 from rrr3_gym import trajectories as TR
 from rrr3_gym.envs.rrr3_track import RRR3TrackEnv
@@ -50,6 +51,7 @@ from rrr3_gym.errors import (
     InvalidInputError,
     InvalidParameterError,
     ResetNeededError,
+    StiffFrictionError,
     UnreachablePoseError,
 )
 
@@ -141,6 +143,22 @@ CASES = [
          "theta_dot of shape (2,)"),
     case("dynamics.potential_energy", lambda: DYN.potential_energy(P, THETA, [np.nan, 0, 0]),
          InvalidInputError, r"pose must be finite, got .*nan", "nan pose"),
+    # ---------------------------------------------------------------- plant
+    case("plant.Plant", lambda: PL.Plant(P, 0, 1e-3),
+         InvalidInputError, r"num_robots must be a positive int, got 0", "num_robots=0"),
+    case("plant.Plant", lambda: PL.Plant(P, 2, 0.5),
+         InvalidInputError, r"dt must be a step in seconds in \(0, 0.1\], got 0.5", "dt=0.5"),
+    case("plant.Plant", lambda: PL.Plant([P], 2, 1e-3),
+         InvalidInputError, r"params must be an RRR3Params or a sequence of num_robots=2 "
+         r"RRR3Params, got list of length 1", "one params for two robots"),
+    case("plant.Plant", lambda: PL.Plant(P, 2, 1e-3, payload=[{"mass": 1.0}]),
+         InvalidInputError, r"payload must be None, a Payload, a dict of its fields or a "
+         r"sequence of num_robots=2 of them", "one payload for two robots"),
+    case("plant.Plant", lambda: PL.Plant(P, 2, 1e-3, per_robot=1),
+         InvalidInputError, r"per_robot must be a bool, got 1", "per_robot=1"),
+    case("plant.Plant",
+         lambda: PL.Plant(P, 1, 1e-3, friction={"coulomb": (5.0,) * 3, "velocity_scale": 1e-4}),
+         StiffFrictionError, r"friction: the motor friction's stiffness", "stiff friction"),
     # ---------------------------------------------------------------- simulator
     case("simulator.Simulator", lambda: SIM.Simulator(5),
          InvalidInputError, r"params must be an RRR3Params or a sequence of num_robots=1 "
@@ -506,6 +524,7 @@ EXEMPT = {
 MODULES = {
     "kinematics": KIN,
     "dynamics": DYN,
+    "plant": PL,
     "simulator": SIM,
     "closed_loop": CL,
     "disturbances": D,

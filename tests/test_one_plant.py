@@ -1,6 +1,6 @@
 """One plant under every front end: the env, ``run_closed_loop`` and the ``Simulator`` step
-the same compiled plant (friction, payload pick-up included), so they reach identical
-states, bitwise."""
+one :class:`~rrr3_gym.plant.Plant` through the same compiled kernels (friction, payload
+pick-up included), so they reach identical states, bitwise."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from controllers import PID
 from rrr3_gym import realism
 from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.plant import Plant
 from rrr3_gym.simulator import Simulator
 from rrr3_gym.trajectories import make_trajectory
 
@@ -39,6 +40,10 @@ def test_env_closed_loop_and_simulator_reach_identical_states():
     assert np.array_equal(stepped[after], states[1:][after])
 
     sim = Simulator(friction=FRICTION, payload=PAYLOAD)
+    # one front end: both hold a Plant with the same kernel rows (run_closed_loop runs the env)
+    assert isinstance(core.plant, Plant) and isinstance(sim.plant, Plant)
+    assert np.array_equal(core.plant.pk, sim.plant.pk) and core.plant.flags == sim.plant.flags
+    assert np.array_equal(core.plant.X, sim.plant.X)
     sim.reset(pose=make_trajectory("paper").pose(0.0))  # the start the other two polish
     assert np.array_equal(np.concatenate([sim.theta, sim.theta_dot, sim.pose]), states[0])
     driven = []

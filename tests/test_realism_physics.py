@@ -38,7 +38,8 @@ def _run(sim, n, torque=_probe, pose=START, theta_dot=None):
 def test_zero_extras_change_nothing_bitwise():
     """The extras path with zero friction and no payload gives the plain kernels' bits, and
     the default Simulator runs the plain kernels."""
-    assert Simulator(friction=Friction(), payload={"mass": 0.0})._extras is None
+    sim = Simulator(friction=Friction(), payload={"mass": 0.0})
+    assert sim.plant.X.shape[0] == 0 and sim.plant.flags == 0
     rng = np.random.default_rng(0)
     n = 11
     poses = START + rng.uniform(-0.02, 0.02, (n, 3))

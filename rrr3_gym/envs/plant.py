@@ -1,4 +1,5 @@
-"""The plant part of :class:`~rrr3_gym.envs.core.TrackingCore`: the simulated robots.
+"""The plant part of :class:`~rrr3_gym.envs.core.TrackingCore`: the simulated robots (the
+:class:`~rrr3_gym.plant.Plant` every front end shares) and their draw per episode.
 
 The nominal robot (what the controllers' reference uses), its resolved realism, and the
 per-robot rows the frame kernel's RK4 reads: a robot drawn per episode (``pk_all``, one
@@ -15,30 +16,27 @@ from rrr3_gym import realism as _realism
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.configs import RobotConfig
 from rrr3_gym.errors import InvalidParameterError
+from rrr3_gym.plant import Plant
 from rrr3_gym.simulator import status_reason
 
 __all__ = ["PlantPart"]
 
 
-class PlantPart:
-    """The plant of ``num_envs`` robots of ``robot`` (a :class:`RobotConfig`) at the physics
-    step ``dt`` [s]. ``flags``: the kernel's plant switches (``K.PLANT_PER_LANE``: a robot
-    per lane; ``K.PLANT_EXTRAS``: friction or a payload)."""
+class PlantPart(Plant):
+    """The :class:`~rrr3_gym.plant.Plant` of ``num_envs`` robots of ``robot`` (a
+    :class:`RobotConfig`) at the physics step ``dt`` [s], with the episode's draw: a robot
+    per lane (``K.PLANT_PER_LANE``) when the realism randomizes, the extras rows
+    (``K.PLANT_EXTRAS``) with friction, a payload or a drawn payload."""
 
     def __init__(self, robot: RobotConfig, num_envs: int, dt: float) -> None:
-        self.params = robot.params
-        self.pk = self.params.packed()
         self.realism = rz = robot.realism
-        self.dt = dt
         ra = rz.randomize
-        extras = not (rz.friction.is_zero and rz.payload.is_zero) or (
-            ra is not None and ra.payload_mass is not None
-        )
-        self.flags = (K.PLANT_PER_LANE if ra is not None else 0) | (K.PLANT_EXTRAS if extras else 0)
-        self.pk_all = np.zeros((num_envs if ra is not None else 0, K.NPK))
-        self.X = np.zeros((num_envs if extras else 0, K.NX))
-        if extras:
-            self.X[:] = _realism.plant_extras(rz.friction, rz.payload)
+        scale = ra.friction_scale if ra is not None else None
+        super().__init__(
+            robot.params, num_envs, dt, friction=rz.friction, payload=rz.payload,
+            per_robot=ra is not None, extras=ra is not None and ra.payload_mass is not None,
+            friction_factor=1.0 if scale is None else scale[1],
+        )  # fmt: skip
         # each robot's episode: its plant and its concrete realism (the draw of its reset)
         self.episode_params: list = [self.params] * num_envs
         self.episode_realism: list = [rz if ra is None else None] * num_envs
@@ -72,7 +70,4 @@ class PlantPart:
     def commit(self, i: int, plant, ep, pk, extras) -> None:
         """Robot ``i`` runs the episode of :meth:`draw`."""
         self.episode_params[i], self.episode_realism[i] = plant, ep
-        if self.pk_all.shape[0]:
-            self.pk_all[i] = pk
-        if extras is not None:
-            self.X[i] = extras
+        self.set_robot(i, pk, extras)
