@@ -10,6 +10,7 @@ kernel's plant switches ``flags`` derived from them, each built and checked once
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numba
@@ -117,6 +118,9 @@ class Plant:
         self.flags = (K.PLANT_PER_LANE if self.pk_all.shape[0] else 0) | (
             K.PLANT_EXTRAS if self.X.shape[0] else 0
         )
+        # what the batch kernels take: (NPK,) shared or (N, NPK) per robot (set_robot
+        # writes into these arrays, so the choice holds for the plant's life)
+        self._kernel_pk = self.pk_all if self.pk_all.shape[0] else self.pk
 
     def pk_of(self, i: int) -> np.ndarray:
         """Robot i's packed parameters (NPK,)."""
@@ -129,22 +133,20 @@ class Plant:
         if extras is not None and self.X.shape[0]:
             self.X[i] = extras
 
-    @property
-    def _kernel_pk(self) -> np.ndarray:
-        # the batch kernels take (NPK,) shared or (N, NPK) per robot
-        return self.pk_all if self.pk_all.shape[0] else self.pk
-
-    def step(self, th, thd, pose, tau, n_steps: int, status, t, parallel: bool) -> int:
-        """``n_steps`` RK4 steps of ``dt`` of the robots whose ``status`` is OK, in place:
-        th, thd, pose, tau (N, 3) [rad, rad/s, m/rad, Nm; tau held], status (N,) int64,
-        t (N,) [s]. ``parallel``: over the numba threads (each robot's result is bitwise the
-        same). Returns how many robots failed."""
+    def stepper(self, parallel: bool):
+        """The RK4 step of this plant as ``step(th, thd, pose, tau, dt, n_steps, status, t)``:
+        ``n_steps`` steps of ``dt`` (give the plant's) of the robots whose ``status`` is OK, in
+        place (th, thd, pose, tau (N, 3) [rad, rad/s, m/rad, Nm; tau held], status (N,)
+        int64, t (N,) [s]), returning how many failed. Bound once, the kernel called with no
+        Python frame in between (for one robot the call is the cost); ``parallel``: over the
+        numba threads (each robot's result is bitwise the same)."""
+        pk, X = self._kernel_pk, self.X
         if parallel:
-            return K.rk4_plant_batch_parallel(self._kernel_pk, self.X, th, thd, pose, tau,
-                                              self.dt, n_steps, status, t,
-                                              4 * numba.get_num_threads())  # fmt: skip
-        return K.rk4_plant_batch(self._kernel_pk, self.X, th, thd, pose, tau, self.dt,
-                                 n_steps, status, t)  # fmt: skip
+            chunks = 4 * numba.get_num_threads()
+            return lambda *state: K.rk4_plant_batch_parallel(pk, X, *state, chunks)
+        if not X.shape[0]:  # the same _rk4_span with no extras, one argument fewer to dispatch
+            return functools.partial(K.rk4_batch, pk)
+        return functools.partial(K.rk4_plant_batch, pk, X)
 
     def acceleration(self, th, thd, pose, tau, t, out, status) -> None:
         """theta_ddot (N, 3) [rad/s^2] into ``out`` at the states under ``tau`` [Nm], the

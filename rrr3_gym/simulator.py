@@ -98,16 +98,10 @@ class Simulator:
         self.num_robots = int(num_robots) if self.batched else 1
         self.plant = Plant(RRR3Params() if params is None else params, self.num_robots, dt,
                            friction=friction, payload=payload)  # fmt: skip
-        self.params, self.friction, self.payload = (
-            self.plant.params,
-            self.plant.friction,
-            self.plant.payload,
-        )
-        self.dt = float(dt)
         self.on_failure = on_failure
         if parallel not in (None, True, False):
             raise InvalidInputError(f"parallel must be None, True or False, got {parallel!r}")
-        self._parallel = self.num_robots >= 64 if parallel is None else parallel
+        self._rk4 = self.plant.stepper(self.num_robots >= 64 if parallel is None else parallel)
         n = self.num_robots
         self._theta = np.zeros((n, 3))
         self._theta_dot = np.zeros((n, 3))
@@ -118,6 +112,12 @@ class Simulator:
         self._any_failed = False
 
     # ------------------------------------------------------------------ state
+    # the plant's, read from it (one copy of each)
+    params = property(lambda self: self.plant.params, doc="The RRR3Params, or the list of them.")
+    friction = property(lambda self: self.plant.friction, doc="Each robot's Friction (list).")
+    payload = property(lambda self: self.plant.payload, doc="Each robot's Payload (list).")
+    dt = property(lambda self: self.plant.dt, doc="The integration step [s].")
+
     def _view(self, arr):
         return arr if self.batched else arr[0]
 
@@ -241,8 +241,8 @@ class Simulator:
                 + f" at t={self._t[i]:.4f} s): reset() first, or use on_failure='flag'"
             )
         tq = self._torque_arg(tau)
-        if self.plant.step(self._theta, self._theta_dot, self._pose, tq, n_steps, self.status,
-                           self._t, self._parallel):  # fmt: skip
+        if self._rk4(self._theta, self._theta_dot, self._pose, tq, self.plant.dt, n_steps,
+                     self.status, self._t):  # fmt: skip
             self._any_failed = True  # a flag, not a scan of status: this is the hot path
             self._raise_new_failures()
 
