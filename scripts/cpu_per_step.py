@@ -1,5 +1,7 @@
 """CPU time (time.process_time) per robot and physics step of the native vector env: N = 256
-on one core (parallel=False), AFCAIL ideal, PID ideal, AFCAIL realistic with randomization.
+on one core (parallel=False), AFCAIL ideal, PID ideal, AFCAIL realistic with randomization,
+alternating between the three (a round of each, ``--rounds`` times; the best round of each
+is kept), so that a drift of the machine's speed falls on all three alike.
 
 CPU time, not wall-clock, so that a shared machine's waits do not count. A/B of two builds:
 run it alternately with PYTHONPATH pointing at each checkout (numba caches each by file hash):
@@ -8,8 +10,8 @@ run it alternately with PYTHONPATH pointing at each checkout (numba caches each 
     PYTHONPATH=. python scripts/cpu_per_step.py after
 """
 
+import argparse
 import json
-import sys
 import time
 
 import gymnasium as gym
@@ -17,29 +19,50 @@ import numpy as np
 
 import rrr3_gym  # noqa: F401  (registers the ids)
 
+N = 256
+CASES = {
+    "afcail": (100, dict(controller="afcail")),
+    "pid": (100, dict(controller="pid")),
+    "real": (60, dict(controller="afcail", realism="realistic", randomize=True)),
+}
+"""name: (agent steps per round, env kwargs)."""
 
-def cpu_ns(n, steps, **kw):
+
+def make(kw):
     env = gym.make_vec(
-        "RRR3Track-v0", num_envs=n, vectorization_mode="vector_entry_point", parallel=False, **kw
+        "RRR3Track-v0", num_envs=N, vectorization_mode="vector_entry_point", parallel=False, **kw
     )
     env.reset(seed=0)
-    a = np.zeros((n, 3))
-    for _ in range(5):
+    a = np.zeros((N, 3))
+    for _ in range(5):  # compiled and warm before any timing
         env.step(a)
-    best = 1e9
-    for _ in range(3):
-        t0 = time.process_time()
-        for _ in range(steps):
-            env.step(a)
-        best = min(best, (time.process_time() - t0) / (steps * n * 10) * 1e9)
-    return best
+    return env, a
 
 
-res = {"tag": sys.argv[1] if len(sys.argv) > 1 else "this build"}
-res["afcail"] = cpu_ns(256, 100, controller="afcail")
-res["pid"] = cpu_ns(256, 100, controller="pid")
-res["real"] = cpu_ns(256, 60, controller="afcail", realism="realistic", randomize=True)
-print(
-    json.dumps({k: (round(v, 1) if isinstance(v, float) else v) for k, v in res.items()}),
-    flush=True,
-)
+def round_ns(env, a, steps) -> float:
+    """[ns] CPU time per robot and physics step (10 per agent step) of one round."""
+    t0 = time.process_time()
+    for _ in range(steps):
+        env.step(a)
+    return (time.process_time() - t0) / (steps * N * 10) * 1e9
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("tag", nargs="?", default="this build", help="label of this build")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of the three (default 3)")
+    args = ap.parse_args()
+    if args.rounds < 1:
+        ap.error(f"--rounds must be >= 1, got {args.rounds}")
+    envs = {name: make(kw) for name, (_, kw) in CASES.items()}
+    best = dict.fromkeys(CASES, float("inf"))
+    for _ in range(args.rounds):
+        for name, (steps, _) in CASES.items():
+            best[name] = min(best[name], round_ns(*envs[name], steps))
+    res = {"tag": args.tag, **{k: round(v, 1) for k, v in best.items()}}
+    res["real/afcail"] = round(best["afcail"] / best["real"], 3)  # the rate ratio
+    print(json.dumps(res), flush=True)
+
+
+if __name__ == "__main__":
+    main()
