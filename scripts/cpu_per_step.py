@@ -40,11 +40,11 @@ def make(kw):
 
 
 def round_ns(env, a, steps) -> float:
-    """[ns] CPU time per robot and physics step (10 per agent step) of one round."""
+    """[ns] CPU time per robot and physics step (``frame_skip`` per agent step) of one round."""
     t0 = time.process_time()
     for _ in range(steps):
         env.step(a)
-    return (time.process_time() - t0) / (steps * N * 10) * 1e9
+    return (time.process_time() - t0) / (steps * N * env.frame_skip) * 1e9
 
 
 def main() -> None:
