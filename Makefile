@@ -1,8 +1,8 @@
 # Entry points for a fresh clone (see README): `make demo`, `make test`, `make test-all`.
 # Each creates the virtual environment on first use with what it needs, torch pinned to the
 # CPU build by constraints.txt: the demo the package and its learning stack (the [rl] extra);
-# the tests add the test tools ([test]); test-all adds Ray Tune ([sweep]) and the docs site
-# ([docs]).
+# the tests add the test tools ([test]); test-all adds Ray Tune ([sweep]), the docs site
+# ([docs]) and the JAX backend ([jax]).
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -33,7 +33,7 @@ $(STAMP_TEST): $(STAMP_TOOLS)
 	touch $(STAMP_TEST)
 
 $(STAMP_ALL): $(STAMP_TEST)
-	$(PIP) -e ".[test,sweep,docs]"
+	$(PIP) -e ".[test,sweep,docs,jax]"
 	touch $(STAMP_ALL)
 
 demo: $(STAMP)  ## the main job on its embedded default: every controller and the shipped residuals, ideal and realistic
@@ -71,11 +71,15 @@ RUN ?= agents/pretrained/ppo/RRR3TrackAFCAIL-v0
 gif: $(STAMP_TOOLS)  ## one episode as episode.gif: the base controller alone beside RUN's residual policy
 	$(BIN)/python scripts/make_video.py --env-id $(TASK) --run $(RUN) --out episode.gif
 
-test: $(STAMP_TEST)  ## the fast tier: no trainings past a smoke step, no Ray, rl-zoo3 or MuJoCo
-	$(BIN)/python -m pytest -q -m "not slow"
+# --tier fast: the tests not marked slow or jax (tests/tiers.py), then a check that they
+# imported nothing the [test] extra does not install
+test: $(STAMP_TEST)  ## the fast tier: no trainings past a smoke step, no Ray, rl-zoo3, MuJoCo or JAX
+	$(BIN)/python -m pytest -q --tier fast
 
+# TEST_ALL_ARGS narrows the run (.ci/run: -m "slow or jax", after `make test` ran the rest)
+TEST_ALL_ARGS ?=
 test-all: $(STAMP_ALL)  ## every test (what CI runs)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(TEST_ALL_ARGS)
 
 reproduce: $(STAMP)  ## the paper's figures and claims table
 	$(BIN)/python scripts/reproduce.py --out results

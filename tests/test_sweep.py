@@ -110,6 +110,7 @@ def test_config_builds_train_args_generically(tmp_path):
     assert per_algo.swept == ("algo", "n_steps", "learning_starts")
 
 
+@pytest.mark.slow  # needs Ray (the [sweep] extra): the search spaces are Tune domains
 @pytest.mark.parametrize(
     "sections, match",
     [
@@ -151,6 +152,7 @@ def test_bad_configs_are_rejected_by_name(tmp_path, sections, match):
         load_config(write_config(tmp_path, "bad", **sections))
 
 
+@pytest.mark.slow  # needs Ray (the [sweep] extra)
 @pytest.mark.parametrize("path", sorted((ROOT / "sweeps").glob("*.yaml")), ids=lambda p: p.name)
 def test_the_shipped_configs_load(path):
     config = load_config(path)
@@ -452,6 +454,7 @@ def test_a_trial_finished_after_tunes_last_save_is_not_trained_again(tmp_path):
     assert check == 1024
 
 
+@pytest.mark.slow  # needs Ray (the [sweep] extra)
 def test_resume_needs_the_same_config(tmp_path):
     path = write_config(tmp_path, "nothing", grid={"seed": [0]})
     with pytest.raises(InvalidInputError, match="--resume: no sweep to resume"):
