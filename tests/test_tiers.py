@@ -37,7 +37,8 @@ def test_the_recorder_sees_the_project_s_imports_not_a_library_s(tmp_path, monke
     root.mkdir()
     outside.mkdir()
     (root / "project_mod_zz.py").write_text(
-        "import library_mod_zz\ntry:\n    import asked_by_project_zz\nexcept ImportError:\n    pass\n"
+        "import importlib.util\nimport library_mod_zz\ntry:\n    import asked_by_project_zz\n"
+        "except ImportError:\n    pass\nimportlib.util.find_spec('probed_by_project_zz')\n"
     )
     (outside / "library_mod_zz.py").write_text(
         "try:\n    import asked_by_library_zz\nexcept ImportError:\n    pass\n"
@@ -51,6 +52,8 @@ def test_the_recorder_sees_the_project_s_imports_not_a_library_s(tmp_path, monke
     __import__("project_mod_zz")
     assert {"library_mod_zz", "asked_by_project_zz"} <= recorder.names
     assert "asked_by_library_zz" not in recorder.names
+    # a probe is no import: a test that skips without the [docs] extra asks find_spec
+    assert "probed_by_project_zz" not in recorder.names
 
 
 @pytest.mark.slow

@@ -4,11 +4,11 @@ The fast tier (``make test``: ``pytest --tier fast``) runs in a virtual environm
 holds only the package's ``[test]`` extra (and what it requires); the full tier
 (``make test-all``) adds ``[sweep]``, ``[docs]`` and ``[jax]``. A fast-tier test that
 imports something only the full tier installs passes where everything is installed and
-fails on a newcomer's fresh clone, so a fast-tier session checks, once its tests have run,
+fails on a newcomer's fresh clone, so a fast-tier run checks, once its tests have run,
 that every third-party module that the project's code or its tests imported (directly: not
 what a library imports of its own accord, e.g. torch's optional ``opt_einsum``) comes from a
 distribution the ``[test]`` extra requires (:class:`ImportRecorder`, :func:`foreign_imports`);
-it fails the session otherwise.
+it fails the run otherwise.
 """
 
 from __future__ import annotations
@@ -47,6 +47,8 @@ class ImportRecorder:
         if path is None:  # a top-level import: who asked for it?
             frame = sys._getframe(1)
             while frame is not None and frame.f_code.co_filename.startswith("<frozen"):
+                if frame.f_code.co_name == "find_spec" and "importlib.util" in frame.f_code.co_filename:
+                    return None  # a probe (importlib.util.find_spec), e.g. a skipif: no import
                 frame = frame.f_back  # importlib's own frames
             where = frame.f_code.co_filename if frame is not None else ""
             if where.startswith(self.root) and not where.startswith(self.excluded):
