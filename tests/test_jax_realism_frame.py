@@ -1,0 +1,165 @@
+"""The realistic robot's agent step in JAX (rrr3_gym.jax.realism_frame.RealisticFrame)
+against the numba env over whole episodes, with the numba env's drawn robot and noise key
+INJECTED (reset_with(numba_robot(core))): the same actions give the same states,
+observations, rewards, applied torques and law states to <= 1e-9 relative. Then the
+key contract of its own draws (reset(key)) and its named errors."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+jax = pytest.importorskip("jax")
+import jax.numpy as jnp  # noqa: E402
+
+import rrr3_gym  # noqa: E402
+import rrr3_gym.jax  # noqa: E402,F401  (x64 on)
+from rrr3_gym import _kernels as K  # noqa: E402
+from rrr3_gym import _sensing as S  # noqa: E402
+from rrr3_gym.envs import _frame_layout as FL  # noqa: E402
+from rrr3_gym.errors import InvalidInputError  # noqa: E402
+from rrr3_gym.jax import laws  # noqa: E402
+from rrr3_gym.jax._build import _law  # noqa: E402
+from rrr3_gym.jax.realism_frame import RealisticFrame, numba_robot  # noqa: E402
+
+pytestmark = pytest.mark.jax
+
+RTOL = 1e-9  # the parity target (relative to each quantity's largest magnitude)
+STEPS = 500  # one episode
+REALISTIC_IDS = sorted(
+    i for i, spec in gym.registry.items()
+    if i.startswith("RRR3Track") and spec.kwargs.get("realism") == "realistic"
+)  # fmt: skip
+
+
+def _frame(env_id, **kwargs):
+    genv = gym.make(env_id, **kwargs)
+    genv.reset(seed=1)
+    core = genv.unwrapped.core
+    frame = RealisticFrame(core, _law(core), table_steps=(STEPS + 1) * core.frame_skip)
+    return genv, core, frame
+
+
+def _episode(env_id, steps=STEPS, seed=0, **kwargs):
+    """The numba env and the injected JAX frame under the same random actions: the max
+    relative error of each quantity over the episode, and the numba records."""
+    genv, core, frame = _frame(env_id, **kwargs)
+    obs0 = genv.unwrapped.core.obs[0].copy()
+    ps = frame.reset_with(jax.random.key(0), numba_robot(core))
+    obs, _, st, ps = jax.jit(frame.observe)(ps)
+    assert float(st) == K.STATUS_OK
+    step = jax.jit(frame.step)
+    rng = np.random.default_rng(seed)
+    got, want = {}, {}
+
+    def add(d, name, value):
+        d.setdefault(name, []).append(np.array(value, dtype=np.float64).ravel())  # a copy
+
+    add(got, "obs", obs)
+    add(want, "obs", obs0)
+    for _ in range(steps):
+        a = rng.uniform(-1.0, 1.0, 3).astype(np.float32)
+        o, r, term, trunc, info = genv.step(a)
+        assert not term, info
+        ps, jo, jr, out = step(ps, jnp.asarray(a, dtype=jnp.float64))
+        for d, vals in (
+            (got, (jo, jr, ps.theta, ps.theta_dot, ps.pose, ps.tau, ps.law, out["tracking_error"])),
+            (want, (o, r, core.phys[0, FL.P_TH : FL.P_TH + 3], core.phys[0, FL.P_THD : FL.P_THD + 3],
+                    core.phys[0, FL.P_POSE : FL.P_POSE + 3], info["torque"], core.ctrl[0],
+                    info["tracking_error"])),
+        ):  # fmt: skip
+            for name, v in zip(("obs", "reward", "theta", "theta_dot", "pose", "torque",
+                                "law", "tracking_error"), vals):  # fmt: skip
+                add(d, name, v)
+        add(want, "jax_payload_on", ps.chain.on)  # a record, not compared
+    assert float(ps.status) == K.STATUS_OK
+    errors = {}
+    for name in got:
+        g, w = np.stack(got[name]), np.stack(want[name])
+        errors[name] = float(np.max(np.abs(g - w)) / np.max(np.abs(w)))
+    return errors, {name: np.stack(v) for name, v in want.items()}, core
+
+
+def _picked_at_step_100(want):
+    """The JAX robot's payload switched on in agent step 101 (the pick-up at t in
+    [1, 1.01) s), not before: the episode went through the pick-up."""
+    on = want["jax_payload_on"][:, 0]
+    assert not on[:100].any() and on[100:].all()
+
+
+def _check(errors):
+    print({name: f"{e:.2e}" for name, e in errors.items()})
+    assert max(errors.values()) <= RTOL, errors
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", REALISTIC_IDS)
+def test_realistic_episode_matches_numba_with_the_robot_injected(env_id):
+    genv = gym.make(env_id)
+    if genv.unwrapped.core.controller not in (None, *laws.LAWS):
+        pytest.skip(f"{env_id}: its law has no JAX port")
+    errors, want, core = _episode(env_id)
+    _check(errors)
+    # the realism acted: a drawn robot, noisy sensors, the limit on the torque
+    assert not np.array_equal(core.plant.pk_all[0], core.plant.pk)
+    assert core.signal.cfg[0, S.C_KEY] != 0.0
+
+
+@pytest.mark.slow
+def test_payload_pickup_and_harsh_chain_match_numba():
+    """A 2 kg payload caught at t = 1 s (momentum pick-up inside the episode, at a frame
+    boundary and in the harsh preset's chain: longer latencies, coarser encoders)."""
+    payload = {"mass": 2.0, "inertia": 0.01, "offset": (0.02, -0.01), "at": 1.0}
+    errors, want, _ = _episode(rrr3_gym.TASKS["afcail"], realism="harsh", payload=payload)
+    _check(errors)
+    _picked_at_step_100(want)
+
+
+@pytest.mark.slow
+def test_pickup_inside_a_frame_matches_numba():
+    """The pick-up at t = 1.0035 s: inside an agent step (physics step 1004 of frame 100)."""
+    payload = {"mass": 1.5, "inertia": 0.02, "at": 1.0035}
+    errors, want, _ = _episode(rrr3_gym.TASKS["afc"], steps=150, realism="realistic",
+                               payload=payload, randomize=True)  # fmt: skip
+    _check(errors)
+    _picked_at_step_100(want)
+
+
+@pytest.fixture(scope="module")
+def realistic():
+    return _frame(rrr3_gym.TASKS["afcail"], realism="realistic", randomize=True)[2]
+
+
+@pytest.mark.slow
+def test_keys_fix_the_robot_and_differ_between_keys(realistic):
+    reset = jax.jit(jax.vmap(realistic.reset))
+    keys = jax.random.split(jax.random.key(4), 3)
+    a, b = reset(keys), reset(keys)
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        assert np.array_equal(np.asarray(x), np.asarray(y))
+    pk = np.asarray(a.chain.pk)
+    assert not np.array_equal(pk[0], pk[1]) and not np.array_equal(pk[1], pk[2])
+    keys = np.asarray(a.chain.cfg[:, S.C_KEY])
+    assert len(set(keys.tolist())) == 3
+    # each drawn robot starts assembled at the nominal start angles
+    np.testing.assert_array_equal(np.asarray(a.theta), np.broadcast_to(realistic.start[0], (3, 3)))
+    assert np.all(np.asarray(a.status) == K.STATUS_OK)
+    assert not np.array_equal(np.asarray(a.pose[0]), np.asarray(a.pose[1]))
+
+
+def test_bad_input_is_named(realistic):
+    with pytest.raises(InvalidInputError, match=r"robot must be a tuple \(pk, X, cfg\)"):
+        realistic.reset_with(jax.random.key(0), np.zeros(3))
+    with pytest.raises(InvalidInputError, match=r"pk \(RRR3Params.packed\(\)\) must have shape"):
+        realistic.reset_with(jax.random.key(0), (np.zeros(3), np.zeros(K.NX),
+                                                 np.zeros(S.CONFIG_SIZE)))  # fmt: skip
+    genv = gym.make(rrr3_gym.TASKS["afcail"], realism="realistic")
+    genv.reset(seed=0)
+    core = genv.unwrapped.core
+    with pytest.raises(InvalidInputError, match=r"noise must be one of \('counter', 'random'\)"):
+        RealisticFrame(core, _law(core), 10, noise="gauss")
