@@ -157,3 +157,45 @@ def test_make_refuses_without_x64():
             rj.make(ENV_ID)
     finally:
         jax.config.update("jax_enable_x64", True)
+
+
+def _finite_metrics(metrics):
+    values = {k: float(np.asarray(v)) for k, v in metrics.items() if np.ndim(v) == 0}
+    assert values, metrics
+    bad = {k: v for k, v in values.items() if not np.isfinite(v)}
+    assert not bad, bad
+    return values
+
+
+@pytest.mark.slow
+def test_brax_ppo_and_apg_train_the_env_unchanged(env):
+    """brax.training's PPO and APG take the env as it is (their own wrappers add the vmap,
+    the episode limit and the automatic reset), with tiny budgets: the training runs, its
+    metrics are finite, and the returned policy maps an observation to a (3,) action."""
+    from brax.training.agents.apg import train as apg
+    from brax.training.agents.ppo import train as ppo
+
+    from rrr3_gym.jax._compat import restore_device_put_replicated
+
+    restore_device_put_replicated()  # brax 0.14.2 calls what jax 0.10 removed
+
+    obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
+    make_policy, params, metrics = ppo.train(
+        env, num_timesteps=64, episode_length=8, num_envs=4, unroll_length=4, batch_size=4,
+        num_minibatches=2, num_updates_per_batch=1, num_evals=2, num_eval_envs=2, seed=0,
+    )  # fmt: skip
+    values = _finite_metrics(metrics)
+    # the evaluation ran whole 8-step episodes of the env (its reward: > 0 per step here)
+    assert values["eval/avg_episode_length"] == 8.0
+    assert values["eval/episode_reward"] > 0.0
+    action, _ = make_policy(params, deterministic=True)(obs, jax.random.PRNGKey(1))
+    assert action.shape == (3,) and bool(jnp.all(jnp.abs(action) <= 1.0))
+
+    make_policy, params, metrics = apg.train(
+        env, episode_length=8, policy_updates=2, horizon_length=4, num_envs=2, num_evals=2,
+        num_eval_envs=2, seed=0,
+    )  # fmt: skip
+    values = _finite_metrics(metrics)
+    assert values["eval/episode_reward"] > 0.0
+    action, _ = make_policy(params, deterministic=True)(obs, jax.random.PRNGKey(1))
+    assert action.shape == (3,)

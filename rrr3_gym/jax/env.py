@@ -100,7 +100,8 @@ class RRR3TrackJaxEnv(Env):
         action = self._check_action(action)
         ps = state.pipeline_state
         ps_n, obs, reward, out = self.frame.step(ps, action)
-        metrics = {key: out[key] for key in METRICS}
+        # keys a wrapper added (brax's evaluator adds its own) stay as the wrapper left them
+        metrics = {**state.metrics, **{key: out[key] for key in METRICS}}
         # a robot that had failed is left as it is (the numba frame skips it); so is one
         # given a non-finite action (the numba env raises before any change)
         finite = jnp.all(jnp.isfinite(action))
@@ -112,7 +113,10 @@ class RRR3TrackJaxEnv(Env):
         kept = state.replace(
             reward=jnp.zeros_like(state.reward),
             done=jnp.where(finite, state.done, 1.0),
-            metrics=jax.tree.map(jnp.zeros_like, state.metrics),
+            metrics={
+                **state.metrics,
+                **{key: jnp.zeros_like(state.metrics[key]) for key in METRICS},
+            },
         )
         out_state = jax.tree.map(lambda a, b: jnp.where(ran, a, b), new, kept)
         info = dict(state.info, bad_action=jnp.where(finite, 0.0, 1.0))
