@@ -167,8 +167,9 @@ AFC = JaxLaw("afc", _afc.STATE_SIZE, _afc_init, _afc_update)
 # Every branch of the numba law is computed and selected with jnp.where (the mode, the goal
 # measure and statistic are configuration values, possibly traced). The learning decisions
 # (an interval's end, stop / restart against the goal, the per-sample learn test) are
-# comparisons: piecewise constant, so no gradient flows through them; IN's update, the
-# projection's clip and the torque are differentiable where the numba law is smooth.
+# comparisons: piecewise constant, so no gradient flows through them (the goal measure
+# they test is stop_gradient'ed); IN's update, the projection's clip and the torque are
+# differentiable where the numba law is smooth.
 
 AFCAIL_INITIAL_INERTIA = _ail.AFCAILConfig().initial_inertia
 """[kg m^2] IN at a reset by default: :class:`controllers.afcail.AFCAILConfig`'s (Section 4:
@@ -237,7 +238,7 @@ def _learn_interval(ccfg, state, dt, e, measure):
     end = elapsed >= ccfg[_ail.C_INTERVAL] * (1.0 - 1e-9)
     span = jnp.where(end, elapsed, 1.0)  # > 0 where used: no 0/0 in an unused branch
     stat = jnp.where(ccfg[_ail.C_GOAL_STATISTIC] == 0.0, peak, _safe_sqrt(goal_sq / span))
-    stop = jax.lax.stop_gradient(stat) <= ccfg[_ail.C_GOAL]
+    stop = stat <= ccfg[_ail.C_GOAL]
     # within the goal: learning stops, the memory is cleared
     stopped = _put(_clear_memory(running), _ail.S_LEARNING, 0.0)
     # outside it: IN_{k+1} = IN_k -/+ (phi TE_k + psi sum TE_j + Gamma (TE_k - TE_{k-1}))
@@ -267,7 +268,7 @@ def _learn_per_sample(ccfg, state, dt, e, r, measure):
     call on the signed error) and ``"continuous"`` (its rate x dt). Returns (state,
     status)."""
     err_int = state[_ail.S_ERR_INT : _ail.S_ERR_INT + 3] + e * dt
-    learn = jax.lax.stop_gradient(measure) > ccfg[_ail.C_GOAL]
+    learn = measure > ccfg[_ail.C_GOAL]
     state = _put(_put(state, _ail.S_ERR_INT, err_int), _ail.S_LEARNING, jnp.where(learn, 1.0, 0.0))
     step = ccfg[_ail.C_PHI] * e + ccfg[_ail.C_PSI] * err_int + ccfg[_ail.C_GAMMA] * r
     step = jnp.where(ccfg[_ail.C_MODE] == 2.0, step * dt, step)
@@ -285,6 +286,10 @@ def _afcail_update(ccfg, state, t, measured, reference, position_error):
     u, e, r, dt, state = _pid_terms(ccfg, state, t, theta, theta_dot, reference[0], reference[1])
     joint_measure = jnp.max(jnp.abs(e)) / ccfg[_ail.C_JOINT_GOAL] * ccfg[_ail.C_GOAL]
     measure = jnp.where(ccfg[_ail.C_GOAL_MEASURE] == 1.0, joint_measure, position_error)
+    # the goal measure only feeds the learning decisions (piecewise constant): no gradient.
+    # Cut here, so that no cotangent reaches the env's position error sqrt(ex^2 + ey^2),
+    # whose derivative is 0/0 at a zero error (the start pose is on the reference)
+    measure = jax.lax.stop_gradient(measure)
     by_interval, status_interval = _learn_interval(ccfg, state, dt, e, measure)
     by_sample, status_sample = _learn_per_sample(ccfg, state, dt, e, r, measure)
     interval_mode = ccfg[_ail.C_MODE] == 0.0
