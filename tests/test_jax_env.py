@@ -24,6 +24,7 @@ from brax.envs.base import Env, State  # noqa: E402
 
 import rrr3_gym  # noqa: E402
 import rrr3_gym.jax as rj  # noqa: E402
+from rrr3_gym.disturbances import OneOf  # noqa: E402
 from rrr3_gym.errors import InvalidInputError  # noqa: E402
 
 pytestmark = pytest.mark.jax
@@ -138,7 +139,19 @@ def test_bad_actions_are_named_errors(env):
         ("NoSuchEnv-v0", {}, InvalidInputError, "env_id must be a registered task id"),
         (ENV_ID, {"render_mode": "rgb_array"}, InvalidInputError, "render_mode"),
         (ENV_ID, {"frame_skip": 0}, InvalidInputError, "frame_skip"),
-        (rrr3_gym.REALISTIC_TASKS["pid"], {}, rj.NotSupportedError, "ideal robot only"),
+        (
+            rrr3_gym.TASKS["afcail"],
+            {"keep_learned_inertia": True},
+            rj.NotSupportedError,
+            "keep_learned_inertia",
+        ),  # fmt: skip
+        (
+            ENV_ID,
+            {"disturbance": OneOf("paper", "none")},
+            rj.NotSupportedError,
+            "HarmonicRange",
+        ),  # fmt: skip
+        (rrr3_gym.REALISTIC_TASKS["pid"], {}, None, None),  # rrr3_gym.jax.realism_frame
         (ENV_ID, {"disturbance": lambda t: [0.0, 0.0, np.sin(t)]}, None, None),  # a pure d(t)
     ],
 )

@@ -23,8 +23,7 @@ class X64DisabledError(RRR3Error, RuntimeError):
 
 
 class NotSupportedError(RRR3Error, NotImplementedError):
-    """A configuration the JAX backend does not run (yet): a realistic robot, a controller
-    object, a law without a JAX port, a random choice it cannot draw with ``jax.random``."""
+    """A configuration the JAX backend does not run (yet): a controller object, a law without a JAX port, a random choice it cannot draw with ``jax.random``."""
 
 
 def make(env_id: str, **kwargs):
@@ -36,9 +35,9 @@ def make(env_id: str, **kwargs):
 
     Raises:
         X64DisabledError: ``jax_enable_x64`` was turned off after this package's import.
-        NotSupportedError: a realistic robot (``realism`` not ideal), a controller object,
-            a law with no JAX port, ``keep_learned_inertia=True``, a random disturbance
-            other than a ``HarmonicRange``.
+        NotSupportedError: a controller object, a law with no JAX port,
+            ``keep_learned_inertia=True``, a random disturbance other than a
+            ``HarmonicRange``. (A realistic robot runs: :mod:`rrr3_gym.jax.realism_frame`.)
         InvalidInputError, TypeError: as ``gym.make`` for the numba env.
     """
     if not jax.config.jax_enable_x64:

@@ -10,7 +10,7 @@ from rrr3_gym.disturbances import HarmonicRange
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.jax import NotSupportedError
 from rrr3_gym.jax.env import RRR3TrackJaxEnv
-from rrr3_gym.jax.frame import ZERO_LAW
+from rrr3_gym.jax.frame import ZERO_LAW, Frame
 
 
 def build(env_id, kwargs: dict) -> RRR3TrackJaxEnv:
@@ -22,7 +22,11 @@ def build(env_id, kwargs: dict) -> RRR3TrackJaxEnv:
     core = env.unwrapped.core
     _check_supported(env_id, core)
     env.reset(seed=0)  # the start state and the law's reset row
-    return RRR3TrackJaxEnv(core, _law(core), env_id, env.spec.max_episode_steps or 500)
+    frame_cls = Frame
+    if not core.realism.is_ideal:  # the realistic robot: rrr3_gym.jax.realism_frame
+        from rrr3_gym.jax.realism_frame import RealisticFrame as frame_cls
+    episode_length = env.spec.max_episode_steps or 500
+    return RRR3TrackJaxEnv(core, _law(core), env_id, episode_length, frame_cls=frame_cls)
 
 
 def _law(core):
@@ -39,11 +43,6 @@ def _law(core):
 
 
 def _check_supported(env_id, core) -> None:
-    if not core.realism.is_ideal:
-        raise NotSupportedError(
-            f"{env_id}: the JAX backend runs the ideal robot only so far (realism="
-            f"{core.realism!r} is not ideal); use the numba env"
-        )
     lb = core.law_binding
     if lb.controller_object is not None:
         raise NotSupportedError("controller: a controller object has no JAX form; pass a name")

@@ -48,12 +48,15 @@ class RRR3TrackJaxEnv(Env):
     instead of going on from a state that never saw the action).
     """
 
-    def __init__(self, core, law, env_id: str, episode_length: int) -> None:
+    def __init__(self, core, law, env_id: str, episode_length: int, frame_cls=Frame) -> None:
         self.env_id = env_id
         self.core = core
         self.episode_length = int(episode_length)
         """Agent steps of an episode (the registration's ``max_episode_steps``)."""
-        self.frame = Frame(core, law, table_steps=self.episode_length * core.frame_skip + 1)
+        # the tables cover the episode's physics steps (past them their last row holds)
+        self.frame = frame_cls(core, law, table_steps=self.episode_length * core.frame_skip + 1)
+        """The agent step: :class:`rrr3_gym.jax.frame.Frame` (ideal robot) or
+        :class:`rrr3_gym.jax.realism_frame.RealisticFrame` (``frame_cls``)."""
         self.frame_skip = core.frame_skip
         self.physics_dt = core.dt
         self.dt = core.frame_skip * core.dt
@@ -82,8 +85,8 @@ class RRR3TrackJaxEnv(Env):
 
     def reset(self, rng: jax.Array) -> State:
         """The start of an episode; ``rng`` a ``jax.random`` key (it draws what is random in
-        the task, e.g. a ``"random"`` disturbance; an ideal task's start does not depend on
-        it: the numba env's start)."""
+        the task, e.g. a ``"random"`` disturbance, and for a realistic robot the robot and
+        its noise; an ideal task's start does not depend on it: the numba env's start)."""
         ps = self.frame.reset(rng)
         obs, out, st, ps = self.frame.observe(ps)
         ps = ps._replace(status=st)
