@@ -186,6 +186,15 @@ def test_bad_inputs_are_named_errors():
         G.linear_policy(0)
 
 
+def test_a_realistic_env_is_refused():
+    try:
+        env = rj.make("RRR3TrackAFCAILRealistic-v0")
+    except rj.NotSupportedError:
+        pytest.skip("this build of rrr3_gym.jax has no realistic env")
+    with pytest.raises(rj.NotSupportedError, match="ideal robot only"):
+        G.robot_params(env)
+
+
 def test_straight_through_round_rounds_forward_and_passes_the_gradient():
     x = jnp.array([0.26, -0.74, 1.01])
     np.testing.assert_allclose(np.asarray(G.straight_through_round(x, 0.5)), [0.5, -0.5, 1.0])

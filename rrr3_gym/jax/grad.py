@@ -28,10 +28,10 @@ What is not differentiable, and how it is treated (``docs/jax_gradients.md``):
   :func:`episode_return` returns the failure status with the value (``has_aux``) and the
   gradient of a failed episode is not to be trusted (a singular state's 1/det may turn
   the masked branch's cotangent into NaN).
-- Quantization and the payload pick-up exist only in the realistic robot, which
-  :func:`rrr3_gym.jax.make` does not build yet; :func:`episode_return` refuses a
-  non-ideal env (:class:`rrr3_gym.jax.NotSupportedError`). :func:`straight_through_round`
-  is the straight-through quantizer (the forward value rounded, derivative 1) for it.
+- Quantization and the payload pick-up exist only in the realistic robot: every function
+  here refuses a non-ideal env (:class:`rrr3_gym.jax.NotSupportedError`).
+  :func:`straight_through_round` is the straight-through quantizer (the forward value
+  rounded, derivative 1) that a differentiable realistic robot would use.
 - The robot's geometry (lengths, base, platform angles) is not a :class:`RobotParams`
   field: forward kinematics' tangent (:func:`rrr3_gym.jax.kinematics.forward_kinematics`)
   is d pose = J d theta, which omits the geometry's own derivative.
@@ -107,10 +107,11 @@ def _check_env(env, name: str = "env") -> None:
         raise InvalidInputError(
             f"{name} must be a JAX env of rrr3_gym.jax.make(...), got {type(env).__name__}"
         )
-    if not env.core.realism.is_ideal:  # pragma: no cover - make() refuses it today
+    if not env.core.realism.is_ideal:
         raise NotSupportedError(
-            f"{name}: gradients are defined for the ideal robot only (realism "
-            f"{env.core.realism!r}: quantization and the pick-up event are not handled)"
+            f"{name}: gradients are defined for the ideal robot only (got realism "
+            f"{env.core.realism!r}: its quantization, pick-up and noise are not treated for "
+            "differentiation)"
         )
 
 
