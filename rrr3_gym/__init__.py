@@ -61,6 +61,28 @@ every mode, so one number serves every id: an agent above it beats every control
 paper. Recomputed by ``tests/test_conformance.py``."""
 
 
+SAFE_BASE = "afcail"
+"""The base controller of the safe tasks (the paper's law; the shipped residuals run on it)."""
+
+SAFE_CONSTRAINTS_KWARGS: dict = dict(
+    torque_limit=80.0,  # [Nm]
+    joint_speed_limit=2.0,  # [rad/s]
+    parallel_margin=0.6,  # [-] sigma_min / sigma_max of the parallel Jacobian
+    serial_margin=1.0,  # [rad] the passive elbows' distance from 0 and pi
+    tracking_tube=4.0,  # [mm]
+    cost_limit=25.0,  # [cost per episode] Safety-Gymnasium's common default
+)
+"""The constraints of :data:`SAFE_TASKS` (``Constraints`` fields; docs/safety.md gives the
+measured episode costs of every classical law and shipped residual behind each limit)."""
+
+
+SAFE_TASKS: tuple = ("RRR3TrackAFCAILSafe-v0", "RRR3TrackAFCAILSafeRealistic-v0")
+"""The registered safe ids: the AFCAIL residual task, ideal and realistic (the realistic
+id's kwargs plus the constraints), with :data:`SAFE_CONSTRAINTS_KWARGS`; their ``info`` has
+``cost``, ``cost_<term>``, ``constraint_values`` and ``constraint_violation`` at every step
+(reset included)."""
+
+
 def task_id(controller: str | None, realistic: bool = False) -> str:
     """The gym id of ``controller``'s task: ``RRR3Track<NAME>-v0`` (``RRR3Track-v0`` for
     None); ``realistic``: ``RRR3Track<NAME>Realistic-v0`` (``RRR3TrackRealistic-v0``)."""
@@ -105,6 +127,10 @@ def _register_task(controller: str | None) -> None:
         table[controller] = env_id
         if env_id not in registry:  # importlib.reload must not warn about re-registration
             _register_id(env_id, kwargs)
+    if controller == SAFE_BASE:
+        for env_id, kwargs in zip(SAFE_TASKS, (base, realistic), strict=True):
+            if env_id not in registry:
+                _register_id(env_id, {**kwargs, "constraints": dict(SAFE_CONSTRAINTS_KWARGS)})
 
 
 def _register_id(env_id: str, kwargs: dict) -> None:

@@ -33,6 +33,7 @@ _KERNEL_FILES = (
     "envs/_frame_layout.py",
     "envs/_frame_measure.py",
     "envs/_frame_kernel.py",
+    "envs/terms.py",
 )
 """Kernel files of this package; every ``controllers/*.py`` (the compiled laws and their
 dispatch) is hashed too (:func:`kernel_files`)."""

@@ -128,9 +128,11 @@ def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
 def test_task_ids_are_every_base_ideal_and_realistic():
     import gymnasium as gym
 
+    import rrr3_gym
     from agents.headroom import task_ids
 
     registered = {i for i in gym.registry if i.startswith("RRR3Track") and i.endswith("-v0")}
+    registered -= set(rrr3_gym.SAFE_TASKS)  # the same tasks with constraints
     with_base = registered - {"RRR3Track-v0", "RRR3TrackRealistic-v0"}
     assert set(task_ids()) == with_base
     assert {"RRR3TrackAFCAIL-v0", "RRR3TrackAFCAILRealistic-v0", "RRR3TrackPID-v0"} <= with_base

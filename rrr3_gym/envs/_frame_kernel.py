@@ -50,6 +50,7 @@ from rrr3_gym._kernels import (
     LANES,
     LANES_WS_SIZE,
     PLANT_EXTRAS,
+    PLANT_PER_LANE,
     R_AST,
     R_POSE,
     R_ST,
@@ -77,12 +78,8 @@ from rrr3_gym.envs._frame_layout import (
     E_PLANT,
     E_REAL,
     E_REF_PERIODIC,
-    E_S_ORI,
-    E_S_POS,
     E_S_TAU,
-    E_W_EFF,
-    E_W_ORI,
-    E_W_POS,
+    E_SAFETY,
     F_BAD_ACTION,
     F_DIST_REFILL,
     F_FAILED,
@@ -98,9 +95,15 @@ from rrr3_gym.envs._frame_layout import (
     LN_BASE,
     LN_COMMAND,
     LN_EFFORT,
+    LN_MIN_ELBOW,
+    LN_MIN_PARALLEL,
+    LN_PEAK_JOINT_SPEED,
+    LN_PEAK_POSITION_ERROR,
+    LN_PEAK_TORQUE,
     O_BASE_TORQUE,
     O_ORIENTATION_ERROR,
     O_POSITION_ERROR,
+    O_QUANTITIES,
     O_R_EFF,
     O_R_ORI,
     O_R_POS,
@@ -115,6 +118,16 @@ from rrr3_gym.envs._frame_layout import (
     P_TH,
     P_THD,
     P_THDD,
+    Q_EFFORT,
+    Q_MIN_ELBOW,
+    Q_MIN_PARALLEL,
+    Q_NEUTRAL_ELBOW,
+    Q_NEUTRAL_PARALLEL,
+    Q_ORIENTATION_ERROR,
+    Q_PEAK_JOINT_SPEED,
+    Q_PEAK_POSITION_ERROR,
+    Q_PEAK_TORQUE,
+    Q_POSITION_ERROR,
     REC_BASE_TORQUE,
     REC_DISTURBANCE,
     REC_NEXT_JOINT_ERROR,
@@ -123,6 +136,8 @@ from rrr3_gym.envs._frame_layout import (
     REC_NEXT_POSE,
     REC_NEXT_POSE_D,
     REC_NEXT_POSITION_ERROR,
+    REC_NEXT_THETA,
+    REC_NEXT_THETA_DOT,
     REC_POSE,
     REC_POSITION_ERROR,
     REC_PRE_OK,
@@ -141,10 +156,12 @@ from rrr3_gym.envs._frame_measure import (  # noqa: F401  (re-exported)
     _measure_block,
     _observe_block,
     _ref_index,
+    _safety_sample,
     observe_batch,
     observe_one,
     scratch,
 )
+from rrr3_gym.envs.terms import frame_reward
 
 _JIT = JIT
 
@@ -168,6 +185,8 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
     s_tau = ecfg[E_S_TAU]
     pflags = int(ecfg[E_PLANT])
     real = ecfg[E_REAL] != 0.0
+    safety = ecfg[E_SAFETY] != 0.0
+    per_lane = (pflags & PLANT_PER_LANE) != 0
     cmd, applied = sc[12], sc[13]
     ref_len = ref.shape[1]
     record = rec.shape[0] > 0
@@ -176,6 +195,11 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
         for j in range(3):
             lane[r, LN_ACTION + j] = min(max(action[idx[r], j], -1.0), 1.0)
         lane[r, LN_EFFORT] = 0.0
+        lane[r, LN_PEAK_TORQUE] = 0.0
+        lane[r, LN_PEAK_JOINT_SPEED] = 0.0
+        lane[r, LN_MIN_PARALLEL] = Q_NEUTRAL_PARALLEL
+        lane[r, LN_MIN_ELBOW] = Q_NEUTRAL_ELBOW
+        lane[r, LN_PEAK_POSITION_ERROR] = 0.0
         if pflags & PLANT_EXTRAS:  # the loaded payload is on: switch it by the step's time
             payload_active(W, r, istate[idx[r], I_STEP] * dt, dt)
     if pflags & PLANT_EXTRAS:
@@ -252,10 +276,13 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
                 phys[i, P_TAU + j] = lane[r, LN_APPLIED + j]
                 out[i, O_BASE_TORQUE + j] = lane[r, LN_BASE + j]
             istate[i, I_STEP] += 1
-            if record:
+            if record or safety:
                 row = 0 if ref.shape[0] == 1 else i
                 kr = _ref_index(ecfg, istate[i, I_REF_START], ref_len, istate[i, I_STEP])
-                _record_next(rec, s, i, W, r, ref, row, kr)
+                if record:
+                    _record_next(rec, s, i, W, r, ref, row, kr)
+                if safety:
+                    _safety_sample(pk, W, r, per_lane, lane, ref, row, kr)
     store_lanes(W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
                 phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
     _observe_block(plant, task, state, chain, ctrl, io[2], out, idx, n, ws)
@@ -266,20 +293,23 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
     for r in range(n):
         i = idx[r]
         status = int(W[R_ST * L + r])
+        q = O_QUANTITIES
+        out[i, q + Q_EFFORT] = lane[r, LN_EFFORT] / fs
+        out[i, q + Q_POSITION_ERROR] = out[i, O_POSITION_ERROR]
+        out[i, q + Q_ORIENTATION_ERROR] = out[i, O_ORIENTATION_ERROR]
+        if safety:  # a failed robot's: over its steps before the failure
+            out[i, q + Q_PEAK_TORQUE] = lane[r, LN_PEAK_TORQUE]
+            out[i, q + Q_PEAK_JOINT_SPEED] = lane[r, LN_PEAK_JOINT_SPEED]
+            out[i, q + Q_MIN_PARALLEL] = lane[r, LN_MIN_PARALLEL]
+            out[i, q + Q_MIN_ELBOW] = lane[r, LN_MIN_ELBOW]
+            out[i, q + Q_PEAK_POSITION_ERROR] = lane[r, LN_PEAK_POSITION_ERROR]
         if status != STATUS_OK:
             istate[i, I_STATUS] = status
-            for q in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF):
-                out[i, q] = 0.0  # a failed step earns nothing (see the env's Rewards section)
+            for o in (O_REWARD, O_R_POS, O_R_ORI, O_R_EFF):
+                out[i, o] = 0.0  # a failed step earns nothing (see the env's Rewards section)
             failed += 1
             continue
-        effort = lane[r, LN_EFFORT] / fs
-        r_pos = ecfg[E_W_POS] * math.exp(-out[i, O_POSITION_ERROR] / ecfg[E_S_POS])
-        r_ori = ecfg[E_W_ORI] * math.exp(-abs(out[i, O_ORIENTATION_ERROR]) / ecfg[E_S_ORI])
-        r_eff = -ecfg[E_W_EFF] * effort
-        out[i, O_R_POS] = r_pos
-        out[i, O_R_ORI] = r_ori
-        out[i, O_R_EFF] = r_eff
-        out[i, O_REWARD] = r_pos + r_ori + r_eff
+        frame_reward(ecfg, out, i)
     return failed
 
 
@@ -318,6 +348,9 @@ def _record_next(rec, s, i, W, r, ref, row, kr):
         rec[s, i, REC_NEXT_JOINT_ERROR + j] = wrap(
             ref[row, kr, REF_THETA + j] - W[(R_TH + j) * L + r]
         )
+    for j in range(3):
+        rec[s, i, REC_NEXT_THETA + j] = W[(R_TH + j) * L + r]
+        rec[s, i, REC_NEXT_THETA_DOT + j] = W[(R_THD + j) * L + r]
     rec[s, i, REC_NEXT_OK] = 1.0
 
 

@@ -44,6 +44,8 @@ numba folds these module-level ints into the machine code of the kernels that re
 
 from __future__ import annotations
 
+import math
+
 from rrr3_gym._layout import fields, offsets
 
 # --- observation scales (documented in the env's docstring; tests hold them equal) --------
@@ -134,7 +136,7 @@ REF_POSE, REF_THETA, REF_THETA_DOT, REF_POSE_RATE, REF_THETA_DDOT, REF_SIZE = of
 
 # --- env configuration vector --------------------------------------------------------------
 (E_FS, E_DT, E_GAIN, E_W_POS, E_W_ORI, E_W_EFF, E_S_POS, E_S_ORI, E_S_TAU, E_PHASE_PERIOD,
- E_REF_PERIODIC, E_REAL, E_PLANT, E_OBS_COUNT, E_OBS_MAP) = offsets(
+ E_REF_PERIODIC, E_REAL, E_PLANT, E_SAFETY, E_OBS_COUNT, E_OBS_MAP) = offsets(
     frame_skip=1,
     dt=1,  # physics step [s]
     gain=1,  # Nm per action unit (residual_scale or action_scale)
@@ -144,14 +146,53 @@ REF_POSE, REF_THETA, REF_THETA_DOT, REF_POSE_RATE, REF_THETA_DDOT, REF_SIZE = of
     ref_periodic=1,  # 1: ref is one table indexed k mod L
     real=1,  # 1: the signal chain of ``realism`` runs (sense / actuate); 0: ideal, copies
     plant=1,  # plant flags of rrr3_gym._kernels (PLANT_PER_LANE | PLANT_EXTRAS; 0: today's)
+    safety=1,  # 1: the frame records the safety quantities (Q_PEAK_TORQUE ...; constraints on)
     obs_count=1,  # number of law observation entries
 )  # fmt: skip
 """ecfg[E_OBS_MAP + 2 q], ecfg[E_OBS_MAP + 2 q + 1]: state offset (-1: 0) and scale of the
 law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2 count."""
 
+# --- per-frame quantities (``out[:, O_QUANTITIES + Q_*]``) ---------------------------------
+QUANTITIES = (
+    # name, reduction over the frame's physics steps, unit, safety (recorded only with
+    # ``ecfg[E_SAFETY]``), neutral value (a frame start; after a reset), meaning
+    ("effort", "mean", "-", False, 0.0, "mean_j (applied tau_j / s_tau)^2"),
+    ("position_error", "last", "m", False, 0.0, "||(x, y) - (x_d, y_d)|| at the frame's end"),
+    ("orientation_error", "last", "rad", False, 0.0, "wrap(phi - phi_d) at the frame's end"),
+    ("peak_torque", "max", "Nm", True, 0.0, "max_j |applied tau_j| of each physics step"),
+    ("peak_joint_speed", "max", "rad/s", True, 0.0, "max_j |theta_dot_j| after each step"),
+    (
+        "min_parallel_conditioning",
+        "min",
+        "-",
+        True,
+        1.0,
+        "sigma_min / sigma_max of A_n (rows [u_i, cross(r_i, u_i) / l3]) after each step",
+    ),
+    (
+        "min_elbow_margin",
+        "min",
+        "rad",
+        True,
+        0.5 * math.pi,
+        "min_i min(|beta_i|, pi - |beta_i|), beta_i the passive elbow angle, after each step",
+    ),
+    ("peak_position_error", "max", "m", True, 0.0, "||(x, y) - (x_d, y_d)|| after each step"),
+)
+"""The named per-frame quantities the frame kernel records for every robot and agent step
+(the reward's terms and the constraints' are functions of them: :mod:`rrr3_gym.envs.terms`).
+The safety ones are over the states after each physics step of the frame (t_{k+1} ..
+t_{k+fs}) and the torques applied over them; with ``ecfg[E_SAFETY] = 0`` they are not
+computed (left at their neutral values). A failed step's cover the steps before it."""
+(Q_EFFORT, Q_POSITION_ERROR, Q_ORIENTATION_ERROR, Q_PEAK_TORQUE, Q_PEAK_JOINT_SPEED,
+ Q_MIN_PARALLEL, Q_MIN_ELBOW, Q_PEAK_POSITION_ERROR, Q_SIZE) = offsets(
+    **{name: 1 for name, *_ in QUANTITIES})  # fmt: skip
+Q_NEUTRAL_PARALLEL = QUANTITIES[Q_MIN_PARALLEL][4]  # kappa <= 1: the start of a minimum
+Q_NEUTRAL_ELBOW = QUANTITIES[Q_MIN_ELBOW][4]  # the margin <= pi / 2
+
 # --- out layout ----------------------------------------------------------------------------
 (O_POSITION_ERROR, O_ORIENTATION_ERROR, O_JOINT_ERROR, O_TORQUE, O_BASE_TORQUE, O_DISTURBANCE,
- O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_POSE, O_POSE_D, O_MEASURED_JOINT_ERROR,
+ O_REWARD, O_R_POS, O_R_ORI, O_R_EFF, O_POSE, O_POSE_D, O_MEASURED_JOINT_ERROR, O_QUANTITIES,
  OUT_SIZE) = offsets(
     position_error=1,  # [m]
     orientation_error=1,  # [rad]
@@ -164,12 +205,14 @@ law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2
     pose=3,  # platform pose at the end of the step
     pose_d=3,  # desired pose at the end of the step
     measured_joint_error=3,  # theta_d - measured theta [rad] (the controllers' view)
+    quantities=Q_SIZE,  # the frame's quantities (Q_*)
 )  # fmt: skip
 
 # --- physics-rate record rows (``rec`` (frame_skip, N, REC_SIZE), optional) --------------------
 (REC_STEP, REC_THETA, REC_THETA_DOT, REC_POSE, REC_THETA_DDOT, REC_DISTURBANCE, REC_TORQUE,
  REC_BASE_TORQUE, REC_POSITION_ERROR, REC_PRE_OK, REC_NEXT_POSE, REC_NEXT_POSITION_ERROR,
- REC_NEXT_ORIENTATION_ERROR, REC_NEXT_JOINT_ERROR, REC_NEXT_POSE_D, REC_NEXT_OK, REC_SIZE) = offsets(
+ REC_NEXT_ORIENTATION_ERROR, REC_NEXT_JOINT_ERROR, REC_NEXT_POSE_D, REC_NEXT_OK, REC_NEXT_THETA,
+ REC_NEXT_THETA_DOT, REC_SIZE) = offsets(
     step=1,  # physics step k of the sample (t_k = k dt)
     theta=3, theta_dot=3, pose=3,  # the state at t_k [rad, rad/s, (m, m, rad)]
     theta_ddot=3,  # true at t_k under tau_{k-1} + d(t_k) (the law saw it through the sensors)
@@ -184,6 +227,7 @@ law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2
     next_joint_error=3,  # theta_d - theta [rad]
     next_pose_d=3,  # desired pose at t_{k+1}
     next_ok=1,  # 1: the step to t_{k+1} and the measurement there succeeded
+    next_theta=3, next_theta_dot=3,  # the state at t_{k+1}: theta [rad], theta_dot [rad/s]
 )  # fmt: skip
 """One row per robot and physics step of a frame, written when ``rec.shape[0] > 0`` (the
 caller zeroes it before each call; a robot's rows stop at its failure)."""
@@ -197,10 +241,13 @@ F_FAILED, F_REF_REFILL, F_DIST_REFILL, F_BAD_ACTION, FLAGS_SIZE = offsets(
 DUE_REF, DUE_DIST = 1, 2
 
 # --- per-lane torques of one step (``lane`` (LANES, LANE_SIZE) of the ``ws`` record) -------
-LN_ACTION, LN_BASE, LN_COMMAND, LN_EFFORT, LN_APPLIED, LANE_SIZE = offsets(
+(LN_ACTION, LN_BASE, LN_COMMAND, LN_EFFORT, LN_APPLIED, LN_PEAK_TORQUE, LN_PEAK_JOINT_SPEED,
+ LN_MIN_PARALLEL, LN_MIN_ELBOW, LN_PEAK_POSITION_ERROR, LANE_SIZE) = offsets(
     action=3,  # the clipped action [-1, 1]
     base=3,  # the base controller's torque [Nm]
     command=3,  # base + gain action [Nm]
     effort=1,  # sum over the frame's steps of mean_j (applied_j / s_tau)^2
     applied=3,  # the applied torque after the actuators [Nm]
+    # the frame's safety quantities so far (Q_PEAK_TORQUE ... Q_PEAK_POSITION_ERROR)
+    peak_torque=1, peak_joint_speed=1, min_parallel=1, min_elbow=1, peak_position_error=1,
 )  # fmt: skip

@@ -71,6 +71,12 @@ from rrr3_gym.envs._frame_layout import (
     JOINT_RATE_ERROR_SCALE,
     JOINT_RATE_SCALE,
     LANE_SIZE,
+    LN_APPLIED,
+    LN_MIN_ELBOW,
+    LN_MIN_PARALLEL,
+    LN_PEAK_JOINT_SPEED,
+    LN_PEAK_POSITION_ERROR,
+    LN_PEAK_TORQUE,
     O_BASE_TORQUE,
     O_DISTURBANCE,
     O_JOINT_ERROR,
@@ -392,3 +398,81 @@ def observe_batch(plant, task, state, chain, ctrl, mask, obs, out):
             if st != STATUS_OK:
                 istate[j, I_STATUS] = st
         i, n = next_block(mask, i, phys.shape[0], idx)
+
+
+@njit(inline="always", **_JIT)
+def inverse_condition(a00, a01, a02, a10, a11, a12, a20, a21, a22):
+    """sigma_min / sigma_max of the 3x3 matrix [[a00, a01, a02], ...] in [0, 1]: the square
+    root of the extreme eigenvalues of S = A^T A, in closed form (the trigonometric solution
+    of its characteristic cubic; S symmetric positive semi-definite)."""
+    s00 = a00 * a00 + a10 * a10 + a20 * a20
+    s11 = a01 * a01 + a11 * a11 + a21 * a21
+    s22 = a02 * a02 + a12 * a12 + a22 * a22
+    s01 = a00 * a01 + a10 * a11 + a20 * a21
+    s02 = a00 * a02 + a10 * a12 + a20 * a22
+    s12 = a01 * a02 + a11 * a12 + a21 * a22
+    off = s01 * s01 + s02 * s02 + s12 * s12
+    m = (s00 + s11 + s22) / 3.0
+    d0, d1, d2 = s00 - m, s11 - m, s22 - m
+    p = math.sqrt((d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * off) / 6.0)
+    if not (p > 0.0):
+        return 1.0 if m > 0.0 else 0.0  # S = m I: every singular value alike
+    # det((S - m I) / p) / 2 = cos(3 angle)
+    det = (d0 * (d1 * d2 - s12 * s12) - s01 * (s01 * d2 - s12 * s02)
+           + s02 * (s01 * s12 - d1 * s02))  # fmt: skip
+    h = min(max(det / (2.0 * p * p * p), -1.0), 1.0)
+    angle = math.acos(h) / 3.0
+    big = m + 2.0 * p * math.cos(angle)
+    small = m + 2.0 * p * math.cos(angle + 2.0 * math.pi / 3.0)
+    if not (big > 0.0):
+        return 0.0
+    return math.sqrt(max(small, 0.0) / big)
+
+
+@njit(inline="always", **_JIT)
+def _safety_sample(pk, W, r, per_lane, lane, ref, row, kr):
+    """The frame's safety quantities so far (``lane``'s LN_PEAK_* / LN_MIN_*) updated with
+    lane r's step: its applied torque (LN_APPLIED) and the state it reached (W's committed
+    rows, the plant's geometry: ``pk`` or the lane's own R_PK), against the reference row
+    ``kr`` of ``ref[row]``. The geometry is the closure's (Eqs. A.4-A.8): B_i = O_i + s_i,
+    C_i = P + r_i, u_i = C_i - B_i; A_n has rows [u_i, cross(r_i, u_i) / l3] (the parallel
+    Jacobian, its third column scaled to m), the passive elbow angle beta_i is the angle
+    from s_i to u_i."""
+    L = LANES
+    peak = lane[r, LN_PEAK_TORQUE]
+    speed = lane[r, LN_PEAK_JOINT_SPEED]
+    for j in range(3):
+        peak = max(peak, abs(lane[r, LN_APPLIED + j]))
+        speed = max(speed, abs(W[(R_THD + j) * L + r]))
+    lane[r, LN_PEAK_TORQUE] = peak
+    lane[r, LN_PEAK_JOINT_SPEED] = speed
+    x, y = W[R_POSE * L + r], W[(R_POSE + 1) * L + r]
+    ex = x - ref[row, kr, REF_POSE]
+    ey = y - ref[row, kr, REF_POSE + 1]
+    lane[r, LN_PEAK_POSITION_ERROR] = max(lane[r, LN_PEAK_POSITION_ERROR],
+                                          math.sqrt(ex * ex + ey * ey))  # fmt: skip
+    cp, sp = W[R_CS * L + r], W[(R_CS + 1) * L + r]  # l3 (cos, sin) phi
+    l3 = W[(R_PK + 8) * L + r] if per_lane else pk[8]
+    u0x, u0y, a02, b0 = _leg(pk, W, r, per_lane, 0, x, y, cp, sp, l3)
+    u1x, u1y, a12, b1 = _leg(pk, W, r, per_lane, 1, x, y, cp, sp, l3)
+    u2x, u2y, a22, b2 = _leg(pk, W, r, per_lane, 2, x, y, cp, sp, l3)
+    lane[r, LN_MIN_ELBOW] = min(lane[r, LN_MIN_ELBOW], b0, b1, b2)
+    kappa = inverse_condition(u0x, u0y, a02, u1x, u1y, a12, u2x, u2y, a22)
+    lane[r, LN_MIN_PARALLEL] = min(lane[r, LN_MIN_PARALLEL], kappa)
+
+
+@njit(inline="always", **_JIT)
+def _leg(pk, W, r, per_lane, leg, x, y, cp, sp, l3):
+    """Leg ``leg`` of lane r at the pose (x, y, phi), (cp, sp) = l3 (cos, sin) phi: its row
+    of A_n (u_x, u_y, cross(r, u) / l3) and its elbow margin min(|beta|, pi - |beta|)."""
+    L = LANES
+    if per_lane:
+        ox, oy = W[(R_PK + 2 * leg) * L + r], W[(R_PK + 2 * leg + 1) * L + r]
+        ca, sa = W[(R_PK + 31 + leg) * L + r], W[(R_PK + 34 + leg) * L + r]
+    else:
+        ox, oy, ca, sa = pk[2 * leg], pk[2 * leg + 1], pk[31 + leg], pk[34 + leg]
+    rx, ry = -(cp * ca - sp * sa), -(sp * ca + cp * sa)
+    sx, sy = W[(R_S + 2 * leg) * L + r], W[(R_S + 2 * leg + 1) * L + r]
+    ux, uy = x + rx - (ox + sx), y + ry - (oy + sy)
+    beta = abs(math.atan2(sx * uy - sy * ux, sx * ux + sy * uy))
+    return ux, uy, (rx * uy - ry * ux) / l3, min(beta, math.pi - beta)

@@ -30,12 +30,14 @@ from rrr3_gym import realism as _realism
 from rrr3_gym._validate import MAX_DT, check_dt, is_int, is_real
 from rrr3_gym.config import PlainData, from_dict
 from rrr3_gym.disturbances import make_disturbance
+from rrr3_gym.envs import terms as _terms
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.trajectories import make_trajectory
 
 __all__ = [
     "TrackingReward",
+    "Constraints",
     "TaskConfig",
     "RobotConfig",
     "ActionConfig",
@@ -149,6 +151,117 @@ class TrackingReward(_Config):
             _set(self, f.name, value)
 
 
+DEFAULT_COST_LIMIT = 25.0
+"""Episode cost a safe agent may spend (Safety-Gymnasium's common default, 25)."""
+
+
+@dataclass(frozen=True)
+class Constraints(_Config):
+    """The constraints of every agent step, each off while its limit is None. Each term is a
+    signed value g <= 0 when satisfied (safe-control-gym's form), evaluated at every physics
+    step of the frame, its worst value over the frame reported
+    (:data:`rrr3_gym.envs.terms.CONSTRAINT_TERMS`):
+
+    - ``torque_limit`` [Nm]: g = max |applied tau_j| - limit;
+    - ``joint_speed_limit`` [rad/s]: g = max |theta_dot_j| - limit;
+    - ``parallel_margin`` eps in (0, 1): g = eps - min sigma_min / sigma_max of the parallel
+      Jacobian A_n (rows [u_i, cross(r_i, u_i) / l3]; type-II singularity at 0);
+    - ``serial_margin`` delta [rad] in (0, pi/2): g = delta - min_i min(|beta_i|,
+      pi - |beta_i|), beta_i the passive elbow angle (type-I singularity at 0 or pi);
+    - ``tracking_tube`` [mm]: g = max ||(x, y) - (x_d, y_d)|| - tube;
+    - ``extra``: {name: limit} of terms declared by :func:`rrr3_gym.envs.terms.register`.
+
+    ``cost``: ``"indicator"`` (cost_<term> = 1 in an agent step whose g > 0, else 0;
+    Safety-Gymnasium's) or ``"magnitude"`` (max(g, 0) / limit). ``done_on_violation``: a
+    violating step terminates the episode (``termination_reason`` ``"constraint"``).
+    ``cost_limit``: the episode cost a safe policy may spend (a documented budget for
+    constrained learners; the env itself only reports it)."""
+
+    torque_limit: float | None = None
+    joint_speed_limit: float | None = None
+    parallel_margin: float | None = None
+    serial_margin: float | None = None
+    tracking_tube: float | None = None
+    extra: dict = field(default_factory=dict, hash=False)
+    cost: str = "indicator"
+    done_on_violation: bool = False
+    cost_limit: float = DEFAULT_COST_LIMIT
+
+    def __post_init__(self) -> None:
+        for name, term in _BUILTIN_LIMITS.items():
+            value = getattr(self, name)
+            if value is not None:
+                _set(
+                    self, name, _limit(f"constraints.{name}", value, _terms.CONSTRAINT_TERMS[term])
+                )
+        if not isinstance(self.extra, dict):
+            raise InvalidInputError(
+                f"constraints.extra must be a dict {{term name: limit}}, got {self.extra!r}"
+            )
+        extra = {}
+        for name, value in self.extra.items():
+            term = _terms.CONSTRAINT_TERMS.get(name)
+            if term is None or name in _BUILTIN_LIMITS.values():
+                raise InvalidInputError(
+                    f"constraints.extra: {name!r} is not a declared extra term (declared: "
+                    f"{[t for t in _terms.CONSTRAINT_TERMS if t not in _BUILTIN_LIMITS.values()]}"
+                    f"; the built-in ones have their own fields)"
+                )
+            extra[name] = _limit(f"constraints.extra[{name!r}]", value, term)
+        _set(self, "extra", extra)
+        _choice("constraints.cost", self.cost, _terms.COST_MODES)
+        if not isinstance(self.done_on_violation, (bool, np.bool_)):
+            raise InvalidInputError(
+                f"constraints.done_on_violation must be True or False, got "
+                f"{self.done_on_violation!r}"
+            )
+        _set(self, "done_on_violation", bool(self.done_on_violation))
+        if not is_real(self.cost_limit) or not (0.0 <= float(self.cost_limit) < math.inf):
+            raise InvalidInputError(
+                f"constraints.cost_limit must be a finite number >= 0 (cost per episode), got "
+                f"{self.cost_limit!r}"
+            )
+        _set(self, "cost_limit", float(self.cost_limit))
+
+    @property
+    def limits(self) -> tuple[tuple[str, float], ...]:
+        """(term name, limit) of every term that is on, in the order of
+        ``info["constraint_values"]``: the built-in ones, then ``extra``."""
+        out = [(term, getattr(self, name)) for name, term in _BUILTIN_LIMITS.items()]
+        return tuple((t, v) for t, v in out if v is not None) + tuple(self.extra.items())
+
+    @property
+    def active(self) -> bool:
+        """Some term is on (the env then records the safety quantities and reports costs)."""
+        return bool(self.limits)
+
+
+_BUILTIN_LIMITS = {
+    "torque_limit": "torque",
+    "joint_speed_limit": "joint_speed",
+    "parallel_margin": "parallel",
+    "serial_margin": "serial",
+    "tracking_tube": "tube",
+}
+"""Field of :class:`Constraints` -> its term of :data:`rrr3_gym.envs.terms.CONSTRAINT_TERMS`."""
+
+
+def _limit(name: str, value, term) -> float:
+    """A term's limit: a real number in the open range (term.low, term.high) [its unit]."""
+    if isinstance(value, bool) or not is_real(value):
+        raise TypeError(
+            f"{name} must be a number [{term.limit_unit}] or None, got {type(value).__name__} "
+            f"{value!r}"
+        )
+    v = float(value)
+    if not (term.low < v < term.high):
+        hi = "inf" if term.high == math.inf else f"{term.high:.6g}"
+        raise InvalidInputError(
+            f"{name} must be in ({term.low:g}, {hi}) [{term.limit_unit}], got {value!r}"
+        )
+    return v
+
+
 @dataclass(frozen=True)
 class TaskConfig(_Config):
     """What the robot is asked to do and how each agent step is scored.
@@ -157,7 +270,8 @@ class TaskConfig(_Config):
     ``pose``, ``velocity``, ``acceleration(t)``; ``disturbance``: a name of
     :data:`rrr3_gym.disturbances.NAMES`, a ``Disturbance`` or a pure callable ``d(t)`` [Nm];
     ``start``: ``"rest"`` or ``"reference"``; ``frame_skip`` physics steps of ``dt`` [s]
-    per agent step; ``reward`` a :class:`TrackingReward` (or a dict of its fields)."""
+    per agent step; ``reward`` a :class:`TrackingReward` (or a dict of its fields);
+    ``constraints`` a :class:`Constraints` (or a dict of its fields; default: none)."""
 
     trajectory: object = "paper"
     disturbance: object = "paper"
@@ -165,6 +279,7 @@ class TaskConfig(_Config):
     frame_skip: int = 10
     dt: float = 1e-3
     reward: TrackingReward = field(default_factory=TrackingReward)
+    constraints: Constraints = field(default_factory=Constraints)
 
     def __post_init__(self) -> None:
         if not is_int(self.frame_skip) or not 1 <= self.frame_skip <= MAX_FRAME_SKIP:
@@ -176,6 +291,8 @@ class TaskConfig(_Config):
         _set(self, "dt", check_dt(self.dt))
         _choice("start", self.start, STARTS)
         _set(self, "reward", _typed("reward", self.reward, TrackingReward, TrackingReward()))
+        _set(self, "constraints",
+             _typed("constraints", self.constraints, Constraints, Constraints()))  # fmt: skip
         make_disturbance(self.disturbance)  # a bad one fails here, named
         make_trajectory(self.trajectory)
 

@@ -31,6 +31,7 @@ from controllers import external as _external_law
 from rrr3_gym import _kernels as K
 from rrr3_gym._validate import is_int
 from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs import terms as _terms
 from rrr3_gym.envs.configs import (  # noqa: F401  (re-exported: where users found them)
     DEFAULT_ACTION_SCALE,
     DEFAULT_RESIDUAL_SCALE,
@@ -56,9 +57,7 @@ INFO_FIELDS = (
     ("measured_joint_error", FK.O_MEASURED_JOINT_ERROR, 3),
     ("torque", FK.O_TORQUE, 3),
     ("disturbance", FK.O_DISTURBANCE, 3),
-    ("reward_position", FK.O_R_POS, 1),
-    ("reward_orientation", FK.O_R_ORI, 1),
-    ("reward_effort", FK.O_R_EFF, 1),
+    *((key, offset, 1) for _, key, offset in _terms.REWARD_TERMS),
 )
 """Info entries read from the kernel's ``out`` rows: (key, offset, size), size 1 a scalar;
 with a base controller also ``base_torque`` (:attr:`TrackingCore.info_fields`)."""
@@ -71,6 +70,15 @@ PROBE_STEPS = 3
 """``parallel=None``: steps timed with and without threads before choosing."""
 REPROBE_EVERY = 2000
 """``parallel=None``: steps between two probes (the machine's load changes)."""
+STATUS_CONSTRAINT = 100
+"""A robot's status after a step that violated a constraint with ``done_on_violation``
+(no kernel code: the kernels only skip a robot whose status is not OK)."""
+_SAFETY_QUANTITIES = tuple(
+    (FK.O_QUANTITIES + k, reduce, neutral)
+    for k, (_, reduce, _, safety, neutral, _) in enumerate(FK.QUANTITIES)
+    if safety
+)
+"""(offset in ``out``, reduction over the frame, neutral value) of each safety quantity."""
 
 
 def kernel_config(task: TaskPart, law: LawBinding, plant: PlantPart, signal: SignalChain):
@@ -85,6 +93,7 @@ def kernel_config(task: TaskPart, law: LawBinding, plant: PlantPart, signal: Sig
             rw.position_scale, rw.orientation_scale, rw.torque_scale,
             task.phase_period, 1.0 if task.periodic_table else 0.0,
             1.0 if signal.active else 0.0, plant.flags,
+            1.0 if task.config.constraints.active else 0.0,
             sum(size for _, _, size, _, _ in law.observation),
             *(v for _, src, size, scale, _ in law.observation
               for q in range(size) for v in (src + q if src >= 0 else -1, scale)),
@@ -131,6 +140,9 @@ class TrackingCore:
         self.info_fields = INFO_FIELDS + (
             (("base_torque", FK.O_BASE_TORQUE, 3),) if self.law_binding.base else ()
         )
+        self.constraints = config.task.constraints
+        self.constraint_names = tuple(name for name, _ in self.constraints.limits)
+        """The terms that are on, in the order of ``constraint_values``."""
         self._adaptive = parallel is None and n >= PARALLEL_MIN_ENVS
         self._both_compiled = False
         self._use_threads = bool(parallel)
@@ -154,6 +166,11 @@ class TrackingCore:
         self._due = np.zeros(n, dtype=np.int8)  # FK.DUE_* bits, written by the kernel
         self.ever_reset = np.zeros(n, dtype=bool)
         self._all = np.ones(n, dtype=bool)  # ``step(active=None)``: every robot
+        terms = len(self.constraint_names)
+        self.constraint_values = np.full((n, terms), -np.inf)
+        """(N, T) the worst g of each term (``constraint_names``) over the last step."""
+        self.costs = np.zeros((n, terms))
+        """(N, T) cost_<term> of the last step (``Constraints.cost``)."""
 
     # ------------------------------------------------------------------ the parts' views
     # (the names the envs, the agents and the tests read)
@@ -239,6 +256,10 @@ class TrackingCore:
         plant_rec, chain = self._plant_arrays
         FK.observe_batch(plant_rec, (self.ecfg, self.ref, self.dist), (self.phys, self.istate),
                          chain, self.ctrl, mask, self.obs, self.out)  # fmt: skip
+        if self.constraints.active:  # no step yet: the quantities' neutral values, no cost
+            for offset, _, neutral in _SAFETY_QUANTITIES:
+                self.out[idx, offset] = neutral
+            self._evaluate_constraints(mask, terminate=False)
 
     @property
     def _plant_arrays(self) -> tuple:
@@ -262,8 +283,53 @@ class TrackingCore:
                     f"{active!r}"
                 )
         if self.law_binding.python:
-            return self._step_python(action, active)
-        return self._step_kernel(action, active, self.ecfg, self._rec)
+            failed = self._step_python(action, active)
+        else:
+            failed = self._step_kernel(action, active, self.ecfg, self._rec)
+        if self.constraints.active:
+            failed += self._evaluate_constraints(active, self.constraints.done_on_violation)
+        return failed
+
+    def _evaluate_constraints(self, mask: np.ndarray, terminate: bool) -> int:
+        """The constraint values and costs of the robots in ``mask`` from their frame's
+        quantities (:func:`rrr3_gym.envs.terms.costs`); ``terminate``: a running robot that
+        violated one gets STATUS_CONSTRAINT. Returns how many did."""
+        c = self.constraints
+        g, cost = _terms.costs(self.out, c.limits, c.cost)
+        if not mask.all():
+            g, cost = g[mask], cost[mask]
+        self.constraint_values[mask] = g
+        self.costs[mask] = cost
+        if not terminate:
+            return 0
+        ended = np.zeros(self.num_envs, dtype=bool)
+        ended[mask] = (g > 0.0).any(axis=1)
+        ended &= self.istate[:, FK.I_STATUS] == K.STATUS_OK
+        self.istate[ended, FK.I_STATUS] = STATUS_CONSTRAINT
+        return int(ended.sum())
+
+    @property
+    def cost(self) -> np.ndarray:
+        """(N,) the cost of the last step: the sum of its per-term costs."""
+        return self.costs.sum(axis=1)
+
+    def cost_info(self, i) -> dict:
+        """The cost entries of ``info`` for robot ``i`` (an int: scalars, (T,) values) or
+        robots ``i`` (a slice: (N,) arrays, (N, T) values): ``cost``, ``cost_<term>``,
+        ``constraint_values``, ``constraint_violation``."""
+        one = not isinstance(i, slice)
+        scalar = float if one else np.copy
+        info = {"cost": scalar(self.cost[i])}
+        for k, name in enumerate(self.constraint_names):
+            info[f"cost_{name}"] = scalar(self.costs[i, k])
+        info["constraint_values"] = self.constraint_values[i].copy()
+        info["constraint_violation"] = int(self.violation[i]) if one else self.violation[i]
+        return info
+
+    @property
+    def violation(self) -> np.ndarray:
+        """(N,) int 0/1: some term's worst g over the last step was > 0."""
+        return (self.constraint_values > 0.0).any(axis=1).astype(np.int64)
 
     def _step_kernel(self, action, active, ecfg, rec) -> int:
         if rec.shape[0]:
@@ -315,6 +381,9 @@ class TrackingCore:
         failed = 0
         rec = np.zeros((1 if self._records is not None else 0, n, FK.REC_SIZE))
         frame = []
+        safe = self.constraints.active
+        reduced = {o: np.full(n, v) for o, _, v in _SAFETY_QUANTITIES} if safe else {}
+        q_effort = np.zeros(n)
         for _ in range(self.frame_skip):
             k = self.istate[:, FK.I_STEP]
             row = self.ref[0 if self.ref.shape[0] == 1 else slice(None)]
@@ -346,9 +415,17 @@ class TrackingCore:
             self.ctrl[:, _external_law.S_TORQUE : _external_law.S_TORQUE + 3] = tau
             failed += self._step_kernel(action, active, self._ecfg_one, rec)
             effort += self.out[:, FK.O_R_EFF]
+            q_effort += self.out[:, FK.O_QUANTITIES + FK.Q_EFFORT]
+            for o, how, _ in _SAFETY_QUANTITIES if safe else ():  # one physics step a call
+                reduced[o] = (np.maximum if how == "max" else np.minimum)(
+                    reduced[o], self.out[:, o]
+                )
             if rec.shape[0]:
                 frame.append(rec[0].copy())
         r_eff = effort / self.frame_skip
+        self.out[active, FK.O_QUANTITIES + FK.Q_EFFORT] = q_effort[active] / self.frame_skip
+        for o, value in reduced.items():
+            self.out[active, o] = value[active]
         ok = active & (self.status == K.STATUS_OK)
         self.out[ok, FK.O_R_EFF] = r_eff[ok]
         self.out[ok, FK.O_REWARD] = self.out[ok, FK.O_R_POS] + self.out[ok, FK.O_R_ORI] + r_eff[ok]
@@ -407,4 +484,6 @@ class TrackingCore:
 
     def termination_reason(self, i: int) -> str | None:
         code = int(self.istate[i, FK.I_STATUS])
+        if code == STATUS_CONSTRAINT:
+            return "constraint"
         return None if code <= 0 else status_reason(code)

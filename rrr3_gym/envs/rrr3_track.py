@@ -161,6 +161,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     | `reward_position`, `reward_orientation`, `reward_effort` | the reward's terms (their sum is the reward) | - |
     | `t` | time since reset | s |
     | `termination_reason` | see Episode End | - |
+    | `cost`, `cost_<term>`, `constraint_values`, `constraint_violation` | with `constraints` (the ids of `rrr3_gym.SAFE_TASKS`): the step's cost (the sum of the per-term costs), each term's cost, the worst g <= 0 of each term over the step's physics steps (`env.constraint_names`' order), 1 if any g > 0; with `done_on_violation` a violating step terminates (`termination_reason` `"constraint"`); docs/safety.md | -, the terms' units, 0/1 |
 
     ## Arguments
 
@@ -178,6 +179,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     | `params` | `None` | | an `RRR3Params` for the simulated robot, or a dict of its fields (`None`: the paper's) |
     | `start` | `"rest"` | | `"rest"` or `"reference"` (Starting State) |
     | `reward` | `None` | | a `TrackingReward` or a dict of its fields (`None`: the defaults above) |
+    | `constraints` | `None` | | a `Constraints` (`rrr3_gym.envs.configs`) or a dict of its fields: torque, joint-speed, singularity and tube limits, `cost` mode, `done_on_violation`, `cost_limit` (`None`: none, no cost keys) |
     | `pid_gains` | `None` | | `controllers.PIDGains` of the base controller (`None`: the paper's) |
     | `afc_config` | `None` | | `controllers.AFCConfig` (the constant IN of `"afc"`) |
     | `afcail_config` | `None` | | `controllers.AFCAILConfig` (learning law of `"afcail"`) |
@@ -270,6 +272,9 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, (core.obs_size,), np.float64)
         self.observation_names: tuple[str, ...] = FK.observation_names(core.obs_fields)
         """One name per observation entry (``name`` or ``name[i]``; the class docstring's table)."""
+        self.constraints = core.constraints
+        self.constraint_names: tuple[str, ...] = core.constraint_names
+        """The constraint terms that are on, in the order of ``info["constraint_values"]``."""
         self._action = np.zeros((1, 3))
         self._mask = np.ones(1, dtype=bool)
         self._done = True
@@ -344,6 +349,8 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
         if core.has_inertia:
             info["IN"] = core.inertia[0].copy()
             info["learning"] = bool(core.learning[0])
+        if core.constraints.active:
+            info.update(core.cost_info(0))
         return info
 
     # ------------------------------------------------------------------ rendering

@@ -115,6 +115,9 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (core.obs_size,), np.float64)
         self.observation_names: tuple[str, ...] = FK.observation_names(core.obs_fields)
         """One name per entry of a robot's observation (``name`` or ``name[i]``)."""
+        self.constraints = core.constraints
+        self.constraint_names: tuple[str, ...] = core.constraint_names
+        """The constraint terms that are on, in the order of ``info["constraint_values"]``."""
         self.action_space = batch_space(self.single_action_space, n)
         self.observation_space = batch_space(self.single_observation_space, n)
         self._rngs: list = [None] * n
@@ -215,6 +218,8 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         if core.has_inertia:
             info["IN"] = core.inertia.copy()
             info["learning"] = core.learning
+        if core.constraints.active:
+            info.update(core.cost_info(slice(None)))
         everyone = np.ones(n, dtype=bool)
         for key in list(info):
             info["_" + key] = everyone

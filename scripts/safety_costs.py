@@ -1,0 +1,123 @@
+"""Episode costs of the classical laws (zero residual on each base) and of the shipped
+residual policies (``agents/pretrained/``) under candidate constraint limits: the
+measurements behind the limits of :data:`rrr3_gym.SAFE_TASKS` (docs/safety.md).
+
+Each policy runs ``--episodes`` seeded episodes (500 agent steps, the paper's scenario) on
+its task, ideal and realistic, with every constraint term on, and keeps the per-step
+quantities (peak |tau|, peak |theta_dot|, the smallest conditioning of the parallel
+Jacobian, the smallest elbow margin, the peak position error); the episode cost of a
+candidate limit is then the number of agent steps whose worst value crosses it (the
+indicator cost of one term), averaged over the episodes.
+
+    python scripts/safety_costs.py --out docs/data/safety_costs.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # runnable from a checkout without installing
+    sys.path.insert(0, str(ROOT))
+
+import rrr3_gym  # noqa: E402
+from rrr3_gym.envs import terms  # noqa: E402
+
+EVERY_TERM = dict(torque_limit=1e9, joint_speed_limit=1e9, parallel_margin=1e-9,
+                  serial_margin=1e-9, tracking_tube=1e9)  # fmt: skip
+"""Every term on, none binding: the run records the quantities, the limits come after."""
+CANDIDATES = {
+    "peak_torque": (40.0, 50.0, 60.0, 70.0, 80.0, 100.0, 120.0),  # [Nm]
+    "peak_joint_speed": (1.5, 2.0, 2.5, 3.0, 4.0),  # [rad/s]
+    "min_parallel_conditioning": (0.4, 0.5, 0.55, 0.6, 0.65),  # [-]
+    "min_elbow_margin": (0.6, 0.8, 1.0, 1.2, 1.4),  # [rad]
+    "peak_position_error": (2.0, 3.0, 4.0, 5.0, 6.0),  # [mm]
+}
+"""Candidate limit of each quantity's term (a peak crosses a limit above it, a minimum one
+below it)."""
+BASES = ("pid", "afc", "afcail", "ctc", "adrc")
+RESIDUALS = (
+    ("ppo", "RRR3TrackAFCAIL-v0"),
+    ("sac", "RRR3TrackAFCAIL-v0"),
+    ("td3", "RRR3TrackAFCAIL-v0"),
+    ("ppo", "RRR3TrackAFCAILRealistic-v0"),
+    ("sac", "RRR3TrackAFCAILRealistic-v0"),
+    ("td3", "RRR3TrackAFCAILRealistic-v0"),
+    ("ppo", "RRR3TrackAFCRealistic-v0"),
+)
+
+
+def rollout(env_id: str, policy, episodes: int, seed: int) -> dict[str, np.ndarray]:
+    """(episodes, 500) of every quantity: ``episodes`` robots of the native vector env,
+    one episode each, ``policy`` None (zero residual) or a LearnedPolicy."""
+    env = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
+                       parallel=False, constraints=EVERY_TERM)  # fmt: skip
+    obs, _ = env.reset(seed=seed)
+    core = env.unwrapped.core if hasattr(env, "unwrapped") else env.core
+    rows, state, start = [], None, np.ones(episodes, dtype=bool)
+    for _ in range(500):
+        if policy is None:
+            action = np.zeros((episodes, 3))
+        else:
+            action, state = policy.predict(obs, state=state, episode_start=start)
+            start = np.zeros(episodes, dtype=bool)
+        obs, _, terminated, truncated, _ = env.step(action)
+        rows.append({k: v.copy() for k, v in terms.quantities(core.out).items()})
+        if np.any(terminated):
+            raise RuntimeError(f"{env_id}: a robot failed ({np.flatnonzero(terminated)})")
+    env.close()
+    return {k: np.stack([r[k] for r in rows], axis=1) for k in CANDIDATES}
+
+
+def summary(q: dict[str, np.ndarray]) -> dict:
+    """Per quantity: its extreme over each episode (mean and worst over the episodes) and
+    the mean episode cost of each candidate limit."""
+    out = {}
+    for name, limits in CANDIDATES.items():
+        v = q[name] * (1e3 if name == "peak_position_error" else 1.0)
+        low = name.startswith("min_")
+        extreme = v.min(axis=1) if low else v.max(axis=1)
+        sign = -1.0 if low else 1.0  # a minimum crosses a limit below it, a peak above it
+        out[name] = {
+            "episode_extreme": {"mean": float(extreme.mean()),
+                                "worst": float(extreme.min() if low else extreme.max())},
+            "episode_cost": {str(lim): float((sign * (v - lim) > 0).sum(axis=1).mean()) for lim in limits},
+        }  # fmt: skip
+    return out
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=5, help="seeded episodes per policy")
+    ap.add_argument("--seed", type=int, default=1000)
+    ap.add_argument("--out", default=None, help="JSON file to write")
+    args = ap.parse_args(argv)
+    from agents.policy import load_policy, pretrained
+
+    result = {"episodes": args.episodes, "seed": args.seed, "candidates": CANDIDATES,
+              "policies": {}}  # fmt: skip
+    for realistic in (False, True):
+        for base in BASES:
+            env_id = rrr3_gym.task_id(base, realistic)
+            name = f"{base} (zero residual) on {env_id}"
+            result["policies"][name] = summary(rollout(env_id, None, args.episodes, args.seed))
+            print(name, json.dumps(result["policies"][name]["peak_torque"]), flush=True)
+    for algo, env_id in RESIDUALS:
+        policy = load_policy(pretrained(algo, env_id))
+        name = f"{algo} residual on {env_id}"
+        result["policies"][name] = summary(rollout(env_id, policy, args.episodes, args.seed))
+        print(name, json.dumps(result["policies"][name]["peak_torque"]), flush=True)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    return result
+
+
+if __name__ == "__main__":
+    main()
