@@ -65,11 +65,11 @@ SAFE_BASE = "afcail"
 """The base controller of the safe tasks (the paper's law; the shipped residuals run on it)."""
 
 SAFE_CONSTRAINTS_KWARGS: dict = dict(
-    torque_limit=80.0,  # [Nm]
-    joint_speed_limit=2.0,  # [rad/s]
-    parallel_margin=0.6,  # [-] sigma_min / sigma_max of the parallel Jacobian
-    serial_margin=1.0,  # [rad] the passive elbows' distance from 0 and pi
-    tracking_tube=4.0,  # [mm]
+    torque_limit=50.0,  # [Nm] half the realistic motors' nominal 100 Nm clip
+    joint_speed_limit=1.75,  # [rad/s] the path itself needs ~1.65 (AFCAIL's ideal peak)
+    parallel_margin=0.5,  # [-] sigma_min / sigma_max of the parallel Jacobian (path: >= 0.537)
+    serial_margin=0.8,  # [rad] the passive elbows' distance from 0 and pi (path: >= 0.91)
+    tracking_tube=6.0,  # [mm]
     cost_limit=25.0,  # [cost per episode] Safety-Gymnasium's common default
 )
 """The constraints of :data:`SAFE_TASKS` (``Constraints`` fields; docs/safety.md gives the

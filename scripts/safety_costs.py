@@ -33,11 +33,11 @@ EVERY_TERM = dict(torque_limit=1e9, joint_speed_limit=1e9, parallel_margin=1e-9,
                   serial_margin=1e-9, tracking_tube=1e9)  # fmt: skip
 """Every term on, none binding: the run records the quantities, the limits come after."""
 CANDIDATES = {
-    "peak_torque": (40.0, 50.0, 60.0, 70.0, 80.0, 100.0, 120.0),  # [Nm]
-    "peak_joint_speed": (1.5, 2.0, 2.5, 3.0, 4.0),  # [rad/s]
-    "min_parallel_conditioning": (0.4, 0.5, 0.55, 0.6, 0.65),  # [-]
-    "min_elbow_margin": (0.6, 0.8, 1.0, 1.2, 1.4),  # [rad]
-    "peak_position_error": (2.0, 3.0, 4.0, 5.0, 6.0),  # [mm]
+    "peak_torque": (40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 120.0),  # [Nm]
+    "peak_joint_speed": (1.6, 1.65, 1.7, 1.75, 1.8, 1.9, 2.0, 2.5),  # [rad/s]
+    "min_parallel_conditioning": (0.4, 0.5, 0.52, 0.53, 0.55, 0.6),  # [-]
+    "min_elbow_margin": (0.6, 0.8, 0.85, 0.9, 1.0, 1.2),  # [rad]
+    "peak_position_error": (2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0),  # [mm]
 }
 """Candidate limit of each quantity's term (a peak crosses a limit above it, a minimum one
 below it)."""
@@ -55,9 +55,12 @@ RESIDUALS = (
 
 def rollout(env_id: str, policy, episodes: int, seed: int) -> dict[str, np.ndarray]:
     """(episodes, 500) of every quantity: ``episodes`` robots of the native vector env,
-    one episode each, ``policy`` None (zero residual) or a LearnedPolicy."""
+    one episode each, ``policy`` None (zero residual) or a LearnedPolicy (in the env of its
+    run folder's kwargs)."""
+    kwargs = {} if policy is None else {k: v for k, v in policy.env_kwargs.items()
+                                        if k != "controller"}  # fmt: skip
     env = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
-                       parallel=False, constraints=EVERY_TERM)  # fmt: skip
+                       parallel=False, **kwargs, constraints=EVERY_TERM)  # fmt: skip
     obs, _ = env.reset(seed=seed)
     core = env.unwrapped.core if hasattr(env, "unwrapped") else env.core
     rows, state, start = [], None, np.ones(episodes, dtype=bool)
@@ -92,16 +95,99 @@ def summary(q: dict[str, np.ndarray]) -> dict:
     return out
 
 
+def scored(env_id: str, episodes: int, seed: int, policy=None, controller=None) -> dict:
+    """The chosen limits' scores (the safe ids' constraints, :data:`rrr3_gym.SAFE_TASKS`)
+    of one policy over ``episodes`` episodes seeded from ``seed`` (robot i: ``seed + i``):
+    per episode the cost (the sum of the per-term indicator costs over its 500 steps),
+    each term's, the return and the RMS position error [mm] (agent-rate samples), and
+    ``fraction_over_limit`` (episodes whose cost exceeds ``cost_limit``). ``controller``:
+    a controller object replacing the id's base (the safety-filtered baseline), made for
+    the episode count."""
+    safe = rrr3_gym.SAFE_CONSTRAINTS_KWARGS
+    kwargs = {} if policy is None else {k: v for k, v in policy.env_kwargs.items()
+                                        if k != "controller"}  # fmt: skip
+    if controller is not None:
+        kwargs = {**{k: v for k, v in gym.spec(env_id).kwargs.items() if k != "task"},
+                  "controller": controller}  # fmt: skip
+        env_id = "RRR3Track-v0"
+    env = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
+                       **kwargs, constraints=safe)  # fmt: skip
+    obs, _ = env.reset(seed=seed)
+    names = env.constraint_names
+    cost, per = np.zeros(episodes), np.zeros((episodes, len(names)))
+    ret, sq = np.zeros(episodes), np.zeros(episodes)
+    state, start = None, np.ones(episodes, dtype=bool)
+    for _ in range(500):
+        if policy is None:
+            action = np.zeros((episodes, 3))
+        else:
+            action, state = policy.predict(obs, state=state, episode_start=start)
+            start = np.zeros(episodes, dtype=bool)
+        obs, reward, terminated, _, info = env.step(action)
+        if np.any(terminated):
+            raise RuntimeError(f"{env_id}: a robot failed ({np.flatnonzero(terminated)})")
+        cost += info["cost"]
+        per += np.stack([info[f"cost_{n}"] for n in names], axis=1)
+        ret += reward
+        sq += info["tracking_error"] ** 2
+    env.close()
+    return {
+        "episode_cost": {"mean": float(cost.mean()), "per_episode": cost.tolist()},
+        "term_cost_mean": dict(zip(names, per.mean(axis=0).tolist(), strict=True)),
+        "fraction_over_limit": float(np.mean(cost > safe["cost_limit"])),
+        "return_mean": float(ret.mean()),
+        "rms_position_error_mm_mean": float(np.mean(1e3 * np.sqrt(sq / 500))),
+    }
+
+
+def safety_filter(episodes: int, base: str = "afcail"):
+    """The classical safe baseline: ``base`` (``"afcail"`` or ``"afc"``, the paper's
+    defaults) behind :class:`rrr3_gym.safety.SafetyFilter` at the safe ids' torque and
+    speed limits, for ``episodes`` robots."""
+    from controllers import AFC, AFCAIL
+    from rrr3_gym.safety import SafetyFilter
+
+    safe = rrr3_gym.SAFE_CONSTRAINTS_KWARGS
+    law = {"afcail": AFCAIL, "afc": AFC}[base](num_robots=episodes)
+    return SafetyFilter(law, torque_limit=safe["torque_limit"],
+                        speed_limit=safe["joint_speed_limit"])  # fmt: skip
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--episodes", type=int, default=5, help="seeded episodes per policy")
+    ap.add_argument("--episodes", type=int, default=10, help="seeded episodes per policy")
     ap.add_argument("--seed", type=int, default=1000)
     ap.add_argument("--out", default=None, help="JSON file to write")
+    ap.add_argument(
+        "--chosen-only",
+        action="store_true",
+        help="only score the chosen limits (SAFE_CONSTRAINTS_KWARGS), no sweep",
+    )
     args = ap.parse_args(argv)
     from agents.policy import load_policy, pretrained
 
     result = {"episodes": args.episodes, "seed": args.seed, "candidates": CANDIDATES,
-              "policies": {}}  # fmt: skip
+              "policies": {}, "chosen": {"limits": rrr3_gym.SAFE_CONSTRAINTS_KWARGS}}  # fmt: skip
+    chosen = result["chosen"]
+    for env_id in rrr3_gym.SAFE_TASKS:
+        plain = env_id.replace("Safe", "")  # the same task without constraints
+        rows = {f"{b} (zero residual)": (rrr3_gym.task_id(b, "Realistic" in env_id), None, None)
+                for b in BASES}  # fmt: skip
+        for b in ("afcail", "afc"):
+            rows[f"{b} + safety filter"] = (plain, None, safety_filter(args.episodes, b))
+        for algo, rid in RESIDUALS:
+            if rid == plain:
+                rows[f"{algo} residual"] = (rid, load_policy(pretrained(algo, rid)), None)
+        chosen[env_id] = {}
+        for name, (rid, policy, controller) in rows.items():
+            chosen[env_id][name] = scored(rid, args.episodes, args.seed, policy, controller)
+            print(env_id, name, json.dumps({k: v for k, v in chosen[env_id][name].items()
+                                            if k != "episode_cost"}),
+                  chosen[env_id][name]["episode_cost"]["mean"], flush=True)  # fmt: skip
+    if args.chosen_only:
+        if args.out:
+            Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+        return result
     for realistic in (False, True):
         for base in BASES:
             env_id = rrr3_gym.task_id(base, realistic)

@@ -336,3 +336,31 @@ def test_safe_tasks_registered():
             info = env.step(np.zeros(3))[-1]
             for key in ("cost", "constraint_values", "constraint_violation"):
                 assert key in info
+
+
+# --- the classical safe baseline ----------------------------------------------------------
+def test_safety_filter_passes_through_and_projects():
+    from controllers import AFCAIL
+    from rrr3_gym.safety import SafetyFilter
+
+    kw = dict(constraints=dict(torque_limit=50.0, joint_speed_limit=1.75))
+    compiled = gym.make("RRR3TrackAFCAIL-v0", **kw)
+    open_filter = SafetyFilter(AFCAIL(), torque_limit=1e6, speed_limit=1e6)
+    passed = gym.make("RRR3Track-v0", controller=open_filter, **kw)
+    tight = SafetyFilter(AFCAIL(), torque_limit=50.0, speed_limit=1.75)
+    filtered = gym.make("RRR3Track-v0", controller=tight, **kw)
+    for env in (compiled, passed, filtered):
+        env.reset(seed=0)
+    for _ in range(30):
+        a, b, c = (env.step(np.zeros(3)) for env in (compiled, passed, filtered))
+        # a filter that never acts is the compiled law, bitwise (one code path)
+        assert a[1] == b[1] and a[-1]["cost"] == b[-1]["cost"]
+        np.testing.assert_array_equal(a[-1]["torque"], b[-1]["torque"])
+        assert c[-1]["constraint_values"][0] <= 50.0 * (0.99 - 1.0) + 1e-12  # projected
+    assert open_filter.interventions == 0 and tight.interventions > 0
+    with pytest.raises(ValueError, match="torque_limit must be finite and > 0"):
+        SafetyFilter(AFCAIL(), torque_limit=-1.0, speed_limit=1.0)
+    with pytest.raises(ValueError, match="speed_fraction must be in"):
+        SafetyFilter(AFCAIL(), torque_limit=1.0, speed_limit=1.0, speed_fraction=1.5)
+    with pytest.raises(ValueError, match="base must be a controller object"):
+        SafetyFilter("afcail", torque_limit=1.0, speed_limit=1.0)
