@@ -269,7 +269,7 @@ def evaluate(
         actions[i].append(np.array(local_vars["actions"][i], dtype=np.float64))
         info = local_vars["info"]
         agent_errors[i].append(info["tracking_error"])
-        if info.get("termination_reason") is not None:
+        if "termination_reason" in info:  # only on the step that terminates
             reasons[i] = info["termination_reason"]
         if local_vars["done"]:
             episode_reward[i] = float(info["episode"]["r"])  # what evaluate_policy records

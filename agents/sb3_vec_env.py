@@ -154,17 +154,18 @@ class RRR3SB3VecEnv(VecEnv):
 
     def _split_info(self, info: dict) -> list[dict[str, Any]]:
         """Gymnasium's batched info (arrays + ``_key`` masks) as N single-env info dicts,
-        with the single env's Python types (floats, bools, None). One C-level conversion
+        with the single env's Python types (floats, bools, str). One C-level conversion
         per key (``tolist``, rows of one fresh copy), not per entry: this runs every step."""
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if self.info_keys is not None:
-            missing = [k for k in self.info_keys if k not in info]
+            # termination_reason is there only on a step where a robot terminated
+            missing = [k for k in self.info_keys if k not in info and k != "termination_reason"]
             if missing:
                 raise InvalidInputError(
                     f"info_keys {missing} are not in this env's info; it has "
                     f"{sorted(k for k in info if not k.startswith('_'))}"
                 )
-            info = {k: info[k] for k in self.info_keys} | {
+            info = {k: info[k] for k in self.info_keys if k in info} | {
                 "_" + k: info["_" + k] for k in self.info_keys if "_" + k in info
             }
         for key, value in info.items():
@@ -172,10 +173,7 @@ class RRR3SB3VecEnv(VecEnv):
                 continue
             mask = info.get("_" + key)
             value = np.asarray(value)
-            if key == "termination_reason":
-                vals = [v if m else None for v, m in zip(value.tolist(), mask.tolist())]
-                mask = None
-            elif value.ndim > 1:
+            if value.ndim > 1:
                 vals = list(value.copy())  # each env gets its own (k,) row
             elif value.dtype.kind in "iu":
                 vals = value.astype(np.float64).tolist()

@@ -18,7 +18,8 @@ action, a random corner of [-1, 1]^3.
 
 Checked at every step, for every robot: no exception; observation, reward and every
 numeric info entry finite; ``terminated`` and ``truncated`` never both; a terminated robot
-has ``info["termination_reason"]`` among the documented reasons, any other has none.
+has ``info["termination_reason"]`` among the documented reasons, any other has ``""`` there
+(the key is present only on a step where a robot terminated).
 Printed: terminations by reason per scenario and per disturbance and action kind, the
 wall time and the rate. Exit status 1 if any check failed. Not part of CI
 (``tests/test_soak.py`` runs ``--quick``: one robot per vector env, ``QUICK_STEPS`` each).
@@ -133,11 +134,11 @@ def check_step(scenario, k, obs, reward, terminated, truncated, info, report) ->
         arr = np.asarray(value, dtype=np.float64)
         if not np.all(np.isfinite(arr)):
             report(scenario, k, f"non-finite info[{key!r}] in robots {_bad_rows(arr)}")
-    reasons = info["termination_reason"]
+    reasons = info.get("termination_reason", np.full(len(terminated), "", dtype=object))
     for i, (term, reason) in enumerate(zip(terminated, reasons)):
         if term and reason not in REASONS:
             report(scenario, k, f"robot {i} terminated with reason {reason!r}")
-        if not term and reason is not None:
+        if not term and reason != "":
             report(scenario, k, f"robot {i} not terminated but has reason {reason!r}")
 
 

@@ -151,6 +151,47 @@ def test_torchrl_gym_env_passes_check_env_specs(env_id):
     env.close()
 
 
+def test_torchrl_gym_env_with_num_envs_passes_check_env_specs():
+    """TorchRL's ``GymEnv(id, num_envs=4)`` (an AsyncVectorEnv of 4 processes): its spec
+    check stacks every info key across the robots, which a key that is None on every robot
+    (``termination_reason`` before the fix) broke with an IndexError."""
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.utils import check_env_specs
+
+    env = GymEnv(f"rrr3_gym:{ID}", num_envs=4)  # the workers import rrr3_gym
+    try:
+        check_env_specs(env, seed=0)
+        td = env.rollout(3)
+        assert td["observation"].shape == (4, 3, 30) and td["next", "reward"].shape == (4, 3, 1)
+    finally:
+        env.close()
+
+
+def test_torchrl_gym_wrapper_over_the_native_vector_env():
+    """TorchRL's ``GymWrapper`` over ``gym.make_vec(..., "vector_entry_point")`` with
+    ``autoreset_mode=DISABLED`` (the mode TorchRL prefers; it refuses NEXT_STEP): its spec
+    check and a rollout through an episode end (``max_episode_steps=3``), TorchRL resetting
+    the ended robots itself (``reset_mask``). SAME_STEP is not tried: TorchRL 0.15 cannot
+    read a string info key (``termination_reason``) there, over Gymnasium's own
+    SyncVectorEnv of this id alike."""
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    mode = gym.vector.AutoresetMode.DISABLED
+    venv = gym.make_vec(ID, num_envs=4, vectorization_mode="vector_entry_point",
+                        autoreset_mode=mode, max_episode_steps=3)  # fmt: skip
+    assert venv.autoreset_mode is mode
+    env = GymWrapper(venv)
+    check_env_specs(env, seed=0)
+    td = env.rollout(5, break_when_any_done=False)
+    assert td["observation"].shape == (4, 5, 30)
+    assert bool(td["next", "truncated"][:, 2].all())  # the third step ends every episode
+    assert int(td["next", "done"].sum()) == 4  # and only it, in 5 steps: the reset ran
+    env.close()
+
+
 @pytest.mark.slow
 def test_rl_zoo3_train_and_enjoy(tmp_path, monkeypatch, capsys):
     """rl-zoo3's train on an id without kwargs (its hyperparameters from a yml, a 512-step

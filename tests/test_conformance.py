@@ -316,6 +316,10 @@ def test_each_id_has_fixed_spaces_a_vector_entry_point_and_passes_the_checkers(e
     sb3_check_env(gym.make(env_id))
     assert env.spec.to_json() == gym.make(env_id).spec.to_json()
     assert EnvSpec.from_json(env.spec.to_json()).make().observation_space == env.observation_space
+    # the round trip compares equal both ways (env.spec is RRR3EnvSpec, a subclass)
+    assert EnvSpec.from_json(env.spec.to_json()) == env.spec
+    assert env.spec == EnvSpec.from_json(env.spec.to_json())
+    assert env.spec != EnvSpec.from_json(gym.make(env_id, max_episode_steps=7).spec.to_json())
 
 
 def test_human_mode_is_declared_with_a_display(monkeypatch):

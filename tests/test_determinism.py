@@ -54,7 +54,7 @@ def _rollout(env, actions, seed) -> dict:
             ("obs", "reward", "terminated", "truncated"), (obs, reward, terminated, truncated)
         ):
             out[key].append(value)
-        out["reason"].append(info["termination_reason"])
+        out["reason"].append(info.get("termination_reason"))  # on the last step only
         for k in infos:
             infos[k].append(info[k])
     result = {k: np.array(v) for k, v in out.items() if k != "reason"}

@@ -75,9 +75,10 @@ def test_spaces_and_info_keys(controller):
     assert env.observation_space.shape == (size,) and obs.dtype == np.float64
     assert env.action_space == gym.spaces.Box(-1, 1, (3,), np.float32)
     obs, reward, term, trunc, info = env.step(np.zeros(3))
+    # no termination_reason: it is there only on the step that terminates
     keys = {
         "tracking_error", "orientation_error", "joint_error", "measured_joint_error", "torque",
-        "disturbance", "t", "reward_position", "reward_orientation", "reward_effort", "termination_reason",
+        "disturbance", "t", "reward_position", "reward_orientation", "reward_effort",
     }  # fmt: skip
     if controller is not None:
         keys.add("base_torque")
@@ -173,7 +174,7 @@ def test_terminates_only_on_physics_failure_with_reason():
     while not term and steps < 500:
         _, reward, term, trunc, info = env.step(np.zeros(3))
         steps += 1
-        assert term or info["termination_reason"] is None
+        assert term or "termination_reason" not in info  # no None: see Episode End
     assert term and not trunc and steps < 500
     assert info["termination_reason"] in REASONS
     assert reward == 0.0

@@ -50,7 +50,7 @@ def _run_equal(mine, ref, steps: int, action_fn, seed: int) -> tuple[int, int]:
             _assert_info_equal(a, b, f"step {k} env {i}")
             if d1[i]:
                 truncations += a["TimeLimit.truncated"]
-                terminations += a["termination_reason"] is not None
+                terminations += "termination_reason" in a
     return truncations, terminations
 
 

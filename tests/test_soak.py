@@ -63,7 +63,7 @@ def test_checks_report_violations():
     info = {
         "tracking_error": np.array([0.0, np.inf]),
         "_tracking_error": np.ones(n, dtype=bool),
-        "termination_reason": np.array(["exploded", None], dtype=object),
+        "termination_reason": np.array(["exploded", ""], dtype=object),
     }
     terminated = np.array([True, False])
     truncated = np.array([True, False])

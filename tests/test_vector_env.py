@@ -88,9 +88,13 @@ def test_batched_equals_single_envs_step_by_step(kw):
             _compare(out, expected, i)
             pending[i] = bool(expected[2] or expected[3])
             ended += pending[i]
-        # a failure ends only its own env
-        term = out[2]
-        assert np.all(out[4]["_termination_reason"] == term)
+        # a failure ends only its own env: the reason is there (masked by the robots that
+        # terminated, "" for the others: never None) only on a step where one terminated
+        term, info = out[2], out[4]
+        assert ("termination_reason" in info) == term.any()
+        if term.any():
+            assert np.array_equal(info["_termination_reason"], term)
+            assert all(bool(r) == t for r, t in zip(info["termination_reason"], term))
     assert ended >= N  # the run went through episode ends (and the autoresets after them)
 
 
@@ -105,7 +109,7 @@ def test_physics_failure_ends_only_that_env():
             break
     assert term[2] and not term[[0, 1, 3]].any()
     assert info["termination_reason"][2] in {"singular", "assembly", "unreachable", "divergence"}
-    assert list(info["termination_reason"][[0, 1, 3]]) == [None, None, None]
+    assert list(info["termination_reason"][[0, 1, 3]]) == ["", "", ""]
     assert reward[2] == 0.0 and np.all(np.isfinite(obs))
     obs2, reward2, term2, trunc2, _ = env.step(actions)  # NEXT_STEP: robot 2 is reset
     assert reward2[2] == 0.0 and not term2[2] and not trunc2[2]
@@ -183,6 +187,65 @@ def test_vector_errors():
         RRR3TrackVectorEnv(2, max_episode_steps=0)
     with pytest.raises(TypeError, match="frame_skp"):
         make_vec(2, frame_skp=3)
+    with pytest.raises(ValueError, match="autoreset_mode must be a gymnasium.vector.Autoreset"):
+        make_vec(2, autoreset_mode="next")
+
+
+def _assert_info_bitwise(native: dict, sync: dict, where: str) -> None:
+    """Every entry SyncVectorEnv's ``info`` holds (its ``_key`` mask True) is bitwise the
+    native env's, and the native env masks the same robots in (or more: every robot has
+    every key there)."""
+    for key, value in sync.items():
+        if key.startswith("_"):
+            continue
+        mask = sync["_" + key]
+        assert np.all(native["_" + key][mask]), f"{where}: mask of {key}"
+        if isinstance(value, dict):
+            _assert_info_bitwise(native[key], value, f"{where} {key}")
+        elif key == "final_obs":  # Sync: an object array, None where the mask is False
+            np.testing.assert_array_equal(native[key][mask], np.stack(value[mask]), err_msg=where)
+        else:
+            a, b = np.asarray(native[key])[mask], np.asarray(value)[mask]
+            assert a.dtype == b.dtype, f"{where}: {key}"
+            np.testing.assert_array_equal(a, b, err_msg=f"{where}: {key}")
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+def test_autoreset_modes_equal_sync_vector_env_bitwise(mode):
+    """autoreset_mode NEXT_STEP, SAME_STEP and DISABLED (Gymnasium 1.x's argument) give
+    bitwise SyncVectorEnv's observations, rewards, terminations, truncations and info over
+    the same id through truncations, random draws at every reset and (DISABLED) masked
+    resets by hand."""
+    kw = dict(controller="afcail", disturbance="random", initial_inertia="random",
+              max_episode_steps=7)  # fmt: skip
+    n = 3
+    native = make_vec(n, autoreset_mode=mode.value if mode is AutoresetMode.DISABLED else mode,
+                      **kw)  # fmt: skip
+    sync = gym.make_vec("RRR3Track-v0", num_envs=n, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": mode}, **kw)  # fmt: skip
+    assert native.autoreset_mode is mode and native.metadata["autoreset_mode"] is mode
+    reset_n, reset_s = native.reset(seed=5), sync.reset(seed=5)
+    rng = np.random.default_rng(0)
+    ended = 0
+    for k in range(18):
+        if reset_n is not None:
+            np.testing.assert_array_equal(reset_n[0], reset_s[0], err_msg=f"reset at {k}")
+            _assert_info_bitwise(reset_n[1], reset_s[1], f"reset at step {k}")
+            reset_n = None
+        a = rng.uniform(-1.0, 1.0, (n, 3))
+        out_n, out_s = native.step(a), sync.step(a)
+        for x, y, name in zip(out_n[:4], out_s[:4], ("obs", "reward", "terminated", "truncated")):
+            np.testing.assert_array_equal(x, y, err_msg=f"{name} at step {k}")
+        _assert_info_bitwise(out_n[4], out_s[4], f"step {k}")
+        done = out_n[2] | out_n[3]
+        ended += done.sum()
+        assert ("final_obs" in out_n[4]) == (mode is AutoresetMode.SAME_STEP and done.any())
+        if mode is AutoresetMode.DISABLED and done.any():
+            with pytest.raises(rrr3_gym.ResetNeededError, match="reset_mask"):
+                native.step(a)
+            reset_n = native.reset(options={"reset_mask": done})
+            reset_s = sync.reset(options={"reset_mask": done.copy()})
+    assert ended >= 2 * n  # every robot went through two episode ends
 
 
 def test_vector_rgb_array_render():

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import enum
 import json
 
 import numpy as np
@@ -103,7 +104,16 @@ class EnvConventions:
 
 class RRR3EnvSpec(EnvSpec):
     """Gymnasium's ``EnvSpec`` whose ``to_json`` names the kwargs that have no JSON form
-    (instead of ``json``'s bare TypeError)."""
+    (instead of ``json``'s bare TypeError). It compares equal to the plain ``EnvSpec`` of
+    the same fields, so that ``EnvSpec.from_json(env.spec.to_json()) == env.spec``."""
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, EnvSpec):
+            return NotImplemented
+        return all(getattr(self, f.name) == getattr(other, f.name)
+                   for f in dataclasses.fields(EnvSpec) if f.compare)  # fmt: skip
+
+    __hash__ = None  # as EnvSpec's (a mutable dataclass)
 
     def to_json(self) -> str:
         bad = []
@@ -134,6 +144,8 @@ def _jsonable(value, configs: tuple):
         return to_dict(value)
     if isinstance(value, np.ndarray):
         return value.tolist()
+    if isinstance(value, enum.Enum):  # the vector env's autoreset_mode: its value
+        return value.value
     return value
 
 

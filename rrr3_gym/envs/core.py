@@ -405,6 +405,8 @@ class TrackingCore:
         """(N,) time since each robot's reset [s]."""
         return self.istate[:, FK.I_STEP] * self.dt
 
-    def termination_reason(self, i: int) -> str | None:
+    def termination_reason(self, i: int) -> str:
+        """Why robot i's episode terminated (``"singular"``, ...), or ``""`` while it runs:
+        ``info`` never holds None (clients that batch or convert info need one type)."""
         code = int(self.istate[i, FK.I_STATUS])
-        return None if code <= 0 else status_reason(code)
+        return "" if code <= 0 else status_reason(code)

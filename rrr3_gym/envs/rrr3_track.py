@@ -144,7 +144,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
       close, a jump of assembly mode, divergence (joint rate above 1000 rad/s), or a learned
       IN that became non-finite. The robot stays at its last valid state and
       `info["termination_reason"]` says which (`"singular"`, `"unreachable"`, `"assembly"`,
-      `"divergence"`); it is None otherwise.
+      `"divergence"`); the key is absent on every other step (`info` holds no None).
 
     ## Info
 
@@ -160,7 +160,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     | `IN`, `learning` | AFC's estimated inertia (3,) and whether AFCAIL is learning it (`"afc"`, `"afcail"`) | kg m^2, bool |
     | `reward_position`, `reward_orientation`, `reward_effort` | the reward's terms (their sum is the reward) | - |
     | `t` | time since reset | s |
-    | `termination_reason` | see Episode End | - |
+    | `termination_reason` | see Episode End (only on the step that terminates) | - |
 
     ## Arguments
 
@@ -340,7 +340,8 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
             k: float(out[o]) if m == 1 else out[o : o + m].copy() for k, o, m in core.info_fields
         }
         info["t"] = float(core.istate[0, FK.I_STEP]) * self.physics_dt
-        info["termination_reason"] = core.termination_reason(0)
+        if core.istate[0, FK.I_STATUS] > 0:  # only on the step that terminates: no None
+            info["termination_reason"] = core.termination_reason(0)
         if core.has_inertia:
             info["IN"] = core.inertia[0].copy()
             info["learning"] = bool(core.learning[0])

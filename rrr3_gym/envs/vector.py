@@ -49,16 +49,32 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
       whichever is faster, timed now and then, from 16 robots on (``TrackingCore``). The
       result does not depend on it. Processes sharing the cores: pass False.
 
-    Autoreset (``metadata["autoreset_mode"]``) is Gymnasium's NEXT_STEP: the step after a
-    robot's episode ended resets it (its action is ignored) and returns its first
-    observation with reward 0 and ``terminated = truncated = False``. Seeding:
+    - ``autoreset_mode``: a ``gymnasium.vector.AutoresetMode`` (or its value, e.g.
+      ``"SameStep"``), Gymnasium's semantics (``env.autoreset_mode``,
+      ``metadata["autoreset_mode"]``):
+
+      - ``NEXT_STEP`` (default): the step after a robot's episode ended resets it (its
+        action is ignored) and returns its first observation with reward 0 and
+        ``terminated = truncated = False``.
+      - ``SAME_STEP``: the step that ends an episode resets the robot at once: it returns
+        the new episode's first observation and reset info, with the reward, ``terminated``
+        and ``truncated`` of the step that ended, whose observation and info are in
+        ``info["final_obs"]`` (an (N, n) float array, zero where ``info["_final_obs"]`` is
+        False; SyncVectorEnv's is an object array with None there) and
+        ``info["final_info"]`` (the info keys for the robots that ended, masked alike).
+      - ``DISABLED``: no autoreset; stepping a robot whose episode ended raises
+        ResetNeededError: reset it with ``reset(options={"reset_mask": mask})``.
+
+    Seeding:
     ``reset(seed=s)`` seeds robot i with ``s + i`` (a list gives one seed per robot); each
     robot draws its episode's randomness from its own generator.
     ``reset(options={"reset_mask": mask})`` resets only the robots in ``mask``.
 
     ``info`` holds the single env's keys as arrays with a leading N axis (and Gymnasium's
-    ``"_key"`` masks); ``termination_reason`` is an object array, masked by the robots that
-    terminated in this step.
+    ``"_key"`` masks, all True). ``termination_reason`` is there only on a step where a
+    robot terminated (as in the single env, and in SyncVectorEnv over it): an object array
+    of str, masked by ``"_termination_reason"``, ``""`` for the other robots (``info``
+    holds no None).
     """
 
     metadata = {
@@ -77,6 +93,7 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         max_episode_steps=None,
         render_mode=None,
         parallel=None,
+        autoreset_mode=AutoresetMode.NEXT_STEP,
         **options,
     ) -> None:
         """Arguments: see the class docstring; ``config`` an
@@ -92,9 +109,10 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
             raise InvalidInputError(
                 f"max_episode_steps must be None or a positive int, got {max_episode_steps!r}"
             )
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
         config = env_options(
             "RRR3TrackVectorEnv",
-            ("num_envs", "max_episode_steps", "render_mode", "parallel"),
+            ("num_envs", "max_episode_steps", "render_mode", "parallel", "autoreset_mode"),
             controller,
             task,
             options,
@@ -109,7 +127,8 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         self.physics_dt = core.dt
         self.dt = core.frame_skip * core.dt  # Gymnasium's convention: the agent's step
         self.params = core.params
-        self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt}
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.dt,
+                         "autoreset_mode": self.autoreset_mode}  # fmt: skip
         self.render_mode = render_mode
         self.single_action_space = spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (core.obs_size,), np.float64)
@@ -119,7 +138,8 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, n)
         self._rngs: list = [None] * n
         self._action = np.zeros((n, 3))
-        self._autoreset = np.zeros(n, dtype=bool)
+        self._autoreset = np.zeros(n, dtype=bool)  # ended: NEXT_STEP resets them next step
+        self._final: tuple | None = None  # SAME_STEP: (ended, final obs, final info)
         self._episode_steps = np.zeros(n, dtype=np.int64)
         self._all = np.ones(n, dtype=bool)
         self._traces: list | None = None
@@ -148,7 +168,8 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         self._episode_steps[mask] = 0
         if self.render_mode is not None:
             self._record_trace(mask, reset=True)
-        return self.core.obs.copy(), self._info(np.zeros(n, dtype=bool))
+        self._final = None
+        return self.core.obs.copy(), self._info()
 
     def _seeds(self, seed) -> list:
         n = self.num_envs
@@ -164,7 +185,16 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
 
     def step(self, actions):
         obs, rewards, terminated, truncated = self.step_arrays(actions)
-        return obs, rewards, terminated, truncated, self._info(terminated)
+        # SAME_STEP: the robots that terminated are reset already: their reason is in
+        # final_info (as SyncVectorEnv's)
+        same_step = self.autoreset_mode is AutoresetMode.SAME_STEP
+        info = self._info(None if same_step else terminated)
+        if self._final is not None:
+            ended, final_obs, final_info = self._final
+            info["final_obs"], info["_final_obs"] = final_obs, ended
+            info["final_info"], info["_final_info"] = final_info, ended.copy()
+            self._final = None
+        return obs, rewards, terminated, truncated, info
 
     def step_arrays(self, actions):
         """:meth:`step` without building ``info`` (obs, rewards, terminated, truncated):
@@ -179,31 +209,48 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
                 f"actions must have shape ({n}, 3) (Box(-1, 1, (3,)) per robot), got {a.shape}"
             )
         core = self.core
-        reset = self._autoreset
-        hold = reset.any()
-        # the robots that ended last step are reset now; their actions are ignored
-        self._action[~reset] = a[~reset]
-        core.step(self._action, active=~reset if hold else None)
-        stepped = ~reset
+        pending = self._autoreset
+        hold = pending.any()
+        if hold and self.autoreset_mode is AutoresetMode.DISABLED:
+            raise ResetNeededError(
+                f"step() of robots {np.flatnonzero(pending).tolist()} whose episode ended "
+                "(autoreset_mode DISABLED); reset them with reset(options={'reset_mask': mask})"
+            )
+        # NEXT_STEP: the robots that ended last step are reset now; their actions are ignored
+        self._action[~pending] = a[~pending]
+        core.step(self._action, active=~pending if hold else None)
+        stepped = ~pending
         terminated = stepped & (core.istate[:, FK.I_STATUS] > 0)
         self._episode_steps[stepped] += 1
         if self.max_episode_steps is None:
             truncated = np.zeros(n, dtype=bool)
         else:
             truncated = stepped & ~terminated & (self._episode_steps >= self.max_episode_steps)
-        if hold:
-            idx = np.flatnonzero(reset)
-            core.reset(reset, [self._rngs[i] for i in idx])
-            self._episode_steps[reset] = 0
         rewards = core.out[:, FK.O_REWARD].copy()
-        self._autoreset = terminated | truncated
+        rewards[pending] = 0.0
+        ended = terminated | truncated
         if self.render_mode is not None:
             self._record_trace(stepped, reset=False)
+        if self.autoreset_mode is AutoresetMode.SAME_STEP:
+            self._autoreset = np.zeros(n, dtype=bool)
+            if ended.any():
+                self._final = (ended, np.where(ended[:, None], core.obs, 0.0),
+                               _masked(self._info(terminated), ended))  # fmt: skip
+                self._reset_robots(ended)
+        else:
             if hold:
-                self._record_trace(reset, reset=True)
+                self._reset_robots(pending)
+            self._autoreset = ended
         return core.obs.copy(), rewards, terminated, truncated
 
-    def _info(self, terminated: np.ndarray) -> dict:
+    def _reset_robots(self, mask: np.ndarray) -> None:
+        """Autoreset the robots in ``mask``, each from its own generator."""
+        self.core.reset(mask, [self._rngs[i] for i in np.flatnonzero(mask)])
+        self._episode_steps[mask] = 0
+        if self.render_mode is not None:
+            self._record_trace(mask, reset=True)
+
+    def _info(self, terminated: np.ndarray | None = None) -> dict:
         core = self.core
         n = self.num_envs
         out = core.out
@@ -218,11 +265,14 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
         everyone = np.ones(n, dtype=bool)
         for key in list(info):
             info["_" + key] = everyone
-        reasons = np.full(n, None, dtype=object)
-        for i in np.flatnonzero(terminated):
-            reasons[i] = core.termination_reason(i)
-        info["termination_reason"] = reasons
-        info["_termination_reason"] = terminated.copy()
+        if terminated is not None and terminated.any():
+            # only on a step where a robot terminated, masked by those robots: the key of
+            # SyncVectorEnv over the single env (which carries it on its last step only)
+            info["termination_reason"] = np.array(
+                [core.termination_reason(i) if t else "" for i, t in enumerate(terminated)],
+                dtype=object,
+            )
+            info["_termination_reason"] = terminated.copy()
         return info
 
     # ------------------------------------------------------------------ rendering
@@ -278,3 +328,30 @@ class RRR3TrackVectorEnv(EnvConventions, VectorEnv):
             raise ResetNeededError("episode_parameters() before reset(); call reset() first")
         return np.stack([episode_parameters(p, ep)
                          for p, ep in zip(core.episode_params, core.episode_realism)])  # fmt: skip
+
+
+def _autoreset_mode(value) -> AutoresetMode:
+    """``autoreset_mode`` as an AutoresetMode (the enum or its value)."""
+    try:
+        return value if isinstance(value, AutoresetMode) else AutoresetMode(value)
+    except ValueError:
+        raise InvalidInputError(
+            f"autoreset_mode must be a gymnasium.vector.AutoresetMode or one of "
+            f"{[m.value for m in AutoresetMode]}, got {value!r}"
+        ) from None
+
+
+def _masked(info: dict, mask: np.ndarray) -> dict:
+    """``info`` with the entries of the robots outside ``mask`` zeroed (``""`` for
+    ``termination_reason``) and every ``_key`` mask set to ``mask``: Gymnasium's
+    ``final_info`` of the robots whose episode ended."""
+    out = {}
+    for key, value in info.items():
+        if key.startswith("_"):
+            out[key] = mask & info[key]
+        elif value.dtype == object:
+            out[key] = np.where(mask, value, "").astype(object)
+        else:
+            out[key] = np.where(mask.reshape(-1, *[1] * (value.ndim - 1)), value,
+                                np.zeros_like(value))  # fmt: skip
+    return out
