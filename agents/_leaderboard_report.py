@@ -21,8 +21,18 @@ def _fmt_interval(cell: dict, digits: int) -> str:
     return f"{cell['iqm']:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
 
 
-def _fmt_time(value: float, unit: str) -> str:
-    return "not reached" if not math.isfinite(value) else f"{value:.0f} {unit}"
+def _fmt_time(value: float | None, unit: str) -> str:
+    # None: leaderboard.json's form of infinity (JSON has none)
+    return "not reached" if value is None or not math.isfinite(value) else f"{value:.0f} {unit}"
+
+
+NOTHING = " (learned nothing)"
+"""The mark of an entry that learned nothing (``learned_nothing``) in the tables."""
+
+
+def _name(name: str, entry: dict) -> str:
+    """The policy's name in a table, marked if it learned nothing."""
+    return name + NOTHING if entry.get("learned_nothing") else name
 
 
 def leaderboard_markdown(board: dict) -> str:
@@ -36,6 +46,10 @@ def leaderboard_markdown(board: dict) -> str:
         f"episodes (seeds {meta['seed']}...). Baselines are deterministic: one run each.",
         "",
     ]
+    if any(e.get("learned_nothing") for e in policies.values()):
+        lines += [f"*{NOTHING.strip()}*: every run kept its initial model, or scores exactly "
+                  "as its base controller alone in every scenario (`learned_nothing` in "
+                  "leaderboard.json); never counted as the best learned policy.", ""]  # fmt: skip
     for s, kwargs in meta["scenarios"].items():
         lines += _scenario_table(s, kwargs, policies)
     lines += _overall_table(meta, policies)
@@ -64,7 +78,7 @@ def _scenario_table(s: str, kwargs: dict, policies: dict) -> list[str]:
         steps = "/".join(str(x) for x in budget.get("total_timesteps", [])) or "-"
         secs = "/".join("-" if x is None else f"{x:.0f}" for x in budget.get("train_seconds", []))
         lines.append(
-            f"| {name} | {len(e['runs']) or 1} | {_fmt_interval(c['rms_position_error_mm'], 3)} "
+            f"| {_name(name, e)} | {len(e['runs']) or 1} | {_fmt_interval(c['rms_position_error_mm'], 3)} "
             f"| {_fmt_interval(c['reward'], 1)} | {fails} | {steps} | {secs or '-'} |"
         )
     return [*lines, ""]
@@ -79,7 +93,8 @@ def _overall_table(meta: dict, policies: dict) -> list[str]:
         "|---|---|",
     ]
     return lines + [
-        f"| {n} | {_fmt_interval(e['normalized_score'], 3)} |" for n, e in policies.items()
+        f"| {_name(n, e)} | {_fmt_interval(e['normalized_score'], 3)} |"
+        for n, e in policies.items()
     ]
 
 
@@ -100,7 +115,7 @@ def _improvement_table(policies: dict) -> list[str]:
     ]
     for n, e in learned.items():
         p = e["probability_of_improvement"]
-        lines.append(f"| {n} | " + " | ".join(
+        lines.append(f"| {_name(n, e)} | " + " | ".join(
             f"{p[o]['point']:.2f} [{p[o]['ci'][0]:.2f}, {p[o]['ci'][1]:.2f}]" for o in others
         ) + " |")  # fmt: skip
     return lines
@@ -121,9 +136,11 @@ def _time_table(meta: dict, policies: dict) -> list[str]:
         if t is None:
             continue
         if t["runs"] == 0:
-            lines.append(f"| {name} | - | no RMS log (eval/evaluations.npz older than it) | - |")
+            lines.append(
+                f"| {_name(name, e)} | - | no RMS log (eval/evaluations.npz older than it) | - |"
+            )
             continue
-        lines.append(f"| {name} | {t['reached']}/{t['runs']} | {_fmt_time(t['iqm_steps'], 'steps')} "
+        lines.append(f"| {_name(name, e)} | {t['reached']}/{t['runs']} | {_fmt_time(t['iqm_steps'], 'steps')} "
                      f"| {_fmt_time(t['iqm_wall_seconds'], 's')} |")  # fmt: skip
     return lines
 

@@ -120,3 +120,20 @@ def _curve(run: Path) -> dict | None:
         return None
     data = dict(np.load(path))
     return data if "rms_position_error_mm" in data else None
+
+
+def kept_initial_model(run: Path, args: dict) -> bool:
+    """Whether the run's kept model (``model.zip``) is its initialization: ``--keep best``
+    (the default) and its EvalCallback log's best evaluation, by its ``--keep-metric``
+    (:class:`agents.training_callbacks.EvalCallbackFromStart`: the first of equal scores
+    is kept), is the one at step 0, before any update. False without a log."""
+    curve = _curve(run)
+    if curve is None or args.get("keep", "best") != "best" or len(curve["timesteps"]) == 0:
+        return False
+    if args.get("keep_metric", "return") == "return":
+        scores = [(float(np.mean(r)),) for r in curve["results"]]
+    else:
+        scores = [(float(np.mean(n)), -float(np.mean(e)))
+                  for n, e in zip(curve["ep_lengths"], curve["rms_position_error_mm"])]  # fmt: skip
+    kept = scores.index(max(scores))  # the first best: a later equal score is not kept
+    return int(curve["timesteps"][kept]) == 0

@@ -32,6 +32,12 @@ AFCAIL's RMS error measured the same way (100 Hz samples, same disturbance and s
 that never reaches it counts as infinitely slow, so the IQM is infinite ("not reached") when
 more than a quarter of the runs never reach it.
 
+**Learned nothing** (``policies.<name>.learned_nothing``, every entry; False for a
+baseline): a learned policy whose every run kept its initial model (its best evaluation
+was the one at step 0) or scores exactly as its base controller alone in every scenario
+(a zero-initialized residual that never moved). The tables mark it ("learned nothing"),
+and it never counts as the best learned policy of the headroom.
+
 **Parts.** This module evaluates the policies and assembles the board; the scenario suite
 (``agents._leaderboard_scenarios``), the statistics (``agents._leaderboard_stats``), the run
 folders (``agents._leaderboard_runs``) and the files written (``agents._leaderboard_report``)
@@ -42,6 +48,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 
@@ -54,6 +61,7 @@ from agents._leaderboard_runs import (
     _registered_task,
     find_runs,
     group_runs,
+    kept_initial_model,
 )
 from agents._leaderboard_scenarios import (
     DEFAULT_SUITE,
@@ -89,6 +97,7 @@ __all__ = [
     "scenarios_markdown",
     "write_leaderboard",
     "probability_of_improvement",
+    "relabel_board",
 ]
 
 
@@ -186,6 +195,10 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
         )  # fmt: skip
         entries[g.label] = _entry(g, cells, normalized[g.label], reps=reps, seed=seed,
                                   threshold=threshold)  # fmt: skip
+        why = _learned_nothing(g, cells, zero)
+        entries[g.label]["learned_nothing"] = bool(why)
+        if why:
+            entries[g.label]["learned_nothing_reasons"] = why
     baseline_names = [n for n, e in entries.items() if e["kind"] == "baseline"]
     for name, entry in entries.items():
         if entry["kind"] == "learned":
@@ -225,6 +238,29 @@ def _run_scores(g: PolicyGroup, scenarios, zero: _ZeroResidual) -> dict[str, lis
         cells[s] = [_episode_stats(evaluate(p, config, n_episodes=zero.n_episodes, seed=zero.seed))
                     for p in policies]  # fmt: skip
     return cells
+
+
+def _learned_nothing(g: PolicyGroup, cells: dict, zero: _ZeroResidual) -> list[str]:
+    """Why the learned policy ``g`` learned nothing (empty: it learned, or is a baseline):
+    every run kept its initial model (:func:`kept_initial_model`), or every run's scores
+    ``cells`` (:func:`_run_scores`) equal its base controller's alone (a zero residual on
+    its own task, ``zero``) in every scenario, to 1e-12 relative: what a zero-initialized
+    residual that never moved scores."""
+    if g.kind != "learned":
+        return []
+    why = []
+    if g.runs and all(kept_initial_model(r, a) for r, a in zip(g.runs, g.args)):
+        why.append("every run kept its initial model (its best evaluation was at step 0)")
+    base = g.config.action.controller
+    if base is not None:
+        same = all(
+            math.isclose(run[key], zero(scenario_config(g.config, s))[key], rel_tol=1e-12)
+            for s, runs in cells.items() for run in runs
+            for key in ("rms_position_error_mm", "reward")
+        )  # fmt: skip
+        if same:
+            why.append(f"every run scores as {base} alone in every scenario")
+    return why
 
 
 def _scenario_cell(runs: list[dict], reps: int, seed: int) -> dict:
@@ -283,26 +319,14 @@ def _headroom(entries: dict, task: EnvConfig, scenarios, candidates, n_episodes:
     achievable_gains = select_achievable(scenario_config(task, "paper"), candidates)["gains"]
     headroom = {}
     for s in scenarios:
-        best = {}
-        for kind in ("baseline", "learned"):
-            names = [n for n, e in entries.items() if e["kind"] == kind]
-            if names:
-                top = max(names, key=lambda n: entries[n]["scenarios"][s]["reward"]["iqm"])
-                cell = entries[top]["scenarios"][s]
-                best[kind] = {"policy": top, "reward_iqm": cell["reward"]["iqm"],
-                              "rms_position_error_mm_iqm": cell["rms_position_error_mm"]["iqm"]}  # fmt: skip
         perfect = perfect_tracker_return(scenario_config(task, s), n_episodes, seed)
         achievable = achievable_run(scenario_config(task, s), achievable_gains,
                                     n_episodes=n_episodes, seed=seed)  # fmt: skip
         headroom[s] = {"perfect_tracker_return": perfect, "achievable_return": achievable["return"],
                        "achievable_rms_position_error_mm": achievable["rms_position_error_mm"],
                        "achievable_failures": achievable["failures"],
-                       "achievable_gains": achievable_gains, **best}  # fmt: skip
-        if "baseline" in best and "learned" in best:
-            gained = best["learned"]["reward_iqm"] - best["baseline"]["reward_iqm"]
-            for name, ceiling in (("perfect", perfect), ("achievable", achievable["return"])):
-                gap = ceiling - best["baseline"]["reward_iqm"]
-                headroom[s][f"gap_closed_{name}"] = gained / gap if gap > 0 else math.nan
+                       "achievable_gains": achievable_gains}  # fmt: skip
+        _best_of_each_kind(headroom[s], entries, s)
     return headroom
 
 
@@ -350,3 +374,70 @@ def _learning_curve(g: PolicyGroup, reps: int) -> dict | None:
         # rows: (runs, evaluations)
         out[key] = curve_estimates(np.array(rows), reps=max(reps // 25, 200))
     return out
+
+
+def relabel_board(board: dict, drop: bool = True) -> dict:
+    """A written board (leaderboard.json's content) with ``learned_nothing`` set on every
+    entry without evaluating anything again: from each learned entry's run folders
+    (:func:`kept_initial_model`; paths as recorded, relative to the working directory) and
+    from the baseline entry of its base controller in the same task (its ``env_kwargs``
+    without ``residual_scale``), whose one run's scores it equals, to 1e-12 relative, in
+    every scenario. ``drop``: the entries that learned nothing are left out, and the
+    headroom's best learned policy and gaps are taken again among the others."""
+    policies = {}
+    for name, entry in board["policies"].items():
+        entry = dict(entry)
+        why = []
+        if entry["kind"] == "learned":
+            runs = [Path(r) for r in entry["runs"]]
+            if runs and all(kept_initial_model(r, _read_json(r / RUN_FILES["args"])) for r in runs):
+                why.append("every run kept its initial model (its best evaluation was at step 0)")
+            kwargs = {k: v for k, v in entry["env_kwargs"].items() if k != "residual_scale"}
+            base = [b for b in board["policies"].values()
+                    if b["kind"] == "baseline" and b["env_kwargs"] == kwargs]  # fmt: skip
+            if kwargs.get("controller") is not None and base and all(
+                math.isclose(v, base[0]["scenarios"][s][key]["per_run"][0], rel_tol=1e-12)
+                for s, cell in entry["scenarios"].items()
+                for key in ("rms_position_error_mm", "reward") for v in cell[key]["per_run"]
+            ):  # fmt: skip
+                why.append(f"every run scores as {kwargs['controller']} alone in every scenario")
+        entry["learned_nothing"] = bool(why)
+        if why:
+            entry["learned_nothing_reasons"] = why
+        if not (drop and why):
+            policies[name] = entry
+    # the scenarios as SCENARIOS writes them (JSON turned their tuples into lists)
+    scenarios = {s: SCENARIOS.get(s, v) for s, v in board["meta"]["scenarios"].items()}
+    out = {**board, "meta": {**board["meta"], "scenarios": scenarios}, "policies": policies}
+    if "headroom" in board:
+        out["headroom"] = {
+            s: _best_of_each_kind(dict(h), policies, s) for s, h in board["headroom"].items()
+        }
+    out["_normalized"] = {
+        n: np.array(e["normalized_score"]["per_run"]) for n, e in policies.items()
+    }
+    return out
+
+
+def _best_of_each_kind(h: dict, entries: dict, s: str) -> dict:
+    """Headroom record ``h`` of scenario ``s`` (its ceilings) given, in place, the best
+    baseline and the best learned policy among ``entries`` (highest return IQM; an entry
+    that learned nothing never counts) and the fractions of the gap to each ceiling the
+    best learned one closes; returns ``h``."""
+    for key in ("baseline", "learned", "gap_closed_perfect", "gap_closed_achievable"):
+        h.pop(key, None)
+    for kind in ("baseline", "learned"):
+        names = [n for n, e in entries.items()
+                 if e["kind"] == kind and not e.get("learned_nothing")]  # fmt: skip
+        if names:
+            top = max(names, key=lambda n: entries[n]["scenarios"][s]["reward"]["iqm"])
+            cell = entries[top]["scenarios"][s]
+            h[kind] = {"policy": top, "reward_iqm": cell["reward"]["iqm"],
+                       "rms_position_error_mm_iqm": cell["rms_position_error_mm"]["iqm"]}  # fmt: skip
+    if "baseline" in h and "learned" in h:
+        gained = h["learned"]["reward_iqm"] - h["baseline"]["reward_iqm"]
+        for name, ceiling in (("perfect", h["perfect_tracker_return"]),
+                              ("achievable", h["achievable_return"])):  # fmt: skip
+            gap = ceiling - h["baseline"]["reward_iqm"]
+            h[f"gap_closed_{name}"] = gained / gap if gap > 0 else math.nan
+    return h

@@ -80,7 +80,8 @@ def _label(name: str, policy: dict) -> str:
     # the leaderboard's names carry the memory and the critic (history<k>, _asym)
     extras = [f"{k}-step history" for k in re.findall(r"history(\d+)", name)]
     extras += ["privileged critic"] if "_asym" in name else []
-    return label + (f", {' + '.join(extras)}" if extras else "")
+    label += f", {' + '.join(extras)}" if extras else ""
+    return label + (" (learned nothing)" if policy.get("learned_nothing") else "")
 
 
 def _estimate(entry: dict, digits: int, seeds: int) -> str:

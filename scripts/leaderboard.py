@@ -5,6 +5,7 @@ with rliable's statistics over training seeds (agents.leaderboard).
     python scripts/leaderboard.py runs/ppo_s* agents/pretrained/*/* --out leaderboard
     python scripts/leaderboard.py runs --scenarios paper random --episodes 3
     python scripts/leaderboard.py --list-scenarios       # the scenario suite, as Markdown
+    python scripts/leaderboard.py --relabel leaderboard/RRR3TrackAFCAIL-v0   # no evaluation
 
 Writes OUT/leaderboard.md, OUT/leaderboard.json, OUT/performance_profile.png,
 OUT/probability_of_improvement.png and OUT/learning_curves.png.
@@ -27,6 +28,7 @@ from agents.evaluation import baselines as registered_baselines  # noqa: E402
 from agents.leaderboard import (  # noqa: E402
     DEFAULT_SUITE,
     build_leaderboard,
+    relabel_board,
     scenarios_markdown,
     write_leaderboard,
 )
@@ -59,12 +61,20 @@ class Args:
     """torch CPU threads of the policies' forward passes (1: the networks are small; on a loaded machine more threads make each step ~8x slower)"""
     list_scenarios: bool = False
     """print the scenario suite (every name of agents.leaderboard.SCENARIOS, its kwargs) as Markdown and exit"""
+    relabel: str | None = None
+    """a written board's folder: set learned_nothing on its entries from its leaderboard.json and run folders, drop those that learned nothing, rewrite its files (evaluates nothing)"""
 
 
 def main(args: Args) -> dict | None:
     if args.list_scenarios:
         print(scenarios_markdown(), end="")
         return None
+    if args.relabel is not None:
+        import json
+
+        board = relabel_board(json.loads((Path(args.relabel) / "leaderboard.json").read_text()))
+        write_leaderboard(board, args.relabel)
+        return board
     import torch
 
     from rrr3_gym._validate import is_int

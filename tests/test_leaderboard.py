@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -128,9 +129,21 @@ def test_leaderboard_files_and_statistics(board):
     assert curve["timesteps"] == [0, 512, 1024]
     # at step 0 both zero-initialized runs are AFCAIL alone: no spread
     assert curve["rms_position_error_mm"]["iqm"][0] == pytest.approx(2.2127, abs=1e-3)
+    # learned nothing: every run's best evaluation (by return, the default --keep-metric)
+    # at step 0, or AFCAIL's scores exactly (numpy on the logs here)
+    assert not any(policies[b]["learned_nothing"] for b in ("pid", "afc", "afcail", "ctc", "adrc"))
+    for name in ("ppo_residual", "sac_residual"):
+        e = policies[name]
+        logs = [np.load(Path(r) / "eval" / "evaluations.npz") for r in e["runs"]]
+        kept0 = all(log["timesteps"][np.argmax(log["results"].mean(axis=1))] == 0 for log in logs)
+        same = all(e["scenarios"][s][k]["per_run"] == [policies["afcail"]["scenarios"][s][k]["iqm"]] * len(logs)
+                   for s in ("paper", "heldout_step") for k in ("rms_position_error_mm", "reward"))  # fmt: skip
+        assert e["learned_nothing"] is (kept0 or same), name
     text = (out / "leaderboard.md").read_text()
-    assert "| ppo_residual | 2 |" in text and "| sac_residual | 1 |" in text
-    assert "| ppo_residual | 0/2 | not reached | not reached |" in text
+    assert ("| ppo_residual | 2 |" in text) is not policies["ppo_residual"]["learned_nothing"]
+    assert ("| sac_residual | 1 |" in text) is not policies["sac_residual"]["learned_nothing"]
+    mark = " (learned nothing)" if policies["ppo_residual"]["learned_nothing"] else ""
+    assert f"| ppo_residual{mark} | 0/2 | not reached | not reached |" in text
 
 
 @pytest.mark.slow
@@ -287,3 +300,112 @@ def test_one_run_interval_is_rliables():
 def test_the_script_rejects_a_bad_thread_count():
     with pytest.raises(InvalidInputError, match="--torch-threads must be a positive int"):
         leaderboard.main(leaderboard.Args(torch_threads=0))
+
+
+def _eval_log(run, timesteps, results, lengths=None, rms=None) -> None:
+    (run / "eval").mkdir(parents=True)
+    results = np.asarray(results, dtype=float)
+    np.savez(run / "eval" / "evaluations.npz", timesteps=np.asarray(timesteps),
+             results=results, ep_lengths=np.full(results.shape, 500) if lengths is None else lengths,
+             rms_position_error_mm=np.ones(results.shape) if rms is None else rms,
+             wall_seconds=np.arange(len(timesteps), dtype=float))  # fmt: skip
+
+
+def test_kept_initial_model_reads_the_eval_log(tmp_path):
+    """The kept model is the first best evaluation under the run's --keep-metric: at step 0
+    it is the initialization (later equal scores are not kept: the callback's strict >)."""
+    from agents.leaderboard import kept_initial_model
+
+    cases = {
+        "initial_best": (
+            [0, 512, 1024],
+            [[458.9, 458.9], [443.0, 444.0], [455.0, 456.0]],
+            {},
+            True,
+        ),
+        "tie_later": ([0, 512], [[458.9], [458.9]], {}, True),
+        "learned": ([0, 512], [[458.9], [459.0]], {}, False),
+        "keep_last": ([0, 512], [[458.9], [400.0]], {"keep": "last"}, False),
+    }
+    for name, (steps, results, args, expected) in cases.items():
+        run = tmp_path / name
+        _eval_log(run, steps, results)
+        assert kept_initial_model(run, args) is expected, name
+    # by RMS: survival first, then the lowest error; the return plays no part
+    run = tmp_path / "rms"
+    _eval_log(run, [0, 512], [[500.0], [100.0]], lengths=np.array([[500], [500]]),
+              rms=np.array([[2.2], [1.4]]))  # fmt: skip
+    assert kept_initial_model(run, {"keep_metric": "rms_position_error"}) is False
+    assert kept_initial_model(run, {}) is True  # by return the initial model is kept
+    assert kept_initial_model(tmp_path / "no_log", {}) is False
+
+
+def _cell(rms: list, ret: list) -> dict:
+    return {"rms_position_error_mm": {"iqm": float(np.mean(rms)), "ci": [min(rms), max(rms)],
+                                      "per_run": rms},
+            "reward": {"iqm": float(np.mean(ret)), "ci": [min(ret), max(ret)], "per_run": ret},
+            "failures": 0, "episodes": 10 * len(rms), "failure_reasons": {}}  # fmt: skip
+
+
+def test_relabel_marks_and_drops_what_learned_nothing(tmp_path, monkeypatch):
+    """A learned entry scoring exactly as its base's baseline entry in every scenario (or
+    whose every run kept its initial model) is marked ``learned_nothing``; dropped, or kept
+    and marked in every table, and never the headroom's best learned policy, even with the
+    highest return."""
+    from agents.leaderboard import leaderboard_markdown, relabel_board
+
+    monkeypatch.chdir(tmp_path)
+    for name, results in (("copy", [[418.4], [410.0]]), ("moved", [[400.0], [430.0]]),
+                          ("stuck", [[420.0], [419.0]])):  # fmt: skip
+        _eval_log(tmp_path / name / "seed0", [0, 512], results)
+    scenarios = ("paper", "harsh")
+    afc = {s: _cell([1.618], [418.4 - i]) for i, s in enumerate(scenarios)}
+    learned = {
+        "copy": afc,  # AFC's scores exactly
+        "moved": {s: _cell([1.1, 1.2], [429.0 - i, 430.0]) for i, s in enumerate(scenarios)},
+        "stuck": {s: _cell([1.5], [440.0]) for s in scenarios},  # kept its step-0 model
+    }
+    kwargs = {"controller": "afc", "realism": "realistic"}
+    policies = {"afc": {"kind": "baseline", "algo": None, "env_kwargs": kwargs, "runs": [],
+                        "seeds": [], "scenarios": afc,
+                        "normalized_score": {"iqm": 1.3, "ci": [1.3, 1.3], "per_run": [[1.3, 1.2]]}}}  # fmt: skip
+    for name, cells in learned.items():
+        policies[f"ppo_{name}"] = {
+            "kind": "learned", "algo": "ppo", "env_kwargs": {**kwargs, "residual_scale": 10.0},
+            "runs": [f"{name}/seed0"], "seeds": [0], "scenarios": cells,
+            "normalized_score": {"iqm": 1.0, "ci": [1.0, 1.0], "per_run": [[1.0, 1.0]]},
+        }  # fmt: skip
+    headroom = {s: {"perfect_tracker_return": 499.0, "achievable_return": 450.0,
+                    "achievable_rms_position_error_mm": 0.8, "achievable_failures": 0,
+                    "achievable_gains": [80.0, 100.0]} for s in scenarios}  # fmt: skip
+    meta = {"scenarios": {s: {} for s in scenarios}, "n_episodes": 10, "seed": 1000,
+            "bootstrap_reps": 200, "threshold": 0.5, "reference": "afcail",
+            "normalized_score": "x"}  # fmt: skip
+    board = {"meta": meta, "policies": policies, "headroom": headroom}
+    marked = relabel_board(board, drop=False)
+    flags = {n: e["learned_nothing"] for n, e in marked["policies"].items()}
+    assert flags == {"afc": False, "ppo_copy": True, "ppo_moved": False, "ppo_stuck": True}
+    assert marked["policies"]["ppo_copy"]["learned_nothing_reasons"] == [
+        "every run kept its initial model (its best evaluation was at step 0)",
+        "every run scores as afc alone in every scenario",
+    ]
+    # ppo_stuck has the highest return, but learned nothing: ppo_moved is the best learned
+    assert marked["headroom"]["paper"]["learned"]["policy"] == "ppo_moved"
+    gained = 429.0 + 0.5 - 418.4  # moved's return IQM over AFC's (the best baseline)
+    assert marked["headroom"]["paper"]["gap_closed_perfect"] == pytest.approx(
+        gained / (499.0 - 418.4), rel=1e-12)  # fmt: skip
+    text = leaderboard_markdown(marked)
+    assert "| ppo_copy (learned nothing) | 1 |" in text and "| ppo_moved | 1 |" in text
+    assert "| ppo_stuck (learned nothing) | 1.000 [1.000, 1.000] |" in text
+    dropped = relabel_board(board)
+    assert set(dropped["policies"]) == {"afc", "ppo_moved"}
+    assert "learned nothing" not in leaderboard_markdown(dropped)
+    assert dropped["headroom"]["harsh"]["learned"]["policy"] == "ppo_moved"
+
+
+def test_the_shipped_boards_hold_no_entry_that_learned_nothing():
+    from conftest import ROOT
+
+    for task in ("RRR3TrackAFCAIL-v0", "RRR3TrackAFCAILRealistic-v0"):
+        board = json.loads((ROOT / "leaderboard" / task / "leaderboard.json").read_text())
+        assert all(e["learned_nothing"] is False for e in board["policies"].values()), task
