@@ -85,7 +85,7 @@ def test_rk4_lanes_equal_an_independent_rk4(paper_params, dt, rate):
         rates[0] = [8.5, -4.0, 3.0]
     sim = Simulator(paper_params, num_robots=n, dt=dt)
     sim.reset(pose=poses, theta_dot=rates)
-    steps = 20 if dt <= 1e-3 else 4
+    steps = 5 if dt <= 1e-3 else 4  # each step runs the pure-Python reference: keep it short
     sim.step(torques, n_steps=steps)
     theta0 = inverse_kinematics(paper_params, poses)
     for k in range(n):

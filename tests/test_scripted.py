@@ -28,9 +28,17 @@ def _pair(controller: str, disturbance="paper"):
     return torque_env, residual_env, ScriptedPolicy(controller, torque_env, **kw)
 
 
+_SLOW = pytest.mark.slow
+
+
 # ctc and adrc read the absolute state (the model at theta, the observer of theta): the
-# policy's reconstruction theta = theta_d - e from its clock's reference must be right
-@pytest.mark.parametrize("controller", ["afcail", "afc", "pid", "ctc", "adrc"])
+# policy's reconstruction theta = theta_d - e from its clock's reference must be right.
+# afcail (learning, stop) and adrc (absolute state) in the fast tier; the rest in the slow one
+@pytest.mark.parametrize(
+    "controller",
+    ["afcail", "adrc", pytest.param("afc", marks=_SLOW), pytest.param("pid", marks=_SLOW),
+     pytest.param("ctc", marks=_SLOW)],
+)  # fmt: skip
 def test_scripted_equals_the_residual_env_with_zero_action(controller):
     torque_env, residual_env, policy = _pair(controller, disturbance="random")
     obs, _ = torque_env.reset(seed=11)
