@@ -65,8 +65,10 @@ def _episode(env_id, steps=STEPS, seed=0, **kwargs):
     for _ in range(steps):
         a = rng.uniform(-1.0, 1.0, 3).astype(np.float32)
         o, r, term, trunc, info = genv.step(a)
-        assert not term, info
         ps, jo, jr, out = step(ps, jnp.asarray(a, dtype=jnp.float64))
+        if term:  # a physics failure: the JAX robot fails in the same step, for the same reason
+            assert float(ps.status) == core.istate[0, FL.I_STATUS] != K.STATUS_OK, info
+            break
         for d, vals in (
             (got, (jo, jr, ps.theta, ps.theta_dot, ps.pose, ps.tau, ps.law, out["tracking_error"])),
             (want, (o, r, core.phys[0, FL.P_TH : FL.P_TH + 3], core.phys[0, FL.P_THD : FL.P_THD + 3],
@@ -77,11 +79,12 @@ def _episode(env_id, steps=STEPS, seed=0, **kwargs):
                                 "law", "tracking_error"), vals):  # fmt: skip
                 add(d, name, v)
         add(want, "jax_payload_on", ps.chain.on)  # a record, not compared
-    assert float(ps.status) == K.STATUS_OK
     errors = {}
     for name in got:
         g, w = np.stack(got[name]), np.stack(want[name])
-        errors[name] = float(np.max(np.abs(g - w)) / np.max(np.abs(w)))
+        # relative to the largest magnitude (absolute for an all-zero record, e.g. no law state)
+        scale = np.max(np.abs(w), initial=0.0)
+        errors[name] = float(np.max(np.abs(g - w), initial=0.0) / (scale if scale > 0 else 1.0))
     return errors, {name: np.stack(v) for name, v in want.items()}, core
 
 
@@ -92,9 +95,11 @@ def _picked_at_step_100(want):
     assert not on[:100].any() and on[100:].all()
 
 
-def _check(errors):
-    print({name: f"{e:.2e}" for name, e in errors.items()})
-    assert max(errors.values()) <= RTOL, errors
+def _check(errors, want, steps=STEPS):
+    """Every error within RTOL, over ``steps`` agent steps at least."""
+    print(len(want["reward"]), "steps:", {name: f"{e:.2e}" for name, e in errors.items()})
+    assert len(want["reward"]) >= steps
+    assert all(e <= RTOL for e in errors.values()), errors  # (a NaN fails)
 
 
 @pytest.mark.slow
@@ -104,8 +109,10 @@ def test_realistic_episode_matches_numba_with_the_robot_injected(env_id):
     if genv.unwrapped.core.controller not in (None, *laws.LAWS):
         pytest.skip(f"{env_id}: its law has no JAX port")
     errors, want, core = _episode(env_id)
-    _check(errors)
-    # the realism acted: a drawn robot, noisy sensors, the limit on the torque
+    # without a base law random torques drive the robot to a physics failure within the
+    # episode: compared up to it (the JAX robot fails in the same step with the same status)
+    _check(errors, want, STEPS if core.controller is not None else 10)
+    # the realism acted: a drawn robot, a noise key
     assert not np.array_equal(core.plant.pk_all[0], core.plant.pk)
     assert core.signal.cfg[0, S.C_KEY] != 0.0
 
@@ -116,7 +123,7 @@ def test_payload_pickup_and_harsh_chain_match_numba():
     boundary and in the harsh preset's chain: longer latencies, coarser encoders)."""
     payload = {"mass": 2.0, "inertia": 0.01, "offset": (0.02, -0.01), "at": 1.0}
     errors, want, _ = _episode(rrr3_gym.TASKS["afcail"], realism="harsh", payload=payload)
-    _check(errors)
+    _check(errors, want)
     _picked_at_step_100(want)
 
 
@@ -126,7 +133,7 @@ def test_pickup_inside_a_frame_matches_numba():
     payload = {"mass": 1.5, "inertia": 0.02, "at": 1.0035}
     errors, want, _ = _episode(rrr3_gym.TASKS["afc"], steps=150, realism="realistic",
                                payload=payload, randomize=True)  # fmt: skip
-    _check(errors)
+    _check(errors, want, 150)
     _picked_at_step_100(want)
 
 
@@ -163,3 +170,48 @@ def test_bad_input_is_named(realistic):
     core = genv.unwrapped.core
     with pytest.raises(InvalidInputError, match=r"noise must be one of \('counter', 'random'\)"):
         RealisticFrame(core, _law(core), 10, noise="gauss")
+
+
+@pytest.mark.slow
+def test_reset_draws_follow_the_numba_env_resets(realistic):
+    """RealisticFrame.reset's episodes (robot, signal chain and start pose, from
+    ``jax.random`` keys) against the numba env's own resets (``reset(seed=s)``), column by
+    column in distribution (two-sample KS, chi-square for the latencies, equality for the
+    constant columns: tests/test_jax_realism._mismatched_columns)."""
+    from test_jax_realism import _mismatched_columns
+
+    n = 1000
+    genv = gym.make(rrr3_gym.TASKS["afcail"], realism="realistic", randomize=True)
+    core = genv.unwrapped.core
+    rows = []
+    for seed in range(n):
+        genv.reset(seed=seed)
+        pk, X, cfg = numba_robot(core)
+        cfg[S.C_KEY] = 0.0
+        rows.append(np.concatenate([pk, X, cfg, core.phys[0, FL.P_POSE : FL.P_POSE + 3]]))
+    want = np.stack(rows)
+    ps = jax.jit(jax.vmap(realistic.reset))(jax.random.split(jax.random.key(11), n))
+    c = ps.chain
+    got = np.concatenate([np.asarray(c.pk), np.asarray(c.X), np.asarray(c.cfg),
+                          np.asarray(ps.pose)], axis=1)  # fmt: skip
+    got[:, K.NPK + K.NX + S.C_KEY] = 0.0
+    random = [q for q in range(want.shape[1]) if not np.all(want[:, q] == want[0, q])]
+    assert len(random) >= 30  # masses, inertias, lengths, friction, noise, latencies, pose
+    assert _mismatched_columns(got, want) == []
+
+
+@pytest.mark.slow
+def test_make_runs_the_realistic_robot():
+    """rrr3_gym.jax.make of a realistic id: a brax Env over RealisticFrame whose keys draw
+    different robots (different observations under the same actions)."""
+    env = rrr3_gym.jax.make(rrr3_gym.REALISTIC_TASKS["pid"])
+    assert isinstance(env.frame, RealisticFrame)
+    reset, step = jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
+    s = reset(jax.random.split(jax.random.key(2), 2))
+    for _ in range(3):
+        s = step(s, jnp.full((2, 3), 0.3))
+    assert np.all(np.asarray(s.done) == 0.0)
+    assert np.all(np.isfinite(np.asarray(s.obs)))
+    assert not np.allclose(np.asarray(s.obs[0]), np.asarray(s.obs[1]))
+    assert not np.array_equal(np.asarray(s.pipeline_state.chain.pk[0]),
+                              np.asarray(s.pipeline_state.chain.pk[1]))  # fmt: skip

@@ -197,7 +197,7 @@ class RealisticFrame(Frame):
         if self.noise == "counter":
             return rj.counter_noise(c.cfg, count)
         key = jax.random.wrap_key_data(c.key)
-        return jax.random.normal(jax.random.fold_in(key, count), (rj.NOISE_SIZE,))
+        return rj.draw_noise(jax.random.fold_in(key, count))
 
     def sense(self, ps: PhysState, theta, theta_dot, theta_ddot, tau, pose, jacobian):
         """What the law and the observation see at step k (module docstring, step 2). The
