@@ -212,3 +212,17 @@ def test_brax_ppo_and_apg_train_the_env_unchanged(env):
     assert values["eval/episode_reward"] > 0.0
     action, _ = make_policy(params, deterministic=True)(obs, jax.random.PRNGKey(1))
     assert action.shape == (3,)
+
+
+def test_restored_device_put_replicated_stacks_one_copy_per_device():
+    from rrr3_gym.jax._compat import restore_device_put_replicated
+
+    restore_device_put_replicated()
+    devices = jax.local_devices()
+    tree = {"a": jnp.arange(3.0), "b": jnp.float64(2.0)}
+    out = jax.device_put_replicated(tree, devices)
+    assert out["a"].shape == (len(devices), 3) and out["b"].shape == (len(devices),)
+    np.testing.assert_array_equal(np.asarray(out["a"])[0], [0.0, 1.0, 2.0])
+    # what brax does with it: a pmap over the leading axis
+    np.testing.assert_array_equal(np.asarray(jax.pmap(lambda t: t["a"] * 2)(out))[0], [0, 2, 4])
+    assert restore_device_put_replicated() is False  # present now: kept
