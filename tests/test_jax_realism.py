@@ -382,6 +382,7 @@ def _mismatched_columns(a: np.ndarray, b: np.ndarray, alpha: float = 1e-3) -> li
     return bad
 
 
+@pytest.mark.slow  # 2000 numba draws in Python per case (~35 s on the shared 2-core host)
 @pytest.mark.parametrize(
     "realism",
     [
@@ -410,6 +411,7 @@ def test_draw_robot_matches_the_numba_draws_in_distribution(realism):
     assert stats.kstest(key / _noise.KEY_LIMIT, "uniform").pvalue > 1e-3
 
 
+@pytest.mark.slow
 def test_the_distribution_test_rejects_a_wrong_draw():
     realism = R.resolve("realistic", randomize=True)
     want = _numba_draws(realism)

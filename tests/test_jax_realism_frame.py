@@ -137,6 +137,26 @@ def test_pickup_inside_a_frame_matches_numba():
     _picked_at_step_100(want)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"friction": {"viscous": 0.1, "coulomb": 1.0}},  # the plant only: the law sees the truth
+        {
+            "sensors": {"encoder_counts": 4096, "rate_noise": 0.05, "latency": 3e-3},
+            "actuators": {"torque_limit": 40.0, "latency": 2e-3},
+        },  # the signal chain only
+    ],
+    ids=["plant-only", "chain-only"],
+)
+def test_one_part_alone_matches_numba(kwargs):
+    """One realism part on the ideal robot (no extras rows, or no signal chain, in numba)."""
+    errors, want, core = _episode(rrr3_gym.TASKS["afc"], steps=100, **kwargs)
+    _check(errors, want, 100)
+    assert (core.ecfg[FL.E_REAL] != 0.0) == ("sensors" in kwargs)
+    assert (int(core.ecfg[FL.E_PLANT]) & K.PLANT_EXTRAS != 0) == ("friction" in kwargs)
+
+
 @pytest.fixture(scope="module")
 def realistic():
     return _frame(rrr3_gym.TASKS["afcail"], realism="realistic", randomize=True)[2]
@@ -215,3 +235,33 @@ def test_make_runs_the_realistic_robot():
     assert not np.allclose(np.asarray(s.obs[0]), np.asarray(s.obs[1]))
     assert not np.array_equal(np.asarray(s.pipeline_state.chain.pk[0]),
                               np.asarray(s.pipeline_state.chain.pk[1]))  # fmt: skip
+
+
+@pytest.mark.slow
+def test_each_step_draws_its_own_noise_in_both_modes(realistic):
+    """The frame's noise of step k (the signal chain's call count): ``"counter"`` is numba's
+    own normals of the episode's key; ``"random"`` standard normals of the episode's
+    ``jax.random`` key, a fresh draw every step (no correlation from step to step)."""
+    import copy
+
+    from test_jax_realism import _numba_noise, _standard_normal
+
+    n = 2000
+    c = realistic.reset(jax.random.key(5)).chain
+    counts = jnp.arange(n)
+
+    def noise(frame):
+        def at(k):
+            return frame._noise(c._replace(st=c.st.at[S.S_SCOUNT].set(k)))
+
+        return np.asarray(jax.jit(jax.vmap(at))(counts))
+
+    ref = _numba_noise(int(c.cfg[S.C_KEY]), n)
+    assert np.max(np.abs(noise(realistic) - ref)) <= 1e-12
+    drawn = copy.copy(realistic)
+    drawn.noise = "random"
+    z = noise(drawn)
+    for q in range(z.shape[1]):
+        assert _standard_normal(z[:, q], ref[:, q]), q
+        assert abs(np.corrcoef(z[1:, q], z[:-1, q])[0, 1]) < 4.0 / np.sqrt(n)
+    assert not np.allclose(z, ref)
