@@ -43,10 +43,19 @@ ENV_ID = "RRR3TrackAFCAIL-v0"
 
 
 @functools.cache
-def setup():
-    """(env, policy, its parameters, the env's robot, jitted return, jitted gradient)."""
-    env = rj.make(ENV_ID)
-    policy = G.linear_policy(env.observation_size, scale=0.05)
+def make_env():
+    return rj.make(ENV_ID)
+
+
+@functools.cache
+def setup(kind: str = "linear"):
+    """(env, policy, its parameters, the env's robot, jitted return, jitted gradient) with a
+    ``kind`` ("linear" or "mlp") residual policy."""
+    env = make_env()
+    if kind == "linear":
+        policy = G.linear_policy(env.observation_size, scale=0.05)
+    else:
+        policy = G.mlp_policy(env.observation_size, hidden=8, scale=0.3)
     theta = policy.init(jax.random.PRNGKey(1))
     robot = G.robot_params(env)
 
@@ -106,10 +115,11 @@ def test_gradient_wrt_robot_masses_and_inertias_matches_central_differences():
 
 
 @pytest.mark.slow
-def test_gradient_wrt_policy_parameters_matches_central_differences():
-    """Directional derivatives along three random directions of (W, b), and the bias
-    entries one by one."""
-    _, _, theta, robot, value, gradient = setup()
+@pytest.mark.parametrize("kind", ["linear", "mlp"])
+def test_gradient_wrt_policy_parameters_matches_central_differences(kind):
+    """Directional derivatives along three random directions of all the policy's
+    parameters, and the output biases one by one."""
+    _, _, theta, robot, value, gradient = setup(kind)
     (g_theta, _), failed = gradient(theta, robot)
     assert float(failed) == 0.0
     leaves, tree = jax.tree.flatten(theta)
@@ -125,13 +135,16 @@ def test_gradient_wrt_policy_parameters_matches_central_differences():
         err = abs(directional - fd) / abs(fd)
         print(f"direction {seed}: grad {directional:.10g}, fd {fd:.10g}, rel err {err:.2e}")
         assert abs(fd) > 1e-3 and err <= RTOL
-    gb = np.asarray(g_theta["b"])
+    bias = "b" if kind == "linear" else "b2"
+    gb = np.asarray(g_theta[bias])
     fd = np.empty(3)
     for i in range(3):
-        up = dict(theta, b=theta["b"].at[i].add(h))
-        down = dict(theta, b=theta["b"].at[i].add(-h))
+        up = dict(theta, **{bias: theta[bias].at[i].add(h)})
+        down = dict(theta, **{bias: theta[bias].at[i].add(-h)})
         fd[i] = (float(value(up, robot)[0]) - float(value(down, robot)[0])) / (2 * h)
-    assert np.max(np.abs(gb - fd)) / np.max(np.abs(fd)) <= RTOL, (gb, fd)
+    err = np.max(np.abs(gb - fd)) / np.max(np.abs(fd))
+    print(f"d return / d {bias}: grad {gb}, fd {fd}, max rel err {err:.2e}")
+    assert err <= RTOL
 
 
 @pytest.mark.slow
@@ -141,7 +154,7 @@ def test_sysid_recovers_the_platform_mass_and_inertia():
     residual (its Jacobian by forward mode), the fit returns to the truth and the loss
     :func:`sysid_loss` to 0. (The proximal links' m_i and I_i enter M only as
     I_i + m_i l1^2 / 4: not separately identifiable, so not fitted.)"""
-    env = setup()[0]
+    env = make_env()
     truth = G.robot_params(env)
     actions = 0.3 * jnp.sin(jnp.arange(20)[:, None] * 0.3 + jnp.arange(3))
     target = jax.jit(lambda a: G.simulate(env, None, a))(actions)
@@ -168,7 +181,7 @@ def test_sysid_recovers_the_platform_mass_and_inertia():
 
 
 def test_bad_inputs_are_named_errors():
-    env = setup()[0]
+    env = make_env()
     robot = G.robot_params(env)
     with pytest.raises(InvalidInputError, match="env must be a JAX env"):
         G.robot_params(object())
