@@ -481,3 +481,25 @@ def test_bad_shapes_and_values_raise_named_errors():
             rj.motor_friction(np.zeros(K.NX), np.zeros(3))
     finally:
         jax.config.update("jax_enable_x64", True)
+
+
+def test_quantize_is_numbas_rounding_with_a_straight_through_gradient():
+    q = 2 * math.pi / 4096
+    theta = jnp.linspace(-3.0, 3.0, 20001)
+    got = np.asarray(jax.jit(rj.quantize)(theta, q))
+    assert np.array_equal(got, q * np.floor(np.asarray(theta) / q + 0.5))  # bitwise
+    assert len(np.unique(got)) < len(got) // 2  # it did quantize
+    grad = np.asarray(jax.vmap(jax.grad(rj.quantize), (0, None))(theta, q))
+    assert np.all(grad == 1.0)
+    # through the sensor chain: the measured angle of step k is the true angle of step
+    # k - latency (3 steps of dt), its derivative 1 there and 0 elsewhere
+    cfg = _sensing.config_row(R.Sensors(encoder_counts=4096, latency=3 * DT), None, DT, 0)
+    x = _signals(4, 50)
+
+    def measured_theta0(x, k):
+        return _jax_sequence(cfg, x, np.zeros((50, rj.NOISE_SIZE)))[k, 0]
+
+    g = np.asarray(jax.grad(measured_theta0)(x, 20))
+    want = np.zeros_like(x)
+    want[17, 0] = 1.0
+    assert np.array_equal(g, want)

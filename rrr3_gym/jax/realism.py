@@ -85,6 +85,7 @@ __all__ = [
     "NOISE_RATE",
     "NOISE_ACCEL",
     "reset_state",
+    "quantize",
     "sense",
     "actuate",
     "counter_noise",
@@ -170,6 +171,22 @@ def reset_state(cfg, tau0):
     return st.at[S.S_CRING : S.S_CRING + 3 * _RING].set(jnp.tile(v, _RING))
 
 
+@jax.custom_jvp
+def quantize(theta, q):
+    """The encoder's reading q round(theta / q) [rad] of the angle ``theta`` [rad] on a grid
+    of ``q`` [rad] (round half up: numba's ``q floor(theta / q + 0.5)``, bitwise). Its
+    derivative is the straight-through estimator d reading / d theta = 1 (the true one is 0
+    almost everywhere, which would cut every gradient through the measured angle); ``q``
+    is a configuration, not differentiated."""
+    return q * jnp.floor(theta / q + 0.5)
+
+
+@quantize.defjvp
+def _quantize_jvp(primals, tangents):
+    theta, q = primals
+    return quantize(theta, q), tangents[0]
+
+
 def sense(cfg, st, x, noise):
     """One physics step of the sensors (:func:`rrr3_gym._sensing.sense`, same arithmetic).
 
@@ -191,7 +208,7 @@ def sense(cfg, st, x, noise):
     counts, alpha = cfg[S.C_COUNTS], cfg[S.C_ACC_ALPHA]
     enc, rate, accn = cfg[S.C_ENC_NOISE], cfg[S.C_RATE_NOISE], cfg[S.C_ACC_NOISE]
     q = 2.0 * math.pi / jnp.where(counts > 0.0, counts, 1.0)
-    th = jnp.where(counts > 0.0, q * jnp.floor(x[0:3] / q + 0.5), x[0:3])
+    th = jnp.where(counts > 0.0, quantize(x[0:3], q), x[0:3])
     th = jnp.where(enc > 0.0, th + enc * noise[NOISE_ENCODER : NOISE_ENCODER + 3], th)
     thd = jnp.where(rate > 0.0, x[3:6] + rate * noise[NOISE_RATE : NOISE_RATE + 3], x[3:6])
     acc = x[6:9] + cfg[S.C_ACC_BIAS : S.C_ACC_BIAS + 3]
