@@ -1,6 +1,11 @@
 """Speed and memory of rrr3-gym beside Gymnasium's own environments, all in one run.
 
     python scripts/benchmark.py [--quick] [--repeats 3] [--skip-ppo]
+    python scripts/benchmark.py --jax [--device cpu|gpu] [--sizes 1 1024 16384]
+
+``--jax`` prints only the JAX backend's rows (``rrr3_gym.jax``, the ``[jax]`` extra) beside
+the numba vector env and Reacher-v5 in the same run (``scripts/benchmark_jax.py``: what
+they are; ``docs/jax_baselines.md``: how to run them on a CPU or a GPU machine).
 
 Rows (median of the repeats; these machines are shared and noisy, so compare the rows of
 one run, not numbers across runs):
@@ -394,6 +399,25 @@ def _parser() -> argparse.ArgumentParser:
         help="only the cold-compile rows: the first step of each ID alone (default: every "
         "registered id) on an empty numba cache, then of every registered id in one process",
     )  # fmt: skip
+    ap.add_argument(
+        "--jax",
+        action="store_true",
+        help="only the JAX backend's rows beside the numba vector env (scripts/benchmark_jax.py)",
+    )
+    ap.add_argument(
+        "--device",
+        choices=("cpu", "gpu"),
+        default="cpu",
+        help="with --jax: the JAX device (gpu: jax.devices('gpu'), an error if none)",
+    )
+    ap.add_argument(
+        "--sizes",
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="N",
+        help="with --jax: the batch sizes (default 1 1024 16384)",
+    )
     return ap
 
 
@@ -556,6 +580,16 @@ def main(argv=None) -> None:
         return
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
+    if not args.jax and (args.device != "cpu" or args.sizes is not None):
+        ap.error("--device and --sizes go with --jax")
+    if args.jax:
+        import os
+
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # run from anywhere
+        from benchmark_jax import run_jax_rows
+
+        run_jax_rows(args, ap)
+        return
     rows = _Rows(1 if args.quick else args.repeats, 0.1 if args.quick else 1.0)
     print(f"{'':<52s} {'rate':>12s}")
     reacher = _yardstick_rows(rows)
