@@ -206,10 +206,3 @@ def test_a_realistic_env_is_refused():
         pytest.skip("this build of rrr3_gym.jax has no realistic env")
     with pytest.raises(rj.NotSupportedError, match="ideal robot only"):
         G.robot_params(env)
-
-
-def test_straight_through_round_rounds_forward_and_passes_the_gradient():
-    x = jnp.array([0.26, -0.74, 1.01])
-    np.testing.assert_allclose(np.asarray(G.straight_through_round(x, 0.5)), [0.5, -0.5, 1.0])
-    g = jax.grad(lambda x: jnp.sum(3.0 * G.straight_through_round(x, 0.5)))(x)
-    np.testing.assert_array_equal(np.asarray(g), [3.0, 3.0, 3.0])

@@ -29,9 +29,9 @@ What is not differentiable, and how it is treated (``docs/jax_gradients.md``):
   gradient of a failed episode is not to be trusted (a singular state's 1/det may turn
   the masked branch's cotangent into NaN).
 - Quantization and the payload pick-up exist only in the realistic robot: every function
-  here refuses a non-ideal env (:class:`rrr3_gym.jax.NotSupportedError`).
-  :func:`straight_through_round` is the straight-through quantizer (the forward value
-  rounded, derivative 1) that a differentiable realistic robot would use.
+  here refuses a non-ideal env (:class:`rrr3_gym.jax.NotSupportedError`): their gradients
+  are not checked. (The realistic JAX robot's encoder, :func:`rrr3_gym.jax.realism.quantize`,
+  already carries a straight-through derivative, d reading / d theta = 1.)
 - The robot's geometry (lengths, base, platform angles) is not a :class:`RobotParams`
   field: forward kinematics' tangent (:func:`rrr3_gym.jax.kinematics.forward_kinematics`)
   is d pose = J d theta, which omits the geometry's own derivative.
@@ -62,7 +62,6 @@ __all__ = [
     "rollout",
     "simulate",
     "sysid_loss",
-    "straight_through_round",
 ]
 
 
@@ -155,13 +154,6 @@ def with_robot(env, robot: RobotParams):
     out = copy.copy(env)
     out.frame = frame
     return out
-
-
-def straight_through_round(x, step):
-    """``step * round(x / step)`` in the forward pass, derivative 1 in the backward pass
-    (the straight-through estimator: the quantizer's true derivative is 0 almost
-    everywhere)."""
-    return x + jax.lax.stop_gradient(step * jnp.floor(x / step + 0.5) - x)
 
 
 # --- policies -------------------------------------------------------------------------------
