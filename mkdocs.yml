@@ -20,6 +20,11 @@ nav:
   - Controllers and the paper's claims: controllers.md
   - Learned agents and the leaderboard: agents.md
   - Sweeps: sweeps.md
+  - The JAX backend:
+      - Overview: jax.md
+      - Gradients: jax_gradients.md
+      - Realism in JAX: jax_realism.md
+      - Baselines and benchmark: jax_baselines.md
   - Performance: performance.md
   - Validation: validation.md
   - API reference:

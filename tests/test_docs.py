@@ -53,8 +53,19 @@ def test_the_snippet_runner_finds_the_blocks():
     assert len({b[0] for b in BLOCKS}) >= 5  # README and several docs pages
 
 
-@pytest.mark.parametrize("path, line, code, directive", BLOCKS,
-                         ids=[f"{p}:{n}" for p, n, _, _ in BLOCKS])  # fmt: skip
+# A block that needs an extra the fast tier does not install (`requires jax`) runs in that
+# extra's tier (the `jax` marker), so CI runs it after the fast tier skipped it
+_EXTRA_MARKS = {"jax": pytest.mark.jax, "brax": pytest.mark.jax}
+
+
+def _block_param(block):
+    path, line, _, directive = block
+    wants = directive["arg"] if directive is not None and directive["kind"] == "requires" else ""
+    marks = [_EXTRA_MARKS[wants]] if wants in _EXTRA_MARKS else []
+    return pytest.param(*block, marks=marks, id=f"{path}:{line}")
+
+
+@pytest.mark.parametrize("path, line, code, directive", [_block_param(b) for b in BLOCKS])
 def test_python_block_runs_as_written(path, line, code, directive, monkeypatch):
     if directive is not None:
         if directive["kind"] == "no-run":

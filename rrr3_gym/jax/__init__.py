@@ -5,6 +5,11 @@ Importing this package turns on JAX's 64-bit mode (``jax.config.update("jax_enab
 True)``): the model is float64 throughout, as the numba kernels, so that a rollout equals
 the numba env's to round-off. Turn it off afterwards and :func:`make` refuses
 (:class:`X64DisabledError`).
+
+It also gives JAX back ``jax.device_put_replicated`` where JAX has none (the pinned
+``jax==0.10`` removed it; the pinned ``brax==0.14.2``'s trainers call it at their start):
+:func:`rrr3_gym.jax._compat.restore_device_put_replicated`, which adds only a missing name,
+so ``brax.training``'s PPO and APG run this package's envs without a step of the user's.
 """
 
 from __future__ import annotations
@@ -14,6 +19,9 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 from rrr3_gym.errors import RRR3Error  # noqa: E402
+from rrr3_gym.jax._compat import restore_device_put_replicated  # noqa: E402
+
+restore_device_put_replicated()
 
 __all__ = ["make", "X64DisabledError", "NotSupportedError"]
 
