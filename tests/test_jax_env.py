@@ -73,7 +73,7 @@ def test_reset_is_the_numba_start(env, batched):
     assert s.obs.shape == (2, env.observation_size) and s.obs.dtype == jnp.float64
     assert s.reward.shape == (2,) and s.done.shape == (2,)
     obs0, _ = _numba_steps(ENV_ID, [])
-    # the ideal start does not depend on the key (SPEC §8): both lanes are the numba start
+    # the ideal start does not depend on the key: both lanes are the numba start
     np.testing.assert_allclose(np.asarray(s.obs), np.stack([obs0, obs0]), rtol=RTOL, atol=1e-15)
     assert np.all(np.asarray(s.done) == 0.0) and np.all(np.asarray(s.reward) == 0.0)
 
