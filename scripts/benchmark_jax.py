@@ -33,12 +33,35 @@ REALISTIC_ID = "RRR3TrackAFCAILRealistic-v0"
 DEFAULT_SIZES = (1, 1024, 16384)
 JAX_CHUNK = 10
 """Env steps per jitted call of the JAX rows (one ``lax.scan``)."""
-JAX_MIN_ENV_STEPS = 200_000
-"""Timed env steps (robots x steps) of a JAX row at least (and >= 3 chunks)."""
+JAX_MIN_SECONDS = 3.0
+"""[s] timed wall time of a JAX row at least (and >= 3 chunks; ``--quick``: 1 s)."""
 GRAD_STEPS = 100
 """Agent steps of the episode of the gradient row (1 s of the paper's trajectory)."""
 
 _PLATFORM = {"cpu": "cpu", "gpu": "cuda"}
+
+_COMPILE_CHILD = """
+import json, sys, time
+import jax
+jax.config.update("jax_compilation_cache_dir", sys.argv[2])
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+import jax.numpy as jnp
+import rrr3_gym.jax as rj
+env = rj.make(sys.argv[1])
+state = jax.block_until_ready(jax.jit(env.reset)(jax.random.PRNGKey(0)))
+action = jnp.zeros(env.action_size)
+t, c = time.perf_counter(), time.process_time()
+lowered = jax.jit(env.step).lower(state, action)
+lower_s, lower_c = time.perf_counter() - t, time.process_time() - c
+t, c = time.perf_counter(), time.process_time()
+compiled = lowered.compile()
+comp_s, comp_c = time.perf_counter() - t, time.process_time() - c
+jax.block_until_ready(compiled(state, action))
+print(json.dumps({"step_trace_lower_s": lower_s, "step_compile_s": comp_s,
+                  "step_jit_s": lower_s + comp_s, "step_jit_cpu_s": lower_c + comp_c}))
+"""
+"""The fallback of :func:`compile_times` (``scripts/jax_compile_time.py``'s child, its keys)."""
 
 
 def select_device(kind: str):
@@ -63,12 +86,12 @@ def load_line(label: str) -> str:
     return f"{label}: load average {one:.2f} {five:.2f} {fifteen:.2f} on {os.cpu_count()} CPUs"
 
 
-def jax_env_rate(env_id: str, num_envs: int, device, min_env_steps: int = JAX_MIN_ENV_STEPS,
+def jax_env_rate(env_id: str, num_envs: int, device, min_seconds: float = JAX_MIN_SECONDS,
                  chunk: int = JAX_CHUNK) -> float:  # fmt: skip
     """Env-steps/s of ``num_envs`` JAX envs of ``env_id`` on ``device`` under a zero residual:
     ``jit(vmap(reset))`` with ``num_envs`` keys, then jitted chunks of ``chunk`` vmapped
-    steps (the first chunk compiles, untimed); the timed chunks cover at least
-    ``min_env_steps`` env steps."""
+    steps (the first chunk compiles, untimed), timed over at least 3 chunks and
+    ``min_seconds``."""
     import jax
     import jax.numpy as jnp
 
@@ -87,12 +110,12 @@ def jax_env_rate(env_id: str, num_envs: int, device, min_env_steps: int = JAX_MI
                                 length=chunk)[0]  # fmt: skip
 
         state = jax.block_until_ready(run(state))  # compile
-        n_chunks = max(3, -(-min_env_steps // (num_envs * chunk)))
+        n_chunks, elapsed = 0, 0.0
         start = time.perf_counter()
-        for _ in range(n_chunks):
-            state = run(state)
-        jax.block_until_ready(state)
-        elapsed = time.perf_counter() - start
+        while n_chunks < 3 or elapsed < min_seconds:
+            state = jax.block_until_ready(run(state))
+            n_chunks += 1
+            elapsed = time.perf_counter() - start
     return num_envs * chunk * n_chunks / elapsed
 
 
@@ -102,13 +125,16 @@ def compile_times(env_id: str, device_kind: str) -> dict:
     process on that cache), run on ``device_kind``'s platform."""
     here = os.path.dirname(os.path.abspath(__file__))
     script = os.path.join(here, "jax_compile_time.py")
+    if os.path.isfile(script):
+        command = [sys.executable, script, "--child", env_id, "--cache-dir"]
+    else:  # a checkout without it: the same measure, inline
+        command = [sys.executable, "-c", _COMPILE_CHILD, env_id]
     env = {**os.environ, "JAX_PLATFORMS": _PLATFORM[device_kind]}
     out = {}
     with tempfile.TemporaryDirectory(prefix="jax-cache-") as cache:
         for run in ("cold", "warm"):
             res = subprocess.run(
-                [sys.executable, script, "--child", env_id, "--cache-dir", cache],
-                capture_output=True, text=True, env=env, check=False,
+                [*command, cache], capture_output=True, text=True, env=env, check=False,
             )  # fmt: skip
             if res.returncode != 0:
                 raise RuntimeError(f"{env_id} {run}: the timing subprocess failed:\n"
@@ -182,7 +208,10 @@ def run_jax_rows(args, parser) -> None:
             steps = max(100, 20000 // n)  # benchmark.py's vector rows (VECTOR_MIN_STEPS)
             numba = statistics.median(vector_env_rate(n, steps, controller=base, **options)
                                       for _ in range(reps))  # fmt: skip
-            jx = statistics.median(jax_env_rate(env_id, n, device) for _ in range(reps))
+            jx = statistics.median(
+                jax_env_rate(env_id, n, device, 1.0 if args.quick else JAX_MIN_SECONDS)
+                for _ in range(reps)
+            )
             _row(f"{env_id} N={n}: numba native vector env", numba, "env-steps/s",
                  f"{numba / reacher:.2f}x Reacher-v5")  # fmt: skip
             _row(f"{env_id} N={n}: JAX jit(vmap(step)) on {device.platform}", jx,
