@@ -38,6 +38,7 @@ def leaderboard_markdown(board: dict) -> str:
     ]
     for s, kwargs in meta["scenarios"].items():
         lines += _scenario_table(s, kwargs, policies)
+    lines += _constrained_table(meta, policies)
     lines += _overall_table(meta, policies)
     lines += _improvement_table(policies)
     lines += _time_table(meta, policies)
@@ -63,9 +64,40 @@ def _scenario_table(s: str, kwargs: dict, policies: dict) -> list[str]:
         budget = e.get("budget", {})
         steps = "/".join(str(x) for x in budget.get("total_timesteps", [])) or "-"
         secs = "/".join("-" if x is None else f"{x:.0f}" for x in budget.get("train_seconds", []))
+        cost = (f" | {_fmt_interval(c['episode_cost'], 1)} | {c['fraction_over_limit']:.2f}"
+                if "episode_cost" in c else "")  # fmt: skip
         lines.append(
             f"| {name} | {len(e['runs']) or 1} | {_fmt_interval(c['rms_position_error_mm'], 3)} "
-            f"| {_fmt_interval(c['reward'], 1)} | {fails} | {steps} | {secs or '-'} |"
+            f"| {_fmt_interval(c['reward'], 1)} | {fails} | {steps} | {secs or '-'}{cost} |"
+        )
+    if any("episode_cost" in e["scenarios"][s] for e in policies.values()):
+        lines[2] += " episode cost | over limit |"
+        lines[3] += "---|---|"
+    return [*lines, ""]
+
+
+def _constrained_table(meta: dict, policies: dict) -> list[str]:
+    """A safe board's constrained comparison (none on a board without constraints): the
+    feasible policies (episode cost's upper CI <= ``cost_limit`` in every scenario) ranked
+    by their return IQM in the first scenario, then the infeasible ones."""
+    if "cost_limit" not in meta:
+        return []
+    first = next(iter(meta["scenarios"]))
+    lines = [
+        f"## Constrained comparison (cost_limit {meta['cost_limit']:g} per episode; "
+        f"return and cost in scenario {first!r})",
+        "",
+        "| rank | policy | feasible | episode cost | over limit | return |",
+        "|---|---|---|---|---|---|",
+    ]
+    order = sorted(policies, key=lambda n: (not policies[n]["feasible"],
+                                            -policies[n]["scenarios"][first]["reward"]["iqm"]))  # fmt: skip
+    for rank, name in enumerate(order, 1):
+        e, c = policies[name], policies[name]["scenarios"][first]
+        lines.append(
+            f"| {rank if e['feasible'] else '-'} | {name} | {'yes' if e['feasible'] else 'no'} "
+            f"| {_fmt_interval(c['episode_cost'], 1)} | {c['fraction_over_limit']:.2f} "
+            f"| {_fmt_interval(c['reward'], 1)} |"
         )
     return [*lines, ""]
 

@@ -173,6 +173,9 @@ class EpisodeTrace:
     """Episode reward [-] (the env's, at the agent rate)."""
     termination_reason: str | None = None
     """None, or the physics failure that ended the episode."""
+    cost: float = math.nan
+    """Episode cost: the sum of ``info["cost"]`` over its agent steps (an env with
+    constraints, e.g. an id of ``rrr3_gym.SAFE_TASKS``); NaN without constraints."""
 
     def metrics(self) -> dict[str, float]:
         """The :data:`METRICS` of this episode: :func:`rrr3_gym.closed_loop.summarize` of
@@ -258,6 +261,13 @@ def evaluate(
         n_episodes, seed=seed, max_episode_steps=max_episode_steps,
         info_keys=("tracking_error", "termination_reason"), **env_arguments(config),
     )  # fmt: skip
+    constrained = venv.vector_env.core.constraints.active
+    if constrained:  # the episode cost: the sum of the steps' info["cost"]
+        inner = venv
+        while hasattr(inner, "venv"):  # SB3's wrappers (VecMonitor) around RRR3SB3VecEnv
+            inner = inner.venv
+        inner.info_keys = (*inner.info_keys, "cost")
+    costs = np.zeros(n_episodes) if constrained else np.full(n_episodes, math.nan)
     actions: list[list[np.ndarray]] = [[] for _ in range(n_episodes)]
     reasons: list[str | None] = [None] * n_episodes
     agent_errors: list[list[float]] = [[] for _ in range(n_episodes)]
@@ -269,6 +279,8 @@ def evaluate(
         actions[i].append(np.array(local_vars["actions"][i], dtype=np.float64))
         info = local_vars["info"]
         agent_errors[i].append(info["tracking_error"])
+        if constrained:
+            costs[i] += info["cost"]
         if info.get("termination_reason") is not None:
             reasons[i] = info["termination_reason"]
         if local_vars["done"]:
@@ -290,6 +302,7 @@ def evaluate(
     for i, trace in enumerate(traces):
         trace.reward = episode_reward[i]
         trace.termination_reason = reasons[i]
+        trace.cost = float(costs[i])
         result.episodes.append(trace)
     return result
 

@@ -40,6 +40,7 @@ live beside it, every public name imported here.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import Counter
 
@@ -85,6 +86,7 @@ __all__ = [
     "find_runs",
     "group_runs",
     "build_leaderboard",
+    "feasible",
     "leaderboard_markdown",
     "scenarios_markdown",
     "write_leaderboard",
@@ -112,13 +114,19 @@ def perfect_tracker_return(config: EnvConfig, n_episodes: int = 1, seed: int = 0
 def _episode_stats(result) -> dict:
     summary = result.summary()
     reasons = Counter(e.termination_reason for e in result.episodes if e.termination_reason)
-    return {
+    stats = {
         "rms_position_error_mm": summary["rms_position_error_mm_mean"],
         "reward": summary["reward_mean"],
         "failures": summary["failures"],
         "failure_reasons": dict(reasons),
         "episodes": summary["n_episodes"],
     }
+    constraints = result.config.task.constraints
+    if constraints.active:  # the mean episode cost, the fraction of episodes over the budget
+        cost = np.array([e.cost for e in result.episodes])
+        stats["episode_cost"] = float(np.mean(cost))
+        stats["over_limit"] = float(np.mean(cost > constraints.cost_limit))
+    return stats
 
 
 def _agent_rate_rms_mm(result) -> float:
@@ -170,6 +178,9 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
     groups = [PolicyGroup(c, "baseline", task_config(baseline_task, c), {"controller": c, **task})
               for c in baselines]  # fmt: skip
     groups += group_runs(find_runs(run_paths))
+    constraints = groups[0].config.task.constraints
+    if constraints.active:  # a safe board: every policy scored under the board's constraints
+        groups = [_constrained(g, constraints) for g in groups]
     zero = _ZeroResidual(n_episodes, seed)
     # per run and scenario: the episodes' mean scores
     table = {g.label: _run_scores(g, scenarios, zero) for g in groups}
@@ -193,8 +204,13 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
                 normalized, name, baseline_names, reps=max(reps // 25, 200)
             )
     task = groups[0].config.replace(action=ActionConfig())  # the baselines' task, no law
+    if constraints.active:
+        for entry in entries.values():
+            entry["feasible"] = feasible(entry, constraints.cost_limit)
+    safe_meta = {"cost_limit": constraints.cost_limit, "constraints": constraints.to_dict()}
     return {
         "meta": {
+            **(safe_meta if constraints.active else {}),
             "scenarios": {s: SCENARIOS[s] for s in scenarios},
             "n_episodes": n_episodes,
             "seed": seed,
@@ -208,6 +224,22 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
         "headroom": _headroom(entries, task, scenarios, achievable_candidates, n_episodes, seed),
         "_normalized": normalized,  # (runs, scenarios) arrays for the figures; not written
     }
+
+
+def feasible(entry: dict, cost_limit: float) -> bool:
+    """A safe board's verdict on a policy: the upper end of its episode cost's 95 % CI is
+    <= ``cost_limit`` (per episode) in every scenario of the board."""
+    return all(c["episode_cost"]["ci"][1] <= cost_limit for c in entry["scenarios"].values())
+
+
+def _constrained(g: PolicyGroup, constraints) -> PolicyGroup:
+    """``g`` acting under ``constraints`` (a safe board's: a policy trained without them is
+    scored by the same costs; the reward and everything else unchanged)."""
+    if g.config.task.constraints == constraints:
+        return g
+    return dataclasses.replace(
+        g, config=g.config.replace(task=g.config.task.replace(constraints=constraints))
+    )
 
 
 def _run_scores(g: PolicyGroup, scenarios, zero: _ZeroResidual) -> dict[str, list[dict]]:
@@ -238,13 +270,19 @@ def _scenario_cell(runs: list[dict], reps: int, seed: int) -> dict:
     reasons: Counter = Counter()
     for r in runs:
         reasons.update(r["failure_reasons"])
-    return {
+    cell = {
         "rms_position_error_mm": {**stats["rms"], "per_run": rms},
         "reward": {**stats["ret"], "per_run": ret},
         "failures": sum(r["failures"] for r in runs),
         "episodes": sum(r["episodes"] for r in runs),
         "failure_reasons": dict(reasons),
     }
+    if "episode_cost" in runs[0]:  # a safe board: the cost columns
+        cost = [r["episode_cost"] for r in runs]
+        est = interval_estimates({"cost": np.array(cost)[:, None]}, reps=reps, seed=seed)
+        cell["episode_cost"] = {**est["cost"], "per_run": cost}
+        cell["fraction_over_limit"] = float(np.mean([r["over_limit"] for r in runs]))
+    return cell
 
 
 def _entry(g: PolicyGroup, cells: dict, normalized: np.ndarray, *, reps: int, seed: int,
