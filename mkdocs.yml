@@ -17,6 +17,7 @@ nav:
   - The robot model: model.md
   - The environment: environment.md
   - Realism: realism.md
+  - Constraints and safety costs: safety.md
   - Controllers and the paper's claims: controllers.md
   - Learned agents and the leaderboard: agents.md
   - Sweeps: sweeps.md
