@@ -105,7 +105,7 @@ def test_each_term_matches_the_closure_equations(env_id):
 
 
 def test_the_path_is_far_from_both_singularities():
-    """The SPEC's figures on the reference path (numpy): sigma_min / sigma_max ~ 0.54 and
+    """The model's documented figures on the reference path (numpy): sigma_min / sigma_max ~ 0.54 and
     |sin beta_i| (the serial measure |u_i . E s_i| / (l1 l2)) ~ 0.81 at worst; AFCAIL's own
     rollout (its start-up transient included) comes within 0.02 of them (m, rad)."""
     p = RRR3Params()
@@ -116,7 +116,7 @@ def test_the_path_is_far_from_both_singularities():
         k, m = closure_measures(p, inverse_kinematics(p, pose), pose)
         kappa.append(k)
         margin.append(m)
-    # the SPEC prints both to two digits
+    # documented to two digits
     assert round(min(kappa), 2) == 0.54 and round(math.sin(min(margin)), 2) == 0.81
     env = gym.make("RRR3TrackAFCAIL-v0", constraints=dict(parallel_margin=0.53,
                                                           serial_margin=math.asin(0.80)))  # fmt: skip
