@@ -486,8 +486,11 @@ def test_docstring_argument_defaults_match_the_code():
     defaults["controller"] = None
     defaults["task"] = env_sig["task"].default
     defaults["config"] = env_sig["config"].default
-    for name in ("pid", "afc", "afcail"):  # the documented laws' keywords (None: default)
+    # every registered law's keywords (None: its default), and every law named
+    for name in law_registry.names():
         defaults.update({key: None for key in law_registry.get(name).options})
+    controller_row = next(c for c in _table(doc, "Arguments") if c[0] == "`controller`")[3]
+    assert all(f'`"{name}"`' in controller_row for name in law_registry.names())
     defaults["render_mode"] = env_sig["render_mode"].default
     assert documented == defaults
 

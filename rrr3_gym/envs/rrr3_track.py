@@ -166,7 +166,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
 
     | argument | default | unit | meaning |
     |----------|---------|------|---------|
-    | `controller` | `None` | | `None` (torque action), `"pid"`, `"afc"` or `"afcail"`; left out: the id's `task` |
+    | `controller` | `None` | | `None` (torque action) or a registered law: `"pid"`, `"afc"`, `"afcail"`, `"ctc"`, `"adrc"` (`controllers.registry`); left out: the id's `task` |
     | `task` | `None` | | the base a per-base id fixes (its registration passes it); `controller=` must then agree |
     | `config` | `None` | | an `EnvConfig` (task, robot, action objects; `rrr3_gym.envs.configs`) or the dict of its fields, instead of the flat keywords below (not both) |
     | `residual_scale` | `None` | Nm | residual torque per action unit (base controllers only); `None`: 10 |
@@ -181,6 +181,8 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     | `pid_gains` | `None` | | `controllers.PIDGains` of the base controller (`None`: the paper's) |
     | `afc_config` | `None` | | `controllers.AFCConfig` (the constant IN of `"afc"`) |
     | `afcail_config` | `None` | | `controllers.AFCAILConfig` (learning law of `"afcail"`) |
+    | `ctc_config` | `None` | | `controllers.CTCConfig` of `"ctc"` (its error dynamics: natural frequency, damping; its nominal model) |
+    | `adrc_config` | `None` | | `controllers.ADRCConfig` of `"adrc"` (controller and observer bandwidths, nominal inertia) |
     | `initial_inertia` | `None` | kg m^2 | IN at the start: `None` (from the config), a (3,) array, or `"random"` (`"afcail"`: uniform in `afcail_config.random_range`, drawn from `np_random` at reset) |
     | `realism` | `"ideal"` | | a preset of `rrr3_gym.realism.PRESETS` (`"ideal"`, `"realistic"`, `"harsh"`) or a `Realism`: sensors, actuators, friction, payload, randomization (Realism) |
     | `sensors` | `None` | SI | a `rrr3_gym.realism.Sensors` (replaces the preset's sensors) or a dict of some of its fields (overrides them): encoder, rate and accelerometer noise, bias, bandwidth, latency |
@@ -191,7 +193,7 @@ class RRR3TrackEnv(EnvConventions, gym.Env):
     | `keep_learned_inertia` | `None` | | learning memory that survives episodes: `True` keeps AFCAIL's learned IN across resets (`reset(options={"reset_learning": True})` forgets it); `None`: `afcail_config.keep_learned_inertia` (False) |
     | `render_mode` | `None` | | `None`, `"rgb_array"` (a frame per agent step, `render_fps` = 1 / dt) or `"human"` (a window showing every k-th step, `render_fps` = 1 / (k dt) ~ `HUMAN_FPS`; `metadata["render_modes"]` lists it only where a display is available) |
 
-    `pid_gains`, `afc_config`, `afcail_config` and `reward` also accept a dict of their
+    `pid_gains`, `afc_config`, `afcail_config`, `ctc_config`, `adrc_config` and `reward` also accept a dict of their
     fields (what `spec.to_json()` stores). Copies (`copy`, `deepcopy`, `pickle`,
     `cloudpickle`) are independent envs that continue bitwise as the original would; a
     copy opens its own figure or window at its first frame.
