@@ -59,15 +59,17 @@ def test_zero_and_sum_and_plus():
     np.testing.assert_allclose(D.Sum("paper", h2)(T), D.PAPER(T) + h2(T))
 
 
-def test_retrigger_constants():
+def test_retrigger_is_the_documented_signal():
+    """The module docstring's ``"retrigger"``: ``15 sin t`` before 5 s (one period of the
+    paper's path), ``30 sin t + 5`` from then on, written out here in numbers (not through
+    the module's constants, which must then say the same)."""
     d = D.make_disturbance("retrigger")
-    assert D.RETRIGGER_TIME == 5.0
-    np.testing.assert_allclose(d(4.9), 15.0 * np.sin(4.9) * np.ones(3))
-    t = 6.0
-    np.testing.assert_allclose(
-        d(t), (D.RETRIGGER_AMPLITUDE * np.sin(t) + D.RETRIGGER_OFFSET) * np.ones(3)
-    )
-    np.testing.assert_allclose(d(np.array([4.9, 6.0])), [d(4.9), d(6.0)])
+    t = np.array([0.0, 1.0, 4.9, 4.999, 5.0, 5.001, 6.0, 9.5])
+    want = np.where(t < 5.0, 15.0 * np.sin(t), 30.0 * np.sin(t) + 5.0)
+    np.testing.assert_allclose(d(t), np.repeat(want[:, None], 3, axis=1), rtol=0, atol=1e-12)
+    for k, tk in enumerate(t):  # a scalar time gives the same (3,) as the batch's row
+        np.testing.assert_allclose(d(tk), np.full(3, want[k]), rtol=0, atol=1e-12)
+    assert (D.RETRIGGER_TIME, D.RETRIGGER_AMPLITUDE, D.RETRIGGER_OFFSET) == (5.0, 30.0, 5.0)
 
 
 def test_callable_wrapper_and_validation():

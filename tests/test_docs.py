@@ -129,7 +129,11 @@ INTERNAL = {
     "a #number": re.compile(r"(?:^|[\s(\[])#[0-9]{1,4}\b", re.M),
     "a person": re.compile(r"\beng[i]neers?\b|\bthe lea[d]\b|\bcolleagues?\b|\bowners?'", re.I),
     "a work session": re.compile(r"\b(a|this|the|that|another|other) sessio[n]\b", re.I),
-    "the internal spec": re.compile(r"\bSP[E]C\b|\u00a7|\bCOMM[O]N\.md|\bBRI[E]F\.md|/wor[k]/"),
+    "the internal spec": re.compile(
+        r"\bSP[E]C\b|\u00a7|\bCOMM[O]N\.md|\bBRI[E]F\.md|/wor[k]/"
+        # a test named after the spec (the guard above sees only the capital word)
+        r"|(?i:match(?:es)?[_ ](?:the[_ ])?spe[c](?:\b|_)|(?:\b|_)spe[c][_ ]values?\b)"
+    ),
     "a work wave": re.compile(r"\b(first|second|third|this|next|earlier|later) wav[e]\b", re.I),
     "a branch": re.compile(
         r"\b(tidy|speed|core|docs|learn|main|other|another|this) branc[h]\b|\bon mai[n]\b", re.I
@@ -194,7 +198,8 @@ def internal_references(files) -> list[str]:
 
 def test_the_internal_reference_patterns_catch_examples():
     examples = ["as measured in iss" + "ue 12", "another eng" + "ineer owns them", "(SP" + "EC \u00a71)",
-                "fixed in " + "#17", "this wa" + "ve's realism work", "on the tidy bran" + "ch"]  # fmt: skip
+                "fixed in " + "#17", "this wa" + "ve's realism work", "on the tidy bran" + "ch",
+                "def test_m_matches_spe" + "c_value():", "it matches the spe" + "c"]  # fmt: skip
     assert len(internal_references([("x", line) for line in examples])) == len(examples)
     clean = [
         "the issues the command",
@@ -202,6 +207,7 @@ def test_the_internal_reference_patterns_catch_examples():
         "color='#999999'",
         "scope='session'",
         "gym.spec(id)",
+        "EnvSpec.from_json(env.spec.to_json()) == env.spec",
     ]
     assert internal_references([("x", line) for line in clean]) == []
 

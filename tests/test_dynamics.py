@@ -19,7 +19,9 @@ from rrr3_gym.dynamics import (
 from rrr3_gym.kinematics import inverse_kinematics, platform_jacobian
 
 
-def test_mass_matrix_at_the_path_start_matches_the_spec(paper_params):
+def test_mass_matrix_at_the_path_start_matches_the_tabulated_value(paper_params):
+    # tabulated for this robot outside this code; MuJoCo's model gives it too
+    # (tests/test_mujoco_crosscheck.py)
     theta = inverse_kinematics(paper_params, PATH_POSE)
     M, C, G = joint_space_dynamics(paper_params, theta, np.zeros(3), PATH_POSE)
     expected = [[0.967, -0.320, -0.300], [-0.320, 0.963, -0.297], [-0.300, -0.297, 0.944]]

@@ -84,14 +84,18 @@ def paper_robot() -> RRR3Params:
 # --------------------------------------------------------------------------------------------
 
 
-def test_reference_mass_matrix_matches_spec_value(paper_robot):
-    # M at P = (0.5, 0.3), phi = -pi/2, to three decimals, from an independent computation.
+def test_reference_mass_matrix_matches_the_tabulated_value(paper_robot):
+    # M at P = (0.5, 0.3), phi = -pi/2, to three decimals: the value tabulated for this
+    # robot outside this code, which MuJoCo's independent model of it gives as well
+    # (tests/test_mujoco_crosscheck.py).
     pose = np.array([0.5, 0.3, -math.pi / 2])
     mass = ref.reference_mass_matrix(
         paper_robot, ref.reference_inverse_kinematics(paper_robot, pose), pose
     )
-    spec = np.array([[0.967, -0.320, -0.300], [-0.320, 0.963, -0.297], [-0.300, -0.297, 0.944]])
-    np.testing.assert_allclose(mass, spec, atol=6e-4)
+    tabulated = np.array(
+        [[0.967, -0.320, -0.300], [-0.320, 0.963, -0.297], [-0.300, -0.297, 0.944]]
+    )
+    np.testing.assert_allclose(mass, tabulated, atol=6e-4)
 
 
 def test_reference_state_satisfies_constraints(paper_robot):

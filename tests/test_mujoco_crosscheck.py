@@ -91,8 +91,8 @@ def test_mass_matrix_matches_joint_space_dynamics(paper):
     mass = np.linalg.inv(np.array(columns).T)
     ours, _, _ = joint_space_dynamics(paper, theta, np.zeros(3), pose)
     np.testing.assert_allclose(mass, ours, atol=1e-12)
-    spec = [[0.967, -0.320, -0.300], [-0.320, 0.963, -0.297], [-0.300, -0.297, 0.944]]
-    np.testing.assert_allclose(mass, spec, atol=6e-4)
+    tabulated = [[0.967, -0.320, -0.300], [-0.320, 0.963, -0.297], [-0.300, -0.297, 0.944]]
+    np.testing.assert_allclose(mass, tabulated, atol=6e-4)  # the value tabulated for the robot
 
 
 @pytest.mark.parametrize("gravity", GRAVITIES)

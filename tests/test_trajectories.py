@@ -100,8 +100,9 @@ def test_named_trajectories_are_reachable_and_far_from_singularities(name):
     assert np.all((pose[:, 1] >= 0.2 - 1e-12) & (pose[:, 1] <= 0.4 + 1e-12))
 
 
-def test_paper_path_singularity_numbers_match_spec():
-    # over the path sigma_min/sigma_max >= 0.54 and the serial measure >= 0.81
+def test_paper_path_singularity_margins_are_the_documented_ones():
+    # over the path sigma_min/sigma_max >= 0.54 and the serial measure >= 0.81, as
+    # docs/model.md states (the margins that keep phi_d = -pi/2 away from both singularities)
     _, parallel, serial = _leg_geometry(RRR3Params(), TR.PAPER.pose(np.linspace(0, 5, 5001)))
     assert parallel.min() == pytest.approx(0.538, abs=2e-3)
     assert serial.min() == pytest.approx(0.809, abs=2e-3)
