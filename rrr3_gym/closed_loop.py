@@ -218,8 +218,6 @@ def _first_failure(core, rows, steps: int, dt: float, batched: bool):
     """(samples kept, failure dict with its ``error``, or None) of a recorded run: the
     first sample that was not taken (a failed measurement or control law at t_k), or the
     first failed step to t_{k+1} (the step after the last sample does not count)."""
-    from rrr3_gym.envs import _frame_kernel as FK
-
     pre = rows[:, :, FK.REC_PRE_OK] != 0.0
     nxt = rows[:, :, FK.REC_NEXT_OK] != 0.0
     for k in range(min(len(rows), steps + 1)):
