@@ -22,6 +22,7 @@ from numba import njit
 from numba.core import types
 from numba.extending import NativeValue, models, overload, register_model, typeof_impl, unbox
 
+from rrr3_gym._jit import JIT
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
@@ -145,7 +146,7 @@ def call_law(law, cfg, st, i, t, measured, reference, position_error):
     raise NotImplementedError("call_law is only callable from numba-compiled code")
 
 
-@overload(call_law, jit_options=dict(cache=True, nogil=True, fastmath=False, error_model="numpy"))
+@overload(call_law, jit_options=JIT)
 def _overload_call_law(law, cfg, st, i, t, measured, reference, position_error):
     if isinstance(law, types.Integer):
         return _builtin_switch()
@@ -189,7 +190,7 @@ def _update_of(law: LawType):
     return module.update
 
 
-@njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+@njit(**JIT)
 def update_batch(law, cfg, st, t, measured, reference, pe, out, status):
     """The law's update for every robot i: ``measured`` = (theta, theta_dot, theta_ddot,
     tau_prev, pose) and ``reference`` = (theta_d, theta_dot_d, theta_ddot_d), arrays (N, 3);

@@ -62,10 +62,9 @@ the torque noise IN y falls by sqrt(tanh(pi f_c dt)) (0.39 at 50 Hz, 1 ms).
 
 The cut-off must be finite, > 0 and at most the Nyquist frequency 1 / (2 dt) of the
 control step (:func:`check_step`: 500 Hz at the paper's 1 ms). The config cannot know dt:
-the batched objects check every call's step. The env and ``run_closed_loop`` do not pass
-their dt to a law yet (their core would call ``check_step`` once; not wired), so there an
-above-Nyquist cut-off runs as the filter above (stable, nearly transparent:
-alpha > 1 - exp(-pi) = 0.96).
+the batched objects (``run_closed_loop``'s controllers) check every call's step, and the
+env checks its physics step once, when its ``EnvConfig`` is built
+(``rrr3_gym.envs.configs``): an above-Nyquist cut-off is an error in both.
 
 Measured (paper scenario, 5 s from rest, ``run_closed_loop`` at 1 ms, ideal sensing): the
 tracking barely moves down to 20 Hz (AFC 1.693 -> 1.683 mm RMS, AFCAIL 2.212 -> 2.186 mm)

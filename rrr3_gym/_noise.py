@@ -28,6 +28,7 @@ import numpy as np
 from numba import njit, uint64
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from rrr3_gym._jit import JIT
 from rrr3_gym._validate import is_int
 from rrr3_gym.errors import InvalidInputError
 
@@ -42,7 +43,7 @@ __all__ = [
     "normals",
 ]
 
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+_JIT = JIT  # the one spelling of the options (rrr3_gym._jit)
 
 KEY_LIMIT = 2**53
 """Keys are integers in [0, KEY_LIMIT): exactly representable as float64."""

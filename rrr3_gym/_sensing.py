@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from rrr3_gym._jit import JIT
 from rrr3_gym._layout import offsets
 from rrr3_gym._noise import KEY_LIMIT, normal_pair, step_base
 from rrr3_gym._validate import is_int
@@ -56,7 +57,7 @@ __all__ = [
     "actuate",
 ]
 
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+_JIT = JIT  # the one spelling of the options (rrr3_gym._jit)
 
 MAX_LATENCY_STEPS = 32
 """Longest latency of either ring [physics steps] (32 ms at 1 ms)."""

@@ -154,7 +154,7 @@ def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks)
                                     status, t, n_chunks)  # fmt: skip
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(parallel=True, **_JIT)  # error_model="numpy" as its serial twin
 def rk4_plant_batch_parallel(pk, X, th, thd, pose, tau, dt, n_steps, status, t, n_chunks):
     """:func:`rk4_plant_batch` split over the numba threads as :func:`rk4_batch_parallel`."""
     n = th.shape[0]

@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 import rrr3_gym._numba_cache  # noqa: F401  (before any cache=True kernel: keys the cache)
+from rrr3_gym._jit import JIT
 
 STATUS_OK = 0
 STATUS_UNREACHABLE = 1  # IK: a leg cannot reach its platform joint
@@ -28,7 +29,7 @@ FK_MAXIT = 30
 FK_MAX_JUMP = 1e-2  # (m, rad): max distance from the predicted pose to the converged one
 FK_NEAR_SINGULAR = 0.05  # a failed FK solve closer than this to a singularity is called singular
 
-_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+_JIT = JIT  # the one spelling of the options (rrr3_gym._jit)
 
 
 @njit(**_JIT)
