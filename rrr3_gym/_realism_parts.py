@@ -394,13 +394,20 @@ class Randomization(_Part):
         return plant, episode
 
 
-def _latency_draw(rng, rng_range, nominal: float, dt: float, name: str) -> float:
-    """A whole number of steps uniform in ``rng_range`` [s] (always one integer draw)."""
+def _latency_steps(rng_range, nominal: float, dt: float, name: str) -> tuple[int, int]:
+    """The whole numbers of steps of ``dt`` [s] in ``rng_range`` [s] (``nominal``'s alone
+    for None), as (first, last); InvalidParameterError naming ``name`` if there is none."""
     lo, hi = (nominal, nominal) if rng_range is None else rng_range
     k_lo, k_hi = math.ceil(lo / dt - _STEP_TOL), math.floor(hi / dt + _STEP_TOL)
     if k_lo > k_hi:
         raise InvalidParameterError(
             f"Randomization.{name} = {rng_range} contains no whole number of steps of dt={dt} s"
         )
+    return k_lo, k_hi
+
+
+def _latency_draw(rng, rng_range, nominal: float, dt: float, name: str) -> float:
+    """A whole number of steps uniform in ``rng_range`` [s] (always one integer draw)."""
+    k_lo, k_hi = _latency_steps(rng_range, nominal, dt, name)
     k = int(rng.integers(k_lo, k_hi + 1))
     return nominal if rng_range is None else k * dt

@@ -127,6 +127,7 @@ from rrr3_gym._realism_parts import (  # noqa: F401  (the parts live there; user
     Sensors,
     _check,
     _latency_draw,
+    _latency_steps,
     _number,
     _Part,
 )
@@ -169,7 +170,7 @@ class Realism:
             for name in ("sensor_latency", "actuator_latency"):
                 rng_range = getattr(self.randomize, name)
                 if rng_range is not None:
-                    _latency_draw(np.random.default_rng(0), rng_range, 0.0, dt, name)
+                    _latency_steps(rng_range, 0.0, dt, name)  # a check: no draw
 
 
 MAX_FRICTION_STIFFNESS_DT = {"motor": 0.25, "passive": 0.125}
@@ -188,18 +189,25 @@ def check_friction_stiffness(friction, dt: float, factor: float = 1.0, name: str
     ``dt`` [s], is within :data:`MAX_FRICTION_STIFFNESS_DT` (``factor``: the largest
     randomization factor)."""
     fr = Friction.make(friction)
-    for where, k in (
-        ("motor", max(v + c / fr.velocity_scale for v, c in zip(fr.viscous, fr.coulomb))),
-        ("passive", fr.passive_viscous + fr.passive_coulomb / fr.velocity_scale),
-    ):
+    vs = fr.velocity_scale
+    motor = max(zip(fr.viscous, fr.coulomb), key=lambda vc: vc[0] + vc[1] / vs)
+    for where, (viscous, coulomb) in (("motor", motor),
+                                      ("passive", (fr.passive_viscous, fr.passive_coulomb))):  # fmt: skip
+        k = viscous + coulomb / vs
         limit = MAX_FRICTION_STIFFNESS_DT[where] / dt
         if factor * k > limit * (1.0 + 1e-12):
             scaled = f" x {factor} (randomization)" if factor != 1.0 else ""
+            # the advice names the term that is too stiff: the viscous one alone, or not
+            if factor * viscous > limit:
+                advice = "lower viscous" + (" (and coulomb)" if coulomb else "")
+            elif viscous:
+                advice = "raise velocity_scale or lower coulomb (or viscous)"
+            else:
+                advice = "raise velocity_scale or lower coulomb"
             raise StiffFrictionError(
                 f"{name}: the {where} friction's stiffness viscous + coulomb / velocity_scale = "
                 f"{k:.6g}{scaled} Nm s/rad is beyond {limit:.6g} Nm s/rad, the bound for "
-                f"RK4 at dt = {dt} s (MAX_FRICTION_STIFFNESS_DT[{where!r}] / dt): raise "
-                "velocity_scale or lower coulomb"
+                f"RK4 at dt = {dt} s (MAX_FRICTION_STIFFNESS_DT[{where!r}] / dt): {advice}"
             )
 
 

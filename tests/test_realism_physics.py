@@ -322,3 +322,8 @@ def test_friction_stiffness_is_bounded_at_the_rk4_limit():
         import gymnasium as gym
 
         gym.make("RRR3Track-v0", friction={"coulomb": 10.0, "velocity_scale": 0.01})
+    # the advice names the stiff term: viscous friction alone is not Coulomb's fault
+    with pytest.raises(StiffFrictionError, match=r"dt\): lower viscous$"):
+        Simulator(friction=Friction(viscous=1.01 * motor))
+    with pytest.raises(StiffFrictionError, match=r"dt\): raise velocity_scale or lower coulomb$"):
+        Simulator(friction=Friction(passive_coulomb=1.01 * passive * vs, velocity_scale=vs))
