@@ -57,3 +57,4 @@ def _configure() -> None:
 
 
 _configure()
+import rrr3_gym._compile_notice  # noqa: E402,F401  (the compile speaks: a line before it, one after)
