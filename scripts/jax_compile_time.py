@@ -15,7 +15,7 @@ numba's own compile is cached on disk per machine and not counted), then the fir
 module) and compile (XLA, or a persistent-cache read), and the first call of
 ``jax.jit(env.reset)``. JAX's persistent cache is on with
 ``jax_persistent_cache_min_compile_time_secs = 0`` and ``..._min_entry_size_bytes = 0`` (so
-every executable is written). The issue's targets: step cold <= 15 s, warm <= 1 s.
+every executable is written). The targets: step cold <= 15 s, warm <= 1 s (2-core CPU).
 """
 
 from __future__ import annotations

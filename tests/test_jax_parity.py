@@ -1,4 +1,4 @@
-"""Parity of the JAX env with the numba env (issue 30's target): from the same start under the
+"""Parity of the JAX env with the numba env: from the same start under the
 same actions, a 500-step episode's states, observations and rewards agree to 1e-9 relative
 on every registered ideal id (:data:`rrr3_gym.TASKS`: the torque action and one id per base
 law, so every law with a JAX port: PID, AFC, AFCAIL, CTC, ADRC).
