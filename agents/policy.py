@@ -40,6 +40,7 @@ import numpy as np
 from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO, SAC, TD3
 
+from agents.ppo_lagrangian import PPOLagrangian
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.errors import InvalidInputError
@@ -58,9 +59,11 @@ __all__ = [
     "PRIVILEGED_DIM",
 ]
 
-ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3, "recurrent_ppo": RecurrentPPO}
+ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3, "recurrent_ppo": RecurrentPPO,
+         "ppo_lag": PPOLagrangian}  # fmt: skip
 """The stable-baselines3 algorithms of ``train.py --algo`` (``recurrent_ppo``: sb3-contrib's
-PPO with an LSTM policy)."""
+PPO with an LSTM policy; ``ppo_lag``: PPO-Lagrangian, :mod:`agents.ppo_lagrangian`, which
+acts as a PPO: its cost critic is used in training only)."""
 
 PRIVILEGED_DIM = len(EPISODE_PARAMETER_NAMES)
 """Entries of the drawn robot's parameters a privileged critic reads
@@ -135,7 +138,7 @@ class LearnedPolicy:
     """A trained model with its observation normalization and the env it was trained for.
 
     Attributes:
-        model: the stable-baselines3 model (``PPO``, ``SAC`` or ``TD3``).
+        model: the stable-baselines3 model (``PPO``, ``SAC``, ``TD3``, ...: :data:`ALGOS`).
         algo: its :data:`ALGOS` name.
         obs_rms: ``RunningMeanStd`` of the observations (``None``: not normalized).
         clip_obs, epsilon: VecNormalize's clipping bound and epsilon.

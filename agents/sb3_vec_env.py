@@ -43,7 +43,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from rrr3_gym.envs.vector import RRR3TrackVectorEnv
-from rrr3_gym.errors import InvalidInputError
+from rrr3_gym.errors import InvalidInputError, MissingInfoError
 
 __all__ = ["RRR3SB3VecEnv", "make_sb3_vec_env", "DEFAULT_MAX_EPISODE_STEPS"]
 
@@ -160,9 +160,10 @@ class RRR3SB3VecEnv(VecEnv):
         if self.info_keys is not None:
             missing = [k for k in self.info_keys if k not in info]
             if missing:
-                raise InvalidInputError(
+                raise MissingInfoError(
                     f"info_keys {missing} are not in this env's info; it has "
-                    f"{sorted(k for k in info if not k.startswith('_'))}"
+                    f"{sorted(k for k in info if not k.startswith('_'))}",
+                    keys=missing,
                 )
             info = {k: info[k] for k in self.info_keys} | {
                 "_" + k: info["_" + k] for k in self.info_keys if "_" + k in info

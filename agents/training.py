@@ -204,7 +204,12 @@ class _Run:
     normalize: dict  # VecNormalize's norm_obs / norm_reward of hp
     gamma: float
     n_callback: int  # the EvalCallback's episodes
-    off_policy: bool  # algo != "ppo": checkpoints hold (and resuming loads) a replay buffer
+    off_policy: bool  # SAC, TD3: checkpoints hold (and resuming loads) a replay buffer
+
+
+def _cost_kwargs(args: Args) -> dict:
+    """PPO-Lagrangian's budget ``--cost-limit`` (the other algorithms have none)."""
+    return {"cost_limit": float(args.cost_limit)} if args.algo == "ppo_lag" else {}
 
 
 def _prepare_run(args: Args) -> _Run:
@@ -221,9 +226,11 @@ def _prepare_run(args: Args) -> _Run:
         _check_resumable(out, args.algo, env_kwargs)
     run = _Run(out=out, name=name, config=config, gate=args.startup_gate and not scratch, hp=hp,
                total_timesteps=total_timesteps, n_envs=n_envs,
-               algorithm_kwargs=_algorithm_kwargs(args.algo, hp, n_actions=3),
+               algorithm_kwargs={**_algorithm_kwargs(args.algo, hp, n_actions=3),
+                                 **_cost_kwargs(args)},
                normalize=_normalize_kwargs(hp), gamma=float(hp.get("gamma", 0.99)),
-               n_callback=eval_callback_episodes(args), off_policy=args.algo != "ppo")  # fmt: skip
+               n_callback=eval_callback_episodes(args),
+               off_policy=args.algo in ("sac", "td3"))  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     saved_args = dataclasses.asdict(args)
     saved_args.update(out=str(out), total_timesteps=total_timesteps, n_envs=n_envs,
@@ -239,7 +246,9 @@ def _make_envs(args: Args, run: _Run) -> tuple[VecNormalize, VecNormalize]:
     env_options = dict(vec_env=args.vec_env, gate=run.gate, gamma=run.gamma,
                        norm_obs=run.normalize["norm_obs"], history=args.history,
                        privileged=args.privileged_critic)  # fmt: skip
-    venv = make_training_env(run.config, run.n_envs, args.seed,
+    # PPO-Lagrangian reads each step's info["cost"] (the batched env passes only what is named)
+    costs = ("cost",) if args.algo == "ppo_lag" else ()
+    venv = make_training_env(run.config, run.n_envs, args.seed, info_keys=costs,
                              norm_reward=run.normalize["norm_reward"], **env_options)  # fmt: skip
     eval_env = make_training_env(run.config, run.n_callback, args.eval_callback_seed,
                                  training=False, info_keys=("tracking_error",),
@@ -256,7 +265,8 @@ def _make_model(args: Args, run: _Run, venv: VecNormalize):
     if args.resume is not None:
         model_path, norm_path = find_checkpoint(args.resume)
         venv = VecNormalize.load(str(norm_path), venv.venv)
-        model = cls.load(model_path, env=venv, device="cpu", tensorboard_log=tb_log)
+        model = cls.load(model_path, env=venv, device="cpu", tensorboard_log=tb_log,
+                         **_cost_kwargs(args))  # fmt: skip
         if run.off_policy and _replay_buffer_of(model_path).is_file():
             model.load_replay_buffer(_replay_buffer_of(model_path))
         print(f"resuming from {model_path} at {model.num_timesteps} steps")

@@ -7,6 +7,7 @@ hyperparameter files). Importable from :mod:`agents.training` as well.
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -16,7 +17,7 @@ from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckA
 
 from agents.evaluation import HELD_OUT_SET
 from agents.policy import ALGOS
-from rrr3_gym._validate import is_int
+from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.envs.configs import DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE
 from rrr3_gym.errors import InvalidInputError
 
@@ -41,8 +42,10 @@ class Args:
     with the scripted baselines."""
 
     # --- the learner ------------------------------------------------------------------------
-    algo: Literal["ppo", "sac", "td3", "recurrent_ppo"] = "ppo"
-    """stable-baselines3 algorithm (recurrent_ppo: sb3-contrib's RecurrentPPO, an LSTM policy); its defaults are the --env-id entry of hyperparams/<algo>.yml"""
+    algo: Literal["ppo", "sac", "td3", "recurrent_ppo", "ppo_lag"] = "ppo"
+    """stable-baselines3 algorithm (recurrent_ppo: sb3-contrib's RecurrentPPO, an LSTM policy; ppo_lag: PPO-Lagrangian, agents.ppo_lagrangian, with --cost-limit); its defaults are the --env-id entry of hyperparams/<algo>.yml"""
+    cost_limit: float | None = None
+    """budget on the expected episode cost (the sum of the steps' info["cost"] over an episode) of --algo ppo_lag, required there and only there; the task must report info["cost"]"""
     history: int = 0
     """observation history: the policy sees its last HISTORY measured observations and actions beside the current observation (rrr3_gym.wrappers; 0: the current observation alone)"""
     privileged_critic: bool = False
@@ -211,6 +214,9 @@ def _algorithm_kwargs(algo: str, hp: dict, n_actions: int) -> dict:
     kwargs = {k: v for k, v in hp.items() if k not in _RL_ZOO_ONLY + _LOOP_KEYS}
     if isinstance(kwargs.get("train_freq"), list):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])  # as rl-zoo3 does
+    if "cost_limit" in kwargs:
+        raise InvalidInputError("hyperparameter cost_limit: the budget is train.py's "
+                                "--cost-limit, not an entry of the file")  # fmt: skip
     accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
     unknown = sorted(set(kwargs) - accepted)
     if unknown:
@@ -267,6 +273,7 @@ def check_args(args: Args) -> None:
             )
     if not is_int(args.history) or args.history < 0:
         raise InvalidInputError(f"--history must be an int >= 0 (past steps), got {args.history!r}")
+    _check_cost_limit(args)
     if args.privileged_critic and args.algo != "ppo":
         raise InvalidInputError(f"--privileged-critic needs --algo ppo, got {args.algo!r}")
     if args.privileged_critic and args.vec_env != "batched":
@@ -294,6 +301,23 @@ def check_args(args: Args) -> None:
                 raise InvalidInputError(
                     f"--{name.replace('_', '-')} must be in {list(NAMES)}, got {v!r}"
                 )
+
+
+def _check_cost_limit(args: Args) -> None:
+    """``--cost-limit``: a finite number >= 0 with ``--algo ppo_lag``, absent otherwise (the
+    hyperparameter file does not set it: :func:`_algorithm_kwargs`)."""
+    value = args.cost_limit
+    if args.algo != "ppo_lag":
+        if value is not None:
+            raise InvalidInputError(f"--cost-limit applies to --algo ppo_lag only, got --algo "
+                                    f"{args.algo!r}")  # fmt: skip
+        return
+    if value is None:
+        raise InvalidInputError("--algo ppo_lag needs --cost-limit (the budget on the expected "
+                                "episode cost, a number >= 0)")  # fmt: skip
+    if not is_real(value) or not (0.0 <= float(value) < math.inf):
+        raise InvalidInputError(f"--cost-limit must be a finite number >= 0 (cost per "
+                                f"episode), got {value!r}")  # fmt: skip
 
 
 def eval_callback_episodes(args: Args) -> int:

@@ -12,6 +12,7 @@ __all__ = [
     "RRR3Error",
     "InvalidParameterError",
     "InvalidInputError",
+    "MissingInfoError",
     "StiffFrictionError",
     "ResetNeededError",
     "PhysicsError",
@@ -37,6 +38,15 @@ class StiffFrictionError(InvalidParameterError):
 
 class InvalidInputError(RRR3Error, ValueError):
     """A function argument of the wrong shape, dtype or value (NaN, inf)."""
+
+
+class MissingInfoError(InvalidInputError):
+    """A step's ``info`` lacks entries a consumer needs (e.g. ``info["cost"]`` for a
+    constrained learner). ``keys``: the missing entries' names."""
+
+    def __init__(self, message: str, keys=()) -> None:
+        super().__init__(message)
+        self.keys = tuple(keys)
 
 
 class ResetNeededError(InvalidInputError, ResetNeeded):
