@@ -333,8 +333,6 @@ class PPOLagrangian(PPO):
                 raise InvalidInputError("PPOLagrangian needs cost_limit (the budget on the "
                                         "expected episode cost)")  # fmt: skip
             cost_limit = _non_negative("cost_limit", cost_limit)
-        if isinstance(self.observation_space, spaces.Dict):
-            raise InvalidInputError("PPOLagrangian supports flat (Box) observations, not Dict")
         self.cost_limit = cost_limit
         self.cost_gamma = self.gamma if cost_gamma is None else _unit_interval(
             "cost_gamma", cost_gamma)  # fmt: skip
@@ -352,6 +350,10 @@ class PPOLagrangian(PPO):
             self._setup_model()
 
     def _setup_model(self) -> None:
+        # here, not in __init__: SB3's load builds the model without an env, then sets the
+        # saved spaces and calls this
+        if isinstance(self.observation_space, spaces.Dict):
+            raise InvalidInputError("PPOLagrangian supports flat (Box) observations, not Dict")
         super()._setup_model()
         if not isinstance(self.policy, CostActorCriticPolicy):
             raise InvalidInputError(f"PPOLagrangian's policy must be a CostActorCriticPolicy "

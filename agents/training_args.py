@@ -207,6 +207,20 @@ def _normalize_kwargs(hp: dict) -> dict:
     )
 
 
+def _init_arguments(cls: type) -> set[str]:
+    """The named arguments of ``cls(...)``: its ``__init__``'s, and, where that passes
+    ``**kwargs`` on (a subclass such as PPOLagrangian of PPO), its bases' in MRO order."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" not in vars(klass):
+            continue
+        parameters = inspect.signature(klass.__init__).parameters.values()
+        names |= {p.name for p in parameters if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)}
+        if not any(p.kind is p.VAR_KEYWORD for p in parameters):
+            break
+    return names
+
+
 def _algorithm_kwargs(algo: str, hp: dict, n_actions: int) -> dict:
     """The algorithm's constructor arguments of a hyperparameter entry (unknown keys are
     rejected by name)."""
@@ -217,7 +231,7 @@ def _algorithm_kwargs(algo: str, hp: dict, n_actions: int) -> dict:
     if "cost_limit" in kwargs:
         raise InvalidInputError("hyperparameter cost_limit: the budget is train.py's "
                                 "--cost-limit, not an entry of the file")  # fmt: skip
-    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
+    accepted = _init_arguments(cls) - {"self", "policy", "env"}
     unknown = sorted(set(kwargs) - accepted)
     if unknown:
         raise InvalidInputError(

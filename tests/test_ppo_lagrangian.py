@@ -380,6 +380,13 @@ def test_train_py_arguments_of_ppo_lag(tmp_path):
     own = {"cost_gamma": None, "cost_gae_lambda": None, "lagrangian_kp": 0.1,
            "lagrangian_ki": 0.01, "lagrangian_kd": 0.01, "initial_lagrange_multiplier": 0.0}  # fmt: skip
     assert lag == {**ppo, **own}
+    # every entry reaches PPOLagrangian (PPO's through its **kwargs); unknown keys do not
+    from agents.training_args import _algorithm_kwargs
+
+    kwargs = _algorithm_kwargs("ppo_lag", lag, n_actions=3)
+    assert kwargs["n_steps"] == 256 and kwargs["lagrangian_ki"] == 0.01
+    with pytest.raises(InvalidInputError, match=r"\['n_stepz'\] are not arguments of PPOLag"):
+        _algorithm_kwargs("ppo_lag", {**lag, "n_stepz": 3}, n_actions=3)
     assert set(yaml.safe_load((HYPERPARAMS / "ppo_lag.yml").read_text())) == {"default"}
     import inspect
 
