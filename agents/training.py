@@ -53,6 +53,7 @@ from agents.training_args import (
     check_hyperparams,
     env_kwargs_of,
     eval_callback_episodes,
+    kept_model,
     load_hyperparams,
     resolve_hyperparams,
 )
@@ -405,7 +406,7 @@ def main(args: Args, callbacks=()) -> dict:
     model, venv = _make_model(args, run, venv)
     _learn(args, run, model, eval_env, callbacks)
     train_time = time.perf_counter() - start
-    _keep_model(args.keep, run.out, model, venv)
+    _keep_model(kept_model(args), run.out, model, venv)
     venv.close()
     eval_env.close()
     comparison, traces, report = _compare(args, run, model, start, train_time)

@@ -29,6 +29,7 @@ __all__ = [
     "check_hyperparams",
     "check_args",
     "eval_callback_episodes",
+    "kept_model",
     "HYPERPARAMS",
 ]
 
@@ -100,8 +101,8 @@ class Args:
     """episodes per EvalCallback evaluation, the same seeds every time (None: 10 on a task that draws its robot or its disturbance per episode, else 2: the paper's ideal scenario is deterministic)"""
     eval_callback_seed: int = 500
     """seed of the EvalCallback's first episode (seeds eval_callback_seed + i at every evaluation): must not overlap the final comparison's seeds (eval_seed...) nor the leaderboard's (1000...)"""
-    keep: Literal["best", "last"] = "best"
-    """model.zip is the EvalCallback's best model ('best', by --keep-metric) or the final one ('last')"""
+    keep: Literal["best", "last"] | None = None
+    """model.zip is the EvalCallback's best model ('best', by --keep-metric) or the final one ('last'); None: 'best', but 'last' with --algo ppo_lag (the evaluation's best return ignores the cost budget)"""
     keep_metric: Literal["return", "rms_position_error"] = "return"
     """what 'best' means: the highest mean evaluation return, or the lowest mean RMS position error (the leaderboard's headline; the return also counts orientation and effort)"""
     checkpoint_freq: int = 200_000
@@ -332,6 +333,15 @@ def _check_cost_limit(args: Args) -> None:
     if not is_real(value) or not (0.0 <= float(value) < math.inf):
         raise InvalidInputError(f"--cost-limit must be a finite number >= 0 (cost per "
                                 f"episode), got {value!r}")  # fmt: skip
+
+
+def kept_model(args: Args) -> str:
+    """``--keep``, or its default: ``"last"`` for PPO-Lagrangian (the EvalCallback ranks by
+    return or error alone, so its best model would be the one that spends the most of the
+    cost budget), ``"best"`` for the others."""
+    if args.keep is not None:
+        return args.keep
+    return "last" if args.algo == "ppo_lag" else "best"
 
 
 def eval_callback_episodes(args: Args) -> int:

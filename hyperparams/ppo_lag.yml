@@ -10,7 +10,7 @@
 #                                 step ki); the values are OmniSafe's PID-Lagrangian defaults
 #   initial_lagrange_multiplier   the multiplier before the first update (the PID's integral
 #                                 starts there)
-default:
+default: &default
   n_timesteps: !!float 1e6
   policy: MlpPolicy
   n_envs: 8
@@ -35,3 +35,12 @@ default:
   initial_lagrange_multiplier: 0.0
   vec_env_wrapper: agents.training.StartupGate
   callback: agents.training.ZeroResidualInit
+# the realistic safe task (rrr3_gym.SAFE_TASKS: the realistic AFCAIL task plus constraints):
+# the PPO values tuned on its unconstrained sibling (hyperparams/ppo.yml,
+# RRR3TrackAFCAILRealistic-v0: learning_rate, n_epochs, clip_range, gamma)
+RRR3TrackAFCAILSafeRealistic-v0:
+  <<: *default
+  learning_rate: 0.00020554062603827
+  n_epochs: 8
+  clip_range: 0.22055267521432875
+  gamma: 0.9745197432348603

@@ -368,6 +368,12 @@ def test_train_py_arguments_of_ppo_lag(tmp_path):
         with pytest.raises(InvalidInputError, match="--cost-limit must be a finite number >= 0"):
             check_args(Args(algo="ppo_lag", cost_limit=bad))
     check_args(Args(algo="ppo_lag", cost_limit=0.0))
+    # the kept model: the last one by default (the evaluation's best ranks by return alone)
+    from agents.training_args import kept_model
+
+    assert kept_model(Args(algo="ppo_lag", cost_limit=1.0)) == "last"
+    assert kept_model(Args(algo="ppo_lag", cost_limit=1.0, keep="best")) == "best"
+    assert kept_model(Args()) == "best" and kept_model(Args(keep="last")) == "last"
     with pytest.raises(InvalidInputError, match="hyperparameter cost_limit: the budget is"):
         main(Args(algo="ppo_lag", cost_limit=1.0, out=str(tmp_path / "x"),
                   hyperparams={"cost_limit": "3"}))  # fmt: skip
@@ -387,7 +393,11 @@ def test_train_py_arguments_of_ppo_lag(tmp_path):
     assert kwargs["n_steps"] == 256 and kwargs["lagrangian_ki"] == 0.01
     with pytest.raises(InvalidInputError, match=r"\['n_stepz'\] are not arguments of PPOLag"):
         _algorithm_kwargs("ppo_lag", {**lag, "n_stepz": 3}, n_actions=3)
-    assert set(yaml.safe_load((HYPERPARAMS / "ppo_lag.yml").read_text())) == {"default"}
+    table = yaml.safe_load((HYPERPARAMS / "ppo_lag.yml").read_text())
+    assert set(table) == {"default", "RRR3TrackAFCAILSafeRealistic-v0"}
+    # the realistic safe task: PPO's values of its unconstrained sibling, and the same own keys
+    safe = load_hyperparams("ppo_lag", "RRR3TrackAFCAILSafeRealistic-v0")
+    assert safe == {**load_hyperparams("ppo", "RRR3TrackAFCAILRealistic-v0"), **own}
     import inspect
 
     defaults = inspect.signature(PPOLagrangian.__init__).parameters
@@ -446,3 +456,23 @@ def test_train_py_ppo_lag_smoke_run(tmp_path, monkeypatch):
                                                  abs=1e-9)  # fmt: skip
     assert json.loads((out / "args.json").read_text())["cost_limit"] == 0.0
     assert [g.label for g in group_runs([out])] == ["ppo_lag_residual"]
+
+
+def test_costs_of_the_env_constraints_reach_the_buffer():
+    """With the env's own constraints (as the safe tasks, rrr3_gym.SAFE_TASKS, carry them;
+    here limits that bind within 16 steps) the buffer's costs are the env's info["cost"]:
+    replayed step by step in a single env of the same kwargs and seed."""
+    from agents.sb3_vec_env import RRR3SB3VecEnv
+
+    kwargs = dict(controller="afcail", constraints=dict(torque_limit=30.0, tracking_tube=0.02))
+    venv = RRR3SB3VecEnv(2, info_keys=("cost",), **kwargs)
+    venv.seed(0)
+    model = PPOLagrangian("MlpPolicy", venv, cost_limit=1.0, **TINY)
+    buffer = collect_one_rollout(model)
+    clipped = np.clip(buffer.actions, -1.0, 1.0)
+    for i in range(2):
+        env = gym.make("RRR3Track-v0", **kwargs)
+        env.reset(seed=i)
+        costs = [env.step(a)[4]["cost"] for a in clipped[:, i]]
+        np.testing.assert_array_equal(buffer.costs[:, i], np.float32(costs))
+    assert 0 < buffer.costs.mean() < 2  # neither none nor both terms at every step
