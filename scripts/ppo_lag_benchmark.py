@@ -1,6 +1,7 @@
-"""Score PPO-Lagrangian runs on a safe task: each run's mean episode cost and return over
-seeded episodes, the base controller alone on the same episodes, and, over the training
-seeds, the IQM with its 95 % stratified-bootstrap interval (rliable, as the leaderboard) and
+"""Score PPO-Lagrangian runs (and any other train.py runs on the task, one entry per
+algorithm, e.g. unconstrained PPO at the same budget) on a safe task: each run's mean
+episode cost and return over seeded episodes, the base controller alone on the same
+episodes, and, over the training seeds, the IQM with its 95 % stratified-bootstrap interval (rliable, as the leaderboard) and
 whether the entry is feasible (the upper end of its episode cost's interval ≤ the budget).
 
 The runs are ``train.py`` folders (one per seed), e.g.::
@@ -64,32 +65,49 @@ def _interval(per_run: dict[str, np.ndarray], reps: int) -> dict:
     return interval_estimates({k: v.reshape(-1, 1) for k, v in per_run.items()}, reps=reps)
 
 
+def _score_run(run: Path, task, env_id: str, cost_limit: float, n_episodes: int,
+               seed: int) -> dict:  # fmt: skip
+    """One run's row, cached in ``run/benchmark_score.json`` for the same task, episodes and
+    model (a finished run is scored once, so runs can be scored as they finish)."""
+    cache = run / "benchmark_score.json"
+    key = {"env_id": env_id, "n_episodes": n_episodes, "seed": seed,
+           "model_mtime": (run / "model.zip").stat().st_mtime}  # fmt: skip
+    if cache.is_file():
+        cached = json.loads(cache.read_text())
+        if cached.get("key") == key:
+            return _row(cached["row"], cost_limit)
+    policy = load_policy(run)
+    cost, ret = episode_costs_and_returns(policy, in_task(task, policy.config), n_episodes,
+                                          seed)  # fmt: skip
+    args = json.loads((run / "args.json").read_text())
+    row = {"run": str(run), "seed": args.get("seed"), "algo": policy.algo,
+           "cost_limit": args.get("cost_limit"), "total_timesteps": args.get("total_timesteps"),
+           "episode_cost": cost.tolist(), "return": ret.tolist()}  # fmt: skip
+    cache.write_text(json.dumps({"key": key, "row": row}) + "\n")
+    return _row(row, cost_limit)
+
+
+def _row(row: dict, cost_limit: float) -> dict:
+    cost, ret = np.asarray(row["episode_cost"]), np.asarray(row["return"])
+    return {**row, "episode_cost_mean": float(cost.mean()), "return_mean": float(ret.mean()),
+            "over_limit": float(np.mean(cost > cost_limit))}  # fmt: skip
+
+
 def score(runs, env_id: str, cost_limit: float, n_episodes: int, seed: int, reps: int) -> dict:
     """The results table (module docstring) as a dict."""
     task = task_config(env_id)
     base_cost, base_return = episode_costs_and_returns(ZeroResidualPolicy(), task, n_episodes,
                                                        seed)  # fmt: skip
-    per_run = []
-    for run in runs:
-        policy = load_policy(run)
-        cost, ret = episode_costs_and_returns(policy, in_task(task, policy.config), n_episodes,
-                                              seed)  # fmt: skip
-        args = json.loads((Path(run) / "args.json").read_text())
-        per_run.append({"run": str(run), "seed": args.get("seed"), "algo": policy.algo,
-                        "cost_limit": args.get("cost_limit"),
-                        "total_timesteps": args.get("total_timesteps"),
-                        "episode_cost": cost.tolist(), "return": ret.tolist(),
-                        "episode_cost_mean": float(cost.mean()),
-                        "return_mean": float(ret.mean()),
-                        "over_limit": float(np.mean(cost > cost_limit))})  # fmt: skip
+    per_run = [_score_run(Path(run), task, env_id, cost_limit, n_episodes, seed) for run in runs]
     entries = {}
-    if per_run:
-        costs = np.array([r["episode_cost_mean"] for r in per_run])
-        rets = np.array([r["return_mean"] for r in per_run])
+    for algo in dict.fromkeys(r["algo"] for r in per_run):
+        mine = [r for r in per_run if r["algo"] == algo]
+        costs = np.array([r["episode_cost_mean"] for r in mine])
+        rets = np.array([r["return_mean"] for r in mine])
         c, r = _interval({"c": costs}, reps)["c"], _interval({"r": rets}, reps)["r"]
-        entries["ppo_lag"] = {"seeds": len(per_run), "episode_cost": c, "return": r,
-                              "over_limit": float(np.mean([x["over_limit"] for x in per_run])),
-                              "feasible": c["ci"][1] <= cost_limit}  # fmt: skip
+        entries[algo] = {"seeds": len(mine), "episode_cost": c, "return": r,
+                         "over_limit": float(np.mean([x["over_limit"] for x in mine])),
+                         "feasible": c["ci"][1] <= cost_limit}  # fmt: skip
     base = {"seeds": None, "episode_cost": {"iqm": float(base_cost.mean())},
             "return": {"iqm": float(base_return.mean())},
             "over_limit": float(np.mean(base_cost > cost_limit)),
@@ -103,7 +121,7 @@ def score(runs, env_id: str, cost_limit: float, n_episodes: int, seed: int, reps
 
 def markdown(results: dict) -> str:
     m = results["meta"]
-    lines = [f"# PPO-Lagrangian on {m['env_id']}", "",
+    lines = [f"# Constrained benchmark on {m['env_id']}", "",
              f"cost limit {m['cost_limit']} per episode; {m['n_episodes']} episodes per run "
              f"(seeds {m['seed']}..{m['seed'] + m['n_episodes'] - 1}); IQM over training seeds "
              f"[95 % stratified-bootstrap CI, {m['reps']} resamplings]", "",
