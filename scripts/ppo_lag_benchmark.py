@@ -32,7 +32,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents._leaderboard_stats import interval_estimates  # noqa: E402
-from agents.evaluation import ZeroResidualPolicy, in_task, task_config  # noqa: E402
+from agents.evaluation import ZeroResidualPolicy, env_arguments, in_task, task_config  # noqa: E402
 from agents.policy import load_policy  # noqa: E402
 from agents.sb3_vec_env import DEFAULT_MAX_EPISODE_STEPS, make_sb3_vec_env  # noqa: E402
 from rrr3_gym.errors import InvalidInputError  # noqa: E402
@@ -44,7 +44,7 @@ def episode_costs_and_returns(policy, config, n_episodes: int, seed: int,
     each of ``n_episodes`` robots of ``config``, robot i seeded ``seed + i``. An episode that
     ends early (a physics failure) keeps the cost and return it had."""
     venv = make_sb3_vec_env(n_episodes, seed=seed, max_episode_steps=max_episode_steps,
-                            monitor=False, info_keys=("cost",), config=config)  # fmt: skip
+                            monitor=False, info_keys=("cost",), **env_arguments(config))  # fmt: skip
     obs = venv.reset()
     costs, returns = np.zeros(n_episodes), np.zeros(n_episodes)
     running = np.ones(n_episodes, dtype=bool)
@@ -93,11 +93,29 @@ def _row(row: dict, cost_limit: float) -> dict:
             "over_limit": float(np.mean(cost > cost_limit))}  # fmt: skip
 
 
-def score(runs, env_id: str, cost_limit: float, n_episodes: int, seed: int, reps: int) -> dict:
-    """The results table (module docstring) as a dict."""
+def _score_base(task, env_id: str, n_episodes: int, seed: int, out: Path | None):
+    """(costs, returns) of the base alone, cached in ``out/base_score.json`` for the same
+    task and episodes."""
+    cache = None if out is None else out / "base_score.json"
+    key = {"env_id": env_id, "n_episodes": n_episodes, "seed": seed}
+    if cache is not None and cache.is_file():
+        cached = json.loads(cache.read_text())
+        if cached.get("key") == key:
+            return np.asarray(cached["episode_cost"]), np.asarray(cached["return"])
+    costs, returns = episode_costs_and_returns(ZeroResidualPolicy(), task, n_episodes, seed)
+    if cache is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        cache.write_text(json.dumps({"key": key, "episode_cost": costs.tolist(),
+                                     "return": returns.tolist()}) + "\n")  # fmt: skip
+    return costs, returns
+
+
+def score(runs, env_id: str, cost_limit: float, n_episodes: int, seed: int, reps: int,
+          out: Path | None = None) -> dict:  # fmt: skip
+    """The results table (module docstring) as a dict (``out``: where the base's score is
+    cached)."""
     task = task_config(env_id)
-    base_cost, base_return = episode_costs_and_returns(ZeroResidualPolicy(), task, n_episodes,
-                                                       seed)  # fmt: skip
+    base_cost, base_return = _score_base(task, env_id, n_episodes, seed, out)
     per_run = [_score_run(Path(run), task, env_id, cost_limit, n_episodes, seed) for run in runs]
     entries = {}
     for algo in dict.fromkeys(r["algo"] for r in per_run):
@@ -169,7 +187,7 @@ def main(argv=None) -> dict:
             raise InvalidInputError(f"run folder {str(run)!r} has no args.json (not a "
                                     f"finished train.py run)")  # fmt: skip
     results = score(args.runs, args.env_id, args.cost_limit, args.episodes, args.seed,
-                    args.reps)  # fmt: skip
+                    args.reps, out=args.out)  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
     text = markdown(results)

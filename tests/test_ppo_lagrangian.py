@@ -476,3 +476,25 @@ def test_costs_of_the_env_constraints_reach_the_buffer():
         costs = [env.step(a)[4]["cost"] for a in clipped[:, i]]
         np.testing.assert_array_equal(buffer.costs[:, i], np.float32(costs))
     assert 0 < buffer.costs.mean() < 2  # neither none nor both terms at every step
+
+
+def test_the_benchmark_sums_the_envs_own_costs_and_rewards():
+    """scripts/ppo_lag_benchmark.py: an episode's cost and return are the sums of the single
+    env's info["cost"] and rewards on the same seed (here 20-step episodes, the base alone,
+    limits that bind), and a bad --cost-limit is named."""
+    from conftest import load_script
+
+    from agents.evaluation import ZeroResidualPolicy
+
+    bench = load_script("scripts/ppo_lag_benchmark.py")
+    kwargs = dict(controller="afcail", constraints=dict(torque_limit=30.0, tracking_tube=0.02))
+    costs, returns = bench.episode_costs_and_returns(ZeroResidualPolicy(), kwargs, 2, seed=7,
+                                                     max_episode_steps=20)  # fmt: skip
+    for i in range(2):
+        env = gym.make("RRR3Track-v0", **kwargs)
+        env.reset(seed=7 + i)
+        steps = [env.step(np.zeros(3, np.float32)) for _ in range(20)]
+        assert costs[i] == sum(s[4]["cost"] for s in steps) > 0
+        assert returns[i] == pytest.approx(sum(float(s[1]) for s in steps), rel=1e-6)
+    with pytest.raises(InvalidInputError, match="--cost-limit must be a finite number >= 0"):
+        bench.main(["--env-id", "RRR3TrackAFCAILSafe-v0", "--cost-limit", "-1", "--out", "x"])
