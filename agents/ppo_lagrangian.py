@@ -463,7 +463,7 @@ class PPOLagrangian(PPO):
             n_steps += 1
             if isinstance(self.action_space, spaces.Discrete):
                 actions = actions.reshape(-1, 1)
-            # a time limit is no terminal state: bootstrap reward and cost (SB3 issue 633)
+            # a time limit is no terminal state: bootstrap reward and cost, as SB3 does
             for idx, done in enumerate(dones):
                 if (done and infos[idx].get("terminal_observation") is not None
                         and infos[idx].get("TimeLimit.truncated", False)):  # fmt: skip

@@ -155,11 +155,11 @@ def markdown(results: dict) -> str:
                      f"{cell(e['return'])} | {100 * e['over_limit']:.0f} % | {e['feasible']} |")  # fmt: skip
     lines += [
         "",
-        "| run | seed | steps | episode cost (mean) | return (mean) |",
-        "|---|---|---|---|---|",
+        "| run | algo | seed | steps | episode cost (mean) | return (mean) |",
+        "|---|---|---|---|---|---|",
     ]
     for r in results["runs"]:
-        lines.append(f"| {r['run']} | {r['seed']} | {r['total_timesteps']} | "
+        lines.append(f"| {r['run']} | {r['algo']} | {r['seed']} | {r['total_timesteps']} | "
                      f"{r['episode_cost_mean']:.2f} | {r['return_mean']:.2f} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
