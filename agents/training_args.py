@@ -7,6 +7,7 @@ hyperparameter files). Importable from :mod:`agents.training` as well.
 from __future__ import annotations
 
 import inspect
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -16,7 +17,7 @@ from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckA
 
 from agents.evaluation import HELD_OUT_SET
 from agents.policy import ALGOS
-from rrr3_gym._validate import is_int
+from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.envs.configs import DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE
 from rrr3_gym.errors import InvalidInputError
 
@@ -28,6 +29,7 @@ __all__ = [
     "check_hyperparams",
     "check_args",
     "eval_callback_episodes",
+    "kept_model",
     "HYPERPARAMS",
 ]
 
@@ -41,8 +43,10 @@ class Args:
     with the scripted baselines."""
 
     # --- the learner ------------------------------------------------------------------------
-    algo: Literal["ppo", "sac", "td3", "recurrent_ppo"] = "ppo"
-    """stable-baselines3 algorithm (recurrent_ppo: sb3-contrib's RecurrentPPO, an LSTM policy); its defaults are the --env-id entry of hyperparams/<algo>.yml"""
+    algo: Literal["ppo", "sac", "td3", "recurrent_ppo", "ppo_lag"] = "ppo"
+    """stable-baselines3 algorithm (recurrent_ppo: sb3-contrib's RecurrentPPO, an LSTM policy; ppo_lag: PPO-Lagrangian, agents.ppo_lagrangian, with --cost-limit); its defaults are the --env-id entry of hyperparams/<algo>.yml"""
+    cost_limit: float | None = None
+    """budget on the expected episode cost (the sum of the steps' info["cost"] over an episode) of --algo ppo_lag, required there and only there; the task must report info["cost"]"""
     history: int = 0
     """observation history: the policy sees its last HISTORY measured observations and actions beside the current observation (rrr3_gym.wrappers; 0: the current observation alone)"""
     privileged_critic: bool = False
@@ -97,8 +101,8 @@ class Args:
     """episodes per EvalCallback evaluation, the same seeds every time (None: 10 on a task that draws its robot or its disturbance per episode, else 2: the paper's ideal scenario is deterministic)"""
     eval_callback_seed: int = 500
     """seed of the EvalCallback's first episode (seeds eval_callback_seed + i at every evaluation): must not overlap the final comparison's seeds (eval_seed...) nor the leaderboard's (1000...)"""
-    keep: Literal["best", "last"] = "best"
-    """model.zip is the EvalCallback's best model ('best', by --keep-metric) or the final one ('last')"""
+    keep: Literal["best", "last"] | None = None
+    """model.zip is the EvalCallback's best model ('best', by --keep-metric) or the final one ('last'); None: 'best', but 'last' with --algo ppo_lag (the evaluation's best return ignores the cost budget)"""
     keep_metric: Literal["return", "rms_position_error"] = "return"
     """what 'best' means: the highest mean evaluation return, or the lowest mean RMS position error (the leaderboard's headline; the return also counts orientation and effort)"""
     checkpoint_freq: int = 200_000
@@ -204,6 +208,20 @@ def _normalize_kwargs(hp: dict) -> dict:
     )
 
 
+def _init_arguments(cls: type) -> set[str]:
+    """The named arguments of ``cls(...)``: its ``__init__``'s, and, where that passes
+    ``**kwargs`` on (a subclass such as PPOLagrangian of PPO), its bases' in MRO order."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" not in vars(klass):
+            continue
+        parameters = inspect.signature(klass.__init__).parameters.values()
+        names |= {p.name for p in parameters if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)}
+        if not any(p.kind is p.VAR_KEYWORD for p in parameters):
+            break
+    return names
+
+
 def _algorithm_kwargs(algo: str, hp: dict, n_actions: int) -> dict:
     """The algorithm's constructor arguments of a hyperparameter entry (unknown keys are
     rejected by name)."""
@@ -211,7 +229,10 @@ def _algorithm_kwargs(algo: str, hp: dict, n_actions: int) -> dict:
     kwargs = {k: v for k, v in hp.items() if k not in _RL_ZOO_ONLY + _LOOP_KEYS}
     if isinstance(kwargs.get("train_freq"), list):
         kwargs["train_freq"] = tuple(kwargs["train_freq"])  # as rl-zoo3 does
-    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
+    if "cost_limit" in kwargs:
+        raise InvalidInputError("hyperparameter cost_limit: the budget is train.py's "
+                                "--cost-limit, not an entry of the file")  # fmt: skip
+    accepted = _init_arguments(cls) - {"self", "policy", "env"}
     unknown = sorted(set(kwargs) - accepted)
     if unknown:
         raise InvalidInputError(
@@ -267,6 +288,7 @@ def check_args(args: Args) -> None:
             )
     if not is_int(args.history) or args.history < 0:
         raise InvalidInputError(f"--history must be an int >= 0 (past steps), got {args.history!r}")
+    _check_cost_limit(args)
     if args.privileged_critic and args.algo != "ppo":
         raise InvalidInputError(f"--privileged-critic needs --algo ppo, got {args.algo!r}")
     if args.privileged_critic and args.vec_env != "batched":
@@ -294,6 +316,32 @@ def check_args(args: Args) -> None:
                 raise InvalidInputError(
                     f"--{name.replace('_', '-')} must be in {list(NAMES)}, got {v!r}"
                 )
+
+
+def _check_cost_limit(args: Args) -> None:
+    """``--cost-limit``: a finite number >= 0 with ``--algo ppo_lag``, absent otherwise (the
+    hyperparameter file does not set it: :func:`_algorithm_kwargs`)."""
+    value = args.cost_limit
+    if args.algo != "ppo_lag":
+        if value is not None:
+            raise InvalidInputError(f"--cost-limit applies to --algo ppo_lag only, got --algo "
+                                    f"{args.algo!r}")  # fmt: skip
+        return
+    if value is None:
+        raise InvalidInputError("--algo ppo_lag needs --cost-limit (the budget on the expected "
+                                "episode cost, a number >= 0)")  # fmt: skip
+    if not is_real(value) or not (0.0 <= float(value) < math.inf):
+        raise InvalidInputError(f"--cost-limit must be a finite number >= 0 (cost per "
+                                f"episode), got {value!r}")  # fmt: skip
+
+
+def kept_model(args: Args) -> str:
+    """``--keep``, or its default: ``"last"`` for PPO-Lagrangian (the EvalCallback ranks by
+    return or error alone, so its best model would be the one that spends the most of the
+    cost budget), ``"best"`` for the others."""
+    if args.keep is not None:
+        return args.keep
+    return "last" if args.algo == "ppo_lag" else "best"
 
 
 def eval_callback_episodes(args: Args) -> int:
