@@ -47,7 +47,10 @@ class ImportRecorder:
         if path is None:  # a top-level import: who asked for it?
             frame = sys._getframe(1)
             while frame is not None and frame.f_code.co_filename.startswith("<frozen"):
-                if frame.f_code.co_name == "find_spec" and "importlib.util" in frame.f_code.co_filename:
+                if (
+                    frame.f_code.co_name == "find_spec"
+                    and "importlib.util" in frame.f_code.co_filename
+                ):
                     return None  # a probe (importlib.util.find_spec), e.g. a skipif: no import
                 frame = frame.f_back  # importlib's own frames
             where = frame.f_code.co_filename if frame is not None else ""
