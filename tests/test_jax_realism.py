@@ -9,10 +9,11 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import math  # noqa: E402
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+
+jax = pytest.importorskip("jax")  # the [jax] extra: the fast tier's environment has none
+import jax.numpy as jnp  # noqa: E402
 from conftest import random_poses  # noqa: E402
 from numba import njit  # noqa: E402
 from scipy import stats  # noqa: E402
