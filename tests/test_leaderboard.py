@@ -406,6 +406,26 @@ def test_relabel_marks_and_drops_what_learned_nothing(tmp_path, monkeypatch):
 def test_the_shipped_boards_hold_no_entry_that_learned_nothing():
     from conftest import ROOT
 
-    for task in ("RRR3TrackAFCAIL-v0", "RRR3TrackAFCAILRealistic-v0"):
+    for task in (
+        "RRR3TrackAFCAIL-v0",
+        "RRR3TrackAFCAILRealistic-v0",
+        "RRR3TrackAFCAILSafeRealistic-v0",
+    ):
         board = json.loads((ROOT / "leaderboard" / task / "leaderboard.json").read_text())
         assert all(e["learned_nothing"] is False for e in board["policies"].values()), task
+
+
+def test_the_shipped_safe_board_is_feasible_by_its_cost_interval():
+    """The safe realistic board's budget is the env's, and an entry is feasible exactly when
+    its episode cost's upper CI is within it in every scenario."""
+    import gymnasium as gym
+    from conftest import ROOT
+
+    task = "RRR3TrackAFCAILSafeRealistic-v0"
+    board = json.loads((ROOT / "leaderboard" / task / "leaderboard.json").read_text())
+    limit = board["meta"]["cost_limit"]
+    assert limit == gym.spec(task).kwargs["constraints"]["cost_limit"]
+    for name, e in board["policies"].items():
+        uppers = [c["episode_cost"]["ci"][1] for c in e["scenarios"].values()]
+        assert e["feasible"] == all(u <= limit for u in uppers), name
+    assert {n for n, e in board["policies"].items() if e["feasible"]} >= {"afc"}
