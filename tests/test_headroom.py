@@ -190,6 +190,7 @@ def test_realistic_perfect_tracker_is_the_drawn_robots_inverse_dynamics():
     assert 0.0 <= shortfall <= run["tracking_shortfall"] < 0.2
 
 
+@pytest.mark.slow  # the fast tier's budget: CI runs it in the full tier
 def test_a_policy_joins_the_task_it_was_trained_in(tmp_path):
     """The shipped PPO (ideal task) joins RRR3TrackAFCAIL-v0 only; the same weights whose
     run folder says realistic join RRR3TrackAFCAILRealistic-v0 only."""

@@ -24,6 +24,7 @@ train = load_script("train.py")
 leaderboard = load_script("scripts/leaderboard.py")
 
 
+@pytest.mark.slow  # the fast tier's budget: CI runs it in the full tier
 def test_iqm_and_stratified_bootstrap_against_numpy():
     rng = np.random.default_rng(3)
     scores = rng.gamma(2.0, 1.0, size=(8, 3))  # 8 runs x 3 scenarios
@@ -210,6 +211,7 @@ def test_a_per_base_task_gives_the_baselines_its_kwargs_without_its_controller()
     assert _registered_task("RRR3Track-v0") == {}
 
 
+@pytest.mark.slow  # the fast tier's budget: CI runs it in the full tier
 def test_realism_scenarios_reach_the_env(monkeypatch):
     """The harsh scenario's motors (a limit drawn per episode in 40-60 Nm) clip AFCAIL's
     start-up torque, which peaks at 164 Nm on the ideal robot: each episode's peak sits just

@@ -105,6 +105,7 @@ def test_shipped_pretrained_policy_beats_afcail():
     assert ours["peak_torque_nm_mean"] <= base["peak_torque_nm_mean"] + 1e-9
 
 
+@pytest.mark.slow  # the fast tier's budget: CI runs it in the full tier
 def test_the_env_installs_without_the_learning_stack_and_agents_names_the_extra():
     """Without stable-baselines3 and torch (the [rl] extra) the simulator, controllers and
     env work, and ``import agents`` says which extra to install."""

@@ -66,6 +66,7 @@ def test_scripted_equals_the_residual_env_with_zero_action(controller):
         assert learning_seen == {True, False}  # it learned, and it stopped
 
 
+@pytest.mark.slow  # the fast tier's budget: CI runs it in the full tier
 def test_evaluate_policy_scores_scripted_controllers_like_agents():
     """SB3's evaluate_policy runs a ScriptedPolicy (default env, 100 Hz control) and its
     score is the sum of the env's rewards over the episode, as for any agent."""
