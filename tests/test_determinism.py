@@ -54,7 +54,12 @@ def _rollout(env, actions, seed) -> dict:
             ("obs", "reward", "terminated", "truncated"), (obs, reward, terminated, truncated)
         ):
             out[key].append(value)
-        out["reason"].append(info.get("termination_reason"))  # on the last step only
+        reason = info.get("termination_reason")  # only on a step where a robot terminated
+        if reason is not None and "_termination_reason" in info:
+            # Gymnasium's vector infos: where the mask is False the entry means nothing
+            # (the native env writes "", AsyncVectorEnv leaves None)
+            reason = np.where(info["_termination_reason"], reason, "")
+        out["reason"].append(reason)
         for k in infos:
             infos[k].append(info[k])
     result = {k: np.array(v) for k, v in out.items() if k != "reason"}
