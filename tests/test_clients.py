@@ -151,6 +151,7 @@ def test_torchrl_gym_env_passes_check_env_specs(env_id):
     env.close()
 
 
+@pytest.mark.slow  # the fast tier's budget: CI runs it in the full tier
 def test_torchrl_gym_env_with_num_envs_passes_check_env_specs():
     """TorchRL's ``GymEnv(id, num_envs=4)`` (an AsyncVectorEnv of 4 processes): its spec
     check stacks every info key across the robots, which a key that is None on every robot

@@ -274,7 +274,8 @@ def test_sb3_subproc_vec_env_equals_in_process(method):
     assert sum(len(r) == 3 for r in results[0]) == 14 and len(results[0]) == 1 + 14 + 2 * 2
 
 
-@pytest.mark.parametrize("method", ["forkserver", "spawn"])
+# spawn in the full tier (the fast tier's budget)
+@pytest.mark.parametrize("method", ["forkserver", pytest.param("spawn", marks=pytest.mark.slow)])
 def test_gymnasium_async_vector_env_equals_in_process(method):
     actions = _actions(14, (2, 3), seed=4)
     results = []

@@ -91,6 +91,7 @@ def test_task_kwargs():
     assert task_kwargs("RRR3TrackAFCAIL-v0") == ("afcail", {})
 
 
+@pytest.mark.slow  # the fast tier's budget: CI runs it in the full tier
 def test_table_lists_every_baseline_and_the_learned_policy(tmp_path):
     main = load_script("scripts/headroom.py").main
     out = tmp_path / "headroom"

@@ -150,6 +150,7 @@ class PythonProportional(Controller):
         return self.kp * wrap_angle(np.asarray(theta_d) - np.asarray(theta))
 
 
+@pytest.mark.slow  # the fast tier's budget: CI runs it in the full tier
 def test_a_python_controller_runs_as_the_envs_base_and_matches_the_compiled_law(example):
     """controller=<object> runs at Python speed (one call per physics step) and gives the
     compiled law's trajectory (to round-off: the torque is formed in numpy)."""

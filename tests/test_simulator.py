@@ -77,7 +77,8 @@ def test_pose_tracks_the_assembly_exactly(paper_params):
     )
 
 
-@pytest.mark.parametrize("parallel", [False, True])
+# the threaded split in the full tier (the fast tier's budget)
+@pytest.mark.parametrize("parallel", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_batched_equals_single(paper_params, parallel):
     rng = np.random.default_rng(8)
     n = 5
