@@ -78,8 +78,10 @@ TINY = dict(total_timesteps=1024, n_envs=4, eval_freq=512, checkpoint_freq=10_00
 @pytest.fixture(scope="module")
 def board(tmp_path_factory):
     root = tmp_path_factory.mktemp("lb")
+    # keep="last": a tiny run's best evaluation is its step-0 model, which the board marks as
+    # learned nothing; the PPO entry here must be a learned one (the headroom's "learned")
     for seed in (0, 1):
-        train.main(train.Args(out=str(root / "runs" / f"ppo_s{seed}"), seed=seed, **TINY,
+        train.main(train.Args(out=str(root / "runs" / f"ppo_s{seed}"), seed=seed, **TINY, keep="last",
                               hyperparams={"n_steps": 128, "batch_size": 128, "n_epochs": 2}))  # fmt: skip
     train.main(train.Args(algo="sac", out=str(root / "runs" / "sac_s0"), **TINY,
                           hyperparams={"learning_starts": 256, "buffer_size": 2000,
@@ -136,7 +138,9 @@ def test_leaderboard_files_and_statistics(board):
     for name in ("ppo_residual", "sac_residual"):
         e = policies[name]
         logs = [np.load(Path(r) / "eval" / "evaluations.npz") for r in e["runs"]]
-        kept0 = all(log["timesteps"][np.argmax(log["results"].mean(axis=1))] == 0 for log in logs)
+        keeps = [json.loads((Path(r) / "args.json").read_text()).get("keep") for r in e["runs"]]
+        kept0 = all(k == "best" and log["timesteps"][np.argmax(log["results"].mean(axis=1))] == 0
+                    for k, log in zip(keeps, logs))  # fmt: skip
         same = all(e["scenarios"][s][k]["per_run"] == [policies["afcail"]["scenarios"][s][k]["iqm"]] * len(logs)
                    for s in ("paper", "heldout_step") for k in ("rms_position_error_mm", "reward"))  # fmt: skip
         assert e["learned_nothing"] is (kept0 or same), name
