@@ -40,29 +40,6 @@ GRAD_STEPS = 100
 
 _PLATFORM = {"cpu": "cpu", "gpu": "cuda"}
 
-_COMPILE_CHILD = """
-import json, sys, time
-import jax
-jax.config.update("jax_compilation_cache_dir", sys.argv[2])
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-import jax.numpy as jnp
-import rrr3_gym.jax as rj
-env = rj.make(sys.argv[1])
-state = jax.block_until_ready(jax.jit(env.reset)(jax.random.PRNGKey(0)))
-action = jnp.zeros(env.action_size)
-t, c = time.perf_counter(), time.process_time()
-lowered = jax.jit(env.step).lower(state, action)
-lower_s, lower_c = time.perf_counter() - t, time.process_time() - c
-t, c = time.perf_counter(), time.process_time()
-compiled = lowered.compile()
-comp_s, comp_c = time.perf_counter() - t, time.process_time() - c
-jax.block_until_ready(compiled(state, action))
-print(json.dumps({"step_trace_lower_s": lower_s, "step_compile_s": comp_s,
-                  "step_jit_s": lower_s + comp_s, "step_jit_cpu_s": lower_c + comp_c}))
-"""
-"""The fallback of :func:`compile_times` (``scripts/jax_compile_time.py``'s child, its keys)."""
-
 
 def select_device(kind: str):
     """The JAX device of ``--device`` ``kind`` ("cpu" or "gpu"); SystemExit with a message
@@ -125,12 +102,8 @@ def compile_times(env_id: str, device_kind: str) -> dict:
     """{"cold": ..., "warm": ...}: ``scripts/jax_compile_time.py``'s rows of one id (the jit
     of one env step in a fresh process on an empty persistent cache, then in a second fresh
     process on that cache), run on ``device_kind``'s platform."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    script = os.path.join(here, "jax_compile_time.py")
-    if os.path.isfile(script):
-        command = [sys.executable, script, "--child", env_id, "--cache-dir"]
-    else:  # a checkout without it: the same measure, inline
-        command = [sys.executable, "-c", _COMPILE_CHILD, env_id]
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "jax_compile_time.py")
+    command = [sys.executable, script, "--child", env_id, "--cache-dir"]
     env = {**os.environ, "JAX_PLATFORMS": _PLATFORM[device_kind]}
     out = {}
     with tempfile.TemporaryDirectory(prefix="jax-cache-") as cache:

@@ -53,6 +53,25 @@ RESIDUALS = (
 )
 
 
+def _episode(env, env_id: str, policy, episodes: int, seed: int):
+    """The 500 steps of one episode of each of ``episodes`` robots of the vector ``env``
+    (reset with ``seed``) under ``policy`` (None: zero residual), yielding each step's
+    (reward, info); the env is closed after the last. A robot that fails is an error."""
+    obs, _ = env.reset(seed=seed)
+    state, start = None, np.ones(episodes, dtype=bool)
+    for _ in range(500):
+        if policy is None:
+            action = np.zeros((episodes, 3))
+        else:
+            action, state = policy.predict(obs, state=state, episode_start=start)
+            start = np.zeros(episodes, dtype=bool)
+        obs, reward, terminated, _, info = env.step(action)
+        if np.any(terminated):
+            raise RuntimeError(f"{env_id}: a robot failed ({np.flatnonzero(terminated)})")
+        yield reward, info
+    env.close()
+
+
 def rollout(env_id: str, policy, episodes: int, seed: int) -> dict[str, np.ndarray]:
     """(episodes, 500) of every quantity: ``episodes`` robots of the native vector env,
     one episode each, ``policy`` None (zero residual) or a LearnedPolicy (in the env of its
@@ -61,20 +80,9 @@ def rollout(env_id: str, policy, episodes: int, seed: int) -> dict[str, np.ndarr
                                         if k != "controller"}  # fmt: skip
     env = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
                        parallel=False, **kwargs, constraints=EVERY_TERM)  # fmt: skip
-    obs, _ = env.reset(seed=seed)
     core = env.unwrapped.core if hasattr(env, "unwrapped") else env.core
-    rows, state, start = [], None, np.ones(episodes, dtype=bool)
-    for _ in range(500):
-        if policy is None:
-            action = np.zeros((episodes, 3))
-        else:
-            action, state = policy.predict(obs, state=state, episode_start=start)
-            start = np.zeros(episodes, dtype=bool)
-        obs, _, terminated, truncated, _ = env.step(action)
-        rows.append({k: v.copy() for k, v in terms.quantities(core.out).items()})
-        if np.any(terminated):
-            raise RuntimeError(f"{env_id}: a robot failed ({np.flatnonzero(terminated)})")
-    env.close()
+    rows = [{k: v.copy() for k, v in terms.quantities(core.out).items()}
+            for _ in _episode(env, env_id, policy, episodes, seed)]  # fmt: skip
     return {k: np.stack([r[k] for r in rows], axis=1) for k in CANDIDATES}
 
 
@@ -112,25 +120,14 @@ def scored(env_id: str, episodes: int, seed: int, policy=None, controller=None) 
         env_id = "RRR3Track-v0"
     env = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
                        **kwargs, constraints=safe)  # fmt: skip
-    obs, _ = env.reset(seed=seed)
     names = env.constraint_names
     cost, per = np.zeros(episodes), np.zeros((episodes, len(names)))
     ret, sq = np.zeros(episodes), np.zeros(episodes)
-    state, start = None, np.ones(episodes, dtype=bool)
-    for _ in range(500):
-        if policy is None:
-            action = np.zeros((episodes, 3))
-        else:
-            action, state = policy.predict(obs, state=state, episode_start=start)
-            start = np.zeros(episodes, dtype=bool)
-        obs, reward, terminated, _, info = env.step(action)
-        if np.any(terminated):
-            raise RuntimeError(f"{env_id}: a robot failed ({np.flatnonzero(terminated)})")
+    for reward, info in _episode(env, env_id, policy, episodes, seed):
         cost += info["cost"]
         per += np.stack([info[f"cost_{n}"] for n in names], axis=1)
         ret += reward
         sq += info["tracking_error"] ** 2
-    env.close()
     return {
         "episode_cost": {"mean": float(cost.mean()), "per_episode": cost.tolist()},
         "term_cost_mean": dict(zip(names, per.mean(axis=0).tolist(), strict=True)),
