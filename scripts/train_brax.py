@@ -71,10 +71,8 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
     ``(normalizer_params, policy_params)``, ``record`` the run's JSON content."""
     import jax
 
-    import rrr3_gym.jax as rj
-    from rrr3_gym.jax._compat import restore_device_put_replicated
+    import rrr3_gym.jax as rj  # also gives brax 0.14.2 the jax function jax 0.10 removed
 
-    restore_device_put_replicated()  # brax 0.14.2 on jax 0.10 (rrr3_gym.jax._compat)
     env = rj.make(env_id)
     progress: list[tuple[int, dict]] = []
 

@@ -188,10 +188,7 @@ def test_brax_ppo_and_apg_train_the_env_unchanged(env):
     from brax.training.agents.apg import train as apg
     from brax.training.agents.ppo import train as ppo
 
-    from rrr3_gym.jax._compat import restore_device_put_replicated
-
-    restore_device_put_replicated()  # brax 0.14.2 calls what jax 0.10 removed
-
+    # no step of ours before brax: importing rrr3_gym.jax gave JAX device_put_replicated back
     obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
     make_policy, params, metrics = ppo.train(
         env, num_timesteps=64, episode_length=8, num_envs=4, unroll_length=4, batch_size=4,
