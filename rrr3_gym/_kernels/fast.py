@@ -81,9 +81,9 @@ def _distal(acc, J, leg, e, platform, td2, body, inv_l2sq, g):
 
 
 @njit(inline="always", **_JIT)
-def _solve_body(M00, M01, M02, M11, M12, M22, q0, q1, q2):
-    """M^-1 q for the symmetric M by the adjugate, and a status code (M not positive
-    definite: singular; a non-finite result: diverged)."""
+def _adjugate_solve(M00, M01, M02, M11, M12, M22, q0, q1, q2):
+    """M^-1 q for the symmetric M (upper triangle) by the adjugate, and det M: pure
+    arithmetic, also traced by the JAX backend (its ``py_func``)."""
     d00 = M11 * M22 - M12 * M12
     d01 = M02 * M12 - M01 * M22
     d02 = M01 * M12 - M02 * M11
@@ -95,6 +95,14 @@ def _solve_body(M00, M01, M02, M11, M12, M22, q0, q1, q2):
     o0 = (d00 * q0 + d01 * q1 + d02 * q2) * im
     o1 = (d01 * q0 + d11 * q1 + d12 * q2) * im
     o2 = (d02 * q0 + d12 * q1 + d22 * q2) * im
+    return o0, o1, o2, detm
+
+
+@njit(inline="always", **_JIT)
+def _solve_body(M00, M01, M02, M11, M12, M22, q0, q1, q2):
+    """M^-1 q for the symmetric M by the adjugate, and a status code (M not positive
+    definite: singular; a non-finite result: diverged)."""
+    o0, o1, o2, detm = _adjugate_solve(M00, M01, M02, M11, M12, M22, q0, q1, q2)
     st = STATUS_OK
     if not (abs(o0) < math.inf and abs(o1) < math.inf and abs(o2) < math.inf):
         st = STATUS_DIVERGED

@@ -28,6 +28,7 @@ __all__ = ["terms", "solve", "accel"]
 
 
 _distal = _fast._distal.py_func
+_adjugate_solve = _fast._adjugate_solve.py_func  # M^-1 q and det M: the kernel's arithmetic
 """``acc`` (M upper triangle (6), h (3)) plus distal link i's terms: the numba kernel's own
 Python function (:func:`rrr3_gym._kernels.fast._distal`, pure arithmetic on scalars), traced
 by JAX, so the arithmetic and its order are the numba kernel's by construction."""
@@ -123,19 +124,8 @@ def solve(tm, tau):
     state of :func:`terms` ``tm``, by the adjugate of the symmetric M; and the status
     (:func:`rrr3_gym._kernels._solve_body` and the health check: STATUS_SINGULAR if the
     state is unhealthy or M is not positive definite, STATUS_DIVERGED if not finite)."""
-    M00, M01, M02, M11, M12, M22 = (tm["M"][q] for q in range(6))
-    q0, q1, q2 = (tau[q] - tm["h"][q] for q in range(3))
-    d00 = M11 * M22 - M12 * M12
-    d01 = M02 * M12 - M01 * M22
-    d02 = M01 * M12 - M02 * M11
-    d11 = M00 * M22 - M02 * M02
-    d12 = M01 * M02 - M00 * M12
-    d22 = M00 * M11 - M01 * M01
-    detm = M00 * d00 + M01 * d01 + M02 * d02
-    im = 1.0 / detm
-    o0 = (d00 * q0 + d01 * q1 + d02 * q2) * im
-    o1 = (d01 * q0 + d11 * q1 + d12 * q2) * im
-    o2 = (d02 * q0 + d12 * q1 + d22 * q2) * im
+    q = (tau[0] - tm["h"][0], tau[1] - tm["h"][1], tau[2] - tm["h"][2])
+    o0, o1, o2, detm = _adjugate_solve(*(tm["M"][k] for k in range(6)), *q)
     finite = (jnp.abs(o0) < jnp.inf) & (jnp.abs(o1) < jnp.inf) & (jnp.abs(o2) < jnp.inf)
     st = jnp.where(finite, float(STATUS_OK), float(STATUS_DIVERGED))
     st = jnp.where((detm > 0.0) & tm["healthy"], st, float(STATUS_SINGULAR))
