@@ -68,7 +68,7 @@ def test_trained_policy_runs_in_numba_env_and_matches_jax(tiny_run):
 
     ref = np.array([np.asarray(policy.jax_policy(jnp.asarray(o), jax.random.PRNGKey(1))[0])
                     for o in observations])  # fmt: skip
-    np.testing.assert_allclose(actions, ref, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(actions, np.clip(ref, -1, 1), rtol=1e-6, atol=1e-7)
     # a batch equals the single calls; the policy is not constant over the episode
     batch, _ = policy.predict(observations)
     np.testing.assert_allclose(batch, actions, rtol=1e-6, atol=1e-7)

@@ -223,3 +223,50 @@ def test_restored_device_put_replicated_stacks_one_copy_per_device():
     # what brax does with it: a pmap over the leading axis
     np.testing.assert_array_equal(np.asarray(jax.pmap(lambda t: t["a"] * 2)(out))[0], [0, 2, 4])
     assert restore_device_put_replicated() is False  # present now: kept
+
+
+def test_a_jitted_step_compiles_once(env):
+    """The state step returns has reset's types (no weakly typed leaf): a training loop's
+    ``jit(step)`` compiles at its first call only, not again at its second."""
+    step = jax.jit(env.step)
+    state = step(jax.jit(env.reset)(jax.random.PRNGKey(0)), jnp.zeros(3))
+    step(state, jnp.zeros(3))
+    assert step._cache_size() == 1
+
+
+def _xla_flags_after_import(code: str, xla_flags: str | None) -> tuple[str, str]:
+    """(XLA_FLAGS, stderr) of a fresh interpreter that runs ``code`` (which imports
+    rrr3_gym.jax) with ``XLA_FLAGS`` set to ``xla_flags`` (None: unset)."""
+    import subprocess
+    import sys
+
+    environ = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    environ["JAX_PLATFORMS"] = "cpu"
+    if xla_flags is not None:
+        environ["XLA_FLAGS"] = xla_flags
+    done = subprocess.run(
+        [sys.executable, "-c", code + "\nimport os; print(repr(os.environ.get('XLA_FLAGS')))"],
+        env=environ, capture_output=True, text=True, timeout=120, check=True,
+    )  # fmt: skip
+    return done.stdout.strip().splitlines()[-1], done.stderr
+
+
+@pytest.mark.parametrize(
+    ("code", "xla_flags", "expected", "warned"),
+    [
+        # the package adds the flag before JAX starts a backend, after the user's flags
+        ("import rrr3_gym.jax", None, "'--xla_cpu_use_fusion_emitters=false'", False),
+        ("import jax\nimport rrr3_gym.jax", "--xla_dump_to=/tmp/none",
+         "'--xla_dump_to=/tmp/none --xla_cpu_use_fusion_emitters=false'", False),
+        # the user's own choice of the flag stands
+        ("import rrr3_gym.jax", "--xla_cpu_use_fusion_emitters=true",
+         "'--xla_cpu_use_fusion_emitters=true'", False),
+        # too late once a backend runs: unchanged, and a warning says what to do
+        ("import jax.numpy as jnp\njnp.zeros(1).block_until_ready()\nimport rrr3_gym.jax",
+         None, "None", True),
+    ],
+)  # fmt: skip
+def test_the_cpu_fusion_flag_is_set_before_the_backend_starts(code, xla_flags, expected, warned):
+    flags, stderr = _xla_flags_after_import(code, xla_flags)
+    assert flags == expected
+    assert ("imported after JAX started its backends" in stderr) is warned, stderr

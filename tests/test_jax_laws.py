@@ -350,8 +350,12 @@ def test_vmap_over_four_robots_equals_four_calls(name, synthetic):
                 ccfg, singles[i], t[i], tuple(m[i] for m in measured),
                 tuple(r[i] for r in reference), pe[i],
             )  # fmt: skip
-            np.testing.assert_allclose(np.asarray(tau[i]), np.asarray(tau_i), rtol=1e-14)
-            np.testing.assert_allclose(np.asarray(state[i]), np.asarray(singles[i]), rtol=1e-14)
+            # to round-off of each vector's scale: XLA may fuse (and so round) a batched
+            # computation differently from a single one; a lane mixed up is far off
+            for batched, single in ((tau[i], tau_i), (state[i], singles[i])):
+                single = np.asarray(single)
+                np.testing.assert_allclose(np.asarray(batched), single, rtol=1e-14,
+                                           atol=1e-14 * np.abs(single).max())  # fmt: skip
             assert int(status[i]) == int(status_i)
 
 

@@ -10,6 +10,12 @@ It also gives JAX back ``jax.device_put_replicated`` where JAX has none (the pin
 ``jax==0.10`` removed it; the pinned ``brax==0.14.2``'s trainers call it at their start):
 :func:`rrr3_gym.jax._compat.restore_device_put_replicated`, which adds only a missing name,
 so ``brax.training``'s PPO and APG run this package's envs without a step of the user's.
+
+And, before JAX starts a backend, it adds ``--xla_cpu_use_fusion_emitters=false`` to
+``XLA_FLAGS`` (unless ``XLA_FLAGS`` names that flag already): XLA's newer CPU fusion
+emitters run this model's scalar arithmetic 10-100x slower
+(:func:`rrr3_gym.jax._compat.use_classic_cpu_fusion`). Import this package before the
+first JAX computation, or set the flag yourself.
 """
 
 from __future__ import annotations
@@ -19,8 +25,12 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 from rrr3_gym.errors import RRR3Error  # noqa: E402
-from rrr3_gym.jax._compat import restore_device_put_replicated  # noqa: E402
+from rrr3_gym.jax._compat import (  # noqa: E402
+    restore_device_put_replicated,
+    use_classic_cpu_fusion,
+)
 
+use_classic_cpu_fusion()
 restore_device_put_replicated()
 
 __all__ = ["make", "X64DisabledError", "NotSupportedError"]

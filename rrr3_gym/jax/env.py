@@ -21,6 +21,15 @@ METRICS = ("reward_position", "reward_orientation", "reward_effort", "tracking_e
 position error [m] and the orientation error [rad] at the end of the step."""
 
 
+_ONE = np.float64(1.0)  # a numpy scalar: strongly typed in JAX, and no device array at import
+
+
+def _flag(condition) -> jax.Array:
+    """1.0 where ``condition``, else 0.0, float64 and not weakly typed: a state that step
+    returns has the same types as the one reset returns, so ``jit(step)`` compiles once."""
+    return jnp.where(condition, _ONE, np.float64(0.0))
+
+
 class RRR3TrackJaxEnv(Env):
     """The numba env's task (:class:`rrr3_gym.envs.rrr3_track.RRR3TrackEnv`: the same
     physics, law, observation, reward and episode end) as a brax ``Env`` of one robot:
@@ -94,7 +103,7 @@ class RRR3TrackJaxEnv(Env):
         metrics = {key: zero for key in METRICS[:3]}
         metrics.update(tracking_error=out["tracking_error"],
                        orientation_error=out["orientation_error"])  # fmt: skip
-        done = jnp.where(st == K.STATUS_OK, 0.0, 1.0)
+        done = _flag(st != K.STATUS_OK)
         return State(pipeline_state=ps, obs=obs, reward=zero, done=done, metrics=metrics,
                      info={"bad_action": zero})  # fmt: skip
 
@@ -111,18 +120,18 @@ class RRR3TrackJaxEnv(Env):
         ran = (ps.status == K.STATUS_OK) & finite
         new = state.replace(
             pipeline_state=ps_n, obs=obs, reward=reward, metrics=metrics,
-            done=jnp.where(ps_n.status == K.STATUS_OK, 0.0, 1.0),
+            done=_flag(ps_n.status != K.STATUS_OK),
         )  # fmt: skip
         kept = state.replace(
             reward=jnp.zeros_like(state.reward),
-            done=jnp.where(finite, state.done, 1.0),
+            done=jnp.where(finite, state.done, _ONE),
             metrics={
                 **state.metrics,
                 **{key: jnp.zeros_like(state.metrics[key]) for key in METRICS},
             },
         )
         out_state = jax.tree.map(lambda a, b: jnp.where(ran, a, b), new, kept)
-        info = dict(state.info, bad_action=jnp.where(finite, 0.0, 1.0))
+        info = dict(state.info, bad_action=_flag(~finite))
         return out_state.replace(info=info)
 
     def _check_action(self, action) -> jax.Array:

@@ -174,7 +174,8 @@ class Frame:
         the dynamics ``ps.dyn`` at the step's start. Returns (theta, theta_dot, pose, dyn,
         status): ``dyn`` the dynamics at the new state (the next step's measurement).
 
-        The stages are one ``fori_loop`` (one compiled copy of FK and the dynamics): stages
+        The stages are a ``fori_loop``, unrolled (a rolled loop made the agent step 1.4x
+        slower on XLA's CPU, 98 against 68 ms of CPU for 1024 robots): stages
         2-4 at h = dt/2, dt/2, dt from the previous stage's (k_a, k_b), then the new state
         th + dt/6 (k1 + 2 k2 + 2 k3 + k4) (summed in that order), re-solved by FK, with its
         dynamics for the next step."""
@@ -207,7 +208,7 @@ class Frame:
             return th_s, thd_s, kb_s, sum_a + w * thd_s, sum_b + w * kb_s, pose_s, tm, st
 
         init = (th, thd, kb, thd, kb, pose, tm0, st)
-        th_n, thd_n, _, _, _, pose_n, tm_n, st = jax.lax.fori_loop(0, 4, stage, init)
+        th_n, thd_n, _, _, _, pose_n, tm_n, st = jax.lax.fori_loop(0, 4, stage, init, unroll=True)
         return th_n, thd_n, pose_n, tm_n, st
 
     def _measure(self, ps: PhysState):
