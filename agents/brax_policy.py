@@ -9,9 +9,10 @@ SB3 runs.
 
     python -m agents.brax_policy RUN [RUN ...] [--scenarios paper] [--json out.json]
 
-The action is the policy's deterministic one: the mode of brax's tanh-normal distribution,
-``tanh(mean)`` (``predict`` ignores ``deterministic=False``: a brax policy has no sampling
-key here). The observation goes in raw, as the numba env gives it: the run's own
+The action is the policy's deterministic one, the mode of its distribution: the mean
+clipped to [-1, 1] for the Gaussian of :data:`PPO_NETWORK` (as the env clips it),
+``tanh(mean)`` for brax's default tanh-normal and APG (``predict`` ignores
+``deterministic=False``: a brax policy has no sampling key here). The observation goes in raw, as the numba env gives it: the run's own
 normalizer (brax's running statistics, saved with the parameters) is part of the network.
 No start-up gate (:func:`agents.policy.startup_gate`) is applied: the brax policy was
 trained without one.
@@ -20,6 +21,7 @@ trained without one.
 from __future__ import annotations
 
 import json
+import math
 import pickle
 from pathlib import Path
 
@@ -28,30 +30,71 @@ import numpy as np
 from agents.evaluation import task_config
 from rrr3_gym.errors import InvalidInputError
 
-__all__ = ["BraxPolicy", "load_brax_policy", "score_runs"]
+__all__ = ["BraxPolicy", "load_brax_policy", "score_runs", "network_factory", "PPO_NETWORK"]
 
 RUN_FILE, PARAMS_FILE = "brax_run.json", "params.pkl"
 """The run folder's files (``scripts/train_brax.py``)."""
 
 
-def _network(algo: str, obs_size: int, hidden):
-    """The brax network of ``algo`` rebuilt as ``scripts/train_brax.py`` made it (observation
-    normalization on: ``running_statistics.normalize``)."""
+PPO_NETWORK = {
+    "distribution_type": "normal",
+    "noise_std_type": "log",
+    "init_noise_std": math.exp(-1.5),
+    "activation": "tanh",
+    "zero_mean_init": True,
+}
+"""The PPO policy of ``scripts/train_brax.py`` as SB3's residual policy
+(``hyperparams/ppo.yml``): a Gaussian (``"normal"``; the env clips the action to [-1, 1]) with
+a state-independent std starting at exp(-1.5) = 0.22 action units (SB3's ``log_std_init``
+-1.5), tanh hidden layers (SB3's MlpPolicy), and the mean's last layer zero at the start, so
+that the first policy is the zero residual: the base law alone (SB3's ``ZeroResidualInit``).
+A run's ``brax_run.json`` records the ``network`` it trained with; a run without one (older
+runs) used brax's defaults (tanh-normal, silu, std 1)."""
+
+_ACTIVATIONS = ("tanh", "silu", "relu", "elu")
+
+
+def network_factory(algo: str, hidden, network: dict | None = None):
+    """brax's network factory of ``algo`` ("ppo" or "apg") with ``hidden`` layers and, for
+    PPO, the policy ``network`` (:data:`PPO_NETWORK`'s keys; ``{}``: brax's defaults): the
+    one call that both training (``scripts/train_brax.py``) and loading make."""
     import functools
 
+    if algo == "ppo":
+        import jax
+        from brax.training.agents.ppo import networks as N
+
+        kwargs = dict(network or {})
+        zero = kwargs.pop("zero_mean_init", False)
+        if "activation" in kwargs:
+            name = kwargs.pop("activation")
+            if name not in _ACTIVATIONS:
+                raise InvalidInputError(f"network activation must be one of {_ACTIVATIONS}, "
+                                        f"got {name!r}")  # fmt: skip
+            kwargs["activation"] = getattr(jax.nn, name)
+        if zero:
+            kwargs["mean_kernel_init_fn"] = lambda: jax.nn.initializers.zeros
+        return functools.partial(N.make_ppo_networks, policy_hidden_layer_sizes=tuple(hidden),
+                                 value_hidden_layer_sizes=tuple(hidden), **kwargs)  # fmt: skip
+    if algo == "apg":
+        from brax.training.agents.apg import networks as N
+
+        return functools.partial(N.make_apg_networks, hidden_layer_sizes=tuple(hidden))
+    raise InvalidInputError(f"the run's algo must be 'ppo' or 'apg', got {algo!r}")
+
+
+def _network(algo: str, obs_size: int, hidden, network: dict | None):
+    """The inference function of the brax network of ``algo`` rebuilt as
+    ``scripts/train_brax.py`` made it (observation normalization on)."""
     from brax.training.acme import running_statistics
 
     if algo == "ppo":
         from brax.training.agents.ppo import networks as N
-
-        make = functools.partial(N.make_ppo_networks, policy_hidden_layer_sizes=tuple(hidden),
-                                 value_hidden_layer_sizes=tuple(hidden))  # fmt: skip
     elif algo == "apg":
         from brax.training.agents.apg import networks as N
-
-        make = functools.partial(N.make_apg_networks, hidden_layer_sizes=tuple(hidden))
     else:
         raise InvalidInputError(f"the run's algo must be 'ppo' or 'apg', got {algo!r}")
+    make = network_factory(algo, hidden, network)
     nets = make(obs_size, 3, preprocess_observations_fn=running_statistics.normalize)
     return N.make_inference_fn(nets)
 
@@ -76,7 +119,8 @@ class BraxPolicy:
         self.config = task_config(self.env_id)
         self.obs_dim = int(np.asarray(params[0].mean).shape[-1])
         self.params = params
-        make_policy = _network(record["algo"], self.obs_dim, record["hidden"])
+        make_policy = _network(record["algo"], self.obs_dim, record["hidden"],
+                               record.get("network", {}))  # fmt: skip
         policy = make_policy(params, deterministic=True)
         key = jax.random.PRNGKey(0)  # unused by the deterministic action
         self._act = jax.jit(lambda obs: policy(obs, key)[0])
@@ -85,7 +129,7 @@ class BraxPolicy:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         """``(actions, None)`` for raw observations ``(obs_dim,)`` or ``(n, obs_dim)``: the
-        deterministic action ``tanh(mean)`` in [-1, 1] (module docstring)."""
+        deterministic action in [-1, 1] (module docstring)."""
         obs = np.asarray(observation, dtype=np.float64)
         if obs.ndim not in (1, 2) or obs.shape[-1] != self.obs_dim:
             raise InvalidInputError(
@@ -94,7 +138,8 @@ class BraxPolicy:
             )
         if not np.all(np.isfinite(obs)):
             raise InvalidInputError("observation must be finite")
-        actions = np.asarray(self._act(np.atleast_2d(obs)), dtype=np.float64)
+        # a Gaussian policy's mean may leave the action box: the env clips it the same way
+        actions = np.clip(np.asarray(self._act(np.atleast_2d(obs)), dtype=np.float64), -1, 1)
         return (actions[0] if obs.ndim == 1 else actions), None
 
 

@@ -23,7 +23,6 @@ reports one).
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import math
 import os
@@ -47,22 +46,6 @@ NUM_EVAL_ENVS = 8
 RUN_FILE, PARAMS_FILE = "brax_run.json", "params.pkl"
 
 
-def network_factory(algo: str, hidden=HIDDEN):
-    """The brax network factory of ``algo`` with ``hidden`` layers (the same call rebuilds
-    the network in :mod:`agents.brax_policy`)."""
-    if algo == "ppo":
-        from brax.training.agents.ppo import networks as ppo_networks
-
-        return functools.partial(ppo_networks.make_ppo_networks,
-                                 policy_hidden_layer_sizes=tuple(hidden),
-                                 value_hidden_layer_sizes=tuple(hidden))  # fmt: skip
-    if algo == "apg":
-        from brax.training.agents.apg import networks as apg_networks
-
-        return functools.partial(apg_networks.make_apg_networks, hidden_layer_sizes=tuple(hidden))
-    raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
-
-
 def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
           overrides: dict | None = None) -> tuple:  # fmt: skip
     """(params, record): brax's ``ppo.train`` / ``apg.train`` of ``rrr3_gym.jax.make(env_id)``
@@ -72,6 +55,9 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
     import jax
 
     import rrr3_gym.jax as rj  # also gives brax 0.14.2 the jax function jax 0.10 removed
+    from agents.brax_policy import PPO_NETWORK, network_factory
+
+    network = dict(PPO_NETWORK) if algo == "ppo" else {}
 
     env = rj.make(env_id)
     progress: list[tuple[int, dict]] = []
@@ -93,7 +79,7 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
         _, params, metrics = ppo.train(
             environment=env, num_timesteps=num_timesteps, episode_length=env.episode_length,
             num_evals=2, num_eval_envs=NUM_EVAL_ENVS, deterministic_eval=True, seed=seed,
-            network_factory=network_factory(algo, hidden), progress_fn=on_progress,
+            network_factory=network_factory(algo, hidden, network), progress_fn=on_progress,
             **settings,
         )  # fmt: skip
         params = (params[0], params[1])
@@ -107,7 +93,7 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
         _, params, metrics = apg.train(
             environment=env, episode_length=env.episode_length, num_evals=2,
             num_eval_envs=NUM_EVAL_ENVS, deterministic_eval=True, seed=seed,
-            network_factory=network_factory(algo, hidden), progress_fn=on_progress,
+            network_factory=network_factory(algo, hidden, network), progress_fn=on_progress,
             **settings,
         )  # fmt: skip
     wall = time.perf_counter() - t0
@@ -125,6 +111,7 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
         "env_steps": env_steps,
         "wall_s": wall,
         "hidden": list(hidden),
+        "network": network,
         "settings": settings,
         "final_metrics": {k: float(v) for k, v in metrics.items() if getattr(v, "ndim", 0) == 0},
         "progress": progress,
