@@ -12,7 +12,7 @@ import numpy as np
 
 from agents._leaderboard_scenarios import REFERENCE
 from agents.evaluation import baselines as registered_baselines
-from agents.evaluation import config_key
+from agents.evaluation import config_key, task_config
 from agents.policy import RUN_FILES, run_config
 from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.errors import InvalidInputError
@@ -48,6 +48,57 @@ class PolicyGroup:
     runs: list[Path] = field(default_factory=list)
     algo: str | None = None
     args: list[dict] = field(default_factory=list)
+    safety_filter: dict | None = None
+    """A safety-filtered baseline's :class:`rrr3_gym.safety.SafetyFilter` keywords (its
+    limits): ``config``'s law runs behind the filter (:func:`safety_filtered_group`)."""
+
+
+SAFETY_FILTER_SUFFIX = "_safety_filter"
+"""The label of a safety-filtered baseline: ``<law>_safety_filter``."""
+
+
+def safety_filtered_group(law: str, baseline_task: str) -> PolicyGroup:
+    """The classical safe baseline of a safe board: the registered law ``law`` alone (a zero
+    residual) in the registered task ``baseline_task`` (its kwargs, the controller
+    replaced, as every baseline's), run behind :class:`rrr3_gym.safety.SafetyFilter` at the
+    task's own torque and joint-speed limits (``constraints.torque_limit`` [Nm],
+    ``constraints.joint_speed_limit`` [rad/s]; the filter's other arguments its defaults),
+    labelled ``<law>_safety_filter``. Scored as the other baselines: one deterministic run
+    on the board's episodes (:func:`filtered_config`)."""
+    if law not in registered_baselines():
+        raise InvalidInputError(
+            f"safety_filtered must name registered laws {list(registered_baselines())}, got {law!r}"
+        )
+    config = task_config(baseline_task, law)
+    c = config.task.constraints
+    if c.torque_limit is None or c.joint_speed_limit is None:
+        raise InvalidInputError(
+            "safety_filtered needs a task with a torque_limit and a joint_speed_limit (a safe "
+            f"task, rrr3_gym.SAFE_TASKS), got {baseline_task!r} with constraints {c.to_dict()}"
+        )
+    limits = {"torque_limit": c.torque_limit, "speed_limit": c.joint_speed_limit}
+    record = {"controller": law, **_registered_task(baseline_task), "safety_filter": limits}
+    return PolicyGroup(law + SAFETY_FILTER_SUFFIX, "baseline", config, record, safety_filter=limits)
+
+
+def filtered_config(g: PolicyGroup, config: EnvConfig, num_robots: int) -> EnvConfig:
+    """``config`` (``g``'s task in a scenario) with its law, built for ``num_robots``
+    robots from the config's own law options (:meth:`ActionConfig.law_config`), behind
+    ``g``'s :class:`rrr3_gym.safety.SafetyFilter` (a fresh object: a filter serves one
+    vector env)."""
+    from rrr3_gym.safety import SafetyFilter
+
+    a = config.action
+    if a.initial_inertia is not None or a.keep_learned_inertia is not None:
+        raise InvalidInputError(
+            "a safety-filtered baseline runs its law as an object, which keeps its own "
+            f"inertia: initial_inertia and keep_learned_inertia must be None, got "
+            f"{a.initial_inertia!r}, {a.keep_learned_inertia!r}"
+        )
+    law = a.law.make_controller(a.law_config(), num_robots=num_robots)
+    action = type(a)(controller=SafetyFilter(law, **g.safety_filter),
+                     residual_scale=a.residual_scale, action_scale=a.action_scale)  # fmt: skip
+    return config.replace(action=action)
 
 
 def _registered_task(env_id: str) -> dict:

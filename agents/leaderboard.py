@@ -60,9 +60,11 @@ from agents._leaderboard_runs import (
     _curve,
     _read_json,
     _registered_task,
+    filtered_config,
     find_runs,
     group_runs,
     kept_initial_model,
+    safety_filtered_group,
 )
 from agents._leaderboard_scenarios import (
     DEFAULT_SUITE,
@@ -166,11 +168,16 @@ class _ZeroResidual:
 def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
                       baseline_task: str = "RRR3Track-v0",
                       n_episodes: int = 10, seed: int = 1000, reps: int = 2000,
-                      threshold: float = 0.5, achievable_candidates=None) -> dict:  # fmt: skip
+                      threshold: float = 0.5, achievable_candidates=None,
+                      safety_filtered=()) -> dict:  # fmt: skip
     """leaderboard.json's content (module docstring) for the run folders found in
     ``run_paths`` and the ``baselines`` on the ``scenarios`` (names of :data:`SCENARIOS`);
     the baselines act in the registered task ``baseline_task`` (its kwargs, the controller
-    replaced), e.g. a realistic one. ``achievable_candidates``: the gains among which
+    replaced), e.g. a realistic one. ``safety_filtered``: registered laws that also join
+    as baselines behind :class:`rrr3_gym.safety.SafetyFilter` at the task's torque and
+    joint-speed limits (rows ``<law>_safety_filter``;
+    :func:`agents._leaderboard_runs.safety_filtered_group`; a safe ``baseline_task``
+    only). ``achievable_candidates``: the gains among which
     :func:`agents.headroom.select_achievable` picks the achievable reference's (None:
     :data:`agents.headroom.ACHIEVABLE_GAINS`)."""
     unknown = [s for s in scenarios if s not in SCENARIOS]
@@ -186,6 +193,7 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
     task = _registered_task(baseline_task)
     groups = [PolicyGroup(c, "baseline", task_config(baseline_task, c), {"controller": c, **task})
               for c in baselines]  # fmt: skip
+    groups += [safety_filtered_group(c, baseline_task) for c in dict.fromkeys(safety_filtered)]
     groups += group_runs(find_runs(run_paths))
     constraints = groups[0].config.task.constraints
     if constraints.active:  # a safe board: every policy scored under the board's constraints
@@ -260,6 +268,12 @@ def _run_scores(g: PolicyGroup, scenarios, zero: _ZeroResidual) -> dict[str, lis
     a baseline's one deterministic run through ``zero``, each run of a learned policy
     evaluated in its task x scenario (``zero``'s episodes)."""
     cells = {}
+    if g.safety_filter is not None:  # a fresh filter per vector env of the board's episodes
+        for s in scenarios:
+            config = filtered_config(g, scenario_config(g.config, s), zero.n_episodes)
+            cells[s] = [_episode_stats(evaluate(ZeroResidualPolicy(), config,
+                                                n_episodes=zero.n_episodes, seed=zero.seed))]  # fmt: skip
+        return cells
     if g.kind == "baseline":
         for s in scenarios:
             cells[s] = [zero(scenario_config(g.config, s))]

@@ -45,6 +45,8 @@ class Args:
     """scenario names (agents.leaderboard.SCENARIOS): the paper's, the held-out disturbances, 'random' episodes, the 'realistic' and 'harsh' robots"""
     baselines: tuple[str, ...] = registered_baselines()
     """scripted baselines: registered controllers with a zero residual (default: every registered one, agents.evaluation.baselines(); must include afcail, the reference)"""
+    safety_filtered: tuple[str, ...] = ()
+    """registered laws that also join as baselines behind rrr3_gym.safety.SafetyFilter at the --task's torque and joint-speed limits (rows <law>_safety_filter; a safe --task only, e.g. afc afcail)"""
     task: str = "RRR3Track-v0"
     """registered task the baselines act in (its kwargs, their controller replaced), e.g. a realistic one"""
     episodes: int = 10
@@ -89,7 +91,8 @@ def main(args: Args) -> dict | None:
     runs = [r for r in args.runs if Path(r).exists() or r != "runs"]  # no runs/ yet: baselines
     board = build_leaderboard(runs, tuple(args.scenarios), baselines=tuple(args.baselines), baseline_task=args.task,
                               n_episodes=args.episodes, seed=args.seed, reps=args.reps,
-                              threshold=args.threshold)  # fmt: skip
+                              threshold=args.threshold,
+                              safety_filtered=tuple(args.safety_filtered))  # fmt: skip
     paths = write_leaderboard(board, args.out)
     print((Path(args.out) / "leaderboard.md").read_text())
     print(f"{len(board['policies'])} policies x {len(args.scenarios)} scenarios in "

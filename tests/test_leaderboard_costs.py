@@ -106,3 +106,60 @@ def test_safe_board_has_the_cost_fields():
         assert set(c) == {"iqm", "ci", "per_run"}
         assert c["per_run"] == [np.mean(_manual_costs(SAFE_REALISTIC, 2, 1000))] or name != "afcail"
         assert entry["feasible"] == (c["ci"][1] <= board["meta"]["cost_limit"])
+
+
+# --- the safety-filtered baselines ----------------------------------------------------------
+def _filtered_rollout_costs(law_cls, n: int, seed: int) -> tuple[list[float], list[float]]:
+    """Each episode's cost and torque cost of ``law_cls`` behind the filter at the safe
+    limits, rolled out by hand (gym.make of one robot, the filter built here)."""
+    from rrr3_gym.safety import SafetyFilter
+
+    safe = rrr3_gym.SAFE_CONSTRAINTS_KWARGS
+    _, options = rrr3_gym.task_of(SAFE_REALISTIC)
+    costs, torque = [], []
+    for i in range(n):
+        filt = SafetyFilter(law_cls(), torque_limit=safe["torque_limit"],
+                            speed_limit=safe["joint_speed_limit"])  # fmt: skip
+        env = gym.make("RRR3Track-v0", controller=filt, **options)
+        env.reset(seed=seed + i)
+        total, tq, done = 0.0, 0.0, False
+        while not done:
+            _, _, terminated, truncated, info = env.step(np.zeros(3))
+            total += info["cost"]
+            tq += info["cost_torque"]
+            done = terminated or truncated
+        costs.append(total)
+        torque.append(tq)
+    return costs, torque
+
+
+@pytest.mark.slow  # ~35 s: six episodes of a Python controller
+def test_safety_filtered_baseline_row():
+    import dataclasses
+
+    from agents._leaderboard_runs import safety_filtered_group
+    from agents.leaderboard import _run_scores, _ZeroResidual
+    from controllers import AFC
+    from rrr3_gym.errors import InvalidInputError
+
+    zero = _ZeroResidual(n_episodes=2, seed=1000)
+    g = safety_filtered_group("afc", SAFE_REALISTIC)
+    safe = rrr3_gym.SAFE_CONSTRAINTS_KWARGS
+    assert g.label == "afc_safety_filter" and g.kind == "baseline"
+    assert g.env_kwargs["safety_filter"] == {"torque_limit": safe["torque_limit"],
+                                             "speed_limit": safe["joint_speed_limit"]}  # fmt: skip
+    row = _run_scores(g, ("paper",), zero)["paper"][0]
+    costs, torque = _filtered_rollout_costs(AFC, 2, 1000)
+    assert row["episode_cost"] == pytest.approx(np.mean(costs), abs=1e-12)
+    assert sum(torque) == 0.0  # the projection keeps every step under the torque limit
+    # a filter that never acts scores as the compiled law's baseline row, exactly
+    wide = dataclasses.replace(g, safety_filter={"torque_limit": 1e6, "speed_limit": 1e6})
+    plain = zero(task_config(SAFE_REALISTIC, "afc"))
+    opened = _run_scores(wide, ("paper",), zero)["paper"][0]
+    for key in ("reward", "rms_position_error_mm", "episode_cost"):
+        assert opened[key] == plain[key]
+    assert row["episode_cost"] != plain["episode_cost"]  # the filter acts at the safe limits
+    with pytest.raises(InvalidInputError, match="safety_filtered needs a task with a torque_limit"):
+        safety_filtered_group("afc", "RRR3TrackAFCRealistic-v0")
+    with pytest.raises(InvalidInputError, match="safety_filtered must name registered laws"):
+        safety_filtered_group("nope", SAFE_REALISTIC)
