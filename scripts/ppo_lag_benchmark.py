@@ -1,6 +1,7 @@
 """Score PPO-Lagrangian runs (and any other train.py runs on the task, one entry per
-algorithm, e.g. unconstrained PPO at the same budget) on a safe task: each run's mean
-episode cost and return over seeded episodes, the base controller alone on the same
+algorithm, e.g. unconstrained PPO at the same budget, and per base: a run trained with
+``train.py --base B`` acts on B, its entry ``<algo>_B``) on a safe task: each run's mean
+episode cost and return over seeded episodes, the task's base controller alone on the same
 episodes, and, over the training seeds, the IQM with its 95 % stratified-bootstrap interval (rliable, as the leaderboard) and
 whether the entry is feasible (the upper end of its episode cost's interval ≤ the budget).
 
@@ -77,10 +78,13 @@ def _score_run(run: Path, task, env_id: str, cost_limit: float, n_episodes: int,
         if cached.get("key") == key:
             return _row(cached["row"], cost_limit)
     policy = load_policy(run)
-    cost, ret = episode_costs_and_returns(policy, in_task(task, policy.config), n_episodes,
-                                          seed)  # fmt: skip
+    config, entry = in_task(task, policy.config), policy.algo
+    base = policy.config.action.controller
+    if base != task.action.controller:  # trained on another base (train.py --base): acts on it
+        config, entry = task.replace(action=policy.config.action), f"{policy.algo}_{base}"
+    cost, ret = episode_costs_and_returns(policy, config, n_episodes, seed)
     args = json.loads((run / "args.json").read_text())
-    row = {"run": str(run), "seed": args.get("seed"), "algo": policy.algo,
+    row = {"run": str(run), "seed": args.get("seed"), "algo": policy.algo, "entry": entry,
            "cost_limit": args.get("cost_limit"), "total_timesteps": args.get("total_timesteps"),
            "episode_cost": cost.tolist(), "return": ret.tolist()}  # fmt: skip
     cache.write_text(json.dumps({"key": key, "row": row}) + "\n")
@@ -118,8 +122,8 @@ def score(runs, env_id: str, cost_limit: float, n_episodes: int, seed: int, reps
     base_cost, base_return = _score_base(task, env_id, n_episodes, seed, out)
     per_run = [_score_run(Path(run), task, env_id, cost_limit, n_episodes, seed) for run in runs]
     entries = {}
-    for algo in dict.fromkeys(r["algo"] for r in per_run):
-        mine = [r for r in per_run if r["algo"] == algo]
+    for algo in dict.fromkeys(r.get("entry", r["algo"]) for r in per_run):
+        mine = [r for r in per_run if r.get("entry", r["algo"]) == algo]
         costs = np.array([r["episode_cost_mean"] for r in mine])
         rets = np.array([r["return_mean"] for r in mine])
         c, r = _interval({"c": costs}, reps)["c"], _interval({"r": rets}, reps)["r"]
