@@ -99,8 +99,13 @@ def test_constrained_comparison_ranks_feasible_by_return():
 @pytest.mark.slow
 def test_safe_board_has_the_cost_fields():
     board = build_leaderboard((), ("paper",), baselines=("afcail", "afc"),
-                              baseline_task=SAFE_REALISTIC, n_episodes=2, reps=100)  # fmt: skip
+                              baseline_task=SAFE_REALISTIC, n_episodes=2, reps=100,
+                              safety_filtered=("afc",))  # fmt: skip
     assert board["meta"]["cost_limit"] == rrr3_gym.SAFE_CONSTRAINTS_KWARGS["cost_limit"]
+    assert list(board["policies"]) == ["afcail", "afc", "afc_safety_filter"]
+    filtered = board["policies"]["afc_safety_filter"]
+    assert filtered["kind"] == "baseline" and "safety_filter" in filtered["env_kwargs"]
+    assert "| afc_safety_filter | 1 |" in leaderboard_markdown(board)
     for name, entry in board["policies"].items():
         c = entry["scenarios"]["paper"]["episode_cost"]
         assert set(c) == {"iqm", "ci", "per_run"}
