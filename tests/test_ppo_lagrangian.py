@@ -19,7 +19,7 @@ from agents.ppo_lagrangian import (
     PPOLagrangian,
     gae,
 )
-from agents.training_args import HYPERPARAMS
+from agents.training_args import HYPERPARAMS, load_hyperparams
 from rrr3_gym.errors import InvalidInputError, MissingInfoError
 
 
@@ -498,3 +498,18 @@ def test_the_benchmark_sums_the_envs_own_costs_and_rewards():
         assert returns[i] == pytest.approx(sum(float(s[1]) for s in steps), rel=1e-6)
     with pytest.raises(InvalidInputError, match="--cost-limit must be a finite number >= 0"):
         bench.main(["--env-id", "RRR3TrackAFCAILSafe-v0", "--cost-limit", "-1", "--out", "x"])
+
+
+def test_the_afc_base_entries_are_ppos_afc_realistic_values():
+    """hyperparams/safe_afc_base/: the safe realistic task's PPO-Lagrangian and PPO entries
+    for the residual on AFC (train.py --base afc) are hyperparams/ppo.yml's
+    RRR3TrackAFCRealistic-v0 entry, PPO-Lagrangian's with ppo_lag.yml's own keys."""
+    folder = HYPERPARAMS / "safe_afc_base"
+    own = {k: v for k, v in load_hyperparams("ppo_lag", "default").items()
+           if k not in load_hyperparams("ppo", "RRR3TrackAFCAIL-v0")}  # fmt: skip
+    assert set(own) == {"cost_gamma", "cost_gae_lambda", "lagrangian_kp", "lagrangian_ki",
+                        "lagrangian_kd", "initial_lagrange_multiplier"}  # fmt: skip
+    afc = load_hyperparams("ppo", "RRR3TrackAFCRealistic-v0")
+    env_id = "RRR3TrackAFCAILSafeRealistic-v0"
+    assert load_hyperparams("ppo", env_id, folder / "ppo.yml") == afc
+    assert load_hyperparams("ppo_lag", env_id, folder / "ppo_lag.yml") == {**afc, **own}
