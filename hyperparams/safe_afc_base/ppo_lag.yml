@@ -1,16 +1,16 @@
 # PPO-Lagrangian on the realistic safe task with AFC as the residual's base instead of the
 # task's own AFCAIL (`train.py --algo ppo_lag --cost-limit 25 --env-id
 # RRR3TrackAFCAILSafeRealistic-v0 --base afc --hyperparams-file
-# hyperparams/safe_afc_base/ppo_lag.yml`). Why AFC: AFC alone is feasible on this task
+# hyperparams/safe_afc_base/ppo_lag.yml`). Why AFC: AFC alone keeps the budget on this task
 # (episode cost 10.5 <= 25, the highest classical return, 418.4) while AFCAIL alone costs
-# 88.7, so the constrained learner starts inside the budget and its multiplier only has to
-# hold it there; with a zero-initialized residual, exploration noise of std 0.22 action
-# units costs 16.9 per training episode on AFC (13.4 without noise; 16 robots seeded 2000),
-# so the training episodes' cost the multiplier sees is close to the scored deterministic
-# policy's. The PPO values are PPO's tuned ones on the unconstrained AFC realistic task
-# (hyperparams/ppo.yml, RRR3TrackAFCRealistic-v0); the Lagrangian keys are
-# hyperparams/ppo_lag.yml's (OmniSafe's PID-Lagrangian defaults).
-RRR3TrackAFCAILSafeRealistic-v0: &afc
+# 88.7, so the constrained learner starts inside the budget. On AFCAIL the exploring
+# policy's training episodes cost 228-350 (mean of the last 100, per seed) against the
+# scored deterministic policy's 14-85, and the multiplier overshot (docs/agents.md); on AFC
+# the last 100 training episodes cost 14.6-20.4 on average (10 seeds at 100 k steps) and
+# the multiplier ended at 0 in every seed. The PPO values are PPO's tuned ones on the
+# unconstrained AFC realistic task (hyperparams/ppo.yml, RRR3TrackAFCRealistic-v0); the
+# Lagrangian keys are hyperparams/ppo_lag.yml's (OmniSafe's PID-Lagrangian defaults).
+RRR3TrackAFCAILSafeRealistic-v0:
   n_timesteps: !!float 1e6
   policy: MlpPolicy
   n_envs: 8
