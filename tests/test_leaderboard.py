@@ -435,7 +435,7 @@ def test_the_shipped_safe_board_is_feasible_by_its_cost_interval():
         uppers = [c["episode_cost"]["ci"][1] for c in e["scenarios"].values()]
         assert e["feasible"] == all(u <= limit for u in uppers), name
     assert {n for n, e in board["policies"].items() if e["feasible"]} >= {"afc"}
-    # issue 28: the safety-filtered bases are rows, and every learned entry has 10 seeds
+    # the safety-filtered bases are rows, and every learned entry has 10 seeds
     assert {"afc_safety_filter", "afcail_safety_filter"} <= set(board["policies"])
     learned = {n: e for n, e in board["policies"].items() if e["kind"] == "learned"}
     assert learned and all(len(set(e["seeds"])) == 10 for e in learned.values()), learned.keys()
