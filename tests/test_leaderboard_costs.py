@@ -138,14 +138,13 @@ def _filtered_rollout_costs(law_cls, n: int, seed: int) -> tuple[list[float], li
     return costs, torque
 
 
-@pytest.mark.slow  # ~35 s: six episodes of a Python controller
+@pytest.mark.slow  # 7-35 s (machine load): six episodes of a Python controller
 def test_safety_filtered_baseline_row():
     import dataclasses
 
     from agents._leaderboard_runs import safety_filtered_group
     from agents.leaderboard import _run_scores, _ZeroResidual
     from controllers import AFC
-    from rrr3_gym.errors import InvalidInputError
 
     zero = _ZeroResidual(n_episodes=2, seed=1000)
     g = safety_filtered_group("afc", SAFE_REALISTIC)
@@ -164,7 +163,21 @@ def test_safety_filtered_baseline_row():
     for key in ("reward", "rms_position_error_mm", "episode_cost"):
         assert opened[key] == plain[key]
     assert row["episode_cost"] != plain["episode_cost"]  # the filter acts at the safe limits
+
+
+def test_safety_filtered_group_names_its_errors():
+    from agents._leaderboard_runs import filtered_config, safety_filtered_group
+    from rrr3_gym.errors import InvalidInputError
+
     with pytest.raises(InvalidInputError, match="safety_filtered needs a task with a torque_limit"):
         safety_filtered_group("afc", "RRR3TrackAFCRealistic-v0")
     with pytest.raises(InvalidInputError, match="safety_filtered must name registered laws"):
         safety_filtered_group("nope", SAFE_REALISTIC)
+    g = safety_filtered_group("afcail", SAFE_REALISTIC)
+    built = filtered_config(g, g.config, num_robots=3).action.controller
+    assert type(built).__name__ == "SafetyFilter" and built.num_robots == 3
+    assert (built.torque_limit, built.speed_limit) == (g.safety_filter["torque_limit"],
+                                                       g.safety_filter["speed_limit"])  # fmt: skip
+    inertia = g.config.replace(action=g.config.action.replace(initial_inertia="random"))
+    with pytest.raises(InvalidInputError, match="initial_inertia and keep_learned_inertia"):
+        filtered_config(g, inertia, num_robots=3)
