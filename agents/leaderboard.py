@@ -4,8 +4,12 @@ and every trained policy on a suite of scenarios, with the statistics of Agarwal
 
 **Policies.** The scripted baselines (:func:`agents.evaluation.baselines`: every registered law, a zero residual on
 each built-in base controller: one deterministic "run" each) and the run folders of
-``train.py``, grouped into one policy per (algorithm, task, hyperparameters, budget): runs
-that differ only in their training seed are the samples of one policy.
+``train.py`` (SB3) and of ``scripts/train_brax.py`` (brax on the JAX backend, scored in the
+numba env by :mod:`agents.brax_policy`; its task the registered id it trained in, which must
+be the board's: :func:`agents._leaderboard_runs.check_board_task`), grouped into one policy
+per (algorithm, task, hyperparameters, budget): runs that differ only in their training
+seed are the samples of one policy. A brax entry's budget is its recorded ``env_steps``
+and ``wall_s``; it has no evaluation log, so no time to threshold or learning curve.
 
 **Scenarios** (:data:`SCENARIOS`, taken by name): what replaces a part of each policy's own
 configuration (its task; :func:`scenario_config`), written as ``gym.make`` keyword
@@ -60,10 +64,12 @@ from agents._leaderboard_runs import (
     _curve,
     _read_json,
     _registered_task,
+    check_board_task,
     filtered_config,
     find_runs,
     group_runs,
     kept_initial_model,
+    load_run,
     safety_filtered_group,
 )
 from agents._leaderboard_scenarios import (
@@ -82,7 +88,7 @@ from agents._leaderboard_stats import (
 )
 from agents.evaluation import ZeroResidualPolicy, config_key, evaluate, task_config
 from agents.evaluation import baselines as registered_baselines
-from agents.policy import RUN_FILES, load_policy, run_config
+from agents.policy import RUN_FILES, run_config
 from rrr3_gym.envs.configs import ActionConfig, EnvConfig
 from rrr3_gym.errors import InvalidInputError
 
@@ -194,7 +200,9 @@ def build_leaderboard(run_paths=(), scenarios=DEFAULT_SUITE, *, baselines=None,
     groups = [PolicyGroup(c, "baseline", task_config(baseline_task, c), {"controller": c, **task})
               for c in baselines]  # fmt: skip
     groups += [safety_filtered_group(c, baseline_task) for c in dict.fromkeys(safety_filtered)]
-    groups += group_runs(find_runs(run_paths))
+    learned = group_runs(find_runs(run_paths))
+    check_board_task(learned, baseline_task)  # before any evaluation
+    groups += learned
     constraints = groups[0].config.task.constraints
     if constraints.active:  # a safe board: every policy scored under the board's constraints
         groups = [_constrained(g, constraints) for g in groups]
@@ -278,7 +286,7 @@ def _run_scores(g: PolicyGroup, scenarios, zero: _ZeroResidual) -> dict[str, lis
         for s in scenarios:
             cells[s] = [zero(scenario_config(g.config, s))]
         return cells
-    policies = [load_policy(r) for r in g.runs]
+    policies = [load_run(r) for r in g.runs]
     for s in scenarios:
         config = scenario_config(g.config, s)
         cells[s] = [_episode_stats(evaluate(p, config, n_episodes=zero.n_episodes, seed=zero.seed))
