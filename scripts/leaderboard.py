@@ -4,6 +4,8 @@ with rliable's statistics over training seeds (agents.leaderboard).
     python scripts/leaderboard.py                        # the run folders under runs/
     python scripts/leaderboard.py runs/ppo_s* agents/pretrained/*/* --out leaderboard
     python scripts/leaderboard.py runs --scenarios paper random --episodes 3
+    python scripts/leaderboard.py leaderboard/RRR3TrackAFCAIL-v0/trained leaderboard/brax/ppo-afcail \
+        --task RRR3TrackAFCAIL-v0                        # SB3 and brax runs (train_brax.py)
     python scripts/leaderboard.py --list-scenarios       # the scenario suite, as Markdown
     python scripts/leaderboard.py --relabel leaderboard/RRR3TrackAFCAIL-v0   # no evaluation
 
@@ -38,7 +40,7 @@ from rrr3_gym._cli import parse_args  # noqa: E402
 @dataclass
 class Args:
     runs: tyro.conf.Positional[tuple[str, ...]] = ("runs",)
-    """run folders of train.py, or folders searched recursively for them (none found: the baselines alone)"""
+    """run folders of train.py or scripts/train_brax.py (brax_run.json; of the --task), or folders searched recursively for them; several may be given (none found: the baselines alone)"""
     out: str = "leaderboard"
     """folder for leaderboard.md, leaderboard.json and the figures"""
     scenarios: tuple[str, ...] = DEFAULT_SUITE
