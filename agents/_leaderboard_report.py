@@ -169,7 +169,7 @@ def _time_table(meta: dict, policies: dict) -> list[str]:
             continue
         if t["runs"] == 0:
             lines.append(
-                f"| {_name(name, e)} | - | no RMS log (eval/evaluations.npz older than it) | - |"
+                f"| {_name(name, e)} | - | no RMS log (a brax run, or eval/evaluations.npz older than it) | - |"
             )
             continue
         lines.append(f"| {_name(name, e)} | {t['reached']}/{t['runs']} | {_fmt_time(t['iqm_steps'], 'steps')} "

@@ -154,6 +154,10 @@ def load_brax_policy(run_dir) -> BraxPolicy:
             f"{PARAMS_FILE}; {run} lacks {missing}"
         )
     record = json.loads((run / RUN_FILE).read_text())
+    # before the parameters: unpickling their JAX arrays starts JAX's backends, after which
+    # rrr3_gym.jax can no longer set its XLA CPU flag (it would warn)
+    import rrr3_gym.jax  # noqa: F401
+
     with open(run / PARAMS_FILE, "rb") as f:
         params = pickle.load(f)
     return BraxPolicy(params, record)
