@@ -154,6 +154,10 @@ def load_brax_policy(run_dir) -> BraxPolicy:
             f"{PARAMS_FILE}; {run} lacks {missing}"
         )
     record = json.loads((run / RUN_FILE).read_text())
+    # before the unpickling imports brax (whose import starts JAX's backend): rrr3_gym.jax
+    # sets its XLA flag and x64 first
+    import rrr3_gym.jax  # noqa: F401
+
     with open(run / PARAMS_FILE, "rb") as f:
         params = pickle.load(f)
     return BraxPolicy(params, record)

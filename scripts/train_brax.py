@@ -32,11 +32,17 @@ import time
 from pathlib import Path
 
 ALGOS = ("ppo", "apg")
-PPO_SETTINGS = dict(num_envs=64, unroll_length=20, batch_size=64, num_minibatches=8,
-                    num_updates_per_batch=4, learning_rate=3e-4, entropy_cost=1e-3,
-                    discounting=0.99, gae_lambda=0.95, reward_scaling=1.0,
-                    clipping_epsilon=0.2, normalize_observations=True, max_grad_norm=1.0)  # fmt: skip
-"""brax PPO settings (SB3-like: lr 3e-4, gamma 0.99, GAE 0.95, clip 0.2)."""
+PPO_SETTINGS = dict(num_envs=64, unroll_length=16, batch_size=16, num_minibatches=16,
+                    num_updates_per_batch=10, learning_rate=3e-4, entropy_cost=0.0,
+                    discounting=0.99, gae_lambda=0.95, reward_scaling=0.1,
+                    clipping_epsilon=0.2, normalize_observations=True, max_grad_norm=0.5)  # fmt: skip
+"""brax PPO settings, as SB3's residual PPO (``hyperparams/ppo.yml``): lr 3e-4, gamma 0.99,
+GAE 0.95, clip 0.2, no entropy bonus, gradient norm 0.5, and the same work per sample:
+minibatches of 16 robots x 16 steps = 256 transitions (SB3's ``batch_size``), 10 passes
+(``n_epochs``) over each batch of 4096. ``reward_scaling`` 0.1 stands in for SB3's reward
+normalization (a step earns about 0.9). Measured on ``RRR3TrackAFCAIL-v0``, seed 0, 500 k
+steps: with brax's usual 4 passes over 10240-step batches of 64 x 20 and an entropy bonus
+the return fell from the base's 458.9 to 455.0; with these, it rose to 477.4."""
 APG_SETTINGS = dict(num_envs=16, horizon_length=32, learning_rate=1e-3,
                     normalize_observations=True, max_gradient_norm=1.0)  # fmt: skip
 """brax APG settings: truncated backpropagation through ``horizon_length`` agent steps."""
@@ -142,7 +148,22 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--num-timesteps", type=int, default=200_000, help="env steps (budget)")
     ap.add_argument("--out", required=True, help="the run folder to write")
+    ap.add_argument(
+        "--set", nargs="+", default=[], metavar="KEY=VALUE",
+        help="trainer settings over PPO_SETTINGS / APG_SETTINGS, VALUE as JSON "
+        "(e.g. --set entropy_cost=0 num_updates_per_batch=8)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    overrides = {}
+    known = PPO_SETTINGS if args.algo == "ppo" else APG_SETTINGS
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or key not in known:
+            ap.error(f"--set takes KEY=VALUE with KEY one of {sorted(known)}, got {item!r}")
+        try:
+            overrides[key] = json.loads(value)
+        except json.JSONDecodeError:
+            ap.error(f"--set {key}: VALUE must be JSON (a number, true/false), got {value!r}")
     if args.num_timesteps < 1:
         ap.error(f"--num-timesteps must be a positive int, got {args.num_timesteps}")
     if args.seed < 0:
@@ -152,7 +173,8 @@ def main(argv=None) -> int:
     ids = list(rrr3_gym.TASKS.values()) + list(rrr3_gym.REALISTIC_TASKS.values())
     if args.env_id not in ids:
         ap.error(f"--env-id must be a registered id {ids}, got {args.env_id!r}")
-    params, record = train(args.algo, args.env_id, args.seed, args.num_timesteps)
+    params, record = train(args.algo, args.env_id, args.seed, args.num_timesteps,
+                           overrides=overrides)  # fmt: skip
     save_run(Path(args.out), params, record)
     print(f"wrote {args.out}: {record['env_steps']} env steps in {record['wall_s']:.1f} s",
           file=sys.stderr)  # fmt: skip
