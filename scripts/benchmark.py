@@ -1,7 +1,7 @@
 """Speed and memory of rrr3-gym beside Gymnasium's own environments, all in one run.
 
     python scripts/benchmark.py [--quick] [--repeats 3] [--skip-ppo]
-    python scripts/benchmark.py --jax [--device cpu|gpu] [--sizes 1 1024 16384]
+    python scripts/benchmark.py --jax [--device cpu|gpu] [--sizes 1 1024 16384] [--race]
 
 ``--jax`` prints only the JAX backend's rows (``rrr3_gym.jax``, the ``[jax]`` extra) beside
 the numba vector env and Reacher-v5 in the same run (``scripts/benchmark_jax.py``: what
@@ -411,6 +411,12 @@ def _parser() -> argparse.ArgumentParser:
         help="with --jax: the JAX device (gpu: jax.devices('gpu'), an error if none)",
     )
     ap.add_argument(
+        "--race",
+        action="store_true",
+        help="with --jax: also the PPO race, SB3 PPO and brax PPO to the best classical "
+        "law's return on the ideal AFCAIL task (about 10 min on 2 cores)",
+    )
+    ap.add_argument(
         "--sizes",
         type=int,
         nargs="+",
@@ -580,8 +586,8 @@ def main(argv=None) -> None:
         return
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
-    if not args.jax and (args.device != "cpu" or args.sizes is not None):
-        ap.error("--device and --sizes go with --jax")
+    if not args.jax and (args.device != "cpu" or args.sizes is not None or args.race):
+        ap.error("--device, --sizes and --race go with --jax")
     if args.jax:
         import os
 

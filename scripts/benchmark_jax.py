@@ -35,6 +35,10 @@ JAX_CHUNK = 10
 """Env steps per jitted call of the JAX rows (one ``lax.scan``)."""
 JAX_MIN_SECONDS = 3.0
 """[s] timed wall time of a JAX row at least (and >= 3 chunks; ``--quick``: 1 s)."""
+RACE_STEPS = 300_000
+"""Env steps of each trainer in the PPO race row (``--race``)."""
+RACE_EVAL_EVERY = 25_000
+"""Env steps between the race's evaluations."""
 GRAD_STEPS = 100
 """Agent steps of the episode of the gradient row (1 s of the paper's trajectory)."""
 
@@ -150,6 +154,100 @@ def gradient_cost(device, steps: int = GRAD_STEPS, repeats: int = 3) -> dict:
     return out
 
 
+def best_classical_return() -> tuple[str, float]:
+    """(law, return) of the registered law with the highest return on its ideal task's
+    deterministic episode (the numba env, seed 0, zero residual: ``rrr3_gym.TASKS``)."""
+    import gymnasium as gym
+    import numpy as np
+
+    import rrr3_gym
+
+    best = ("", -float("inf"))
+    for law, task in rrr3_gym.TASKS.items():
+        if law is None:  # the torque action: no law
+            continue
+        env = gym.make(task)
+        env.reset(seed=0)
+        total, done = 0.0, False
+        while not done:
+            _, r, terminated, truncated, _ = env.step(np.zeros(3, dtype=np.float32))
+            total, done = total + float(r), terminated or truncated
+        env.close()
+        best = max(best, (str(law), total), key=lambda b: b[1])
+    return best
+
+
+def _first_reaching(points, threshold: float):
+    """(env steps, wall s) of the first (steps, return, wall) point with return >= threshold;
+    None if none."""
+    for steps, ret, wall in points:
+        if ret >= threshold:
+            return steps, wall
+    return None
+
+
+def ppo_race(budget: int = RACE_STEPS, every: int = RACE_EVAL_EVERY) -> dict:
+    """SB3 PPO (``train.py``'s residual run on ``RRR3TrackAFCAIL-v0``: hyperparams/ppo.yml,
+    the batched numba env, 8 robots, torch 1 thread) and brax PPO (``scripts/train_brax.py``
+    on the JAX env), ``budget`` env steps each, seed 0, one after the other in this process,
+    each evaluated deterministically every ``every`` steps; the wall time (from the
+    trainer's call: setup, compile and evaluations included) and env steps at which each
+    first reaches the best classical law's return. Both start from the zero residual, i.e.
+    at the base AFCAIL's return; the threshold is therefore the best registered law's."""
+    import numpy as np
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.training import main as sb3_main
+    from agents.training_args import Args
+
+    law, threshold = best_classical_return()
+
+    class Clock(BaseCallback):
+        """(env steps, wall s) after every step of the training."""
+
+        def __init__(self, t0):
+            super().__init__()
+            self.t0, self.marks = t0, []
+
+        def _on_step(self) -> bool:
+            self.marks.append((self.num_timesteps, time.perf_counter() - self.t0))
+            return True
+
+    out = {"threshold_law": law, "threshold": threshold, "budget": budget}
+    with tempfile.TemporaryDirectory(prefix="race-sb3-") as tmp:
+        t0 = time.perf_counter()
+        clock = Clock(t0)
+        args = Args(algo="ppo", env_id=IDEAL_ID, total_timesteps=budget, seed=0, out=tmp,
+                    overwrite=True, eval_freq=every, progress_bar=False, tensorboard=False,
+                    plots=False, eval_episodes=1, held_out=())  # fmt: skip
+        sb3_main(args, callbacks=[clock])
+        wall = time.perf_counter() - t0
+        ev = np.load(os.path.join(tmp, "eval", "evaluations.npz"))
+        marks = clock.marks
+        points = []
+        for steps, results in zip(ev["timesteps"], ev["results"]):
+            after = next((w for s, w in marks if s > steps), wall)  # the evaluation included
+            points.append((int(steps), float(np.mean(results)), after))
+    out["sb3"] = {"wall_s": wall, "points": points, "reached": _first_reaching(points, threshold)}
+    tb = _train_brax_module()
+    t0 = time.perf_counter()
+    _, record = tb.train("ppo", IDEAL_ID, 0, budget, num_evals=budget // every + 1)
+    wall = time.perf_counter() - t0
+    points = [(s, m["eval/episode_reward"], m["wall_s"]) for s, m in record["progress"]]
+    out["brax"] = {"wall_s": wall, "points": points, "reached": _first_reaching(points, threshold)}
+    return out
+
+
+def _train_brax_module():
+    import importlib.util
+
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "train_brax.py")
+    spec = importlib.util.spec_from_file_location("train_brax", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def _row(name: str, value: float, unit: str, note: str = "") -> None:
     print(f"{name:<58s} {value:>12,.2f} {unit:<14s} {note}", flush=True)
 
@@ -205,4 +303,22 @@ def run_jax_rows(args, parser) -> None:
     _row("  jax.grad of its return w.r.t. the policy", g["grad_s"], "s",
          f"(jit {g['grad_compile_s']:.1f} s)")  # fmt: skip
     _row("  gradient / forward", g["ratio"], "x")
+    if args.race:
+        r = ppo_race()
+        print(f"PPO race on {IDEAL_ID}, {r['budget']:,} env steps each, seed 0: to the best "
+              f"classical law's return ({r['threshold_law']}, {r['threshold']:.1f})")  # fmt: skip
+        for name in ("sb3", "brax"):
+            side = r[name]
+            reached = side["reached"]
+            best = max(p[1] for p in side["points"])
+            label = {"sb3": "SB3 PPO (numba env, 8 robots)", "brax": "brax PPO (JAX env, 64)"}
+            if reached is None:
+                _row(f"  {label[name]}: not reached", side["wall_s"], "s",
+                     f"(whole run; best evaluation return {best:.1f})")  # fmt: skip
+            else:
+                _row(f"  {label[name]}: reached at {reached[0]:,} steps", reached[1], "s",
+                     f"(whole run {side['wall_s']:.0f} s; best return {best:.1f})")  # fmt: skip
+        print("  evaluations (steps, return, wall s): " + json.dumps(
+            {k: [[s, round(v, 2), round(w, 1)] for s, v, w in r[k]["points"]]
+             for k in ("sb3", "brax")}))  # fmt: skip
     print(load_line("end"))

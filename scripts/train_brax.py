@@ -53,10 +53,12 @@ RUN_FILE, PARAMS_FILE = "brax_run.json", "params.pkl"
 
 
 def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
-          overrides: dict | None = None) -> tuple:  # fmt: skip
+          overrides: dict | None = None, num_evals: int = 2) -> tuple:  # fmt: skip
     """(params, record): brax's ``ppo.train`` / ``apg.train`` of ``rrr3_gym.jax.make(env_id)``
     for about ``num_timesteps`` env steps, with :data:`PPO_SETTINGS` / :data:`APG_SETTINGS`
-    updated by ``overrides`` (e.g. smaller batches for a test); ``params`` =
+    updated by ``overrides`` (e.g. smaller batches for a test), evaluated ``num_evals`` times
+    (the first before training; brax's deterministic evaluation on the JAX env, each entry of
+    the record's ``progress`` with its ``wall_s``); ``params`` =
     ``(normalizer_params, policy_params)``, ``record`` the run's JSON content."""
     import jax
 
@@ -69,8 +71,9 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
     progress: list[tuple[int, dict]] = []
 
     def on_progress(steps, metrics):
-        progress.append((int(steps), {k: float(v) for k, v in metrics.items()
-                                      if getattr(v, "ndim", 0) == 0}))  # fmt: skip
+        # wall_s: since the trainer's call (its jit included), when this evaluation ended
+        entry = {k: float(v) for k, v in metrics.items() if getattr(v, "ndim", 0) == 0}
+        progress.append((int(steps), {**entry, "wall_s": time.perf_counter() - t0}))
         print(
             f"[{algo} {env_id} seed {seed}] {int(steps)} steps: eval return "
             f"{metrics.get('eval/episode_reward', float('nan')):.2f}",
@@ -84,7 +87,7 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
         settings = {**PPO_SETTINGS, **(overrides or {})}
         _, params, metrics = ppo.train(
             environment=env, num_timesteps=num_timesteps, episode_length=env.episode_length,
-            num_evals=2, num_eval_envs=NUM_EVAL_ENVS, deterministic_eval=True, seed=seed,
+            num_evals=num_evals, num_eval_envs=NUM_EVAL_ENVS, deterministic_eval=True, seed=seed,
             network_factory=network_factory(algo, hidden, network), progress_fn=on_progress,
             **settings,
         )  # fmt: skip
@@ -97,7 +100,7 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
         updates = max(1, math.ceil(num_timesteps / per_update))
         settings["policy_updates"] = updates
         _, params, metrics = apg.train(
-            environment=env, episode_length=env.episode_length, num_evals=2,
+            environment=env, episode_length=env.episode_length, num_evals=num_evals,
             num_eval_envs=NUM_EVAL_ENVS, deterministic_eval=True, seed=seed,
             network_factory=network_factory(algo, hidden, network), progress_fn=on_progress,
             **settings,
