@@ -32,11 +32,17 @@ import time
 from pathlib import Path
 
 ALGOS = ("ppo", "apg")
-PPO_SETTINGS = dict(num_envs=64, unroll_length=20, batch_size=64, num_minibatches=8,
-                    num_updates_per_batch=4, learning_rate=3e-4, entropy_cost=1e-3,
-                    discounting=0.99, gae_lambda=0.95, reward_scaling=1.0,
-                    clipping_epsilon=0.2, normalize_observations=True, max_grad_norm=1.0)  # fmt: skip
-"""brax PPO settings (SB3-like: lr 3e-4, gamma 0.99, GAE 0.95, clip 0.2)."""
+PPO_SETTINGS = dict(num_envs=64, unroll_length=16, batch_size=16, num_minibatches=16,
+                    num_updates_per_batch=10, learning_rate=3e-4, entropy_cost=0.0,
+                    discounting=0.99, gae_lambda=0.95, reward_scaling=0.1,
+                    clipping_epsilon=0.2, normalize_observations=True, max_grad_norm=0.5)  # fmt: skip
+"""brax PPO settings, as SB3's residual PPO (``hyperparams/ppo.yml``): lr 3e-4, gamma 0.99,
+GAE 0.95, clip 0.2, no entropy bonus, gradient norm 0.5, and the same work per sample:
+minibatches of 16 robots x 16 steps = 256 transitions (SB3's ``batch_size``), 10 passes
+(``n_epochs``) over each batch of 4096. ``reward_scaling`` 0.1 stands in for SB3's reward
+normalization (a step earns about 0.9). Measured on ``RRR3TrackAFCAIL-v0``, seed 0, 500 k
+steps: with brax's usual 4 passes over 10240-step batches of 64 x 20 and an entropy bonus
+the return fell from the base's 458.9 to 455.0; with these, it rose to 477.4."""
 APG_SETTINGS = dict(num_envs=16, horizon_length=32, learning_rate=1e-3,
                     normalize_observations=True, max_gradient_norm=1.0)  # fmt: skip
 """brax APG settings: truncated backpropagation through ``horizon_length`` agent steps."""
@@ -47,10 +53,12 @@ RUN_FILE, PARAMS_FILE = "brax_run.json", "params.pkl"
 
 
 def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
-          overrides: dict | None = None) -> tuple:  # fmt: skip
+          overrides: dict | None = None, num_evals: int = 2) -> tuple:  # fmt: skip
     """(params, record): brax's ``ppo.train`` / ``apg.train`` of ``rrr3_gym.jax.make(env_id)``
     for about ``num_timesteps`` env steps, with :data:`PPO_SETTINGS` / :data:`APG_SETTINGS`
-    updated by ``overrides`` (e.g. smaller batches for a test); ``params`` =
+    updated by ``overrides`` (e.g. smaller batches for a test), evaluated ``num_evals`` times
+    (the first before training; brax's deterministic evaluation on the JAX env, each entry of
+    the record's ``progress`` with its ``wall_s``); ``params`` =
     ``(normalizer_params, policy_params)``, ``record`` the run's JSON content."""
     import jax
 
@@ -63,8 +71,9 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
     progress: list[tuple[int, dict]] = []
 
     def on_progress(steps, metrics):
-        progress.append((int(steps), {k: float(v) for k, v in metrics.items()
-                                      if getattr(v, "ndim", 0) == 0}))  # fmt: skip
+        # wall_s: since the trainer's call (its jit included), when this evaluation ended
+        entry = {k: float(v) for k, v in metrics.items() if getattr(v, "ndim", 0) == 0}
+        progress.append((int(steps), {**entry, "wall_s": time.perf_counter() - t0}))
         print(
             f"[{algo} {env_id} seed {seed}] {int(steps)} steps: eval return "
             f"{metrics.get('eval/episode_reward', float('nan')):.2f}",
@@ -78,7 +87,7 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
         settings = {**PPO_SETTINGS, **(overrides or {})}
         _, params, metrics = ppo.train(
             environment=env, num_timesteps=num_timesteps, episode_length=env.episode_length,
-            num_evals=2, num_eval_envs=NUM_EVAL_ENVS, deterministic_eval=True, seed=seed,
+            num_evals=num_evals, num_eval_envs=NUM_EVAL_ENVS, deterministic_eval=True, seed=seed,
             network_factory=network_factory(algo, hidden, network), progress_fn=on_progress,
             **settings,
         )  # fmt: skip
@@ -91,7 +100,7 @@ def train(algo: str, env_id: str, seed: int, num_timesteps: int, hidden=HIDDEN,
         updates = max(1, math.ceil(num_timesteps / per_update))
         settings["policy_updates"] = updates
         _, params, metrics = apg.train(
-            environment=env, episode_length=env.episode_length, num_evals=2,
+            environment=env, episode_length=env.episode_length, num_evals=num_evals,
             num_eval_envs=NUM_EVAL_ENVS, deterministic_eval=True, seed=seed,
             network_factory=network_factory(algo, hidden, network), progress_fn=on_progress,
             **settings,
@@ -142,7 +151,22 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--num-timesteps", type=int, default=200_000, help="env steps (budget)")
     ap.add_argument("--out", required=True, help="the run folder to write")
+    ap.add_argument(
+        "--set", nargs="+", default=[], metavar="KEY=VALUE",
+        help="trainer settings over PPO_SETTINGS / APG_SETTINGS, VALUE as JSON "
+        "(e.g. --set entropy_cost=0 num_updates_per_batch=8)",
+    )  # fmt: skip
     args = ap.parse_args(argv)
+    overrides = {}
+    known = PPO_SETTINGS if args.algo == "ppo" else APG_SETTINGS
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep or key not in known:
+            ap.error(f"--set takes KEY=VALUE with KEY one of {sorted(known)}, got {item!r}")
+        try:
+            overrides[key] = json.loads(value)
+        except json.JSONDecodeError:
+            ap.error(f"--set {key}: VALUE must be JSON (a number, true/false), got {value!r}")
     if args.num_timesteps < 1:
         ap.error(f"--num-timesteps must be a positive int, got {args.num_timesteps}")
     if args.seed < 0:
@@ -152,7 +176,8 @@ def main(argv=None) -> int:
     ids = list(rrr3_gym.TASKS.values()) + list(rrr3_gym.REALISTIC_TASKS.values())
     if args.env_id not in ids:
         ap.error(f"--env-id must be a registered id {ids}, got {args.env_id!r}")
-    params, record = train(args.algo, args.env_id, args.seed, args.num_timesteps)
+    params, record = train(args.algo, args.env_id, args.seed, args.num_timesteps,
+                           overrides=overrides)  # fmt: skip
     save_run(Path(args.out), params, record)
     print(f"wrote {args.out}: {record['env_steps']} env steps in {record['wall_s']:.1f} s",
           file=sys.stderr)  # fmt: skip
