@@ -31,9 +31,11 @@ The running robots go through this loop in blocks of ``LANES`` (the SIMD lanes o
 and the bookkeeping robot by robot in scalar code.
 
 The arrays come in the records declared in :mod:`rrr3_gym.envs._frame_layout` (``plant``,
-``law``, ``task``, ``state``, ``chain``, ``io``; the thread's work arrays ``ws``), whose
-layouts (``P_*``, ``O_*``, ``REC_*``, ...) this module re-exports; the measurement and the
-observation are in :mod:`rrr3_gym.envs._frame_measure`.
+``law``, ``task``, ``state``, ``chain``, ``io``; the thread's work arrays ``ws``), plain
+tuples from Python that the entry points name (:func:`~rrr3_gym.envs._frame_layout.named_records`),
+read by field (``io.obs``, ``state.istate``); their layouts (``P_*``, ``O_*``, ``REC_*``, ...)
+this module re-exports. The measurement and the observation are in
+:mod:`rrr3_gym.envs._frame_measure`.
 """
 
 from __future__ import annotations
@@ -150,6 +152,11 @@ from rrr3_gym.envs._frame_layout import (
     REF_THETA,
     REF_THETA_DDOT,
     REF_THETA_DOT,
+    IORecord,
+    StateRecord,
+    TaskRecord,
+    WorkRecord,
+    named_records,
 )
 from rrr3_gym.envs._frame_measure import (  # noqa: F401  (re-exported)
     _load_block,
@@ -163,21 +170,20 @@ from rrr3_gym.envs._frame_measure import (  # noqa: F401  (re-exported)
 )
 from rrr3_gym.envs.terms import frame_reward
 
-_JIT = JIT
 
-
-@njit(**_JIT)
+@njit(**JIT)
 def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
     """One agent step (the loop of the module docstring) of the robots idx[0:n], all in one
     block of lanes; returns how many failed. Scalars and indices in the loop, no array
-    views (numba reference-counts every view)."""
-    pk = plant[0]
-    law_id, ccfg, ctrl = law
-    ecfg, ref, dist = task
-    phys, istate = state
-    scfg, sst = chain
-    action, out, rec = io[0], io[3], io[4]
-    W, lane, sc = ws
+    views (numba reference-counts every view). The records are named
+    (:mod:`rrr3_gym.envs._frame_layout`)."""
+    pk = plant.pk
+    law_id, ccfg, ctrl = law.law, law.ccfg, law.ctrl
+    ecfg, ref, dist = task.ecfg, task.ref, task.dist
+    phys, istate = state.phys, state.istate
+    scfg, sst = chain.scfg, chain.sst
+    action, out, rec = io.action, io.out, io.rec
+    W, lane, sc = ws.W, ws.lane, ws.sc
     L = LANES
     fs = int(ecfg[E_FS])
     dt = ecfg[E_DT]
@@ -187,7 +193,7 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
     real = ecfg[E_REAL] != 0.0
     safety = ecfg[E_SAFETY] != 0.0
     per_lane = (pflags & PLANT_PER_LANE) != 0
-    cmd, applied = sc[12], sc[13]
+    cmd, applied = sc.command, sc.applied
     ref_len = ref.shape[1]
     record = rec.shape[0] > 0
     _load_block(plant, ecfg, phys, idx, n, W)
@@ -285,7 +291,7 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
                     _safety_sample(pk, W, r, per_lane, lane, ref, row, kr)
     store_lanes(W, phys[:, P_TH : P_TH + 3], phys[:, P_THD : P_THD + 3],
                 phys[:, P_POSE : P_POSE + 3], idx, n)  # fmt: skip
-    _observe_block(plant, task, state, chain, ctrl, io[2], out, idx, n, ws)
+    _observe_block(plant, task, state, chain, ctrl, io.obs, out, idx, n, ws)
     first_failure(W, n, R_AST)  # a failed end-of-frame measurement fails the step too
     if record:
         _unrecord_failed(rec, fs - 1, W, idx, n)
@@ -313,7 +319,7 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
     return failed
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _record_sample(rec, s, i, k, W, r, phys, dist, kd, lane, position_error):
     """The sample of robot i at t_k (lane r) into ``rec[s, i]`` (REC_* before REC_NEXT_*)."""
     L = LANES
@@ -330,7 +336,7 @@ def _record_sample(rec, s, i, k, W, r, phys, dist, kd, lane, position_error):
     rec[s, i, REC_PRE_OK] = 1.0
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _record_next(rec, s, i, W, r, ref, row, kr):
     """The state of robot i after its step (lane r) and its errors against the reference
     row ``kr`` (the same arithmetic as :func:`observe_one`)."""
@@ -354,7 +360,7 @@ def _record_next(rec, s, i, W, r, ref, row, kr):
     rec[s, i, REC_NEXT_OK] = 1.0
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _unrecord_failed(rec, s, W, idx, n):
     """A failed measurement at t_{k+1} fails the step of row ``s`` (REC_NEXT_OK = 0)."""
     for r in range(n):
@@ -362,7 +368,7 @@ def _unrecord_failed(rec, s, W, idx, n):
             rec[s, idx[r], REC_NEXT_OK] = 0.0
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _check_actions(action, active, istate, flags):
     for i in range(action.shape[0]):
         if not active[i] or istate[i, I_STATUS] != STATUS_OK:
@@ -374,7 +380,7 @@ def _check_actions(action, active, istate, flags):
     return True
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _refill_flags(ecfg, active, istate, ref, dist, flags, due):
     """``due`` bits of every running robot of this step (``active``) whose next frame (steps
     k .. k + fs) would read past its reference or disturbance chunk, and flags[F_*_REFILL]
@@ -395,12 +401,14 @@ def _refill_flags(ecfg, active, istate, ref, dist, flags, due):
 
 # inlined into both entry points: every compiled function that calls the frame step
 # re-optimizes its whole machine code (numba links the callee's IR), so one level fewer
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _frame_range(plant, law, task, state, chain, io, lo, hi):
     """:func:`_frame_block` for the running robots among lo..hi-1 that are ``active``,
-    LANES at a time; returns the number of robots that failed."""
-    istate, active = state[1], io[1]
-    ws = (np.zeros(LANES_WS_SIZE), np.zeros((LANES, LANE_SIZE)), scratch())
+    LANES at a time; returns the number of robots that failed. Named here, not by the
+    callers: numba's parfor lowering cannot pass a named tuple into a prange body."""
+    plant, law, task, state, chain, io = named_records(plant, law, task, state, chain, io)
+    istate, active = state.istate, io.active
+    ws = WorkRecord(np.zeros(LANES_WS_SIZE), np.zeros((LANES, LANE_SIZE)), scratch())
     idx = np.zeros(LANES, dtype=np.int64)
     live = active & (istate[:, I_STATUS] == STATUS_OK)
     failed = 0
@@ -411,7 +419,28 @@ def _frame_range(plant, law, task, state, chain, io, lo, hi):
     return failed
 
 
-@njit(**_JIT)
+@njit(inline="always", **JIT)
+def _begin(state, io):
+    """The start of both entry points (plain-tuple records): flags zeroed and the actions
+    checked; returns the number of robots, or -1 for a non-finite action."""
+    istate = StateRecord(*state).istate
+    io = IORecord(*io)
+    for q in range(FLAGS_SIZE):
+        io.flags[q] = 0
+    if not _check_actions(io.action, io.active, istate, io.flags):
+        return -1
+    return istate.shape[0]
+
+
+@njit(inline="always", **JIT)
+def _end(task, state, io, failed):
+    """The end of both entry points: the failures counted and the refills flagged."""
+    task, istate, io = TaskRecord(*task), StateRecord(*state).istate, IORecord(*io)
+    io.flags[F_FAILED] = failed
+    _refill_flags(task.ecfg, io.active, istate, task.ref, task.dist, io.flags, io.due)
+
+
+@njit(**JIT)
 def frame_batch(plant, law, task, state, chain, io):
     """One agent step for every robot whose status is OK and ``active`` (``io``'s (N,)
     bool) is True (the others are left as they are, e.g. robots the vector env resets
@@ -419,35 +448,23 @@ def frame_batch(plant, law, task, state, chain, io):
     changed. The records are those of :mod:`rrr3_gym.envs._frame_layout`; the plant's
     ``pk_all`` / ``X`` and the signal ``chain`` are used as ``ecfg[E_PLANT]`` /
     ``ecfg[E_REAL]`` say."""
-    ecfg, ref, dist = task
-    istate = state[1]
-    action, active, flags, due = io[0], io[1], io[5], io[6]
-    for q in range(FLAGS_SIZE):
-        flags[q] = 0
-    if not _check_actions(action, active, istate, flags):
+    n = _begin(state, io)
+    if n < 0:
         return
-    n = istate.shape[0]
-    flags[F_FAILED] = _frame_range(plant, law, task, state, chain, io, 0, n)
-    _refill_flags(ecfg, active, istate, ref, dist, flags, due)
+    _end(task, state, io, _frame_range(plant, law, task, state, chain, io, 0, n))
 
 
-@njit(cache=True, nogil=True, fastmath=False, error_model="numpy", parallel=True)
+@njit(parallel=True, **JIT)
 def frame_batch_parallel(plant, law, task, state, chain, io, n_chunks):
     """:func:`frame_batch` with the robots split in ``n_chunks`` contiguous chunks of whole
     lane blocks over the numba threads (bitwise the same result per robot: robots are
     independent)."""
-    ecfg, ref, dist = task
-    istate = state[1]
-    action, active, flags, due = io[0], io[1], io[5], io[6]
-    for q in range(FLAGS_SIZE):
-        flags[q] = 0
-    if not _check_actions(action, active, istate, flags):
+    n = _begin(state, io)
+    if n < 0:
         return
-    n = istate.shape[0]
     n_chunks = max(1, min((n + LANES - 1) // LANES, n_chunks))
     failed = np.zeros(n_chunks, dtype=np.int64)
     for c in prange(n_chunks):
         lo, hi = chunk_bounds(n, n_chunks, c)
         failed[c] = _frame_range(plant, law, task, state, chain, io, lo, hi)
-    flags[F_FAILED] = failed.sum()
-    _refill_flags(ecfg, active, istate, ref, dist, flags, due)
+    _end(task, state, io, failed.sum())

@@ -1,8 +1,13 @@
 """The layouts of the frame kernels' arrays and the records they are passed in, declared once.
 
 The kernels (:mod:`rrr3_gym.envs._frame_kernel`, :mod:`rrr3_gym.envs._frame_measure`) take
-their arrays grouped in a few tuples ("records", numba heterogeneous tuples), each of a fixed
-composition declared here; a kernel unpacks the record it needs. N robots, one row each:
+their arrays grouped in a few records, each a named tuple declared here (:class:`PlantRecord`,
+:class:`LawRecord`, ...) whose fields the kernels read by name (``io.obs``, ``state.istate``,
+``sc.command``). From Python they are passed as plain tuples in the order of the record's
+fields, and the compiled entry points name them (:func:`named_records`): numba's dispatcher
+types a plain tuple argument in C but a named one in Python, 3.5 us more per call for the six
+records (measured: 2.1 us against 5.6 us, plus 2.2 us to build them), a tenth of an env
+step. N robots, one row each:
 
 - ``plant = (pk, pk_all, X)``: ``pk`` (NPK,) the nominal packed parameters
   (:meth:`rrr3_gym.RRR3Params.packed`: the geometry of the measured FK, and the plant of
@@ -36,17 +41,50 @@ composition declared here; a kernel unpacks the record it needs. N robots, one r
 - ``ws = (W, lane, sc)``: one thread's work arrays: ``W`` the lanes workspace
   (LANES_WS_SIZE,) (rows ``R_*`` of :mod:`rrr3_gym._kernels`), ``lane`` (LANES, LANE_SIZE)
   the torques of each lane's step (offsets ``LN_*``), ``sc`` the signal chain's scratch
-  (:func:`rrr3_gym.envs._frame_measure.scratch`).
+  (:class:`Scratch`, :func:`rrr3_gym.envs._frame_measure.scratch`). Built inside the
+  kernels, so named from the start.
 
-Every flat layout is declared once with :func:`rrr3_gym._layout.offsets`. No kernel here:
-numba folds these module-level ints into the machine code of the kernels that read them.
+Every flat layout is declared once with :func:`rrr3_gym._layout.offsets`; numba folds these
+module-level ints into the machine code of the kernels that read them. The one compiled
+function here, :func:`named_records`, is inlined into the kernels' entry points.
 """
 
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
+from numba import njit
+
+from rrr3_gym._jit import JIT
 from rrr3_gym._layout import fields, offsets
+
+# --- the records (their fields described in the module docstring) --------------------------
+PlantRecord = namedtuple("PlantRecord", "pk pk_all X")
+LawRecord = namedtuple("LawRecord", "law ccfg ctrl")
+TaskRecord = namedtuple("TaskRecord", "ecfg ref dist")
+StateRecord = namedtuple("StateRecord", "phys istate")
+ChainRecord = namedtuple("ChainRecord", "scfg sst")
+IORecord = namedtuple("IORecord", "action active obs out rec flags due")
+WorkRecord = namedtuple("WorkRecord", "W lane sc")
+Scratch = namedtuple(
+    "Scratch", "sense_in sense_out fk_theta fk_pose s r u A Bd b x command applied"
+)
+"""The signal chain's work arrays: sense in / out (12,), the measured theta and pose of its
+Jacobian (3,), geometry s, r, u (3, 2), A (3, 3), Bd, b, x (3,) of A x = b, command and
+applied torque (3,)."""
+
+RECORDS = (PlantRecord, LawRecord, TaskRecord, StateRecord, ChainRecord, IORecord)
+"""The records a frame kernel takes from Python, in the order of its arguments."""
+
+
+@njit(inline="always", **JIT)
+def named_records(plant, law, task, state, chain, io):
+    """The six records of a kernel's arguments (plain tuples, in the order of each record's
+    fields) as the named tuples of :data:`RECORDS` (no copy: the same arrays)."""
+    return (PlantRecord(*plant), LawRecord(*law), TaskRecord(*task), StateRecord(*state),
+            ChainRecord(*chain), IORecord(*io))  # fmt: skip
+
 
 # --- observation scales (documented in the env's docstring; tests hold them equal) --------
 JOINT_ERROR_SCALE = 0.01  # [rad]
@@ -151,6 +189,13 @@ REF_POSE, REF_THETA, REF_THETA_DOT, REF_POSE_RATE, REF_THETA_DDOT, REF_SIZE = of
 )  # fmt: skip
 """ecfg[E_OBS_MAP + 2 q], ecfg[E_OBS_MAP + 2 q + 1]: state offset (-1: 0) and scale of the
 law's q-th observation entry (after OBS_BASE_SIZE); ecfg's size is E_OBS_MAP + 2 count."""
+ECFG_REWARD = (
+    (E_W_POS, "position_weight"), (E_W_ORI, "orientation_weight"),
+    (E_W_EFF, "effort_weight"), (E_S_POS, "position_scale"),
+    (E_S_ORI, "orientation_scale"), (E_S_TAU, "torque_scale"),
+)  # fmt: skip
+"""(ecfg offset, :class:`~rrr3_gym.envs.configs.TrackingReward` field) of each of the
+reward's constants: ``ecfg`` is packed from the reward's fields by these names."""
 
 # --- per-frame quantities (``out[:, O_QUANTITIES + Q_*]``) ---------------------------------
 QUANTITIES = (

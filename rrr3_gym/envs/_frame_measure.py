@@ -3,7 +3,8 @@ step 2 of its loop for a block of lanes (the plant's theta_ddot under the torque
 the previous step, then what the controllers see, ``P_M*``: with ``realism`` the sensors and
 the FK of the measured theta on the nominal geometry, ideal: copies of the true signals), the
 observation and error entries built from it, and :func:`observe_batch` (the observation
-after a reset). The arrays come in the records of :mod:`rrr3_gym.envs._frame_layout`.
+after a reset). The arrays come in the records of :mod:`rrr3_gym.envs._frame_layout`,
+named (fields read by name; :func:`observe_batch` names the plain tuples it is given).
 """
 
 from __future__ import annotations
@@ -120,12 +121,16 @@ from rrr3_gym.envs._frame_layout import (
     REF_THETA,
     REF_THETA_DOT,
     TORQUE_SCALE,
+    ChainRecord,
+    PlantRecord,
+    Scratch,
+    StateRecord,
+    TaskRecord,
+    WorkRecord,
 )
 
-_JIT = JIT
 
-
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _ref_index(ecfg, ref_start, ref_len, k):
     """Row of the reference table for physics step k (``ref_start``: istate's I_REF_START)."""
     if ecfg[E_REF_PERIODIC] != 0.0:
@@ -133,7 +138,7 @@ def _ref_index(ecfg, ref_start, ref_len, k):
     return k - ref_start
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
     """The observation (from the measured signals ``P_M*``) and the error entries of ``out``
     (from the true state) at the current step, after the measurement (step 2) of status
@@ -196,24 +201,23 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
         obs_i[OBS_BASE_SIZE + q] = value / ecfg[E_OBS_MAP + 2 * q + 1]
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def scratch():
-    """Per-thread work arrays of the signal chain (allocated once per block range):
-    sense in / out (12,), FK theta / guess / pose (3,), geometry s, r, u (3, 2), A (3, 3),
-    Bd, b, x (3,), command and applied torque (3,)."""
-    return (np.zeros(12), np.zeros(12), np.zeros(3), np.zeros(3), np.zeros(3),
-            np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 3)),
-            np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))  # fmt: skip
+    """Per-thread work arrays of the signal chain (allocated once per block range), a
+    :class:`~rrr3_gym.envs._frame_layout.Scratch`."""
+    return Scratch(np.zeros(12), np.zeros(12), np.zeros(3), np.zeros(3),
+                   np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 3)),
+                   np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))  # fmt: skip
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _sense_one(cfg, sst, phys_i, W, r, pk, per_lane, sc):
     """Step 2 of ``realism`` for robot lane r: the sensors (:func:`rrr3_gym._sensing.sense`)
     on the true theta, theta_dot (W), theta_ddot and the torque applied over the last step
     (``phys_i``), into ``P_M*``; then lane r set up for the FK of the measured theta on the
     nominal geometry ``pk`` (:func:`_measured_pose`): its elbows (R_AS) and the last
     measured pose as the guess (R_G, l3 (cos, sin) phi in R_ACS)."""
-    x, meas = sc[0], sc[1]
+    x, meas = sc.sense_in, sc.sense_out
     L = LANES
     for j in range(3):
         x[j] = W[(R_TH + j) * L + r]
@@ -246,12 +250,12 @@ def _sense_one(cfg, sst, phys_i, W, r, pk, per_lane, sc):
     W[(R_ACS + 1) * L + r] = sn * (l3 / plant_l3)
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _measured_jacobian(pk, phys_i, sc):
     """J = A^-1 diag(Bd) at the measured theta and pose of ``phys_i`` (nominal geometry
     ``pk``) into P_MJ; returns the status (singular: the measured configuration has no J)."""
-    th, pose, s = sc[2], sc[4], sc[5]
-    rr, u, A, Bd, b, col = sc[6], sc[7], sc[8], sc[9], sc[10], sc[11]
+    th, pose, s = sc.fk_theta, sc.fk_pose, sc.s
+    rr, u, A, Bd, b, col = sc.r, sc.u, sc.A, sc.Bd, sc.b, sc.x
     for j in range(3):
         th[j] = phys_i[P_MTH + j]
         pose[j] = phys_i[P_MPOSE + j]
@@ -267,13 +271,13 @@ def _measured_jacobian(pk, phys_i, sc):
     return STATUS_OK
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _measured_pose(pk, phys, chain, idx, n, W, sc, with_j, per_lane):
     """What the controllers see with ``realism`` for the lanes whose measurement succeeded
     (R_AST): the sensors, then the pose the controllers know, FK of the measured theta on
     the nominal geometry by the lanes' Newton (:func:`rrr3_gym._kernels.fk_lanes`, warm
     from the last measured pose), and (``with_j``) J there. A failure is left in R_AST."""
-    scfg, sst = chain
+    scfg, sst = chain.scfg, chain.sst
     L = LANES
     for r in range(n):
         ok = W[R_AST * L + r] == STATUS_OK
@@ -297,17 +301,17 @@ def _measured_pose(pk, phys, chain, idx, n, W, sc, with_j, per_lane):
 
 # compiled once and called by the frame step and the observation (inlined, it was typed
 # and optimized again in each: seconds of compile time for a call per block and step)
-@njit(**_JIT)
+@njit(**JIT)
 def _measure_block(plant, task, state, chain, idx, n, ws, with_j):
     """Step 2 for the robots in the lanes: theta_ddot of the plant under the previous
     applied torque plus the disturbance at their step, at their committed state, into
     ``phys`` (and J if ``with_j``), then what the controllers see (``P_M*``: the sensors of
     ``scfg`` / ``sst``, or copies with ``ecfg[E_REAL] = 0``). The status of each lane is
     left in W's R_AST row."""
-    pk = plant[0]
-    ecfg, dist = task[0], task[2]
-    phys, istate = state
-    W, sc = ws[0], ws[2]
+    pk = plant.pk
+    ecfg, dist = task.ecfg, task.dist
+    phys, istate = state.phys, state.istate
+    W, sc = ws.W, ws.sc
     L = LANES
     pflags = int(ecfg[E_PLANT])
     if pflags & PLANT_EXTRAS:
@@ -345,25 +349,25 @@ def _measure_block(plant, task, state, chain, idx, n, ws, with_j):
         _measured_pose(pk, phys, chain, idx, n, W, sc, with_j, (pflags & PLANT_PER_LANE) != 0)
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _observe_block(plant, task, state, chain, ctrl, obs, out, idx, n, ws):
     """Measurement and observation of the robots in the lanes (their state in W and in
     ``phys``); leaves each lane's measurement status in R_AST."""
     _measure_block(plant, task, state, chain, idx, n, ws, np.bool_(True))  # a value (lanes.py)
-    ecfg, ref, dist = task
-    phys, istate = state
-    W = ws[0]
+    ecfg, ref, dist = task.ecfg, task.ref, task.dist
+    phys, istate = state.phys, state.istate
+    W = ws.W
     for r in range(n):
         i = idx[r]
         observe_one(ecfg, phys[i], ctrl[i], istate[i], ref, dist, i, obs[i], out[i],
                     int(W[R_AST * LANES + r]))  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def _load_block(plant, ecfg, phys, idx, n, W):
     """The robots idx[0:n] into the lanes: their plant's parameters (PLANT_PER_LANE) and
     extras (PLANT_EXTRAS) first, then the state."""
-    pk, pk_all, X = plant
+    pk, pk_all, X = plant.pk, plant.pk_all, plant.X
     pflags = int(ecfg[E_PLANT])
     if pflags & PLANT_PER_LANE:
         load_params_lanes(pk_all, W, idx, n)
@@ -373,16 +377,18 @@ def _load_block(plant, ecfg, phys, idx, n, W):
                      phys[:, P_POSE : P_POSE + 3], idx, n, (pflags & PLANT_PER_LANE) != 0)  # fmt: skip
 
 
-@njit(**_JIT)
+@njit(**JIT)
 def observe_batch(plant, task, state, chain, ctrl, mask, obs, out):
     """:func:`observe_one` for the robots in ``mask`` (N,) bool (after a reset; the records
     of :mod:`rrr3_gym.envs._frame_layout`, ``ctrl`` the law's state rows), into ``obs`` and
     ``out``; the reward entries are zeroed. A robot whose measurement fails gets that
     status."""
-    ecfg = task[0]
-    phys, istate = state
+    plant, task = PlantRecord(*plant), TaskRecord(*task)
+    state, chain = StateRecord(*state), ChainRecord(*chain)
+    ecfg = task.ecfg
+    phys, istate = state.phys, state.istate
     W = np.zeros(LANES_WS_SIZE)
-    ws = (W, np.zeros((LANES, LANE_SIZE)), scratch())
+    ws = WorkRecord(W, np.zeros((LANES, LANE_SIZE)), scratch())
     idx = np.zeros(LANES, dtype=np.int64)
     i, n = next_block(mask, 0, phys.shape[0], idx)
     while n > 0:
@@ -400,7 +406,7 @@ def observe_batch(plant, task, state, chain, ctrl, mask, obs, out):
         i, n = next_block(mask, i, phys.shape[0], idx)
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def inverse_condition(a00, a01, a02, a10, a11, a12, a20, a21, a22):
     """sigma_min / sigma_max of the 3x3 matrix [[a00, a01, a02], ...] in [0, 1]: the square
     root of the extreme eigenvalues of S = A^T A, in closed form (the trigonometric solution
@@ -429,7 +435,7 @@ def inverse_condition(a00, a01, a02, a10, a11, a12, a20, a21, a22):
     return math.sqrt(max(small, 0.0) / big)
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _safety_sample(pk, W, r, per_lane, lane, ref, row, kr):
     """The frame's safety quantities so far (``lane``'s LN_PEAK_* / LN_MIN_*) updated with
     lane r's step: its applied torque (LN_APPLIED) and the state it reached (W's committed
@@ -461,7 +467,7 @@ def _safety_sample(pk, W, r, per_lane, lane, ref, row, kr):
     lane[r, LN_MIN_PARALLEL] = min(lane[r, LN_MIN_PARALLEL], kappa)
 
 
-@njit(inline="always", **_JIT)
+@njit(inline="always", **JIT)
 def _leg(pk, W, r, per_lane, leg, x, y, cp, sp, l3):
     """Leg ``leg`` of lane r at the pose (x, y, phi), (cp, sp) = l3 (cos, sin) phi: its row
     of A_n (u_x, u_y, cross(r, u) / l3) and its elbow margin min(|beta|, pi - |beta|)."""

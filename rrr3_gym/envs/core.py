@@ -86,20 +86,22 @@ def kernel_config(task: TaskPart, law: LawBinding, plant: PlantPart, signal: Sig
     action's Nm per unit, the reward, the phase, the plant and signal-chain switches and the
     law's observation fields (source offset and scale of each entry)."""
     cfg, rw = task.config, task.config.reward
-    return np.array(
-        [
-            cfg.frame_skip, cfg.dt, law.scale,
-            rw.position_weight, rw.orientation_weight, rw.effort_weight,
-            rw.position_scale, rw.orientation_scale, rw.torque_scale,
-            task.phase_period, 1.0 if task.periodic_table else 0.0,
-            1.0 if signal.active else 0.0, plant.flags,
-            1.0 if task.config.constraints.active else 0.0,
-            sum(size for _, _, size, _, _ in law.observation),
-            *(v for _, src, size, scale, _ in law.observation
-              for q in range(size) for v in (src + q if src >= 0 else -1, scale)),
-        ],
-        dtype=np.float64,
-    )  # fmt: skip
+    obs_map = [v for _, src, size, scale, _ in law.observation
+               for q in range(size) for v in (src + q if src >= 0 else -1, scale)]  # fmt: skip
+    ecfg = np.zeros(FK.E_OBS_MAP + len(obs_map))
+    ecfg[FK.E_FS] = cfg.frame_skip
+    ecfg[FK.E_DT] = cfg.dt
+    ecfg[FK.E_GAIN] = law.scale
+    for offset, name in FK.ECFG_REWARD:
+        ecfg[offset] = getattr(rw, name)
+    ecfg[FK.E_PHASE_PERIOD] = task.phase_period
+    ecfg[FK.E_REF_PERIODIC] = 1.0 if task.periodic_table else 0.0
+    ecfg[FK.E_REAL] = 1.0 if signal.active else 0.0
+    ecfg[FK.E_PLANT] = plant.flags
+    ecfg[FK.E_SAFETY] = 1.0 if task.config.constraints.active else 0.0
+    ecfg[FK.E_OBS_COUNT] = len(obs_map) // 2
+    ecfg[FK.E_OBS_MAP :] = obs_map
+    return ecfg
 
 
 class TrackingCore:
@@ -265,6 +267,8 @@ class TrackingCore:
     def _plant_arrays(self) -> tuple:
         """The ``plant`` and ``chain`` records of the kernels (:mod:`rrr3_gym.envs._frame_layout`)."""
         p, s = self.plant, self.signal
+        # plain tuples in the order of FK.PlantRecord's / FK.ChainRecord's fields (the
+        # kernels name them: a named tuple argument costs more in numba's dispatcher)
         return (p.pk, p.pk_all, p.X), (s.cfg, s.state)
 
     def step(self, action: np.ndarray, active: np.ndarray | None = None) -> int:
@@ -335,6 +339,7 @@ class TrackingCore:
         if rec.shape[0]:
             rec[:] = 0.0
         plant, chain = self._plant_arrays
+        # the records of FK.RECORDS as plain tuples, each in its fields' order
         args = (
             plant, (self.law_binding.kernel_law, self.law_binding.ccfg, self.ctrl),
             (ecfg, self.ref, self.dist), (self.phys, self.istate), chain,
