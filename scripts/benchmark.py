@@ -242,7 +242,8 @@ def kernel_costs(n_calls: int) -> dict[str, float]:
     """ns per robot of the physics kernels, timed inside compiled loops (no Python in
     between): the NOC dynamics of one robot (``accel_fast``) and in lanes of LANES robots
     (``accel_lanes``), FK Newton in lanes from a converged guess, and one RK4 step in lanes
-    (measurement + warm step, as in the env), from the paper's start pose."""
+    (measurement + warm step, as in the env; the plant kernels with the ideal path's zero
+    flags), from the paper's start pose."""
     from numba import njit
 
     from rrr3_gym import RRR3Params
@@ -260,22 +261,24 @@ def kernel_costs(n_calls: int) -> dict[str, float]:
 
     @njit
     def run(which, n, pk, W, th, thd, poses, idx):
+        # the plant flags of the ideal path, values (a constant would compile another copy)
+        ideal, no = np.int64(0), np.bool_(False)
         J = np.empty((3, 3))
         out = np.empty(3)
         tau = np.zeros(3)
         for k in range(n):
             if k % 200 == 0:  # back to the start: stay away from singularities
-                K.load_lanes(pk, W, th, thd, poses, idx, L)
+                K.load_plant_lanes(pk, W, th, thd, poses, idx, L, no)
             if which == 0:
                 K.accel_fast(pk, th[0], thd[0], poses[0], tau, out, J)
             elif which == 1:
                 K.accel_lanes(pk, W, L)
             elif which == 2:
-                K.measure_lanes(pk, W, L)  # also sets the FK inputs
-                K.fk_lanes(pk, W, L, K.FK_MAX_JUMP)
+                K.measure_plant_lanes(pk, W, L, ideal)  # also sets the FK inputs
+                K.fk_plant_lanes(pk, W, L, K.FK_MAX_JUMP, no)
             else:
-                K.measure_lanes(pk, W, L)
-                K.rk4_lanes(pk, W, L, 1e-3, True)
+                K.measure_plant_lanes(pk, W, L, ideal)
+                K.rk4_plant_lanes(pk, W, L, 1e-3, True, ideal)
 
     costs = {}
     for which, (name, robots) in enumerate(

@@ -115,7 +115,7 @@ def test_rotation_series_is_exact_to_rounding():
 
 
 def test_fk_lanes_statuses_match_the_scalar_newton(paper_params):
-    """fk_lanes on 8 lanes with guesses from close to far: the same converged poses (to
+    """fk_plant_lanes (shared parameters) on 8 lanes with guesses from close to far: the same converged poses (to
     1e-14) and the same statuses as the scalar fk_newton, lane by lane."""
     pk = paper_params.packed()
     L = K.LANES
@@ -131,7 +131,7 @@ def test_fk_lanes_statuses_match_the_scalar_newton(paper_params):
     W[K.R_ACS] = paper_params.l3 * np.cos(guesses[:, 2])
     W[K.R_ACS + 1] = paper_params.l3 * np.sin(guesses[:, 2])
     W[K.R_FDONE] = 0.0
-    K.fk_lanes(pk, W.reshape(-1), L, K.FK_MAX_JUMP)
+    K.fk_plant_lanes(pk, W.reshape(-1), L, K.FK_MAX_JUMP, np.bool_(False))
     statuses = W[K.R_FST].astype(int)
     assert (statuses == K.STATUS_OK).sum() >= 5 and (statuses != K.STATUS_OK).any()
     out = np.empty(3)

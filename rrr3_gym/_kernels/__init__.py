@@ -14,7 +14,7 @@ each other:
 - :mod:`.plant`: the plant extras in lanes (:mod:`rrr3_gym.realism`): per-lane
   parameters, motor and passive-joint friction, payload.
 - :mod:`.lanes`: the SIMD-lane kernels: dynamics, FK Newton and one RK4 step for up to
-  LANES robots at once (:func:`rk4_lanes`), and their ``*_plant_*`` forms.
+  LANES robots at once (:func:`rk4_plant_lanes`; plant flags 0: the ideal path).
 - :mod:`.batch`: loops over N robots (``*_batch``, serial and over numba threads).
 
 All take a flat parameter vector ``pk`` (:meth:`RRR3Params.packed`). The public,
@@ -61,7 +61,6 @@ from rrr3_gym._kernels.batch import (  # noqa: F401  # noqa: F401
     next_block,
     noc_batch,
     rk4_batch,
-    rk4_batch_parallel,
     rk4_plant_batch,
     rk4_plant_batch_parallel,
 )
@@ -107,15 +106,11 @@ from rrr3_gym._kernels.lanes import (  # noqa: F401
     accel_plant_lanes,
     accel_rows,
     first_failure,
-    fk_lanes,
     fk_plant_lanes,
-    load_lanes,
     load_plant_lanes,
-    measure_lanes,
     measure_plant_lanes,
     pickup_lanes,
     resolve_lanes,
-    rk4_lanes,
     rk4_plant_lanes,
     solve_lanes,
     store_lanes,

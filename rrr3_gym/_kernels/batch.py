@@ -14,7 +14,6 @@ from rrr3_gym._kernels.lanes import (
     load_plant_lanes,
     measure_plant_lanes,
     pickup_lanes,
-    rk4_lanes,
     rk4_plant_lanes,
     store_lanes,
 )
@@ -77,14 +76,11 @@ def _rk4_range(plant, pflags, state, dt, n_steps, lo, hi, W, idx):
             for q in range(3):
                 W[(R_TAU + q) * L + r] = tau[idx[r], q]
         for _ in range(n_steps):
-            if pflags == 0:
-                rk4_lanes(pk, W, n, dt, False)
-            else:
-                if extras:
-                    for r in range(n):
-                        payload_active(W, r, t[idx[r]], dt)
-                    pickup_lanes(pk, W, n, pflags)
-                rk4_plant_lanes(pk, W, n, dt, False, pflags)
+            if extras:
+                for r in range(n):
+                    payload_active(W, r, t[idx[r]], dt)
+                pickup_lanes(pk, W, n, pflags)
+            rk4_plant_lanes(pk, W, n, dt, False, pflags)
             alive = 0
             for r in range(n):
                 if W[R_ST * L + r] == STATUS_OK:
@@ -115,6 +111,9 @@ def _rk4_span(pk, X, th, thd, pose, tau, dt, n_steps, status, t, lo, hi):
     return _rk4_range((pk[0], pk, X), plant | PLANT_PER_LANE, state, dt, n_steps, lo, hi, W, idx)
 
 
+# kept beside rk4_plant_batch (the same _rk4_span): the plant twin with X of shape (0, NX)
+# costs +6.9 % to +9.9 % per call of one robot from Python (1.52 -> 1.67 us: one argument
+# more to dispatch; two runs, scripts/twin_kernels.py), and Simulator.step of one robot is it
 @njit(**_JIT)
 def rk4_batch(pk, th, thd, pose, tau, dt, n_steps, status, t):
     """``n_steps`` RK4 steps of dt for N robots (arrays (N, 3)) under a torque held over
@@ -144,19 +143,14 @@ def chunk_bounds(n, n_chunks, c):
     return lo, hi
 
 
-@njit(**_JIT)
-def rk4_batch_parallel(pk, th, thd, pose, tau, dt, n_steps, status, t, n_chunks):
-    """:func:`rk4_batch` with the robots split in contiguous chunks of whole lane blocks
-    over the numba threads (:func:`chunk_bounds`; each robot's result is bitwise the same as
-    in the serial loop: robots are independent).
-    ``n_chunks``: how many chunks (a few per thread). Returns the number of new failures."""
-    return rk4_plant_batch_parallel(pk, _NO_EXTRAS, th, thd, pose, tau, dt, n_steps,
-                                    status, t, n_chunks)  # fmt: skip
-
-
-@njit(parallel=True, **_JIT)  # error_model="numpy" as its serial twin
+@njit(parallel=True, **_JIT)
 def rk4_plant_batch_parallel(pk, X, th, thd, pose, tau, dt, n_steps, status, t, n_chunks):
-    """:func:`rk4_plant_batch` split over the numba threads as :func:`rk4_batch_parallel`."""
+    """:func:`rk4_plant_batch` with the robots split in contiguous chunks of whole lane
+    blocks over the numba threads (:func:`chunk_bounds`; each robot's result is bitwise the
+    same as in the serial loop: robots are independent); X (0, NX): the ideal plant (its
+    twin ``rk4_batch_parallel`` had no caller and cost no less: -0.8 % and -2.5 % at N = 256
+    in two runs of scripts/twin_kernels.py). ``n_chunks``: how many chunks (a few per thread). Returns the
+    number of new failures."""
     n = th.shape[0]
     n_chunks = max(1, min((n + LANES - 1) // LANES, n_chunks))
     failed = np.zeros(n_chunks, dtype=np.int64)
@@ -166,6 +160,10 @@ def rk4_plant_batch_parallel(pk, X, th, thd, pose, tau, dt, n_steps, status, t, 
     return failed.sum()
 
 
+# kept beside accel_plant_batch (the lanes): the plant twin with X (0, NX) costs +49 % to
+# +57 % for one robot (1.09 -> 1.72 us: the lanes' workspace and loads; two runs,
+# scripts/twin_kernels.py), forward_dynamics' common case; at N = 256 the twin is 37-41 %
+# faster, bitwise the same (a size switch is left for a change of its own)
 @njit(**_JIT)
 def accel_batch(pk, th, thd, pose, tau, thdd, status):
     n = th.shape[0]

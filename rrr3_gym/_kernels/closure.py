@@ -214,7 +214,7 @@ def fk_newton(pk, th, guess, pose, max_jump):
 @njit(inline="always", **_JIT)
 def _fk_core(pk, gx, gy, gphi, out, max_jump, bx0, by0, bx1, by1, bx2, by2):
     """:func:`fk_newton` from the guess (gx, gy, gphi), given the elbow positions B_i;
-    the pose is written to out[0:3]. (The simulator's own, SIMD form is :func:`fk_lanes`.)"""
+    the pose is written to out[0:3]. (The simulator's own, SIMD form is :func:`fk_plant_lanes`.)"""
     l3 = pk[8]
     geo = _fk_consts(pk)
     x, y, phi = gx, gy, gphi

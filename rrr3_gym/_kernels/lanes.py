@@ -1,17 +1,21 @@
 """The SIMD-lane kernels: the fast dynamics (:func:`accel_lanes`), FK Newton
-(:func:`fk_lanes`) and one RK4 step (:func:`rk4_lanes`) for up to LANES robots at once,
-and their plant forms (``*_plant_*``: per-lane parameters, friction, payload).
+(:func:`fk_plant_lanes`) and one RK4 step (:func:`rk4_plant_lanes`) for up to LANES robots
+at once, each for the plant (``plant`` flags: per-lane parameters, friction, payload; 0, or
+``per_lane`` False: the shared nominal robot, the ideal path).
 
 Every kernel below is one or a few loops ``for r in range(n)`` over lanes 0..n-1 of rows of
 ``W`` at fixed offsets: rows a fixed LANES apart let LLVM prove they do not overlap and
 vectorize (n = 1, a single robot, runs the same operations in the scalar remainder
 loop: IEEE operations without fast-math give bitwise the same result either way).
 
-The shared-parameter wrappers (:func:`accel_lanes`, :func:`fk_lanes`, :func:`measure_lanes`,
-:func:`rk4_lanes`) pass their flags as values (``np.bool_(False)``, ``np.int64(0)``), not
-constants: numba compiles a callee once per literal value of a constant argument, and each
-such copy of the plant kernels (with all they call) cost seconds of compile time for the
-same machine code up to a well-predicted branch."""
+The ideal path runs the plant kernels with zero flags: their ideal twins (``rk4_lanes``,
+``fk_lanes``, ``load_lanes``, ``measure_lanes``) were one-line wrappers, and the plant
+kernel with zero flags cost no more than they did (-0.1 % to -4.4 % in two runs of
+``scripts/twin_kernels.py``, within its noise), bitwise the same, so they are gone. Callers pass the flags as
+values (``np.bool_(False)``, ``np.int64(0)``, or the run-time flags), not constants: numba
+compiles a callee once per literal value of a constant argument, and each such copy of the
+plant kernels (with all they call) cost seconds of compile time for the same machine code up
+to a well-predicted branch."""
 
 from __future__ import annotations
 
@@ -84,6 +88,8 @@ from rrr3_gym._kernels.plant import (
 )
 
 
+# kept beside accel_plant_lanes: the plant kernel with zero flags costs +4.6 % to +10.2 % per
+# call of LANES robots (357 -> 393 ns: a call not inlined; two runs, scripts/twin_kernels.py)
 @njit(inline="always", **_JIT)
 def accel_lanes(pk, W, n):
     """:func:`_accel_body` for every lane: reads rows R_AS, R_APOSE (x, y), R_ACS, R_ATHD,
@@ -172,21 +178,16 @@ def _rotate(c, s, d):
     return c * cd - s * sd, s * cd + c * sd, not (abs(d) <= SERIES_MAX_ANGLE)
 
 
-@njit(inline="always", **_JIT)
-def fk_lanes(pk, W, n, max_jump):
+@njit(**_JIT)
+def fk_plant_lanes(pk, W, n, max_jump, per_lane):
     """Forward kinematics of every lane by Newton's method on the loop closures
     f_i = |C_i(pose) - B_i|^2 - l2^2 = 0 (Eq. A.19 for all legs at once, Jacobian 2 A),
     from the guess R_G whose l3 (cos, sin) phi is already in R_ACS, elbows B_i = O_i + s_i
     from R_AS. Lanes with R_FDONE = 1 are left alone. Writes the pose to R_APOSE, its
     l3 (cos, sin) phi to R_ACS (rotated along with each Newton step) and a status to
     R_FST. A converged pose farther than ``max_jump`` (m, rad) from the guess is an
-    assembly-mode jump. Shared parameters ``pk``; :func:`fk_plant_lanes` in general."""
-    fk_plant_lanes(pk, W, n, max_jump, np.bool_(False))  # a value, not a constant (docstring)
-
-
-@njit(**_JIT)
-def fk_plant_lanes(pk, W, n, max_jump, per_lane):
-    """:func:`fk_lanes`, with each lane's own parameters (rows R_PK) if ``per_lane``."""
+    assembly-mode jump. The shared parameters ``pk``, or with ``per_lane`` (a value, see the
+    module docstring) each lane's own (rows R_PK)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
     l3 = pk[8]
@@ -257,17 +258,12 @@ def fk_plant_lanes(pk, W, n, max_jump, per_lane):
             W[R_FDONE * L + r] = 1.0
 
 
-@njit(inline="always", **_JIT)
-def load_lanes(pk, W, th, thd, pose, idx, n):
-    """Copy robots idx[0:n] (rows of th, thd, pose (N, 3)) into lanes 0..n-1 with exact
-    l1 (cos, sin) theta and l3 (cos, sin) phi, status OK (shared parameters ``pk``)."""
-    load_plant_lanes(pk, W, th, thd, pose, idx, n, False)
-
-
 @njit(**_JIT)
 def load_plant_lanes(pk, W, th, thd, pose, idx, n, per_lane):
-    """:func:`load_lanes`; with ``per_lane`` the lanes' l1, l3 come from their rows R_PK
-    (filled first by :func:`load_params_lanes`)."""
+    """Copy robots idx[0:n] (rows of th, thd, pose (N, 3)) into lanes 0..n-1 with exact
+    l1 (cos, sin) theta and l3 (cos, sin) phi, status OK: l1, l3 of the shared parameters
+    ``pk``, or with ``per_lane`` of the lanes' rows R_PK (filled first by
+    :func:`load_params_lanes`)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
     l1s, l3s = pk[6], pk[8]
@@ -325,17 +321,12 @@ def accel_plant_lanes(pk, W, n, plant):
         resolve_lanes(W, n)
 
 
-@njit(inline="always", **_JIT)
-def measure_lanes(pk, W, n):
-    """:func:`accel_lanes` at each lane's committed state (R_TH.., exact trig) under the
-    torque in R_ATAU: the measured acceleration, J and bias of that state."""
-    measure_plant_lanes(pk, W, n, np.int64(0))  # a value, not a constant (docstring)
-
-
 @njit(**_JIT)
 def measure_plant_lanes(pk, W, n, plant):
-    """:func:`measure_lanes` through :func:`accel_plant_lanes` (the true acceleration of
-    the plant, friction and payload included)."""
+    """The dynamics at each lane's committed state (R_TH.., exact trig) under the torque
+    in R_ATAU: the measured acceleration, J and bias of that state, of the plant
+    (:func:`accel_plant_lanes`: friction and payload included; ``plant`` 0:
+    :func:`accel_lanes`, the shared nominal robot)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
     for r in range(n):
@@ -407,27 +398,22 @@ def first_failure(W, n, row):
             W[R_ST * L + r] = W[row * L + r]
 
 
-@njit(inline="always", **_JIT)
-def rk4_lanes(pk, W, n, dt, warm):
+@njit(**_JIT)
+def rk4_plant_lanes(pk, W, n, dt, warm, plant):
     """One classical RK4 step of (theta, theta_dot) of every lane under the torque R_TAU
     held over ``dt`` [s]; the pose is re-solved by FK at every stage, so the loop closures
     never drift. A lane whose R_ST is not OK is skipped; a lane that fails gets its status
-    in R_ST and keeps its state. ``warm``: :func:`measure_lanes` was just called at this
-    same state, so stage 1 reuses its M, h, J and bias (bitwise the same result).
+    in R_ST and keeps its state. ``warm``: :func:`measure_plant_lanes` was just called at
+    this same state with the same ``plant``, so stage 1 reuses its M, h, J and bias (bitwise
+    the same result).
 
     Stages 2-4 track the pose by Newton from the second-order prediction pose0 +
     J0 (th - th0) + h^2 bias0 / 2 (error O(h^3): one Newton step converges); their cos and
     sin come from the exact ones at the step's start rotated by the (small) stage angle.
-    Shared parameters, no friction or payload: :func:`rk4_plant_lanes` in general."""
-    rk4_plant_lanes(pk, W, n, dt, warm, np.int64(0))  # a value, not a constant (docstring)
-
-
-@njit(**_JIT)
-def rk4_plant_lanes(pk, W, n, dt, warm, plant):
-    """:func:`rk4_lanes` of the plant (``plant`` flags: PLANT_PER_LANE, PLANT_EXTRAS; see
-    :func:`accel_plant_lanes`): the friction torque is recomputed at every stage from that
-    stage's rates (never held over the step). ``warm``: :func:`measure_plant_lanes` was
-    just called at this state with the same ``plant``."""
+    ``plant`` flags (a value: module docstring): PLANT_PER_LANE, PLANT_EXTRAS (see
+    :func:`accel_plant_lanes`; the friction torque is recomputed at every stage from that
+    stage's rates, never held over the step); 0: the shared nominal robot (the ideal
+    path)."""
     n = min(n, LANES)  # tells LLVM the rows (LANES apart) never overlap
     L = LANES
     per_lane = (plant & PLANT_PER_LANE) != 0

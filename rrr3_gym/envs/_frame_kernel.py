@@ -65,7 +65,6 @@ from rrr3_gym._kernels import (
     next_block,
     payload_active,
     pickup_lanes,
-    rk4_lanes,
     rk4_plant_lanes,
     store_lanes,
 )
@@ -266,10 +265,7 @@ def _frame_block(plant, law, task, state, chain, io, idx, n, ws):
                 _record_sample(
                     rec, s, i, k, W, r, phys, dist, kd, lane, math.sqrt(ex * ex + ey * ey)
                 )
-        if pflags == 0:
-            rk4_lanes(pk, W, n, dt, s > 0)
-        else:
-            rk4_plant_lanes(pk, W, n, dt, s > 0, pflags)
+        rk4_plant_lanes(pk, W, n, dt, s > 0, pflags)  # pflags 0: the ideal path
         for r in range(n):
             if W[R_ST * L + r] != STATUS_OK:
                 continue

@@ -41,13 +41,12 @@ from rrr3_gym._kernels import (
     STATUS_OK,
     STATUS_SINGULAR,
     _rotate,
-    fk_lanes,
+    fk_plant_lanes,
     geometry,
     jacobian_parts,
     load_extras_lanes,
     load_params_lanes,
     load_plant_lanes,
-    measure_lanes,
     measure_plant_lanes,
     next_block,
     payload_active,
@@ -275,7 +274,7 @@ def _measured_jacobian(pk, phys_i, sc):
 def _measured_pose(pk, phys, chain, idx, n, W, sc, with_j, per_lane):
     """What the controllers see with ``realism`` for the lanes whose measurement succeeded
     (R_AST): the sensors, then the pose the controllers know, FK of the measured theta on
-    the nominal geometry by the lanes' Newton (:func:`rrr3_gym._kernels.fk_lanes`, warm
+    the nominal geometry by the lanes' Newton (:func:`rrr3_gym._kernels.fk_plant_lanes`, warm
     from the last measured pose), and (``with_j``) J there. A failure is left in R_AST."""
     scfg, sst = chain.scfg, chain.sst
     L = LANES
@@ -285,7 +284,7 @@ def _measured_pose(pk, phys, chain, idx, n, W, sc, with_j, per_lane):
             i = idx[r]
             _sense_one(scfg[i], sst[i], phys[i], W, r, pk, per_lane, sc)
         W[R_FDONE * L + r] = 0.0 if ok else 1.0
-    fk_lanes(pk, W, n, FK_MAX_JUMP)
+    fk_plant_lanes(pk, W, n, FK_MAX_JUMP, np.bool_(False))  # the nominal geometry
     for r in range(n):
         if W[R_AST * L + r] != STATUS_OK:
             continue
@@ -323,10 +322,7 @@ def _measure_block(plant, task, state, chain, idx, n, ws, with_j):
         kd = istate[i, I_STEP] - istate[i, I_DIST_START]
         for q in range(3):
             W[(R_ATAU + q) * L + r] = phys[i, P_TAU + q] + dist[i, kd, q]
-    if pflags == 0:
-        measure_lanes(pk, W, n)
-    else:
-        measure_plant_lanes(pk, W, n, pflags)
+    measure_plant_lanes(pk, W, n, pflags)  # pflags 0: the ideal path
     real = ecfg[E_REAL] != 0.0
     for r in range(n):
         i = idx[r]

@@ -170,7 +170,7 @@ class Frame:
     # ---- one physics step
     def _rk4(self, ps, tau):
         """One RK4 step of (theta, theta_dot) under ``tau`` (3,) held [Nm], the pose by FK
-        Newton at every stage from the predictor (:func:`rrr3_gym._kernels.rk4_lanes`), from
+        Newton at every stage from the predictor (:func:`rrr3_gym._kernels.rk4_plant_lanes`), from
         the dynamics ``ps.dyn`` at the step's start. Returns (theta, theta_dot, pose, dyn,
         status): ``dyn`` the dynamics at the new state (the next step's measurement).
 
