@@ -24,7 +24,7 @@ from rrr3_gym.closed_loop import run_closed_loop
 from rrr3_gym.disturbances import Harmonic, Sum, Zero
 from rrr3_gym.envs import _conventions
 from rrr3_gym.envs import _frame_kernel as FK
-from rrr3_gym.envs.configs import flat_defaults
+from rrr3_gym.envs.configs import DEFAULT_ACTION_SCALE, DEFAULT_RESIDUAL_SCALE, flat_defaults
 from rrr3_gym.envs.core import TrackingReward
 from rrr3_gym.envs.rrr3_track import RRR3TrackEnv
 from rrr3_gym.trajectories import PAPER as PAPER_PATH
@@ -215,6 +215,20 @@ def test_action_scales():
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([1.0, 0.0, -1.0]))
     np.testing.assert_allclose(info["torque"] - info["base_torque"], [3.0, 0.0, -3.0], atol=1e-12)
+
+
+def test_the_scale_of_the_other_mode_is_none():
+    """residual_scale is the residual's Nm per unit (None without a base controller: there
+    is no residual), action_scale the torque's (None with one); each the kernel's gain."""
+    for kwargs, residual, action in (
+        ({}, None, DEFAULT_ACTION_SCALE),
+        ({"action_scale": 40.0}, None, 40.0),
+        ({"controller": "pid"}, DEFAULT_RESIDUAL_SCALE, None),
+        ({"controller": "afcail", "residual_scale": 3.0}, 3.0, None),
+    ):
+        core = make(**kwargs).unwrapped.core
+        assert core.residual_scale == residual and core.action_scale == action, kwargs
+        assert core.ecfg[FK.E_GAIN] == (action if residual is None else residual)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])

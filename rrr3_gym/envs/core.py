@@ -208,10 +208,21 @@ class TrackingCore:
     ctrl = property(lambda self: self.law_binding.ctrl)
     inertia = property(lambda self: self.law_binding.inertia)
     learning = property(lambda self: self.law_binding.learning)
-    residual_scale = property(lambda self: self.law_binding.scale if self.law_binding.base
-                              else DEFAULT_RESIDUAL_SCALE)  # fmt: skip
-    action_scale = property(lambda self: DEFAULT_ACTION_SCALE if self.law_binding.base
-                            else self.law_binding.scale)  # fmt: skip
+
+    @property
+    def residual_scale(self) -> float | None:
+        """[Nm] per action unit of the residual added to the base controller's torque (the
+        ``residual_scale`` keyword, default DEFAULT_RESIDUAL_SCALE); None without a base
+        controller (``controller=None``): there is no residual, the action is the torque
+        (:attr:`action_scale`), and a default here would be a scale nothing applies."""
+        return self.law_binding.scale if self.law_binding.base else None
+
+    @property
+    def action_scale(self) -> float | None:
+        """[Nm] per action unit of the joint torque with ``controller=None`` (the
+        ``action_scale`` keyword, default DEFAULT_ACTION_SCALE); None with a base controller
+        (the action is a residual: :attr:`residual_scale`)."""
+        return None if self.law_binding.base else self.law_binding.scale
 
     @property
     def obs_fields(self) -> tuple:
