@@ -40,7 +40,7 @@ from controllers import registry
 from rrr3_gym._validate import is_int
 from rrr3_gym.closed_loop import summarize
 from rrr3_gym.disturbances import HELD_OUT
-from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs import layout as FK
 from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.errors import InvalidInputError
 

@@ -41,7 +41,7 @@ from sb3_contrib import RecurrentPPO
 from stable_baselines3 import PPO, SAC, TD3
 
 from agents.ppo_lagrangian import PPOLagrangian
-from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs import layout as FK
 from rrr3_gym.envs.configs import EnvConfig
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.realism import EPISODE_PARAMETER_NAMES

@@ -34,7 +34,7 @@ import numpy as np
 
 from controllers import registry
 from rrr3_gym.closed_loop import joint_reference
-from rrr3_gym.envs import _frame_kernel as FK
+from rrr3_gym.envs import layout as FK
 from rrr3_gym.errors import InvalidInputError
 
 __all__ = ["ScriptedPolicy", "controllers"]

@@ -31,7 +31,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from controllers._dispatch import kernel_law, update_batch
-from rrr3_gym._kernels import STATUS_OK
+from rrr3_gym._kernels import STATUS_OK  # a submodule: importable while rrr3_gym half loads
 from rrr3_gym._validate import is_int, is_real
 from rrr3_gym.errors import DivergenceError, InvalidInputError, InvalidParameterError
 

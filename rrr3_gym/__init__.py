@@ -158,4 +158,9 @@ def _register_envs() -> None:
     registry.on_register(_register_task)
 
 
+# Last, so that every name _register_task uses exists. controllers (imported here) imports
+# rrr3_gym's submodules (_kernels, ...) while this module is half loaded; that holds because
+# no module of controllers or rrr3_gym takes a name of this __init__ at import, only
+# submodules (tests/test_import_order.py checks both, and each import order). Registering
+# lazily instead would leave gym.make("RRR3Track-v0") without its id after import rrr3_gym.
 _register_envs()
