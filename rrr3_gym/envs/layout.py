@@ -6,32 +6,19 @@ physics step, :meth:`TrackingCore.take_records`). The public face of
 
 from __future__ import annotations
 
+from rrr3_gym.envs import _frame_layout as _declared
 from rrr3_gym.envs._frame_layout import (
     OBS_BASE_SIZE,
     OBS_FIELDS,
     OBS_SLICES,
-    REC_BASE_TORQUE,
-    REC_DISTURBANCE,
-    REC_NEXT_JOINT_ERROR,
-    REC_NEXT_OK,
-    REC_NEXT_ORIENTATION_ERROR,
-    REC_NEXT_POSE,
-    REC_NEXT_POSE_D,
-    REC_NEXT_POSITION_ERROR,
-    REC_NEXT_THETA,
-    REC_NEXT_THETA_DOT,
-    REC_POSE,
-    REC_POSITION_ERROR,
-    REC_PRE_OK,
-    REC_SIZE,
-    REC_STEP,
-    REC_THETA,
-    REC_THETA_DDOT,
-    REC_THETA_DOT,
-    REC_TORQUE,
     obs_fields,
     observation_names,
 )
+
+_RECORD_ROWS = tuple(sorted(name for name in vars(_declared) if name.startswith("REC_")))
+"""Every row of the record (REC_STEP, REC_THETA, ..., REC_NEXT_OK, REC_SIZE), as declared
+(taken by name: the list is _frame_layout's ``offsets`` call, not repeated here)."""
+globals().update({name: getattr(_declared, name) for name in _RECORD_ROWS})
 
 __all__ = [
     "OBS_BASE_SIZE",
@@ -39,23 +26,5 @@ __all__ = [
     "OBS_SLICES",
     "obs_fields",
     "observation_names",
-    "REC_SIZE",
-    "REC_STEP",
-    "REC_THETA",
-    "REC_THETA_DOT",
-    "REC_POSE",
-    "REC_THETA_DDOT",
-    "REC_DISTURBANCE",
-    "REC_TORQUE",
-    "REC_BASE_TORQUE",
-    "REC_POSITION_ERROR",
-    "REC_PRE_OK",
-    "REC_NEXT_POSE",
-    "REC_NEXT_POSITION_ERROR",
-    "REC_NEXT_ORIENTATION_ERROR",
-    "REC_NEXT_JOINT_ERROR",
-    "REC_NEXT_POSE_D",
-    "REC_NEXT_OK",
-    "REC_NEXT_THETA",
-    "REC_NEXT_THETA_DOT",
+    *_RECORD_ROWS,
 ]
