@@ -170,7 +170,7 @@ def _checked(params, controller, trajectory, duration, dt, start, on_failure):
         raise InvalidInputError(f"start must be 'rest' or 'reference', got {start!r}")
     if on_failure not in ("raise", "truncate"):
         raise InvalidInputError(f"on_failure must be 'raise' or 'truncate', got {on_failure!r}")
-    check_dt(dt)
+    check_dt(dt)  # TaskConfig checks it again (cheap): here it comes before duration / dt
     return params, traj
 
 

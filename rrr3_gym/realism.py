@@ -341,7 +341,13 @@ def resolve(
     Each override is None (the preset's part), an instance (replaces the part) or a dict
     (replaces those fields of the preset's part). ``randomize``: None or False (off), True
     (:data:`TYPICAL_RANDOMIZATION`), a :class:`Randomization` or a dict of its fields.
+    A :class:`Realism` without overrides is returned as it is (frozen, validated when it was
+    made: a config that holds one resolves it once).
     """
+    if isinstance(realism, Realism) and all(
+        v is None for v in (sensors, actuators, friction, payload, randomize)
+    ):
+        return realism
     if realism is None:
         realism = "ideal"
     if isinstance(realism, str):

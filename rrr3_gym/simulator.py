@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from rrr3_gym import _kernels as K
-from rrr3_gym._validate import MAX_SIMULATOR_DT, as_batch, check_dt, is_int
+from rrr3_gym._validate import as_batch, is_int
 from rrr3_gym.errors import (
     AssemblyModeError,
     DivergenceError,
@@ -91,7 +91,7 @@ class Simulator:
             raise InvalidInputError(
                 f"num_robots must be None or a positive int, got {num_robots!r}"
             )
-        check_dt(dt, upper=MAX_SIMULATOR_DT)
+        # dt: checked by the Plant below (the same check and message), before any use
         if on_failure not in ("raise", "flag"):
             raise InvalidInputError(f"on_failure must be 'raise' or 'flag', got {on_failure!r}")
         self.batched = num_robots is not None

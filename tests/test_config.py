@@ -120,3 +120,52 @@ def test_config_errors_name_what_is_wrong():
         ActionConfig(controller="afc", options={"afc_gain": 1.0})
     with pytest.raises(InvalidInputError, match=r"RobotConfig: unknown field\(s\) \['mass'\]"):
         RobotConfig.from_dict({"mass": 1.0})
+
+
+def test_the_realism_is_resolved_once(monkeypatch):
+    """EnvConfig.from_kwargs resolves the preset and its overrides once; RobotConfig keeps
+    that Realism (resolve returns a Realism without overrides as it is)."""
+    made = []
+    post_init = realism.Realism.__post_init__
+
+    def counting(self):
+        made.append(1)
+        post_init(self)
+
+    monkeypatch.setattr(realism.Realism, "__post_init__", counting)
+    config = EnvConfig.from_kwargs(realism="realistic", randomize=True)
+    assert len(made) == 1 and config.robot.realism.randomize is not None
+    r = config.robot.realism
+    assert realism.resolve(r) is r and RobotConfig(realism=r).realism is r
+    assert realism.resolve(r, randomize=False) == dataclasses.replace(r, randomize=None)
+
+
+def test_a_custom_trajectory_and_disturbance_are_built_once_per_env(monkeypatch):
+    """The config resolves a user's trajectory object and disturbance callable (each checked
+    at t = 0); the env's task part takes those, building neither again."""
+    from types import SimpleNamespace
+
+    from rrr3_gym import disturbances, trajectories
+    from rrr3_gym.envs.core import TrackingCore
+
+    built = []
+
+    class CountedTrajectory(trajectories.CustomTrajectory):
+        def __init__(self, *args, **kwargs):
+            built.append("trajectory")
+            super().__init__(*args, **kwargs)
+
+    class CountedDisturbance(disturbances.CallableDisturbance):
+        def __init__(self, *args, **kwargs):
+            built.append("disturbance")
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(trajectories, "CustomTrajectory", CountedTrajectory)
+    monkeypatch.setattr(disturbances, "CallableDisturbance", CountedDisturbance)
+    paper = trajectories.make_trajectory("paper")
+    user = SimpleNamespace(pose=paper.pose, velocity=paper.velocity,
+                           acceleration=paper.acceleration)  # fmt: skip
+    core = TrackingCore(2, trajectory=user, disturbance=lambda t: np.zeros(3))
+    assert sorted(built) == ["disturbance", "trajectory"]
+    assert core.task.trajectory is core.config.task.resolved_trajectory
+    assert core.task.disturbance_spec is core.config.task.resolved_disturbance

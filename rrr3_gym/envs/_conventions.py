@@ -177,7 +177,9 @@ def env_options(cls_name: str, own: tuple, controller, task, options: dict,
             )
         given = dict(options, **({} if controller is NOT_GIVEN else {"controller": controller}))
         # keywords beside config (a realistic id's registration passes realism= and
-        # randomize=) must say what config already says: they are checked, never applied
+        # randomize=) must say what config already says: they are checked, never applied.
+        # Through the one mapping (from_kwargs), so a second config is built, on this path
+        # only: comparing keyword by keyword would need a second copy of that mapping
         if given and EnvConfig.from_kwargs(**{**config.to_kwargs(), **given}) != config:
             raise InvalidInputError(
                 f"{cls_name}: config disagrees with the keyword arguments {sorted(given)} "

@@ -293,8 +293,20 @@ class TaskConfig(_Config):
         _set(self, "reward", _typed("reward", self.reward, TrackingReward, TrackingReward()))
         _set(self, "constraints",
              _typed("constraints", self.constraints, Constraints, Constraints()))  # fmt: skip
-        make_disturbance(self.disturbance)  # a bad one fails here, named
-        make_trajectory(self.trajectory)
+        # a bad one fails here, named; the resolved objects are kept (not fields: the
+        # config holds the specs as given), so the env builds them no second time
+        _set(self, "_resolved", (make_disturbance(self.disturbance),
+                                 make_trajectory(self.trajectory)))  # fmt: skip
+
+    @property
+    def resolved_disturbance(self):
+        """The :class:`~rrr3_gym.disturbances.Disturbance` of ``disturbance``."""
+        return self._resolved[0]
+
+    @property
+    def resolved_trajectory(self):
+        """The :class:`~rrr3_gym.trajectories.Trajectory` of ``trajectory``."""
+        return self._resolved[1]
 
 
 @dataclass(frozen=True)

@@ -17,13 +17,12 @@ from __future__ import annotations
 import numpy as np
 
 from rrr3_gym import _kernels as K
-from rrr3_gym.disturbances import harmonic_coefficients, harmonic_torque, make_disturbance
+from rrr3_gym.disturbances import harmonic_coefficients, harmonic_torque
 from rrr3_gym.envs import _frame_kernel as FK
 from rrr3_gym.envs.configs import TaskConfig
 from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.reference import joint_reference
 from rrr3_gym.simulator import status_reason
-from rrr3_gym.trajectories import make_trajectory
 
 __all__ = ["TaskPart", "CHUNK_FRAMES", "MAX_TABLE_STEPS"]
 
@@ -42,8 +41,8 @@ class TaskPart:
         self.config = task
         self.params = params
         self.dt, self.frame_skip = task.dt, task.frame_skip
-        self.disturbance_spec = make_disturbance(task.disturbance)
-        self.trajectory = make_trajectory(task.trajectory)
+        self.disturbance_spec = task.resolved_disturbance  # resolved once, by the config
+        self.trajectory = task.resolved_trajectory
         self._setup_reference(num_envs, reference_steps)
         self.chunk = CHUNK_FRAMES * self.frame_skip + 1
         self.dist = np.zeros((num_envs, self.chunk, 3))
