@@ -45,7 +45,7 @@ from rrr3_gym._jit import JIT
 from rrr3_gym._layout import offsets
 from rrr3_gym._noise import KEY_LIMIT, normal_pair, step_base
 from rrr3_gym._validate import is_int
-from rrr3_gym.errors import InvalidInputError, InvalidParameterError
+from rrr3_gym.errors import InvalidInputError
 
 __all__ = [
     "MAX_LATENCY_STEPS",
@@ -81,7 +81,7 @@ def config_row(sensors, actuators, dt: float, key: int = 0) -> np.ndarray:
     at the physics step ``dt`` [s], with its noise ``key`` (:func:`rrr3_gym._noise.episode_key`).
     Raises InvalidParameterError for a latency that is not a whole number of steps or longer
     than MAX_LATENCY_STEPS."""
-    from rrr3_gym.realism import Actuators, Sensors, steps_of
+    from rrr3_gym.realism import Actuators, Sensors, latency_steps
 
     s, a = Sensors.make(sensors), Actuators.make(actuators)
     if not is_int(key) or not 0 <= key < KEY_LIMIT:
@@ -93,15 +93,8 @@ def config_row(sensors, actuators, dt: float, key: int = 0) -> np.ndarray:
     cfg[C_ACC_NOISE] = s.accel_noise
     cfg[C_ACC_BIAS : C_ACC_BIAS + 3] = s.accel_bias
     cfg[C_ACC_ALPHA] = -math.expm1(-2.0 * math.pi * s.accel_bandwidth * dt)  # inf -> 1
-    for row, value, name in ((C_SENSE_DELAY, s.latency, "Sensors.latency"),
-                             (C_CMD_DELAY, a.latency, "Actuators.latency")):  # fmt: skip
-        d = steps_of(value, dt, name)
-        if d > MAX_LATENCY_STEPS:
-            raise InvalidParameterError(
-                f"{name} = {value} s is {d} steps of dt = {dt} s; at most "
-                f"{MAX_LATENCY_STEPS} steps are supported"
-            )
-        cfg[row] = d
+    cfg[C_SENSE_DELAY] = latency_steps(s.latency, dt, "Sensors.latency")
+    cfg[C_CMD_DELAY] = latency_steps(a.latency, dt, "Actuators.latency")
     cfg[C_LIMIT : C_LIMIT + 3] = a.torque_limit
     cfg[C_LAG] = math.exp(-dt / a.time_constant) if a.time_constant > 0.0 else 0.0
     cfg[C_KEY] = key

@@ -94,6 +94,7 @@ from typing import Any
 import numpy as np
 
 from rrr3_gym import _kernels as K
+from rrr3_gym import _sensing
 from rrr3_gym._validate import is_real
 from rrr3_gym.errors import InvalidInputError, InvalidParameterError, StiffFrictionError
 from rrr3_gym.params import RRR3Params
@@ -159,11 +160,13 @@ class Realism:
         return self.randomize is None and all(getattr(self, n).is_ideal for n in _PARTS)
 
     def check_dt(self, dt: float) -> None:
-        """Raise InvalidParameterError unless both latencies are whole numbers of ``dt``, and
-        StiffFrictionError if the friction (at its largest randomization) is too stiff for
-        RK4 at ``dt`` (:func:`check_friction_stiffness`)."""
-        steps_of(self.sensors.latency, dt, "Sensors.latency")
-        steps_of(self.actuators.latency, dt, "Actuators.latency")
+        """Raise InvalidParameterError unless both latencies (and their randomization's
+        ranges) are whole numbers of ``dt`` and at most MAX_LATENCY_STEPS of them
+        (:func:`latency_steps`), and StiffFrictionError if the friction (at its largest
+        randomization) is too stiff for RK4 at ``dt`` (:func:`check_friction_stiffness`).
+        The one check of the realism against the step (the env's config calls it)."""
+        latency_steps(self.sensors.latency, dt, "Sensors.latency")
+        latency_steps(self.actuators.latency, dt, "Actuators.latency")
         scale = self.randomize.friction_scale if self.randomize is not None else None
         check_friction_stiffness(self.friction, dt, 1.0 if scale is None else scale[1])
         if self.randomize is not None:
@@ -171,6 +174,11 @@ class Realism:
                 rng_range = getattr(self.randomize, name)
                 if rng_range is not None:
                     _latency_steps(rng_range, 0.0, dt, name)  # a check: no draw
+                    if rng_range[1] > _sensing.MAX_LATENCY_STEPS * dt * (1 + 1e-9):
+                        raise InvalidParameterError(
+                            f"Randomization.{name} = {rng_range} s reaches beyond "
+                            f"{_sensing.MAX_LATENCY_STEPS} steps of dt = {dt} s"
+                        )
 
 
 MAX_FRICTION_STIFFNESS_DT = {"motor": 0.25, "passive": 0.125}
@@ -212,6 +220,19 @@ def check_friction_stiffness(friction, dt: float, factor: float = 1.0, name: str
 
 
 _PARTS = {"sensors": Sensors, "actuators": Actuators, "friction": Friction, "payload": Payload}
+
+
+def latency_steps(latency: float, dt: float, name: str = "latency") -> int:
+    """``latency`` [s] as a whole number of steps of ``dt`` [s] (:func:`steps_of`), at most
+    MAX_LATENCY_STEPS (the length of the signal chain's rings); raises
+    InvalidParameterError naming ``name`` otherwise."""
+    d = steps_of(latency, dt, name)
+    if d > _sensing.MAX_LATENCY_STEPS:
+        raise InvalidParameterError(
+            f"{name} = {latency} s is {d} steps of dt = {dt} s; at most "
+            f"{_sensing.MAX_LATENCY_STEPS} steps are supported"
+        )
+    return d
 
 
 def steps_of(latency: float, dt: float, name: str = "latency") -> int:

@@ -168,3 +168,26 @@ def test_draw_rejects_bad_arguments():
         r.randomize.draw(0, RRR3Params(), r)
     with pytest.raises(InvalidInputError, match="params must be an RRR3Params"):
         r.randomize.draw(np.random.default_rng(0), None, r)
+
+
+def test_latencies_beyond_the_rings_fail_in_the_realism_check_by_name():
+    """Realism.check_dt (the one check of the realism against dt, which EnvConfig calls)
+    rejects a latency, or a randomized latency range, beyond MAX_LATENCY_STEPS steps."""
+    from rrr3_gym import _sensing
+    from rrr3_gym.envs.configs import EnvConfig
+
+    dt = 1e-3
+    too_long = (_sensing.MAX_LATENCY_STEPS + 1) * dt
+    longest = realism.resolve("realistic", sensors={"latency": _sensing.MAX_LATENCY_STEPS * dt})
+    longest.check_dt(dt)  # at the bound: accepted
+    for kwargs, match in (
+        ({"sensors": {"latency": too_long}}, r"Sensors\.latency = .* at most \d+ steps"),
+        ({"actuators": {"latency": too_long}}, r"Actuators\.latency = .* at most \d+ steps"),
+        ({"randomize": {"actuator_latency": (0.0, too_long)}},
+         r"Randomization\.actuator_latency = .* reaches beyond \d+ steps"),
+    ):  # fmt: skip
+        r = realism.resolve("realistic", **kwargs)
+        with pytest.raises(InvalidParameterError, match=match):
+            r.check_dt(dt)
+        with pytest.raises(InvalidParameterError, match=match):
+            EnvConfig.from_kwargs(realism="realistic", dt=dt, **kwargs)

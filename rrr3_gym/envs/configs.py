@@ -25,13 +25,12 @@ import numpy as np
 
 from controllers import CompiledController
 from controllers import registry as law_registry
-from rrr3_gym import _sensing
 from rrr3_gym import realism as _realism
 from rrr3_gym._validate import MAX_DT, check_dt, is_int, is_real
 from rrr3_gym.config import PlainData, from_dict
 from rrr3_gym.disturbances import make_disturbance
 from rrr3_gym.envs import terms as _terms
-from rrr3_gym.errors import InvalidInputError, InvalidParameterError
+from rrr3_gym.errors import InvalidInputError
 from rrr3_gym.params import RRR3Params
 from rrr3_gym.trajectories import make_trajectory
 
@@ -484,18 +483,8 @@ class EnvConfig(_Config):
         self._check_dt()
 
     def _check_dt(self) -> None:
-        dt, rz = self.task.dt, self.robot.realism
-        rz.check_dt(dt)
-        _sensing.config_row(rz.sensors, rz.actuators, dt)  # latencies: whole, not too long
-        ra = rz.randomize
-        if ra is not None:
-            for name in ("sensor_latency", "actuator_latency"):
-                span = getattr(ra, name)
-                if span is not None and span[1] > _sensing.MAX_LATENCY_STEPS * dt * (1 + 1e-9):
-                    raise InvalidParameterError(
-                        f"Randomization.{name} = {span} s reaches beyond "
-                        f"{_sensing.MAX_LATENCY_STEPS} steps of dt = {dt} s"
-                    )
+        dt = self.task.dt
+        self.robot.realism.check_dt(dt)  # latencies (whole, not too long), friction
         # the law's configuration against the step it runs at (every physics step), e.g.
         # AFC's acceleration filter cut-off at most Nyquist
         a = self.action
