@@ -452,7 +452,7 @@ class TrackingCore:
     # ------------------------------------------------------------------ physics-rate rows
     def start_recording(self) -> None:
         """Record one row per robot and physics step from the next step on
-        (:data:`rrr3_gym.envs._frame_kernel.REC_SIZE` fields ``REC_*``), until
+        (:data:`rrr3_gym.envs.layout.REC_SIZE` fields ``REC_*``), until
         :meth:`take_records`."""
         if not self.law_binding.python:
             self._rec = np.zeros((self.frame_skip, self.num_envs, FK.REC_SIZE))
