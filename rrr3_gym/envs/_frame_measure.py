@@ -204,7 +204,7 @@ def observe_one(ecfg, phys_i, ctrl_i, istate_i, ref, dist, i, obs_i, out_i, st):
 def scratch():
     """Per-thread work arrays of the signal chain (allocated once per block range), a
     :class:`~rrr3_gym.envs._frame_layout.Scratch`."""
-    return Scratch(np.zeros(12), np.zeros(12), np.zeros(3), np.zeros(3),
+    return Scratch(np.zeros(12), np.zeros(12), np.zeros(3), np.zeros(3), np.zeros(3),
                    np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)), np.zeros((3, 3)),
                    np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3))  # fmt: skip
 
