@@ -50,6 +50,8 @@ def select_device(kind: str):
     naming the argument when JAX sees none of that kind."""
     import jax
 
+    import rrr3_gym.jax  # noqa: F401  (before JAX's first backend: it sets XLA's CPU flag)
+
     try:
         devices = jax.devices(kind)
     except RuntimeError as exc:
