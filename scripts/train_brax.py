@@ -40,9 +40,10 @@ PPO_SETTINGS = dict(num_envs=64, unroll_length=16, batch_size=16, num_minibatche
 GAE 0.95, clip 0.2, no entropy bonus, gradient norm 0.5, and the same work per sample:
 minibatches of 16 robots x 16 steps = 256 transitions (SB3's ``batch_size``), 10 passes
 (``n_epochs``) over each batch of 4096. ``reward_scaling`` 0.1 stands in for SB3's reward
-normalization (a step earns about 0.9). Measured on ``RRR3TrackAFCAIL-v0``, seed 0, 500 k
-steps: with brax's usual 4 passes over 10240-step batches of 64 x 20 and an entropy bonus
-the return fell from the base's 458.9 to 455.0; with these, it rose to 477.4."""
+normalization (a step earns about 0.9). Measured on ``RRR3TrackAFCAIL-v0``, 500 k steps:
+with brax's usual 4 passes over 10240-step batches of 64 x 20 and an entropy bonus (seed 0)
+the return fell from the base's 458.9 to 455.0; with these (seeds 0-4) it rose to
+476.1-483.9 (brax's deterministic evaluation)."""
 APG_SETTINGS = dict(num_envs=16, horizon_length=32, learning_rate=1e-3,
                     normalize_observations=True, max_gradient_norm=1.0)  # fmt: skip
 """brax APG settings: truncated backpropagation through ``horizon_length`` agent steps."""
