@@ -417,7 +417,7 @@ def _parser() -> argparse.ArgumentParser:
         "--race",
         action="store_true",
         help="with --jax: also the PPO race, SB3 PPO and brax PPO to the best classical "
-        "law's return on the ideal AFCAIL task (about 10 min on 2 cores)",
+        "law's return on the ideal AFCAIL task (about 5 min on 2 idle cores)",
     )
     ap.add_argument(
         "--sizes",

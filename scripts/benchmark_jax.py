@@ -35,9 +35,9 @@ JAX_CHUNK = 10
 """Env steps per jitted call of the JAX rows (one ``lax.scan``)."""
 JAX_MIN_SECONDS = 3.0
 """[s] timed wall time of a JAX row at least (and >= 3 chunks; ``--quick``: 1 s)."""
-RACE_STEPS = 300_000
+RACE_STEPS = 600_000
 """Env steps of each trainer in the PPO race row (``--race``)."""
-RACE_EVAL_EVERY = 25_000
+RACE_EVAL_EVERY = 50_000
 """Env steps between the race's evaluations."""
 GRAD_STEPS = 100
 """Agent steps of the episode of the gradient row (1 s of the paper's trajectory)."""
