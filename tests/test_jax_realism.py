@@ -470,7 +470,7 @@ def test_bad_shapes_and_values_raise_named_errors():
         rj.robot_draw_config(RRR3Params(), "realistic")
     with pytest.raises(InvalidInputError, match=r"params must be an RRR3Params"):
         rj.robot_draw_config(None, R.resolve("realistic"))
-    with pytest.raises(InvalidParameterError, match=r"at most 32 steps"):
+    with pytest.raises(InvalidParameterError, match=r"sensor_latency .* beyond 32 steps"):
         rj.robot_draw_config(
             RRR3Params(), R.resolve("realistic", randomize={"sensor_latency": (0.0, 0.05)})
         )
