@@ -157,26 +157,18 @@ def gradient_cost(device, steps: int = GRAD_STEPS, repeats: int = 3) -> dict:
 
 
 def best_classical_return() -> tuple[str, float]:
-    """(law, return) of the registered law with the highest return on its ideal task's
-    deterministic episode (the numba env, seed 0, zero residual: ``rrr3_gym.TASKS``)."""
-    import gymnasium as gym
-    import numpy as np
+    """(law, return) of the registered law with the highest return on the ideal AFCAIL
+    task's deterministic episode (:func:`agents.evaluation.evaluate` of the zero residual,
+    seed 0, the task run by each law of :func:`agents.evaluation.baselines`)."""
+    from agents.evaluation import ZeroResidualPolicy, baselines, evaluate, task_config
 
-    import rrr3_gym
-
-    best = ("", -float("inf"))
-    for law, task in rrr3_gym.TASKS.items():
-        if law is None:  # the torque action: no law
-            continue
-        env = gym.make(task)
-        env.reset(seed=0)
-        total, done = 0.0, False
-        while not done:
-            _, r, terminated, truncated, _ = env.step(np.zeros(3, dtype=np.float32))
-            total, done = total + float(r), terminated or truncated
-        env.close()
-        best = max(best, (str(law), total), key=lambda b: b[1])
-    return best
+    returns = {
+        law: evaluate(ZeroResidualPolicy(), task_config(IDEAL_ID, controller=law),
+                      n_episodes=1, seed=0).summary()["reward_mean"]
+        for law in baselines()
+    }  # fmt: skip
+    law = max(returns, key=returns.get)
+    return law, float(returns[law])
 
 
 def _first_reaching(points, threshold: float):
@@ -309,11 +301,11 @@ def run_jax_rows(args, parser) -> None:
         r = ppo_race()
         print(f"PPO race on {IDEAL_ID}, {r['budget']:,} env steps each, seed 0: to the best "
               f"classical law's return ({r['threshold_law']}, {r['threshold']:.1f})")  # fmt: skip
+        label = {"sb3": "SB3 PPO (numba env, 8 robots)", "brax": "brax PPO (JAX env, 64)"}
         for name in ("sb3", "brax"):
             side = r[name]
             reached = side["reached"]
             best = max(p[1] for p in side["points"])
-            label = {"sb3": "SB3 PPO (numba env, 8 robots)", "brax": "brax PPO (JAX env, 64)"}
             if reached is None:
                 _row(f"  {label[name]}: not reached", side["wall_s"], "s",
                      f"(whole run; best evaluation return {best:.1f})")  # fmt: skip
