@@ -12,7 +12,8 @@ SB3 runs.
 The action is the policy's deterministic one, the mode of its distribution: the mean
 clipped to [-1, 1] for the Gaussian of :data:`PPO_NETWORK` (as the env clips it),
 ``tanh(mean)`` for brax's default tanh-normal and APG (``predict`` ignores
-``deterministic=False``: a brax policy has no sampling key here). The observation goes in raw, as the numba env gives it: the run's own
+``deterministic=False``: a brax policy has no sampling key here). The observation goes in
+raw, as the numba env gives it: the run's own
 normalizer (brax's running statistics, saved with the parameters) is part of the network.
 No start-up gate (:func:`agents.policy.startup_gate`) is applied: the brax policy was
 trained without one.
@@ -86,17 +87,13 @@ def network_factory(algo: str, hidden, network: dict | None = None):
 def _network(algo: str, obs_size: int, hidden, network: dict | None):
     """The inference function of the brax network of ``algo`` rebuilt as
     ``scripts/train_brax.py`` made it (observation normalization on)."""
+    import importlib
+
     from brax.training.acme import running_statistics
 
-    if algo == "ppo":
-        from brax.training.agents.ppo import networks as N
-    elif algo == "apg":
-        from brax.training.agents.apg import networks as N
-    else:
-        raise InvalidInputError(f"the run's algo must be 'ppo' or 'apg', got {algo!r}")
-    make = network_factory(algo, hidden, network)
+    make = network_factory(algo, hidden, network)  # validates algo
     nets = make(obs_size, 3, preprocess_observations_fn=running_statistics.normalize)
-    return N.make_inference_fn(nets)
+    return importlib.import_module(f"brax.training.agents.{algo}.networks").make_inference_fn(nets)
 
 
 class BraxPolicy:
