@@ -92,9 +92,8 @@ def jax_env_rate(env_id: str, num_envs: int, device, min_seconds: float = JAX_MI
             return jax.lax.scan(lambda s, _: (vstep(s, zeros), None), state, None,
                                 length=chunk)[0]  # fmt: skip
 
-        # compile: twice, as the reset state's weak types may differ from a stepped one's
-        # (a second signature), so that no compile lands in the timed chunks
-        state = jax.block_until_ready(run(run(state)))
+        # compile (once: a stepped state has the reset state's types), untimed
+        state = jax.block_until_ready(run(state))
         n_chunks, elapsed = 0, 0.0
         start = time.perf_counter()
         while n_chunks < 3 or elapsed < min_seconds:
