@@ -65,15 +65,18 @@ SAFE_BASE = "afcail"
 """The base controller of the safe tasks (the paper's law; the shipped residuals run on it)."""
 
 SAFE_CONSTRAINTS_KWARGS: dict = dict(
-    torque_limit=50.0,  # [Nm] half the realistic motors' nominal 100 Nm clip
-    joint_speed_limit=1.75,  # [rad/s] the path itself needs ~1.65 (AFCAIL's ideal peak)
+    torque_limit=80.0,  # [Nm] the weakest realistic motor's clip (randomized 80-120 Nm)
+    # [rad/s] below the path's own need, ~1.65 (AFCAIL's ideal peak): tracking and safety
+    # conflict, so the budget binds (the earlier 1.75 never did: reward and cost aligned)
+    joint_speed_limit=1.55,
     parallel_margin=0.5,  # [-] sigma_min / sigma_max of the parallel Jacobian (path: >= 0.537)
     serial_margin=0.8,  # [rad] the passive elbows' distance from 0 and pi (path: >= 0.91)
     tracking_tube=6.0,  # [mm]
     cost_limit=25.0,  # [cost per episode] Safety-Gymnasium's common default
 )
 """The constraints of :data:`SAFE_TASKS` (``Constraints`` fields; docs/safety.md gives the
-measured episode costs of every classical law and shipped residual behind each limit)."""
+measured episode costs of every classical law and shipped residual behind each limit: none
+alone keeps the budget; a law behind :class:`rrr3_gym.safety.SafetyFilter` does)."""
 
 
 SAFE_TASKS: tuple = ("RRR3TrackAFCAILSafe-v0", "RRR3TrackAFCAILSafeRealistic-v0")

@@ -34,7 +34,7 @@ EVERY_TERM = dict(torque_limit=1e9, joint_speed_limit=1e9, parallel_margin=1e-9,
 """Every term on, none binding: the run records the quantities, the limits come after."""
 CANDIDATES = {
     "peak_torque": (40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 120.0),  # [Nm]
-    "peak_joint_speed": (1.6, 1.65, 1.7, 1.75, 1.8, 1.9, 2.0, 2.5),  # [rad/s]
+    "peak_joint_speed": (1.5, 1.55, 1.6, 1.65, 1.7, 1.75, 1.8, 2.0, 2.5),  # [rad/s]
     "min_parallel_conditioning": (0.4, 0.5, 0.52, 0.53, 0.55, 0.6),  # [-]
     "min_elbow_margin": (0.6, 0.8, 0.85, 0.9, 1.0, 1.2),  # [rad]
     "peak_position_error": (2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0),  # [mm]
@@ -150,6 +150,31 @@ def safety_filter(episodes: int, base: str = "afcail"):
                         speed_limit=safe["joint_speed_limit"])  # fmt: skip
 
 
+TERM_COLUMNS = (("torque", "torque"), ("joint_speed", "joint speed"), ("parallel", "type II"),
+                ("serial", "type I"), ("tube", "tube"))  # fmt: skip
+"""(term name, column title) of the tables, in the constraints' order."""
+
+
+def tables(chosen: dict) -> str:
+    """docs/safety.md's tables of the chosen limits: per safe id, a row per policy (episode
+    cost, each term's, the fraction of episodes over the budget, whether the mean keeps it,
+    the return and the RMS error)."""
+    limit = chosen["limits"]["cost_limit"]
+    head = ("| policy | episode cost | " + " | ".join(t for _, t in TERM_COLUMNS)
+            + f" | episodes over {limit:g} | mean <= {limit:g} | return | RMS error [mm] |")  # fmt: skip
+    out = []
+    for env_id in rrr3_gym.SAFE_TASKS:
+        out += [f"**`{env_id}`**:", "", head, "|" + "---|" * (len(TERM_COLUMNS) + 6)]
+        for name, r in chosen[env_id].items():
+            cost = r["episode_cost"]["mean"]
+            cells = [f"{cost:.1f}"] + [f"{r['term_cost_mean'][k]:.1f}" for k, _ in TERM_COLUMNS]
+            cells += [f"{r['fraction_over_limit']:.1f}", "yes" if cost <= limit else "no",
+                      f"{r['return_mean']:.1f}", f"{r['rms_position_error_mm_mean']:.3f}"]  # fmt: skip
+            out.append(f"| {name} | " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--episodes", type=int, default=10, help="seeded episodes per policy")
@@ -160,7 +185,13 @@ def main(argv=None) -> dict:
         action="store_true",
         help="only score the chosen limits (SAFE_CONSTRAINTS_KWARGS), no sweep",
     )
+    ap.add_argument("--tables", default=None, metavar="JSON",
+                    help="print the markdown tables of a written result (no rollout)")
     args = ap.parse_args(argv)
+    if args.tables:
+        result = json.loads(Path(args.tables).read_text())
+        print(tables(result["chosen"]))
+        return result
     from agents.policy import load_policy, pretrained
 
     result = {"episodes": args.episodes, "seed": args.seed, "candidates": CANDIDATES,

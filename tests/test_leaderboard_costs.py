@@ -37,7 +37,7 @@ def test_evaluate_sums_each_episodes_cost():
                       seed=1000)  # fmt: skip
     got = [e.cost for e in result.episodes]
     assert got == _manual_costs(SAFE_REALISTIC, 2, 1000)
-    assert got[0] > 0  # the start-up transient alone costs (torque above 50 Nm)
+    assert got[0] > 0  # the start-up transient alone costs (torque above 80 Nm, speed)
     plain = evaluate(ZeroResidualPolicy(), task_config("RRR3TrackAFCAIL-v0", "afcail"),
                      n_episodes=1, seed=0)  # fmt: skip
     assert math.isnan(plain.episodes[0].cost)
