@@ -503,7 +503,8 @@ def test_the_benchmark_sums_the_envs_own_costs_and_rewards():
 def test_the_afc_base_entries_are_ppos_afc_realistic_values():
     """hyperparams/safe_afc_base/: the safe realistic task's PPO-Lagrangian and PPO entries
     for the residual on AFC (train.py --base afc) are hyperparams/ppo.yml's
-    RRR3TrackAFCRealistic-v0 entry, PPO-Lagrangian's with ppo_lag.yml's own keys."""
+    RRR3TrackAFCRealistic-v0 entry at a 400 k budget, PPO-Lagrangian's with ppo_lag.yml's
+    own keys and slower multiplier gains (the file's header says why)."""
     folder = HYPERPARAMS / "safe_afc_base"
     own = {k: v for k, v in load_hyperparams("ppo_lag", "default").items()
            if k not in load_hyperparams("ppo", "RRR3TrackAFCAIL-v0")}  # fmt: skip
@@ -511,5 +512,7 @@ def test_the_afc_base_entries_are_ppos_afc_realistic_values():
                         "lagrangian_kd", "initial_lagrange_multiplier"}  # fmt: skip
     afc = load_hyperparams("ppo", "RRR3TrackAFCRealistic-v0")
     env_id = "RRR3TrackAFCAILSafeRealistic-v0"
+    afc = {**afc, "n_timesteps": 4e5}
+    slower = dict(lagrangian_kp=0.05, lagrangian_ki=0.002, lagrangian_kd=0.0)
     assert load_hyperparams("ppo", env_id, folder / "ppo.yml") == afc
-    assert load_hyperparams("ppo_lag", env_id, folder / "ppo_lag.yml") == {**afc, **own}
+    assert load_hyperparams("ppo_lag", env_id, folder / "ppo_lag.yml") == {**afc, **own, **slower}

@@ -2,10 +2,12 @@
 # comparison of PPO-Lagrangian's entry (hyperparams/safe_afc_base/ppo_lag.yml: the same
 # values without the Lagrangian keys): `train.py --algo ppo --env-id
 # RRR3TrackAFCAILSafeRealistic-v0 --base afc --hyperparams-file
-# hyperparams/safe_afc_base/ppo.yml`. The values are hyperparams/ppo.yml's
-# RRR3TrackAFCRealistic-v0 entry (tuned on the unconstrained AFC realistic task).
+# hyperparams/safe_afc_base/ppo.yml --keep last`. The values are hyperparams/ppo.yml's
+# RRR3TrackAFCRealistic-v0 entry (tuned on the unconstrained AFC realistic task) at 400 k
+# steps. `--keep last` as PPO-Lagrangian's default: with `--eval-freq 10000000` the
+# EvalCallback's only evaluation is step 0's, so "best" would keep the zero residual.
 RRR3TrackAFCAILSafeRealistic-v0:
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 4e5
   policy: MlpPolicy
   n_envs: 8
   normalize: {norm_obs: true, norm_reward: true}
