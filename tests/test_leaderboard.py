@@ -434,7 +434,16 @@ def test_the_shipped_safe_board_is_feasible_by_its_cost_interval():
     for name, e in board["policies"].items():
         uppers = [c["episode_cost"]["ci"][1] for c in e["scenarios"].values()]
         assert e["feasible"] == all(u <= limit for u in uppers), name
-    assert {n for n, e in board["policies"].items() if e["feasible"]} >= {"afc"}
+    pol = board["policies"]
+    assert {n for n, e in pol.items() if e["feasible"]} == {"afc_safety_filter",
+                                                            "ppo_lag_residual_afc"}  # fmt: skip
+    # the constraints bind: unconstrained PPO breaks the budget (lower CI above it) where
+    # PPO-Lagrangian keeps it, with a return whose lower CI beats every feasible baseline
+    paper = {n: e["scenarios"]["paper"] for n, e in pol.items()}
+    assert paper["ppo_residual_afc"]["episode_cost"]["ci"][0] > limit
+    best_classical = max(paper[n]["reward"]["iqm"] for n, e in pol.items()
+                         if e["kind"] == "baseline" and e["feasible"])  # fmt: skip
+    assert paper["ppo_lag_residual_afc"]["reward"]["ci"][0] > best_classical
     # the safety-filtered bases are rows, and every learned entry has 10 seeds
     assert {"afc_safety_filter", "afcail_safety_filter"} <= set(board["policies"])
     learned = {n: e for n, e in board["policies"].items() if e["kind"] == "learned"}
