@@ -327,16 +327,22 @@ def _improvement_figure(scores: dict, learned: list[str], path: Path, reps: int)
     return _save(fig, path)
 
 
+def curve_policies(policies: dict, learned: list[str]) -> list[str]:
+    """The ``learned`` policies with a learning curve: evaluations at two or more steps
+    common to all their runs (a run trained with ``--eval-freq`` past its budget has only
+    step 0's, a point, not a curve)."""
+    return [n for n in learned
+            if len((policies[n].get("learning_curve") or {}).get("timesteps", ())) >= 2]  # fmt: skip
+
+
 def _curves_figure(policies: dict, learned: list[str], path: Path) -> Path:
     """The learning curves (evaluation RMS error and return, IQM over seeds and its band) of
-    the ``learned`` policies."""
+    the ``learned`` policies that have one (:func:`curve_policies`)."""
     import matplotlib.pyplot as plt
 
     fig, (ax_rms, ax_ret) = plt.subplots(1, 2, figsize=(11, 4))
-    for name in learned:
-        curve = policies[name].get("learning_curve")
-        if not curve:
-            continue
+    for name in curve_policies(policies, learned):
+        curve = policies[name]["learning_curve"]
         steps = curve["timesteps"]
         for ax, key in ((ax_rms, "rms_position_error_mm"), (ax_ret, "reward")):
             (line,) = ax.plot(steps, curve[key]["iqm"], "o-", ms=3, label=name)
@@ -351,5 +357,8 @@ def _curves_figure(policies: dict, learned: list[str], path: Path) -> Path:
         ax.grid(alpha=0.3)
         if ax.lines:
             ax.legend(fontsize=8)
+        else:
+            ax.text(0.5, 0.5, "no learned policy was evaluated during training\n"
+                    "(train.py --eval-freq)", ha="center", va="center", transform=ax.transAxes)  # fmt: skip
     fig.suptitle("learning curves: IQM over seeds, 95 % bootstrap CI")
     return _save(fig, path)

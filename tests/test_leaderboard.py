@@ -448,3 +448,23 @@ def test_the_shipped_safe_board_is_feasible_by_its_cost_interval():
     assert {"afc_safety_filter", "afcail_safety_filter"} <= set(board["policies"])
     learned = {n: e for n, e in board["policies"].items() if e["kind"] == "learned"}
     assert learned and all(len(set(e["seeds"])) == 10 for e in learned.values()), learned.keys()
+
+
+def test_learning_curves_need_two_evaluations():
+    """learning_curves.png draws only entries evaluated at two or more common steps: the
+    shipped safe board's runs were evaluated at step 0 alone (--eval-freq past the budget),
+    the ideal board's PPO at 21 steps."""
+    from conftest import ROOT
+
+    from agents._leaderboard_report import curve_policies
+
+    def learned(task):
+        board = json.loads((ROOT / "leaderboard" / task / "leaderboard.json").read_text())
+        names = [n for n, e in board["policies"].items() if e["kind"] == "learned"]
+        return board["policies"], names
+
+    assert curve_policies(*learned("RRR3TrackAFCAILSafeRealistic-v0")) == []
+    policies, names = learned("RRR3TrackAFCAIL-v0")
+    assert "ppo_residual" in curve_policies(policies, names)
+    one = {"p": {"learning_curve": {"timesteps": [0]}}, "q": {"learning_curve": None}}
+    assert curve_policies(one, ["p", "q"]) == []
