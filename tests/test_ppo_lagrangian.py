@@ -516,3 +516,21 @@ def test_the_afc_base_entries_are_ppos_afc_realistic_values():
     slower = dict(lagrangian_kp=0.05, lagrangian_ki=0.002, lagrangian_kd=0.0)
     assert load_hyperparams("ppo", env_id, folder / "ppo.yml") == afc
     assert load_hyperparams("ppo_lag", env_id, folder / "ppo_lag.yml") == {**afc, **own, **slower}
+
+
+def test_the_afcail_base_ppo_entry_is_the_shipped_runs_values():
+    """hyperparams/safe_afcail_base/ppo.yml: the safe realistic task's unconstrained PPO
+    entry on AFCAIL is hyperparams/ppo.yml's RRR3TrackAFCAILRealistic-v0 entry, and the
+    values every shipped run of the safe board's ``ppo_residual`` trained with."""
+    import json
+
+    from conftest import ROOT
+
+    env_id = "RRR3TrackAFCAILSafeRealistic-v0"
+    values = load_hyperparams("ppo", env_id, HYPERPARAMS / "safe_afcail_base" / "ppo.yml")
+    assert values == load_hyperparams("ppo", "RRR3TrackAFCAILRealistic-v0")
+    runs = sorted((ROOT / "leaderboard" / env_id / "trained" / "ppo_residual").glob("seed*"))
+    assert len(runs) == 10
+    for run in runs:
+        args = json.loads((run / "args.json").read_text())
+        assert args["resolved_hyperparams"] == json.loads(json.dumps(values)), run.name
