@@ -173,8 +173,8 @@ class Realism:
             for name in ("sensor_latency", "actuator_latency"):
                 rng_range = getattr(self.randomize, name)
                 if rng_range is not None:
-                    _latency_steps(rng_range, 0.0, dt, name)  # a check: no draw
-                    if rng_range[1] > _sensing.MAX_LATENCY_STEPS * dt * (1 + 1e-9):
+                    _, longest = _latency_steps(rng_range, 0.0, dt, name)  # a check: no draw
+                    if longest > _sensing.MAX_LATENCY_STEPS:
                         raise InvalidParameterError(
                             f"Randomization.{name} = {rng_range} s reaches beyond "
                             f"{_sensing.MAX_LATENCY_STEPS} steps of dt = {dt} s"

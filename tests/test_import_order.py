@@ -7,13 +7,11 @@ from __future__ import annotations
 
 import ast
 import os
-import pathlib
 import subprocess
 import sys
 
 import pytest
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from conftest import ROOT
 
 
 def test_no_module_imports_a_name_of_the_half_loaded_package():

@@ -9,9 +9,9 @@ from __future__ import annotations
 import json
 
 import pytest
+from conftest import ROOT, load_script
 
 import rrr3_gym
-from conftest import ROOT, load_script
 
 DATA = ROOT / "docs" / "data" / "safety_costs.json"
 

@@ -50,7 +50,7 @@ Python layer.
 
 from __future__ import annotations
 
-from rrr3_gym._kernels.batch import (  # noqa: F401  # noqa: F401
+from rrr3_gym._kernels.batch import (  # noqa: F401
     _rk4_range,
     _rk4_span,
     accel_batch,
