@@ -8,6 +8,9 @@ run it alternately with PYTHONPATH pointing at each checkout (numba caches each 
 
     PYTHONPATH=../before python scripts/cpu_per_step.py before
     PYTHONPATH=. python scripts/cpu_per_step.py after
+
+``--constraints`` adds a fourth case, AFCAIL ideal with every constraint term on (the safe
+ids' limits): the cost of the per-step safety quantities against the first case.
 """
 
 import argparse
@@ -17,7 +20,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import rrr3_gym  # noqa: F401  (registers the ids)
+import rrr3_gym  # registers the ids
 
 N = 256
 CASES = {
@@ -50,17 +53,28 @@ def round_ns(env, a, steps) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("tag", nargs="?", default="this build", help="label of this build")
-    ap.add_argument("--rounds", type=int, default=3, help="rounds of the three (default 3)")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of the cases (default 3)")
+    ap.add_argument(
+        "--constraints",
+        action="store_true",
+        help="also AFCAIL ideal with the safe ids' constraints on",
+    )
     args = ap.parse_args()
     if args.rounds < 1:
         ap.error(f"--rounds must be >= 1, got {args.rounds}")
-    envs = {name: make(kw) for name, (_, kw) in CASES.items()}
-    best = dict.fromkeys(CASES, float("inf"))
+    cases = dict(CASES)
+    if args.constraints:
+        safe = dict(controller="afcail", constraints=rrr3_gym.SAFE_CONSTRAINTS_KWARGS)
+        cases["afcail_safe"] = (100, safe)
+    envs = {name: make(kw) for name, (_, kw) in cases.items()}
+    best = dict.fromkeys(cases, float("inf"))
     for _ in range(args.rounds):
-        for name, (steps, _) in CASES.items():
+        for name, (steps, _) in cases.items():
             best[name] = min(best[name], round_ns(*envs[name], steps))
     res = {"tag": args.tag, **{k: round(v, 1) for k, v in best.items()}}
     res["real/afcail"] = round(best["afcail"] / best["real"], 3)  # the rate ratio
+    if args.constraints:
+        res["safe/afcail"] = round(best["afcail_safe"] / best["afcail"], 3)  # the cost ratio
     print(json.dumps(res), flush=True)
 
 
